@@ -1,0 +1,1 @@
+//! glperf-agent: renders the five scenes headless, measures them and submits the run.

@@ -1,0 +1,1 @@
+//! glperf-server: stores runs submitted by agents and serves the results.

@@ -1,0 +1,234 @@
+//! Serde types of a run. Field names are fixed by the SPEC ("Fixed interfaces"): outside tools
+//! read them, so renaming one is a protocol change (the saved samples in `tests/samples/` fail).
+//!
+//! Unknown fields are ignored on input so that a newer agent can add fields without breaking an
+//! older server; the server stores the canonical re-serialisation of what it understood.
+
+use chrono::{DateTime, Utc};
+use serde::{Deserialize, Serialize};
+use uuid::Uuid;
+
+/// Version of this document's layout. Bumped on any incompatible change.
+pub const SCHEMA_VERSION: u32 = 1;
+
+/// One run of the suite on one machine.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct Run {
+    pub schema_version: u32,
+    /// Made by the agent; makes a retried submission idempotent.
+    pub id: Uuid,
+    pub agent_version: String,
+    /// Hash of the shader sources and scene parameters: only runs of one suite compare.
+    pub suite_version: String,
+    pub started_at: DateTime<Utc>,
+    pub machine: Machine,
+    pub settings: Settings,
+    pub scenes: Vec<SceneResult>,
+    /// Result of `glperf-agent check` (numerical stability on extreme cases), when it ran.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub check: Option<CheckReport>,
+    /// Result of `glperf-agent quality` (image error against cost), when it ran.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub quality: Option<QualityReport>,
+}
+
+/// What the agent learnt about the machine and its GL implementation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct Machine {
+    pub gl_vendor: String,
+    pub gl_renderer: String,
+    pub gl_version: String,
+    pub glsl_version: String,
+    /// How the context was made, e.g. `egl-device surfaceless, GL 3.3 core`.
+    pub context: String,
+    pub os: String,
+    pub kernel: String,
+    pub cpu: String,
+    pub cpu_cores: u32,
+    pub memory_mb: u64,
+}
+
+/// The settings the run was measured with.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct Settings {
+    pub width: u32,
+    pub height: u32,
+    pub target_rel_error: f64,
+    pub min_time_s: f64,
+    pub max_time_s: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(rename_all = "snake_case")]
+pub enum SceneStatus {
+    /// Measured.
+    Ok,
+    /// The scene's shader program did not compile or link; `error` holds the driver's log.
+    CompileFailed,
+    /// Anything else went wrong (GL error, non-finite image, ...); `error` says what.
+    Failed,
+}
+
+impl SceneStatus {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SceneStatus::Ok => "ok",
+            SceneStatus::CompileFailed => "compile_failed",
+            SceneStatus::Failed => "failed",
+        }
+    }
+}
+
+/// Which clock per-frame times came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(rename_all = "snake_case")]
+pub enum TimingSource {
+    /// `GL_TIME_ELAPSED` queries, read back a few frames after they were issued.
+    GpuTimer,
+    /// CPU clock around `glFinish`, used where timer queries are unreliable (e.g. llvmpipe).
+    CpuFinish,
+}
+
+impl TimingSource {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            TimingSource::GpuTimer => "gpu_timer",
+            TimingSource::CpuFinish => "cpu_finish",
+        }
+    }
+}
+
+/// Frame-time distribution of a scene, in milliseconds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct FrameStats {
+    pub mean: f64,
+    pub median: f64,
+    pub p1: f64,
+    pub p99: f64,
+    pub min: f64,
+    pub max: f64,
+    pub stddev: f64,
+}
+
+/// The error estimate at one checkpoint of a scene's run (0.25 s, 0.5 s, 1 s, ...).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct ErrorPoint {
+    pub t_s: f64,
+    pub frames: u64,
+    pub mean_ms: f64,
+    pub rel_ci95: f64,
+}
+
+/// The scene's final frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct ImageInfo {
+    /// SHA-256 (hex) of the RGBA8 pixels of the final frame, rows bottom to top as GL reads them.
+    pub sha256: String,
+    pub nonfinite_pixels: u64,
+}
+
+/// One scene's result. For a scene whose status is not `ok`, the numbers are 0 and
+/// `frame_ms` and `image` are null.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct SceneResult {
+    pub scene: u8,
+    pub status: SceneStatus,
+    pub error: Option<String>,
+    pub frames: u64,
+    pub measured_s: f64,
+    /// Frames divided by measured wall time (never an average of per-frame FPS).
+    pub fps: f64,
+    pub timing_source: TimingSource,
+    pub frame_ms: Option<FrameStats>,
+    /// Half-width of the 95% confidence interval of the mean frame time, ms (batch means).
+    pub ci95_ms: f64,
+    /// `ci95_ms / frame_ms.mean`.
+    pub rel_ci95: f64,
+    /// Number of effectively independent samples behind the CI (frames / integrated
+    /// autocorrelation time).
+    pub effective_samples: f64,
+    /// 1% low: frames per second at the 99th percentile of frame time (1000 / p99).
+    pub fps_1pct_low: f64,
+    pub compile_ms: f64,
+    pub error_vs_time: Vec<ErrorPoint>,
+    pub image: Option<ImageInfo>,
+}
+
+/// Result of the numerical-stability check (`glperf-agent check`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct CheckReport {
+    /// True when every case of every scene was finite and bounded.
+    pub passed: bool,
+    pub cases: Vec<CheckCase>,
+}
+
+/// One extreme case rendered with one scene.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct CheckCase {
+    /// Case name, e.g. `grazing_89_9`, `light_below_horizon`, `height_checker`.
+    pub case: String,
+    pub scene: u8,
+    pub width: u32,
+    pub height: u32,
+    pub nonfinite_pixels: u64,
+    pub out_of_range_pixels: u64,
+    /// Largest parallax texture-coordinate offset seen, in texels of the height map.
+    pub max_offset_texels: f64,
+    /// Largest number of iterations any loop of the shader ran for one fragment.
+    pub max_iterations: u32,
+    pub passed: bool,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub detail: Option<String>,
+}
+
+/// Result of the image-quality sweep (`glperf-agent quality`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct QualityReport {
+    pub width: u32,
+    pub height: u32,
+    /// How the reference images were made, e.g. `2048 linear steps + 8 binary refinements`.
+    pub reference: String,
+    pub points: Vec<QualityPoint>,
+}
+
+/// One technique at one layer count: its image error against the reference and its cost.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct QualityPoint {
+    pub scene: u8,
+    /// `bump`, `simple`, `steep`, `pom`, `shadow_raymarch` or `shadow_soft`.
+    pub technique: String,
+    /// Layer (or shadow step) count; null for techniques without layers.
+    pub layers: Option<u32>,
+    pub rmse: f64,
+    pub psnr_db: f64,
+    pub ssim: f64,
+    /// GPU time per frame, ms, measured as in the benchmark.
+    pub gpu_ms: f64,
+}
+
+impl Run {
+    /// Canonical JSON of the run (what the server stores and hashes for idempotency).
+    pub fn canonical_json(&self) -> String {
+        serde_json::to_string(self).expect("a Run always serialises")
+    }
+
+    /// SHA-256 (hex) of [`Run::canonical_json`]: equal for equal runs, whatever the key order
+    /// or whitespace of the body that was sent.
+    pub fn body_sha256(&self) -> String {
+        use sha2::{Digest, Sha256};
+        hex::encode(Sha256::digest(self.canonical_json().as_bytes()))
+    }
+}

@@ -1,0 +1,1 @@
+//! Validation of a run. Placeholder until the validation work lands.
