@@ -1,0 +1,7 @@
+//! REST API under `/api/v1`.
+use crate::AppState;
+use axum::Router;
+
+pub fn router() -> Router<AppState> {
+    Router::new()
+}
