@@ -48,7 +48,10 @@ CREATE TABLE scene_results (
     timing_source  TEXT    NOT NULL,
     PRIMARY KEY (run_seq, scene)
 );
-CREATE INDEX scene_results_group ON scene_results (gpu_id, suite_version, scene, status, fps);
+-- Order statistics of a group (median, quartiles, best) are read by walking these indexes with
+-- LIMIT/OFFSET, so recomputing a summary never loads a group's rows into memory.
+CREATE INDEX scene_results_group ON scene_results (gpu_id, suite_version, scene, status, fps, run_seq);
+CREATE INDEX scene_results_frame_ms ON scene_results (gpu_id, suite_version, scene, status, median_ms);
 CREATE INDEX scene_results_scene ON scene_results (suite_version, scene);
 
 -- One row per (GPU, suite version, scene), recomputed from scene_results of that group in the
@@ -69,9 +72,13 @@ CREATE TABLE gpu_scene_summary (
 );
 CREATE INDEX gpu_scene_summary_scene ON gpu_scene_summary (suite_version, scene, median_fps);
 
+-- "Newest suite" is the one whose first run arrived last (largest first_run_seq): received_at
+-- strings can tie, the sequence cannot.
 CREATE TABLE suites (
     suite_version  TEXT PRIMARY KEY,
     first_seen     TEXT    NOT NULL,
     last_seen      TEXT    NOT NULL,
-    runs           INTEGER NOT NULL
+    runs           INTEGER NOT NULL,
+    first_run_seq  INTEGER NOT NULL
 );
+CREATE INDEX suites_newest ON suites (first_run_seq);
