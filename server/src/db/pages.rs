@@ -1,1 +1,318 @@
 //! Read queries behind the HTML pages.
+//!
+//! The overview pages (`/`, `/scenes/{n}`, `/compare`) read only the summary tables
+//! (`gpu_scene_summary`, `gpus`, `suites`) through their indexes, so their cost grows with the
+//! number of GPUs, not with the number of runs. Per-GPU and per-run pages read the rows of that
+//! one GPU or run (`runs_gpu_seq`, `scene_results_group`, `runs.id`).
+
+use glperf_shared::Run;
+use sqlx::SqlitePool;
+
+/// One suite version (hash of shaders and scene parameters) and how many runs it has.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct Suite {
+    pub suite_version: String,
+    pub first_seen: String,
+    pub last_seen: String,
+    pub runs: i64,
+}
+
+/// Every suite version, newest first (the order of the suite selector; the first is the default).
+pub async fn suites(db: &SqlitePool) -> sqlx::Result<Vec<Suite>> {
+    sqlx::query_as(
+        "SELECT suite_version, first_seen, last_seen, runs FROM suites
+         ORDER BY first_run_seq DESC",
+    )
+    .fetch_all(db)
+    .await
+}
+
+/// A GPU as the server identified it.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct Gpu {
+    pub id: i64,
+    pub slug: String,
+    pub name: String,
+    pub vendor: String,
+    pub software: bool,
+    pub first_seen: String,
+    pub runs: i64,
+}
+
+pub async fn gpu_by_slug(db: &SqlitePool, slug: &str) -> sqlx::Result<Option<Gpu>> {
+    sqlx::query_as(
+        "SELECT id, slug, name, vendor, software, first_seen, runs FROM gpus WHERE slug = ?",
+    )
+    .bind(slug)
+    .fetch_optional(db)
+    .await
+}
+
+/// Every GPU, by name (for the compare page's chooser).
+pub async fn gpus(db: &SqlitePool) -> sqlx::Result<Vec<Gpu>> {
+    sqlx::query_as(
+        "SELECT id, slug, name, vendor, software, first_seen, runs FROM gpus ORDER BY name, slug",
+    )
+    .fetch_all(db)
+    .await
+}
+
+/// Distinct vendors (for the vendor filter).
+pub async fn vendors(db: &SqlitePool) -> sqlx::Result<Vec<String>> {
+    sqlx::query_scalar("SELECT DISTINCT vendor FROM gpus ORDER BY vendor")
+        .fetch_all(db)
+        .await
+}
+
+/// One (GPU, scene) cell of the results table, from `gpu_scene_summary`, with its GPU.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct SummaryRow {
+    pub gpu_id: i64,
+    pub slug: String,
+    pub name: String,
+    pub vendor: String,
+    pub software: bool,
+    pub suite_version: String,
+    pub scene: i64,
+    /// Runs whose result for this scene was `ok`.
+    pub runs: i64,
+    /// Runs whose result for this scene was not `ok` (compile failure or other failure).
+    pub failed_runs: i64,
+    pub median_fps: Option<f64>,
+    pub q1_fps: Option<f64>,
+    pub q3_fps: Option<f64>,
+    pub best_fps: Option<f64>,
+    pub best_run_id: Option<String>,
+    pub median_frame_ms: Option<f64>,
+}
+
+const SUMMARY_COLUMNS: &str = "g.id AS gpu_id, g.slug, g.name, g.vendor, g.software,
+    s.suite_version, s.scene, s.runs, s.failed_runs, s.median_fps, s.q1_fps, s.q3_fps,
+    s.best_fps, s.best_run_id, s.median_frame_ms";
+
+/// Every summary cell of one suite version (index `gpu_scene_summary_scene`).
+pub async fn suite_summary(db: &SqlitePool, suite: &str) -> sqlx::Result<Vec<SummaryRow>> {
+    sqlx::query_as(&format!(
+        "SELECT {SUMMARY_COLUMNS} FROM gpu_scene_summary s JOIN gpus g ON g.id = s.gpu_id
+         WHERE s.suite_version = ?"
+    ))
+    .bind(suite)
+    .fetch_all(db)
+    .await
+}
+
+/// The summary cells of one scene in one suite version, fastest first.
+pub async fn scene_summary(
+    db: &SqlitePool,
+    suite: &str,
+    scene: u8,
+) -> sqlx::Result<Vec<SummaryRow>> {
+    sqlx::query_as(&format!(
+        "SELECT {SUMMARY_COLUMNS} FROM gpu_scene_summary s JOIN gpus g ON g.id = s.gpu_id
+         WHERE s.suite_version = ? AND s.scene = ?
+         ORDER BY s.median_fps DESC"
+    ))
+    .bind(suite)
+    .bind(i64::from(scene))
+    .fetch_all(db)
+    .await
+}
+
+/// Every summary cell of the given GPUs, all suite versions (primary-key prefix lookups).
+pub async fn gpus_summary(db: &SqlitePool, gpu_ids: &[i64]) -> sqlx::Result<Vec<SummaryRow>> {
+    let ids = serde_json::to_string(gpu_ids).unwrap_or_else(|_| "[]".to_owned());
+    sqlx::query_as(&format!(
+        "SELECT {SUMMARY_COLUMNS} FROM gpu_scene_summary s JOIN gpus g ON g.id = s.gpu_id
+         WHERE s.gpu_id IN (SELECT value FROM json_each(?))"
+    ))
+    .bind(ids)
+    .fetch_all(db)
+    .await
+}
+
+/// One combination of raw GL strings seen for a GPU.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct RendererSeen {
+    pub gl_vendor: String,
+    pub gl_renderer: String,
+    pub gl_version: String,
+    pub driver_version: Option<String>,
+    pub runs: i64,
+    pub first: String,
+    pub last: String,
+}
+
+pub async fn renderers_seen(db: &SqlitePool, gpu_id: i64) -> sqlx::Result<Vec<RendererSeen>> {
+    sqlx::query_as(
+        "SELECT gl_vendor, gl_renderer, gl_version, driver_version, COUNT(*) AS runs,
+                MIN(started_at) AS first, MAX(started_at) AS last
+         FROM runs WHERE gpu_id = ?
+         GROUP BY gl_vendor, gl_renderer, gl_version, driver_version
+         ORDER BY last DESC",
+    )
+    .bind(gpu_id)
+    .fetch_all(db)
+    .await
+}
+
+/// One scene result of one run, with the run's identity (GPU page history, percentiles,
+/// failures).
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct ResultRow {
+    pub run_id: String,
+    pub run_seq: i64,
+    pub started_at: String,
+    pub suite_version: String,
+    pub driver_version: Option<String>,
+    pub scene: i64,
+    pub status: String,
+    pub error: Option<String>,
+    pub frames: i64,
+    pub fps: f64,
+    pub median_ms: Option<f64>,
+    pub p1_ms: Option<f64>,
+    pub p99_ms: Option<f64>,
+    pub rel_ci95: f64,
+    pub timing_source: String,
+}
+
+const RESULT_COLUMNS: &str = "r.id AS run_id, r.seq AS run_seq, r.started_at, sr.suite_version,
+    r.driver_version, sr.scene, sr.status, sr.error, sr.frames, sr.fps, sr.median_ms, sr.p1_ms,
+    sr.p99_ms, sr.rel_ci95, sr.timing_source";
+
+/// The newest `limit` scene results of a GPU in one suite version (index `scene_results_group`).
+pub async fn gpu_results(
+    db: &SqlitePool,
+    gpu_id: i64,
+    suite: &str,
+    limit: i64,
+) -> sqlx::Result<Vec<ResultRow>> {
+    sqlx::query_as(&format!(
+        "SELECT {RESULT_COLUMNS} FROM scene_results sr JOIN runs r ON r.seq = sr.run_seq
+         WHERE sr.gpu_id = ? AND sr.suite_version = ?
+         ORDER BY sr.run_seq DESC, sr.scene LIMIT ?"
+    ))
+    .bind(gpu_id)
+    .bind(suite)
+    .bind(limit)
+    .fetch_all(db)
+    .await
+}
+
+/// The newest `limit` scene results of a GPU that were not `ok`, any suite version.
+pub async fn gpu_failures(
+    db: &SqlitePool,
+    gpu_id: i64,
+    limit: i64,
+) -> sqlx::Result<Vec<ResultRow>> {
+    sqlx::query_as(&format!(
+        "SELECT {RESULT_COLUMNS} FROM scene_results sr JOIN runs r ON r.seq = sr.run_seq
+         WHERE sr.gpu_id = ? AND sr.status <> 'ok'
+         ORDER BY sr.run_seq DESC, sr.scene LIMIT ?"
+    ))
+    .bind(gpu_id)
+    .bind(limit)
+    .fetch_all(db)
+    .await
+}
+
+/// A run as stored, with its GPU.
+#[derive(Debug, Clone)]
+pub struct StoredRun {
+    pub run: Run,
+    pub received_at: String,
+    pub driver_version: Option<String>,
+    pub gpu: Gpu,
+}
+
+#[derive(sqlx::FromRow)]
+struct StoredRunRow {
+    body: String,
+    received_at: String,
+    driver_version: Option<String>,
+    #[sqlx(flatten)]
+    gpu: Gpu,
+}
+
+impl StoredRunRow {
+    fn parse(self) -> sqlx::Result<StoredRun> {
+        let run = serde_json::from_str(&self.body).map_err(|e| sqlx::Error::Decode(Box::new(e)))?;
+        Ok(StoredRun {
+            run,
+            received_at: self.received_at,
+            driver_version: self.driver_version,
+            gpu: self.gpu,
+        })
+    }
+}
+
+const STORED_RUN_COLUMNS: &str = "r.body, r.received_at, r.driver_version, g.id, g.slug, g.name,
+    g.vendor, g.software, g.first_seen, g.runs";
+
+pub async fn run_by_id(db: &SqlitePool, id: &str) -> sqlx::Result<Option<StoredRun>> {
+    let row: Option<StoredRunRow> = sqlx::query_as(&format!(
+        "SELECT {STORED_RUN_COLUMNS} FROM runs r JOIN gpus g ON g.id = r.gpu_id WHERE r.id = ?"
+    ))
+    .bind(id)
+    .fetch_optional(db)
+    .await?;
+    row.map(StoredRunRow::parse).transpose()
+}
+
+/// The newest run of a GPU that carries a `check` report.
+pub async fn latest_checked_run(db: &SqlitePool, gpu_id: i64) -> sqlx::Result<Option<StoredRun>> {
+    let row: Option<StoredRunRow> = sqlx::query_as(&format!(
+        "SELECT {STORED_RUN_COLUMNS} FROM runs r JOIN gpus g ON g.id = r.gpu_id
+         WHERE r.gpu_id = ? AND r.check_passed IS NOT NULL ORDER BY r.seq DESC LIMIT 1"
+    ))
+    .bind(gpu_id)
+    .fetch_optional(db)
+    .await?;
+    row.map(StoredRunRow::parse).transpose()
+}
+
+/// The newest run of a GPU that carries a `quality` report. There is no column for it, so this
+/// looks into the bodies of that GPU's runs (newest first, stopping at the first hit).
+pub async fn latest_quality_run(db: &SqlitePool, gpu_id: i64) -> sqlx::Result<Option<StoredRun>> {
+    let row: Option<StoredRunRow> = sqlx::query_as(&format!(
+        "SELECT {STORED_RUN_COLUMNS} FROM runs r JOIN gpus g ON g.id = r.gpu_id
+         WHERE r.gpu_id = ? AND json_type(r.body, '$.quality') = 'object'
+         ORDER BY r.seq DESC LIMIT 1"
+    ))
+    .bind(gpu_id)
+    .fetch_optional(db)
+    .await?;
+    row.map(StoredRunRow::parse).transpose()
+}
+
+/// For each of the given GPUs, its newest run in which `scene` of `suite` was measured.
+pub async fn latest_ok_runs(
+    db: &SqlitePool,
+    gpu_ids: &[i64],
+    suite: &str,
+    scene: u8,
+) -> sqlx::Result<Vec<StoredRun>> {
+    let ids = serde_json::to_string(gpu_ids).unwrap_or_else(|_| "[]".to_owned());
+    let rows: Vec<StoredRunRow> = sqlx::query_as(&format!(
+        "SELECT {STORED_RUN_COLUMNS} FROM runs r JOIN gpus g ON g.id = r.gpu_id
+         WHERE r.seq IN (
+            SELECT MAX(sr.run_seq) FROM scene_results sr
+            WHERE sr.gpu_id IN (SELECT value FROM json_each(?))
+              AND sr.suite_version = ? AND sr.scene = ? AND sr.status = 'ok'
+            GROUP BY sr.gpu_id)"
+    ))
+    .bind(ids)
+    .bind(suite)
+    .bind(i64::from(scene))
+    .fetch_all(db)
+    .await?;
+    rows.into_iter().map(StoredRunRow::parse).collect()
+}
+
+/// Number of stored runs (to tell an empty server from a filter that matched nothing).
+pub async fn run_count(db: &SqlitePool) -> sqlx::Result<i64> {
+    // `suites.runs` is kept up to date on ingest; summing it avoids counting `runs`.
+    sqlx::query_scalar("SELECT COALESCE(SUM(runs), 0) FROM suites")
+        .fetch_one(db)
+        .await
+}

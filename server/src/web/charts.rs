@@ -1,0 +1,818 @@
+//! SVG charts drawn on the server, so every page works without JavaScript.
+//!
+//! Two kinds cover every page: a horizontal [`bar_chart`] (one bar per GPU, sorted, with error
+//! bars and an "FPS · ms" label beside each bar, as in the thesis's chapter 6) and an
+//! [`xy_chart`] (lines and points on linear or logarithmic axes: error against run time, image
+//! error against cost, run history). No plotting crate is used: what we need is small, and
+//! owning it lets the SVG carry the `data-*` attributes and `<title>` tooltips that tests and
+//! the browser rely on. Colours come from CSS classes (`s0` … `s11`), never from inline styles,
+//! because the Content-Security-Policy forbids inline styles.
+
+use maud::{html, Markup};
+
+/// Width of every chart's view box, in SVG user units (CSS scales it down on narrow screens).
+pub const WIDTH: f64 = 820.0;
+/// Height of one bar's row. The chart grows with the number of bars instead of squeezing them,
+/// so 200 GPUs stay as legible as 2.
+const ROW: f64 = 18.0;
+/// Labels longer than this are cut with an ellipsis; the full text is in the bar's `<title>`.
+pub const LABEL_CHARS: usize = 30;
+/// Number of distinct series colours defined in `app.css`.
+pub const PALETTE: usize = 12;
+
+/// A "nice" step (1, 2 or 5 times a power of ten) close to `raw`.
+pub fn nice_step(raw: f64) -> f64 {
+    if !raw.is_finite() || raw <= 0.0 {
+        return 1.0;
+    }
+    let exp = raw.log10().floor();
+    let base = 10f64.powf(exp);
+    let f = raw / base;
+    let nice = if f <= 1.0 {
+        1.0
+    } else if f <= 2.0 {
+        2.0
+    } else if f <= 5.0 {
+        5.0
+    } else {
+        10.0
+    };
+    nice * base
+}
+
+/// Ticks of a linear axis covering `[min, max]`: about `target` multiples of a nice step, the
+/// first at or below `min` and the last at or above `max`.
+pub fn linear_ticks(min: f64, max: f64, target: usize) -> Vec<f64> {
+    let (min, max) = if max > min {
+        (min, max)
+    } else if min == 0.0 {
+        (0.0, 1.0)
+    } else {
+        // A single value: widen around it so it is not on the axis edge.
+        (min - min.abs() * 0.5, max + max.abs() * 0.5)
+    };
+    let step = nice_step((max - min) / target.max(1) as f64);
+    let first = (min / step).floor();
+    let last = (max / step).ceil();
+    let n = (last - first) as i64;
+    (0..=n)
+        // Rounding each tick to a multiple of the step keeps 0.30000000000000004 out of labels.
+        .map(|i| round_to((first + i as f64) * step, step))
+        .collect()
+}
+
+fn round_to(v: f64, step: f64) -> f64 {
+    let decimals = (-step.log10().floor()).max(0.0) as i32 + 1;
+    let p = 10f64.powi(decimals);
+    (v * p).round() / p
+}
+
+/// Ticks of a logarithmic axis covering `[min, max]` (both > 0): every power of ten from the
+/// decade at or below `min` to the one at or above `max`, plus 2× and 5× when the range spans
+/// fewer than three decades (otherwise the axis would show only two labels).
+pub fn log_ticks(min: f64, max: f64) -> Vec<f64> {
+    let (min, max) = if min > 0.0 && max >= min {
+        (min, max)
+    } else {
+        (1.0, 10.0)
+    };
+    let lo = min.log10().floor() as i32;
+    let mut hi = max.log10().ceil() as i32;
+    if hi == lo {
+        hi += 1;
+    }
+    let dense = hi - lo < 3;
+    let mut ticks = Vec::new();
+    for e in lo..=hi {
+        let d = 10f64.powi(e);
+        ticks.push(d);
+        if dense && e < hi {
+            ticks.push(2.0 * d);
+            ticks.push(5.0 * d);
+        }
+    }
+    ticks
+}
+
+/// Maps data values to pixels along one axis.
+#[derive(Debug, Clone, Copy)]
+pub struct Scale {
+    pub min: f64,
+    pub max: f64,
+    pub log: bool,
+    pub px0: f64,
+    pub px1: f64,
+}
+
+impl Scale {
+    pub fn map(&self, v: f64) -> f64 {
+        let (a, b, v) = if self.log {
+            (
+                self.min.log10(),
+                self.max.log10(),
+                v.max(f64::MIN_POSITIVE).log10(),
+            )
+        } else {
+            (self.min, self.max, v)
+        };
+        if b == a {
+            return self.px0;
+        }
+        self.px0 + (v - a) / (b - a) * (self.px1 - self.px0)
+    }
+}
+
+/// A number with about three significant digits, as labels show it: `2800`, `80.4`, `7.12`,
+/// `0.812`.
+pub fn fmt_sig(v: f64) -> String {
+    if !v.is_finite() {
+        return "–".to_owned();
+    }
+    if v == 0.0 {
+        return "0".to_owned();
+    }
+    let digits = v.abs().log10().floor() as i32 + 1;
+    let decimals = (3 - digits).clamp(0, 6) as usize;
+    format!("{:.*}", decimals, v)
+}
+
+/// A tick label: short, exact for nice numbers, scientific for very small or large ones.
+pub fn fmt_tick(v: f64) -> String {
+    if v == 0.0 {
+        return "0".to_owned();
+    }
+    let a = v.abs();
+    if !(1e-4..1e6).contains(&a) {
+        return format!("{:e}", v);
+    }
+    let s = format!("{:.6}", v);
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    s.to_owned()
+}
+
+/// A tick label for a fraction shown as a percentage (`0.01` → `1%`).
+pub fn fmt_percent(v: f64) -> String {
+    format!("{}%", fmt_tick(v * 100.0))
+}
+
+/// Cuts `s` to at most `max` characters (an ellipsis included); the second value says whether
+/// it was cut.
+pub fn truncate(s: &str, max: usize) -> (String, bool) {
+    if s.chars().count() <= max {
+        return (s.to_owned(), false);
+    }
+    let mut out: String = s.chars().take(max.saturating_sub(1)).collect();
+    out.push('…');
+    (out, true)
+}
+
+/// Coordinates in SVG are written with one decimal: enough on screen, and a 200-bar chart stays
+/// small.
+fn c(v: f64) -> String {
+    format!("{:.1}", v)
+}
+
+/// One bar of a [`bar_chart`].
+#[derive(Debug, Clone)]
+pub struct Bar {
+    /// Full label (e.g. the GPU's canonical name).
+    pub label: String,
+    /// Stable key written to `data-gpu` (e.g. the GPU's slug).
+    pub key: String,
+    /// Where the label links to, if anywhere.
+    pub href: Option<String>,
+    /// The bar's length (FPS).
+    pub value: f64,
+    /// Error bar, e.g. the interquartile range of FPS across runs.
+    pub low: Option<f64>,
+    pub high: Option<f64>,
+    /// Drawn highlighted (the fastest GPU of the scene).
+    pub marked: bool,
+    /// Text written right of the bar (e.g. `1234 FPS · 0.81 ms`).
+    pub note: String,
+}
+
+/// A horizontal bar chart, one row per bar, in the given order.
+#[derive(Debug, Clone)]
+pub struct BarChart {
+    /// Unique on the page; used for `id` attributes.
+    pub id: String,
+    pub title: String,
+    /// Label of the value axis, with its unit.
+    pub axis_label: String,
+    pub bars: Vec<Bar>,
+    /// Text under the chart (e.g. what the error bars show).
+    pub caption: Option<String>,
+}
+
+impl Bar {
+    /// A bar for a frame rate, labelled `FPS · ms per frame`.
+    pub fn fps(label: &str, key: &str, href: Option<String>, fps: f64) -> Bar {
+        Bar {
+            label: label.to_owned(),
+            key: key.to_owned(),
+            href,
+            value: fps,
+            low: None,
+            high: None,
+            marked: false,
+            note: fps_note(fps),
+        }
+    }
+}
+
+/// `1234 FPS · 0.810 ms`: frame rate with the frame time beside it.
+pub fn fps_note(fps: f64) -> String {
+    if fps > 0.0 {
+        format!("{} FPS · {} ms", fmt_sig(fps), fmt_sig(1000.0 / fps))
+    } else {
+        "–".to_owned()
+    }
+}
+
+/// Draws a horizontal bar chart. Each bar is a `<rect class="bar">` with `data-gpu` and
+/// `data-fps`, so tests (and the browser test after JavaScript ran) can count and read them.
+pub fn bar_chart(chart: &BarChart) -> Markup {
+    let label_w = 215.0;
+    let note_w = 150.0;
+    let top = 34.0;
+    let axis_h = 44.0;
+    let plot_x0 = label_w + 8.0;
+    let plot_x1 = WIDTH - note_w;
+    let n = chart.bars.len();
+    let plot_h = (n.max(1) as f64) * ROW;
+    let height = top + plot_h + axis_h;
+    let max = chart
+        .bars
+        .iter()
+        .map(|b| b.high.unwrap_or(b.value).max(b.value))
+        .filter(|v| v.is_finite())
+        .fold(0.0f64, f64::max);
+    let ticks = linear_ticks(0.0, if max > 0.0 { max } else { 1.0 }, 5);
+    let scale = Scale {
+        min: 0.0,
+        max: ticks.last().copied().unwrap_or(1.0),
+        log: false,
+        px0: plot_x0,
+        px1: plot_x1,
+    };
+    let title_id = format!("{}-title", chart.id);
+    html! {
+        figure.chart-figure {
+            svg.chart.bar-chart id=(chart.id) xmlns="http://www.w3.org/2000/svg"
+                viewBox={ "0 0 " (c(WIDTH)) " " (c(height)) } width=(c(WIDTH)) height=(c(height))
+                role="img" aria-labelledby=(title_id) data-bars=(n) {
+                title id=(title_id) { (chart.title) }
+                text.chart-title x=(c(plot_x0)) y="20" { (chart.title) }
+                // Grid and ticks first so bars are drawn over them.
+                @for t in &ticks {
+                    @let x = scale.map(*t);
+                    line.grid x1=(c(x)) x2=(c(x)) y1=(c(top)) y2=(c(top + plot_h)) {}
+                    text.tick x=(c(x)) y=(c(top + plot_h + 16.0)) text-anchor="middle" { (fmt_tick(*t)) }
+                }
+                line.axis x1=(c(plot_x0)) x2=(c(plot_x1)) y1=(c(top + plot_h)) y2=(c(top + plot_h)) {}
+                line.axis x1=(c(plot_x0)) x2=(c(plot_x0)) y1=(c(top)) y2=(c(top + plot_h)) {}
+                text.axis-label x=(c((plot_x0 + plot_x1) / 2.0)) y=(c(height - 6.0)) text-anchor="middle" { (chart.axis_label) }
+                @if chart.bars.is_empty() {
+                    text.empty x=(c((plot_x0 + plot_x1) / 2.0)) y=(c(top + ROW * 0.7)) text-anchor="middle" { "no results" }
+                }
+                @for (i, bar) in chart.bars.iter().enumerate() {
+                    @let y = top + i as f64 * ROW;
+                    @let x_end = scale.map(bar.value.max(0.0));
+                    @let (short, _) = truncate(&bar.label, LABEL_CHARS);
+                    g.row {
+                        title { (bar.label) ": " (bar.note) }
+                        @if let Some(href) = &bar.href {
+                            a href=(href) {
+                                text.label x=(c(label_w)) y=(c(y + 12.5)) text-anchor="end" { (short) }
+                            }
+                        } @else {
+                            text.label x=(c(label_w)) y=(c(y + 12.5)) text-anchor="end" { (short) }
+                        }
+                        rect.bar.marked[bar.marked] x=(c(plot_x0)) y=(c(y + 3.0)) width=(c((x_end - plot_x0).max(0.0)))
+                            height=(c(ROW - 6.0)) data-gpu=(bar.key) data-fps=(bar.value) {}
+                        @if let (Some(lo), Some(hi)) = (bar.low, bar.high) {
+                            @if hi > lo && lo.is_finite() && hi.is_finite() {
+                                @let (xl, xh, ym) = (scale.map(lo.max(0.0)), scale.map(hi), y + ROW / 2.0);
+                                path.errbar d={ "M" (c(xl)) " " (c(ym)) "H" (c(xh))
+                                    "M" (c(xl)) " " (c(ym - 4.0)) "V" (c(ym + 4.0))
+                                    "M" (c(xh)) " " (c(ym - 4.0)) "V" (c(ym + 4.0)) } {}
+                            }
+                        }
+                        @let note_x = bar.high.map(|h| scale.map(h)).unwrap_or(x_end).max(x_end) + 5.0;
+                        text.value x=(c(note_x)) y=(c(y + 12.5)) {
+                            (bar.note) @if bar.marked { " ★" }
+                        }
+                    }
+                }
+            }
+            @if let Some(caption) = &chart.caption {
+                figcaption { (caption) }
+            }
+        }
+    }
+}
+
+/// One axis of an [`xy_chart`].
+#[derive(Debug, Clone, Copy)]
+pub struct Axis<'a> {
+    pub label: &'a str,
+    pub log: bool,
+    /// Start a linear axis at zero even if the data do not.
+    pub zero: bool,
+    pub fmt: fn(f64) -> String,
+}
+
+impl<'a> Axis<'a> {
+    pub fn linear(label: &'a str) -> Self {
+        Axis {
+            label,
+            log: false,
+            zero: false,
+            fmt: fmt_tick,
+        }
+    }
+    pub fn log(label: &'a str) -> Self {
+        Axis {
+            label,
+            log: true,
+            zero: false,
+            fmt: fmt_tick,
+        }
+    }
+}
+
+/// How a series is drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mark {
+    /// Points joined by a line, with a dot on each point.
+    Line,
+    /// Points only.
+    Points,
+    /// A dashed reference line (e.g. the 1/√t guide); drawn grey, no dots.
+    Guide,
+    /// A thick highlight line under other series (e.g. the Pareto front), with ringed points.
+    Front,
+}
+
+/// One series of an [`xy_chart`].
+#[derive(Debug, Clone)]
+pub struct Series {
+    pub name: String,
+    /// Written to `data-series` (e.g. a GPU slug or a scene number).
+    pub key: String,
+    pub mark: Mark,
+    pub points: Vec<(f64, f64)>,
+    /// Tooltip per point (may be empty: then `name: x, y`).
+    pub labels: Vec<String>,
+}
+
+impl Series {
+    pub fn new(name: impl Into<String>, key: impl Into<String>, mark: Mark) -> Self {
+        Series {
+            name: name.into(),
+            key: key.into(),
+            mark,
+            points: Vec::new(),
+            labels: Vec::new(),
+        }
+    }
+}
+
+/// A chart of lines and points on two axes, with a legend below it.
+#[derive(Debug, Clone)]
+pub struct XyChart<'a> {
+    pub id: String,
+    pub title: String,
+    pub x: Axis<'a>,
+    pub y: Axis<'a>,
+    pub series: Vec<Series>,
+    pub caption: Option<String>,
+}
+
+fn domain(values: impl Iterator<Item = f64>, axis: &Axis) -> (f64, f64, Vec<f64>) {
+    let vals: Vec<f64> = values
+        .filter(|v| v.is_finite() && (!axis.log || *v > 0.0))
+        .collect();
+    let mut lo = vals.iter().copied().fold(f64::INFINITY, f64::min);
+    let mut hi = vals.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if vals.is_empty() {
+        (lo, hi) = if axis.log { (1.0, 10.0) } else { (0.0, 1.0) };
+    }
+    if axis.log {
+        let ticks = log_ticks(lo, hi);
+        let (a, b) = (ticks[0], ticks[ticks.len() - 1]);
+        (a, b, ticks)
+    } else {
+        if axis.zero {
+            lo = lo.min(0.0);
+        }
+        let ticks = linear_ticks(lo, hi, 5);
+        let (a, b) = (ticks[0], ticks[ticks.len() - 1]);
+        (a, b, ticks)
+    }
+}
+
+/// Draws lines and points. Each point is a `<circle class="pt">` with `data-series`, `data-x`
+/// and `data-y`; each line a `<path class="line">` with `data-series`.
+pub fn xy_chart(chart: &XyChart) -> Markup {
+    let left = 70.0;
+    let right = 20.0;
+    let top = 34.0;
+    let plot_h = 300.0;
+    let axis_h = 48.0;
+    let legend_col = 200.0;
+    let cols = (((WIDTH - left - right) / legend_col).floor() as usize).max(1);
+    let legend_rows = chart.series.len().div_ceil(cols);
+    let legend_h = legend_rows as f64 * 18.0 + 8.0;
+    let height = top + plot_h + axis_h + legend_h;
+    let (x0, x1) = (left, WIDTH - right);
+    let (y0, y1) = (top + plot_h, top);
+    let all = || chart.series.iter().flat_map(|s| s.points.iter());
+    let (xmin, xmax, xticks) = domain(all().map(|p| p.0), &chart.x);
+    let (ymin, ymax, yticks) = domain(all().map(|p| p.1), &chart.y);
+    let sx = Scale {
+        min: xmin,
+        max: xmax,
+        log: chart.x.log,
+        px0: x0,
+        px1: x1,
+    };
+    let sy = Scale {
+        min: ymin,
+        max: ymax,
+        log: chart.y.log,
+        px0: y0,
+        px1: y1,
+    };
+    let visible = |p: &(f64, f64)| {
+        p.0.is_finite()
+            && p.1.is_finite()
+            && (!chart.x.log || p.0 > 0.0)
+            && (!chart.y.log || p.1 > 0.0)
+    };
+    let title_id = format!("{}-title", chart.id);
+    // Guides and fronts are drawn first so data lines lie on top of them.
+    let mut order: Vec<usize> = (0..chart.series.len()).collect();
+    order.sort_by_key(|&i| match chart.series[i].mark {
+        Mark::Guide | Mark::Front => 0,
+        _ => 1,
+    });
+    html! {
+        figure.chart-figure {
+            svg.chart.xy-chart id=(chart.id) xmlns="http://www.w3.org/2000/svg"
+                viewBox={ "0 0 " (c(WIDTH)) " " (c(height)) } width=(c(WIDTH)) height=(c(height))
+                role="img" aria-labelledby=(title_id) data-series-count=(chart.series.len()) {
+                title id=(title_id) { (chart.title) }
+                text.chart-title x=(c(x0)) y="20" { (chart.title) }
+                @for t in &xticks {
+                    @let x = sx.map(*t);
+                    line.grid x1=(c(x)) x2=(c(x)) y1=(c(y1)) y2=(c(y0)) {}
+                    text.tick x=(c(x)) y=(c(y0 + 16.0)) text-anchor="middle" { ((chart.x.fmt)(*t)) }
+                }
+                @for t in &yticks {
+                    @let y = sy.map(*t);
+                    line.grid x1=(c(x0)) x2=(c(x1)) y1=(c(y)) y2=(c(y)) {}
+                    text.tick x=(c(x0 - 6.0)) y=(c(y + 4.0)) text-anchor="end" { ((chart.y.fmt)(*t)) }
+                }
+                line.axis x1=(c(x0)) x2=(c(x1)) y1=(c(y0)) y2=(c(y0)) {}
+                line.axis x1=(c(x0)) x2=(c(x0)) y1=(c(y0)) y2=(c(y1)) {}
+                text.axis-label x=(c((x0 + x1) / 2.0)) y=(c(y0 + 38.0)) text-anchor="middle" { (chart.x.label) }
+                text.axis-label transform={ "translate(16 " (c((y0 + y1) / 2.0)) ") rotate(-90)" } text-anchor="middle" { (chart.y.label) }
+                @if chart.series.iter().all(|s| s.points.is_empty()) {
+                    text.empty x=(c((x0 + x1) / 2.0)) y=(c((y0 + y1) / 2.0)) text-anchor="middle" { "no data" }
+                }
+                @for i in &order {
+                    @let s = &chart.series[*i];
+                    @let cls = series_class(*i, s.mark);
+                    @let pts: Vec<(usize, &(f64, f64))> = s.points.iter().enumerate().filter(|(_, p)| visible(p)).collect();
+                    g class=(cls) data-series=(s.key) {
+                        title { (s.name) }
+                        @if s.mark != Mark::Points && pts.len() > 1 {
+                            path.line data-series=(s.key) d=(path_d(pts.iter().map(|(_, p)| (sx.map(p.0), sy.map(p.1))))) {}
+                        }
+                        @if s.mark != Mark::Guide {
+                            @for (j, p) in &pts {
+                                circle.pt cx=(c(sx.map(p.0))) cy=(c(sy.map(p.1))) r=(if s.mark == Mark::Front { "5.5" } else { "3" })
+                                    data-series=(s.key) data-x=(p.0) data-y=(p.1) {
+                                    title {
+                                        @if let Some(l) = s.labels.get(*j) { (l) }
+                                        @else { (s.name) ": " ((chart.x.fmt)(p.0)) ", " ((chart.y.fmt)(p.1)) }
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+                // Legend.
+                @for (i, s) in chart.series.iter().enumerate() {
+                    @let lx = x0 + (i % cols) as f64 * legend_col;
+                    @let ly = y0 + axis_h + 8.0 + (i / cols) as f64 * 18.0;
+                    @let (short, _) = truncate(&s.name, 26);
+                    g class=(series_class(i, s.mark)) {
+                        title { (s.name) }
+                        line.legend-swatch x1=(c(lx)) x2=(c(lx + 18.0)) y1=(c(ly)) y2=(c(ly)) {}
+                        text.legend x=(c(lx + 24.0)) y=(c(ly + 4.0)) { (short) }
+                    }
+                }
+            }
+            @if let Some(caption) = &chart.caption {
+                figcaption { (caption) }
+            }
+        }
+    }
+}
+
+fn series_class(i: usize, mark: Mark) -> String {
+    match mark {
+        Mark::Guide => "series guide".to_owned(),
+        Mark::Front => "series front".to_owned(),
+        Mark::Points => format!("series points s{}", i % PALETTE),
+        Mark::Line => format!("series s{}", i % PALETTE),
+    }
+}
+
+fn path_d(points: impl Iterator<Item = (f64, f64)>) -> String {
+    let mut d = String::new();
+    for (i, (x, y)) in points.enumerate() {
+        d.push(if i == 0 { 'M' } else { 'L' });
+        d.push_str(&c(x));
+        d.push(' ');
+        d.push_str(&c(y));
+    }
+    d
+}
+
+/// Indices of the points on the lower-left Pareto front (no other point is both cheaper and
+/// better): sorted by cost, each kept point has a strictly lower error than every cheaper one.
+/// Points are `(cost, error)`.
+pub fn pareto_front(points: &[(f64, f64)]) -> Vec<usize> {
+    let mut idx: Vec<usize> = (0..points.len())
+        .filter(|&i| points[i].0.is_finite() && points[i].1.is_finite())
+        .collect();
+    idx.sort_by(|&a, &b| {
+        points[a]
+            .0
+            .total_cmp(&points[b].0)
+            .then(points[a].1.total_cmp(&points[b].1))
+    });
+    let mut best = f64::INFINITY;
+    let mut front = Vec::new();
+    for i in idx {
+        if points[i].1 < best {
+            best = points[i].1;
+            front.push(i);
+        }
+    }
+    front
+}
+
+/// Quantile by linear interpolation between order statistics (the "type 7" definition used by
+/// R and numpy). `sorted` must be sorted ascending.
+pub fn quantile(sorted: &[f64], q: f64) -> Option<f64> {
+    if sorted.is_empty() {
+        return None;
+    }
+    let h = (sorted.len() - 1) as f64 * q.clamp(0.0, 1.0);
+    let lo = h.floor() as usize;
+    let hi = h.ceil() as usize;
+    Some(sorted[lo] + (h - lo as f64) * (sorted[hi] - sorted[lo]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nice_steps_are_one_two_five() {
+        assert_eq!(nice_step(0.7), 1.0);
+        assert_eq!(nice_step(1.3), 2.0);
+        assert_eq!(nice_step(3.0), 5.0);
+        assert_eq!(nice_step(7.0), 10.0);
+        assert_eq!(nice_step(450.0), 500.0);
+        assert!((nice_step(0.013) - 0.02).abs() < 1e-12);
+        assert_eq!(nice_step(-1.0), 1.0);
+    }
+
+    #[test]
+    fn linear_ticks_cover_the_range_with_nice_steps() {
+        assert_eq!(
+            linear_ticks(0.0, 97.0, 5),
+            vec![0.0, 20.0, 40.0, 60.0, 80.0, 100.0]
+        );
+        assert_eq!(
+            linear_ticks(0.0, 2800.0, 5),
+            vec![0.0, 500.0, 1000.0, 1500.0, 2000.0, 2500.0, 3000.0]
+        );
+        let t = linear_ticks(0.1, 0.7, 5);
+        assert_eq!(t, vec![0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7]);
+        // One value: the axis is widened around it instead of collapsing.
+        let t = linear_ticks(5.0, 5.0, 5);
+        assert!(t[0] < 5.0 && *t.last().unwrap() > 5.0, "{t:?}");
+        // All zero.
+        assert_eq!(linear_ticks(0.0, 0.0, 5).last(), Some(&1.0));
+    }
+
+    #[test]
+    fn log_ticks_are_decades_and_dense_when_the_range_is_short() {
+        assert_eq!(
+            log_ticks(0.003, 0.2),
+            vec![0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0]
+        );
+        assert_eq!(
+            log_ticks(0.5, 3000.0),
+            vec![0.1, 1.0, 10.0, 100.0, 1000.0, 10000.0]
+        );
+        // Exactly a power of ten still gets a decade above it.
+        assert_eq!(log_ticks(10.0, 10.0), vec![10.0, 20.0, 50.0, 100.0]);
+        // Non-positive input falls back to one decade.
+        assert_eq!(log_ticks(0.0, -1.0)[0], 1.0);
+    }
+
+    #[test]
+    fn scales_map_linearly_and_logarithmically() {
+        let s = Scale {
+            min: 0.0,
+            max: 100.0,
+            log: false,
+            px0: 10.0,
+            px1: 110.0,
+        };
+        assert_eq!(s.map(0.0), 10.0);
+        assert_eq!(s.map(50.0), 60.0);
+        assert_eq!(s.map(100.0), 110.0);
+        let s = Scale {
+            min: 0.01,
+            max: 1.0,
+            log: true,
+            px0: 300.0,
+            px1: 0.0,
+        };
+        assert!((s.map(0.01) - 300.0).abs() < 1e-9);
+        assert!((s.map(0.1) - 150.0).abs() < 1e-9);
+        assert!((s.map(1.0) - 0.0).abs() < 1e-9);
+        // Zero on a log axis goes far below the axis rather than producing NaN.
+        assert!(s.map(0.0).is_finite());
+        let flat = Scale {
+            min: 1.0,
+            max: 1.0,
+            log: false,
+            px0: 5.0,
+            px1: 9.0,
+        };
+        assert_eq!(flat.map(1.0), 5.0);
+    }
+
+    #[test]
+    fn numbers_have_three_significant_digits() {
+        assert_eq!(fmt_sig(2800.0), "2800");
+        assert_eq!(fmt_sig(1234.56), "1235");
+        assert_eq!(fmt_sig(80.44), "80.4");
+        assert_eq!(fmt_sig(7.123), "7.12");
+        assert_eq!(fmt_sig(0.8123), "0.812");
+        assert_eq!(fmt_sig(0.0), "0");
+        assert_eq!(fmt_sig(f64::NAN), "–");
+        assert_eq!(fmt_tick(0.001), "0.001");
+        assert_eq!(fmt_tick(1000.0), "1000");
+        assert_eq!(fmt_tick(2.5), "2.5");
+        assert_eq!(fmt_tick(1e-6), "1e-6");
+        assert_eq!(fmt_percent(0.05), "5%");
+        assert_eq!(fps_note(2000.0), "2000 FPS · 0.500 ms");
+    }
+
+    #[test]
+    fn truncation_keeps_short_labels_and_cuts_long_ones() {
+        assert_eq!(truncate("GTX 480", 10), ("GTX 480".to_owned(), false));
+        let (s, cut) = truncate("AMD Radeon RX 6800 XT (radeonsi, navi21)", 12);
+        assert!(cut);
+        assert_eq!(s.chars().count(), 12);
+        assert!(s.ends_with('…'));
+        // Multi-byte characters are counted as characters, never split.
+        assert_eq!(truncate("ěščřžýáíé", 4).0, "ěšč…");
+    }
+
+    #[test]
+    fn pareto_front_keeps_only_undominated_points() {
+        let pts = [
+            (1.0, 0.5),
+            (2.0, 0.3),
+            (2.5, 0.4),
+            (3.0, 0.1),
+            (4.0, 0.1),
+            (0.5, 0.9),
+        ];
+        assert_eq!(pareto_front(&pts), vec![5, 0, 1, 3]);
+        assert!(pareto_front(&[]).is_empty());
+        assert_eq!(pareto_front(&[(1.0, f64::NAN), (2.0, 1.0)]), vec![1]);
+    }
+
+    #[test]
+    fn quantiles_interpolate() {
+        let v = [1.0, 2.0, 3.0, 4.0];
+        assert_eq!(quantile(&v, 0.5), Some(2.5));
+        assert_eq!(quantile(&v, 0.25), Some(1.75));
+        assert_eq!(quantile(&v, 1.0), Some(4.0));
+        assert_eq!(quantile(&[], 0.5), None);
+    }
+
+    fn bars(n: usize) -> BarChart {
+        BarChart {
+            id: "c".into(),
+            title: "Scene 1".into(),
+            axis_label: "FPS".into(),
+            bars: (0..n)
+                .map(|i| {
+                    let mut b = Bar::fps(
+                        &format!("GPU number {i} with a rather long marketing name"),
+                        &format!("gpu-{i}"),
+                        None,
+                        100.0 + i as f64,
+                    );
+                    b.low = Some(90.0 + i as f64);
+                    b.high = Some(110.0 + i as f64);
+                    b
+                })
+                .collect(),
+            caption: None,
+        }
+    }
+
+    #[test]
+    fn bar_chart_has_one_bar_per_entry_and_grows_with_them() {
+        let one = bar_chart(&bars(1)).into_string();
+        let many = bar_chart(&bars(200)).into_string();
+        assert_eq!(one.matches("class=\"bar\"").count(), 1);
+        assert_eq!(many.matches("class=\"bar\"").count(), 200);
+        assert_eq!(many.matches("data-gpu=\"gpu-199\"").count(), 1);
+        let height = |s: &str| -> f64 {
+            let i = s.find("height=\"").unwrap() + 8;
+            s[i..].split('"').next().unwrap().parse().unwrap()
+        };
+        let (h1, h200) = (height(&one), height(&many));
+        assert!(h200 > h1 + 199.0 * 17.0, "{h1} {h200}");
+        // Labels are cut, full names stay in the tooltip.
+        assert!(many.contains("GPU number 7 with a rather long marketing name: 107 FPS"));
+        assert!(many.contains("GPU number 7 with a rather lo…"));
+        // Error bars are drawn.
+        assert_eq!(many.matches("class=\"errbar\"").count(), 200);
+    }
+
+    #[test]
+    fn bar_lengths_are_proportional_to_values() {
+        let chart = BarChart {
+            id: "c".into(),
+            title: "t".into(),
+            axis_label: "FPS".into(),
+            bars: vec![
+                Bar::fps("a", "a", None, 50.0),
+                Bar::fps("b", "b", None, 100.0),
+            ],
+            caption: None,
+        };
+        let s = bar_chart(&chart).into_string();
+        let widths: Vec<f64> = s
+            .match_indices("class=\"bar\"")
+            .map(|(i, _)| {
+                let rest = &s[i..];
+                let j = rest.find("width=\"").unwrap() + 7;
+                rest[j..].split('"').next().unwrap().parse().unwrap()
+            })
+            .collect();
+        assert_eq!(widths.len(), 2);
+        assert!((widths[1] / widths[0] - 2.0).abs() < 0.01, "{widths:?}");
+    }
+
+    #[test]
+    fn empty_bar_chart_says_so() {
+        let s = bar_chart(&bars(0)).into_string();
+        assert!(s.contains("no results"));
+        assert!(!s.contains("class=\"bar\""));
+    }
+
+    #[test]
+    fn xy_chart_draws_log_log_lines_and_drops_non_positive_points() {
+        let mut a = Series::new("GPU A", "a", Mark::Line);
+        a.points = vec![(0.25, 0.1), (1.0, 0.05), (4.0, 0.025), (8.0, 0.0)];
+        let mut g = Series::new("1/√t", "guide", Mark::Guide);
+        g.points = vec![(0.25, 0.1), (8.0, 0.1 * (0.25f64 / 8.0).sqrt())];
+        let chart = XyChart {
+            id: "e".into(),
+            title: "error".into(),
+            x: Axis::log("run time (s)"),
+            y: Axis {
+                fmt: fmt_percent,
+                ..Axis::log("relative 95% error")
+            },
+            series: vec![a, g],
+            caption: None,
+        };
+        let s = xy_chart(&chart).into_string();
+        // The zero point cannot be drawn on a log axis.
+        assert_eq!(s.matches("class=\"pt\"").count(), 3);
+        assert_eq!(s.matches("class=\"line\"").count(), 2);
+        assert!(s.contains(">10%<"));
+        assert!(s.contains("series guide"));
+        assert!(!s.contains("NaN"));
+        assert!(!s.contains("inf"));
+    }
+}

@@ -1,0 +1,204 @@
+//! The page shell shared by every page, and small pieces several pages use (suite selector,
+//! export links, the scenes' descriptions).
+
+use super::charts::fmt_sig;
+use super::params::Params;
+use crate::db::pages::Suite;
+use maud::{html, Markup, DOCTYPE};
+
+/// Which navigation entry is highlighted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Nav {
+    Results,
+    Scene(u8),
+    Compare,
+    Reference,
+    None,
+}
+
+/// A whole HTML page. CSS and JS come from `/static/` (the CSP allows nothing inline).
+pub fn page(title: &str, nav: Nav, content: Markup) -> Markup {
+    html! {
+        (DOCTYPE)
+        html lang="en" {
+            head {
+                meta charset="utf-8";
+                meta name="viewport" content="width=device-width, initial-scale=1";
+                title { (title) " · glperf" }
+                link rel="stylesheet" href="/static/app.css";
+                link rel="icon" href="/static/favicon.svg" type="image/svg+xml";
+                script src="/static/app.js" defer {}
+            }
+            body {
+                header.site {
+                    a.brand href="/" { "glperf" }
+                    nav {
+                        a href="/" aria-current=[(nav == Nav::Results).then_some("page")] { "All results" }
+                        @for n in 1..=5u8 {
+                            a href={ "/scenes/" (n) } aria-current=[(nav == Nav::Scene(n)).then_some("page")] { "Scene " (n) }
+                        }
+                        a href="/compare" aria-current=[(nav == Nav::Compare).then_some("page")] { "Compare" }
+                        a href="/reference/thesis-2012" aria-current=[(nav == Nav::Reference).then_some("page")] { "Thesis 2012" }
+                        a href="/api/openapi.json" { "API" }
+                    }
+                }
+                main { (content) }
+                footer.site {
+                    "glperf — OpenGL parallax-mapping benchmark results. "
+                    "Submit your own: " code { "glperf-agent --server http://HOST:PORT" }
+                }
+            }
+        }
+    }
+}
+
+/// The suite version to show: the one asked for if it exists, else the newest of `suites`.
+pub fn pick_suite<'a>(suites: &'a [Suite], asked: Option<&str>) -> Option<&'a Suite> {
+    asked
+        .and_then(|a| suites.iter().find(|s| s.suite_version == a))
+        .or_else(|| suites.first())
+}
+
+/// Short form of a suite hash for labels.
+pub fn short_suite(v: &str) -> &str {
+    match v.char_indices().nth(12) {
+        Some((i, _)) => &v[..i],
+        None => v,
+    }
+}
+
+/// A `<select name="suite">` listing suites newest first, `current` selected. Only one suite is
+/// ever compared at a time: runs of different shader code do not compare.
+pub fn suite_select(suites: &[Suite], current: &str) -> Markup {
+    html! {
+        label {
+            "Suite version "
+            select name="suite" {
+                @for (i, s) in suites.iter().enumerate() {
+                    option value=(s.suite_version) selected[s.suite_version == current] {
+                        (short_suite(&s.suite_version))
+                        " (" (s.runs) " runs, last " (day(&s.last_seen)) ")"
+                        @if i == 0 { " — newest" }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Links to the CSV and JSON export of the page's table (same parameters).
+pub fn export_links(path: &str, params: &Params) -> Markup {
+    html! {
+        p.exports {
+            "Download this table: "
+            a href={ (path) (params.with("format", Some("csv"))) } download { "CSV" }
+            " · "
+            a href={ (path) (params.with("format", Some("json"))) } { "JSON" }
+        }
+    }
+}
+
+/// `2026-12-14` from an RFC 3339 timestamp.
+pub fn day(ts: &str) -> &str {
+    ts.get(..10).unwrap_or(ts)
+}
+
+/// `2026-12-14 18:36` from an RFC 3339 timestamp.
+pub fn minute(ts: &str) -> String {
+    match (ts.get(..10), ts.get(11..16)) {
+        (Some(d), Some(t)) => format!("{d} {t}"),
+        _ => ts.to_owned(),
+    }
+}
+
+/// A number cell: three significant digits, or a dash.
+pub fn num(v: Option<f64>) -> String {
+    v.map(fmt_sig).unwrap_or_else(|| "–".to_owned())
+}
+
+/// What one scene uses: its row of the SPEC's scene table (thesis §5.1).
+#[derive(Debug, Clone, Copy)]
+pub struct SceneInfo {
+    pub n: u8,
+    pub lights: u8,
+    pub specular: &'static str,
+    pub bump: &'static str,
+    pub parallax: &'static str,
+    pub shadows: &'static str,
+    pub geometry: &'static str,
+}
+
+pub const SCENES: [SceneInfo; 5] = [
+    SceneInfo {
+        n: 1,
+        lights: 8,
+        specular: "yes (Blinn-Phong)",
+        bump: "yes",
+        parallax: "parallax occlusion mapping",
+        shadows: "ray-marched toward each light",
+        geometry: "objects of 22,086 polygons in all",
+    },
+    SceneInfo {
+        n: 2,
+        lights: 8,
+        specular: "no",
+        bump: "yes",
+        parallax: "simple parallax (offset limiting)",
+        shadows: "none",
+        geometry: "—",
+    },
+    SceneInfo {
+        n: 3,
+        lights: 8,
+        specular: "no",
+        bump: "yes",
+        parallax: "steep parallax (30 layers)",
+        shadows: "none",
+        geometry: "—",
+    },
+    SceneInfo {
+        n: 4,
+        lights: 8,
+        specular: "no",
+        bump: "yes",
+        parallax: "parallax occlusion mapping",
+        shadows: "none",
+        geometry: "—",
+    },
+    SceneInfo {
+        n: 5,
+        lights: 8,
+        specular: "no",
+        bump: "yes",
+        parallax: "parallax occlusion mapping",
+        shadows: "height-map approximation (soft)",
+        geometry: "—",
+    },
+];
+
+/// One line saying what a scene is, for chart titles.
+pub fn scene_title(n: u8) -> String {
+    match SCENES.get(usize::from(n).wrapping_sub(1)) {
+        Some(s) if s.shadows != "none" => {
+            format!("Scene {n}: {}, shadows {}", s.parallax, s.shadows)
+        }
+        Some(s) => format!("Scene {n}: {}", s.parallax),
+        None => format!("Scene {n}"),
+    }
+}
+
+/// The empty state: how to get the first results onto this server.
+pub fn how_to_submit() -> Markup {
+    html! {
+        section.empty-state {
+            h2 { "No results yet" }
+            p { "Run the benchmark agent on any machine with OpenGL and point it at this server:" }
+            pre { code { "glperf-agent --server http://HOST:PORT" } }
+            p {
+                "Replace " code { "HOST:PORT" } " with the address this server listens on "
+                "(default " code { "127.0.0.1:8080" } "). The agent renders the five scenes "
+                "headless, measures them and submits the run; it appears here at once."
+            }
+        }
+    }
+}

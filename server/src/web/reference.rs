@@ -1,0 +1,227 @@
+//! `/reference/thesis-2012`: the thesis's own results (its chapter 6), reproduced as its table
+//! and five charts. These numbers were read off an on-screen FPS counter by the original
+//! application in 2012: FPS only, no averaging, no error. They are embedded data, never read
+//! from the database, so they can never be mixed with live results.
+
+use super::charts::{bar_chart, Bar, BarChart};
+use super::layout::{self, Nav};
+use super::params::{Format, Params};
+use super::table::{parse_csv, Cell, Table};
+use super::Result;
+use axum::extract::RawQuery;
+use axum::response::{IntoResponse, Response};
+use maud::{html, Markup};
+
+/// The thesis's results, as transcribed into `shared/reference/thesis-results-2012.csv`.
+pub const CSV: &str = include_str!("../../data/thesis-results-2012.csv");
+
+/// One GPU of the thesis's table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ThesisGpu {
+    pub gpu: String,
+    pub gpu_clock_mhz: Option<f64>,
+    pub shader_clock_mhz: Option<f64>,
+    pub pipelines: Option<f64>,
+    pub directx: String,
+    pub opengl: String,
+    pub released: String,
+    /// FPS of scenes 1–5; `None` where the thesis printed no value.
+    pub fps: [Option<f64>; 5],
+    pub note: String,
+}
+
+/// Parses the embedded CSV (header names, not positions, pick the columns).
+pub fn thesis_rows() -> Vec<ThesisGpu> {
+    let rows = parse_csv(CSV);
+    let Some((header, data)) = rows.split_first() else {
+        return Vec::new();
+    };
+    let col = |name: &str| header.iter().position(|h| h == name);
+    let get = |row: &[String], name: &str| -> String {
+        col(name)
+            .and_then(|i| row.get(i))
+            .cloned()
+            .unwrap_or_default()
+    };
+    let num = |row: &[String], name: &str| get(row, name).trim().parse::<f64>().ok();
+    data.iter()
+        .filter(|r| r.iter().any(|f| !f.is_empty()))
+        .map(|r| ThesisGpu {
+            gpu: get(r, "gpu"),
+            gpu_clock_mhz: num(r, "gpu_clock_mhz"),
+            shader_clock_mhz: num(r, "shader_clock_mhz"),
+            pipelines: num(r, "pipelines"),
+            directx: get(r, "directx"),
+            opengl: get(r, "opengl"),
+            released: get(r, "released"),
+            fps: [1, 2, 3, 4, 5].map(|n| num(r, &format!("scene{n}_fps"))),
+            note: get(r, "note"),
+        })
+        .collect()
+}
+
+fn export(rows: &[ThesisGpu]) -> Table {
+    let mut t = Table::new(
+        "thesis-results-2012",
+        &[
+            "gpu",
+            "gpu_clock_mhz",
+            "shader_clock_mhz",
+            "pipelines",
+            "directx",
+            "opengl",
+            "released",
+            "scene1_fps",
+            "scene2_fps",
+            "scene3_fps",
+            "scene4_fps",
+            "scene5_fps",
+            "note",
+        ],
+    );
+    for r in rows {
+        let mut row: Vec<Cell> = vec![
+            r.gpu.as_str().into(),
+            r.gpu_clock_mhz.into(),
+            r.shader_clock_mhz.into(),
+            r.pipelines.into(),
+            r.directx.as_str().into(),
+            r.opengl.as_str().into(),
+            r.released.as_str().into(),
+        ];
+        row.extend(r.fps.iter().map(|v| Cell::Num(*v)));
+        row.push(r.note.as_str().into());
+        t.rows.push(row);
+    }
+    t
+}
+
+fn slug(name: &str) -> String {
+    name.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() {
+                c.to_ascii_lowercase()
+            } else {
+                '-'
+            }
+        })
+        .collect::<String>()
+        .split('-')
+        .filter(|s| !s.is_empty())
+        .collect::<Vec<_>>()
+        .join("-")
+}
+
+fn opt(v: Option<f64>) -> Markup {
+    html! { @if let Some(v) = v { (v) } @else { "–" } }
+}
+
+/// The thesis's chart of scene `i` (0-based), fastest first.
+fn thesis_chart(rows: &[ThesisGpu], i: usize) -> Markup {
+    let n = i + 1;
+    let mut with: Vec<&ThesisGpu> = rows.iter().filter(|r| r.fps[i].is_some()).collect();
+    with.sort_by(|a, b| b.fps[i].unwrap_or(0.0).total_cmp(&a.fps[i].unwrap_or(0.0)));
+    bar_chart(&BarChart {
+        id: format!("chart-thesis-{n}"),
+        title: format!(
+            "2012 thesis, scene {n}: FPS (measured in 2012 by the original application)"
+        ),
+        axis_label: "frames per second (FPS) — 2012 measurement".to_owned(),
+        bars: with
+            .iter()
+            .map(|r| Bar::fps(&r.gpu, &slug(&r.gpu), None, r.fps[i].unwrap_or(0.0)))
+            .collect(),
+        caption: Some(format!(
+            "Results of scene {n} in FPS, as printed in the thesis (2012)."
+        )),
+    })
+}
+
+pub async fn page(RawQuery(q): RawQuery) -> Result<Response> {
+    let params = Params::parse(q.as_deref());
+    let rows = thesis_rows();
+    if params.format() != Format::Html {
+        return Ok(export(&rows).response(params.format()));
+    }
+    let charts: Vec<Markup> = (0..5).map(|i| thesis_chart(&rows, i)).collect();
+    let body = html! {
+        h1 { "Thesis results, 2012" }
+        div.banner.reference role="note" {
+            strong { "Measured in 2012 by the original application, FPS only." }
+            " These are the numbers printed in chapter 6 of "
+            em { "Měření výkonnosti OpenGL" } " (Rehorčík, Brno University of Technology, 2012), "
+            "read off the application's on-screen FPS counter at 700×700. The application stored "
+            "nothing and averaged nothing, so the thesis itself calls the high values indicative: "
+            "they fluctuated by hundreds of FPS. There is no error estimate, and these numbers are "
+            "never mixed with the live results on the other pages."
+        }
+        (layout::export_links("/reference/thesis-2012", &params))
+        div.table-wrap { table.results.thesis {
+            thead { tr {
+                th { "GPU" } th.num { "GPU clock (MHz)" } th.num { "shader clock (MHz)" }
+                th.num { "pipelines" } th { "DirectX" } th { "OpenGL" } th { "released" }
+                @for n in 1..=5 { th.num { "scene " (n) " (FPS)" } }
+            } }
+            tbody {
+                @for r in &rows {
+                    tr {
+                        td {
+                            (r.gpu)
+                            @if !r.note.is_empty() { br; span.note { (r.note) } }
+                        }
+                        td.num { (opt(r.gpu_clock_mhz)) }
+                        td.num { (opt(r.shader_clock_mhz)) }
+                        td.num { (opt(r.pipelines)) }
+                        td { (r.directx) }
+                        td { (r.opengl) }
+                        td { (r.released) }
+                        @for v in &r.fps { td.num { (opt(*v)) } }
+                    }
+                }
+            }
+        } }
+        h2 { "The thesis's five charts" }
+        p.note { "Redrawn from the table above, fastest first. Measured in 2012, FPS only, no error bars." }
+        @for chart in &charts { (chart) }
+        p { a href="/" { "Live results of this server →" } }
+    };
+    Ok(layout::page("Thesis results, 2012", Nav::Reference, body).into_response())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn embedded_csv_has_the_thesis_numbers() {
+        let rows = thesis_rows();
+        assert_eq!(rows.len(), 13);
+        let gtx480 = rows.iter().find(|r| r.gpu == "Geforce GTX 480").unwrap();
+        assert_eq!(
+            gtx480.fps,
+            [
+                Some(25.0),
+                Some(2800.0),
+                Some(1900.0),
+                Some(1800.0),
+                Some(280.0)
+            ]
+        );
+        assert_eq!(gtx480.shader_clock_mhz, Some(1401.0));
+        let broken = rows
+            .iter()
+            .find(|r| r.gpu == "Geforce 8600M GT malfunctioning")
+            .unwrap();
+        assert_eq!(broken.fps, [None; 5]);
+        assert!(broken.note.contains("475/950"));
+    }
+
+    #[test]
+    fn slugs_are_url_safe() {
+        assert_eq!(slug("Geforce GTX 480"), "geforce-gtx-480");
+        assert_eq!(
+            slug("(unattributed second set) x"),
+            "unattributed-second-set-x"
+        );
+    }
+}

@@ -1,0 +1,193 @@
+//! `/runs/{id}`: everything one run reported, and its error-against-time chart.
+
+use super::charts::fmt_sig;
+use super::gpu::{check_section, quality_section};
+use super::layout::{self, minute, num, Nav};
+use super::params::{Format, Params};
+use super::scene::error_chart;
+use super::table::Table;
+use super::{Result, WebError};
+use crate::db::pages::{self, StoredRun};
+use crate::AppState;
+use axum::extract::{Path, RawQuery, State};
+use axum::response::{IntoResponse, Response};
+use glperf_shared::SceneStatus;
+use maud::html;
+
+fn export(s: &StoredRun) -> Table {
+    let mut t = Table::new(
+        format!("glperf-run-{}", s.run.id),
+        &[
+            "run_id",
+            "gpu",
+            "suite_version",
+            "scene",
+            "status",
+            "fps",
+            "frames",
+            "measured_s",
+            "median_ms",
+            "p1_ms",
+            "p99_ms",
+            "mean_ms",
+            "ci95_ms",
+            "rel_ci95",
+            "effective_samples",
+            "fps_1pct_low",
+            "compile_ms",
+            "timing_source",
+            "image_sha256",
+            "error",
+        ],
+    );
+    for sc in &s.run.scenes {
+        let f = sc.frame_ms.as_ref();
+        t.rows.push(vec![
+            s.run.id.to_string().into(),
+            s.gpu.name.as_str().into(),
+            s.run.suite_version.as_str().into(),
+            i64::from(sc.scene).into(),
+            sc.status.as_str().into(),
+            sc.fps.into(),
+            i64::try_from(sc.frames).unwrap_or(i64::MAX).into(),
+            sc.measured_s.into(),
+            f.map(|f| f.median).into(),
+            f.map(|f| f.p1).into(),
+            f.map(|f| f.p99).into(),
+            f.map(|f| f.mean).into(),
+            sc.ci95_ms.into(),
+            sc.rel_ci95.into(),
+            sc.effective_samples.into(),
+            sc.fps_1pct_low.into(),
+            sc.compile_ms.into(),
+            sc.timing_source.as_str().into(),
+            sc.image
+                .as_ref()
+                .map(|i| i.sha256.clone())
+                .unwrap_or_default()
+                .into(),
+            sc.error.clone().unwrap_or_default().into(),
+        ]);
+    }
+    t
+}
+
+pub async fn page(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    RawQuery(q): RawQuery,
+) -> Result<Response> {
+    let params = Params::parse(q.as_deref());
+    let stored = pages::run_by_id(&state.db, &id)
+        .await?
+        .ok_or_else(|| WebError::NotFound(format!("No run has the id “{id}”.")))?;
+    if params.format() != Format::Html {
+        return Ok(export(&stored).response(params.format()));
+    }
+    let run = &stored.run;
+    let m = &run.machine;
+    let st = &run.settings;
+    let lines = run
+        .scenes
+        .iter()
+        .filter(|s| s.status == SceneStatus::Ok)
+        .map(|s| {
+            (
+                format!("scene {}", s.scene),
+                s.scene.to_string(),
+                s.error_vs_time.clone(),
+            )
+        })
+        .collect();
+    let body = html! {
+        h1 { "Run " code { (run.id) } }
+        p.lede {
+            "On " a href={ "/gpus/" (stored.gpu.slug) } { (stored.gpu.name) }
+            ", started " (minute(&run.started_at.to_rfc3339()))
+            ", received " (minute(&stored.received_at))
+            ", agent " (run.agent_version)
+            ", suite " code { (layout::short_suite(&run.suite_version)) }
+        }
+        div.two-col {
+            section {
+                h2 { "Machine" }
+                table.kv { tbody {
+                    tr { th { "GL_VENDOR" } td { (m.gl_vendor) } }
+                    tr { th { "GL_RENDERER" } td { code { (m.gl_renderer) } } }
+                    tr { th { "GL_VERSION" } td { code { (m.gl_version) } } }
+                    tr { th { "driver" } td { (stored.driver_version.as_deref().unwrap_or("–")) } }
+                    tr { th { "GLSL" } td { (m.glsl_version) } }
+                    tr { th { "context" } td { (m.context) } }
+                    tr { th { "OS" } td { (m.os) } }
+                    tr { th { "kernel" } td { (m.kernel) } }
+                    tr { th { "CPU" } td { (m.cpu) " (" (m.cpu_cores) " cores)" } }
+                    tr { th { "memory" } td { (m.memory_mb) " MB" } }
+                } }
+            }
+            section {
+                h2 { "Settings" }
+                table.kv { tbody {
+                    tr { th { "render size" } td { (st.width) "×" (st.height) } }
+                    tr { th { "target relative error" } td { (fmt_sig(st.target_rel_error * 100.0)) "%" } }
+                    tr { th { "minimum time" } td { (fmt_sig(st.min_time_s)) " s" } }
+                    tr { th { "maximum time" } td { (fmt_sig(st.max_time_s)) " s" } }
+                    tr { th { "suite version" } td { code { (run.suite_version) } } }
+                } }
+            }
+        }
+        h2 { "Scenes" }
+        (layout::export_links(&format!("/runs/{}", run.id), &params))
+        div.table-wrap { table.results.run-scenes {
+            thead { tr {
+                th { "scene" } th { "status" } th.num { "FPS" } th.num { "median ms" }
+                th.num { "p1 ms" } th.num { "p99 ms" } th.num { "95% CI (ms)" } th.num { "rel. CI" }
+                th.num { "frames" } th.num { "measured s" } th.num { "eff. samples" }
+                th.num { "1% low FPS" } th.num { "compile ms" } th { "timing" } th { "image" }
+            } }
+            tbody {
+                @for s in &run.scenes {
+                    @let f = s.frame_ms.as_ref();
+                    tr data-scene=(s.scene) {
+                        td { a href={ "/scenes/" (s.scene) } { (s.scene) } }
+                        td { @if s.status == SceneStatus::Ok { "ok" } @else { strong.fail { (s.status.as_str().replace('_', " ")) } } }
+                        td.num { @if s.status == SceneStatus::Ok { strong { (fmt_sig(s.fps)) } } @else { "–" } }
+                        td.num { (num(f.map(|f| f.median))) }
+                        td.num { (num(f.map(|f| f.p1))) }
+                        td.num { (num(f.map(|f| f.p99))) }
+                        td.num { "±" (fmt_sig(s.ci95_ms)) }
+                        td.num { (fmt_sig(s.rel_ci95 * 100.0)) "%" }
+                        td.num { (s.frames) }
+                        td.num { (fmt_sig(s.measured_s)) }
+                        td.num { (fmt_sig(s.effective_samples)) }
+                        td.num { (fmt_sig(s.fps_1pct_low)) }
+                        td.num { (fmt_sig(s.compile_ms)) }
+                        td { (s.timing_source.as_str().replace('_', " ")) }
+                        td {
+                            @if let Some(img) = &s.image {
+                                code title=(img.sha256) { (img.sha256.get(..12).unwrap_or(&img.sha256)) }
+                                @if img.nonfinite_pixels > 0 { " " span.fail { (img.nonfinite_pixels) " non-finite px" } }
+                            } @else { "–" }
+                        }
+                    }
+                }
+            }
+        } }
+        @for s in run.scenes.iter().filter(|s| s.error.is_some()) {
+            details.failure open {
+                summary { "Scene " (s.scene) ": " (s.status.as_str().replace('_', " ")) }
+                pre.log { (s.error.as_deref().unwrap_or("")) }
+            }
+        }
+        h2 { "Error against run time" }
+        (error_chart("chart-error", "Relative 95% error against run time, per scene".to_owned(), lines))
+        @if run.check.is_some() {
+            h2 { "Stability on extreme cases" }
+            (check_section(Some(&stored)))
+        }
+        @if run.quality.is_some() {
+            h2 { "Image error against cost" }
+            (quality_section(&stored.gpu, Some(&stored)))
+        }
+    };
+    Ok(layout::page(&format!("Run {}", run.id), Nav::None, body).into_response())
+}
