@@ -1,1 +1,251 @@
-//! Placeholder.
+//! The five scenes: what each one declares it needs ([`REGISTRY`]), its geometry, its lights and
+//! camera as functions of the frame index, the program source it is compiled from, and the
+//! renderer that draws it.
+//!
+//! A scene is a [`SceneDesc`]: its [`Features`] decide the `#define FEAT_*` lines its program is
+//! compiled with ([`shader`]) and the [`SceneRenderer`] creates, uploads and binds only the
+//! textures and buffers those features need ("leave out what a scene does not need", thesis
+//! §5.1). `agent/tests/leave_out.rs` checks the programs and the draws against the declarations.
+
+pub mod geometry;
+pub mod params;
+pub mod renderer;
+pub mod shader;
+
+use sha2::{Digest, Sha256};
+
+pub use renderer::{Overrides, SceneError, SceneRenderer, TargetFormat};
+
+/// Parallax technique of a scene (`FEAT_PARALLAX` 0, 1, 2, 3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Parallax {
+    None,
+    /// Welsh 2004, offset limiting, scale 0.04 bias 0.02.
+    Simple,
+    /// McGuire 2005, linear search through `layers` layers.
+    Steep,
+    /// Tatarchuk 2006, the steep search plus a linear interpolation of the last two layers.
+    Occlusion,
+}
+
+/// Self-shadowing technique of a scene (`FEAT_SHADOW` 0, 1, 2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Shadow {
+    None,
+    /// March toward each light through `shadow_steps` steps, first step skipped; hard shadows.
+    RayMarch,
+    /// Seven height-map samples toward each light (Tatarchuk 2006); soft, approximate.
+    HeightMap,
+}
+
+/// What a scene's program computes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Features {
+    /// Blinn-Phong specular term (only scene 1).
+    pub specular: bool,
+    /// Normal from the normal map instead of the interpolated one.
+    pub bump: bool,
+    pub parallax: Parallax,
+    /// Layers of the steep/POM search (0 when the technique has none).
+    pub layers: u32,
+    pub shadow: Shadow,
+    /// Steps of the ray-marched shadow (0 when the technique has none).
+    pub shadow_steps: u32,
+    /// The extra objects of scene 1 ([`geometry::EXTRA_TRIANGLES`] triangles).
+    pub extra_geometry: bool,
+}
+
+/// The textures a scene can sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum TextureKind {
+    BaseColor,
+    Normal,
+    Height,
+}
+
+impl TextureKind {
+    /// Name of the sampler uniform in `shaders/`.
+    pub fn sampler(self) -> &'static str {
+        match self {
+            TextureKind::BaseColor => "u_base_color",
+            TextureKind::Normal => "u_normal_map",
+            TextureKind::Height => "u_height_map",
+        }
+    }
+}
+
+/// One scene as declared: everything the loader and the compiler need to know.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SceneDesc {
+    pub id: u8,
+    pub name: &'static str,
+    /// Short, for tables.
+    pub technique: &'static str,
+    pub features: Features,
+    /// Exactly the textures its program samples.
+    pub textures: &'static [TextureKind],
+}
+
+const ALL_TEXTURES: &[TextureKind] = &[
+    TextureKind::BaseColor,
+    TextureKind::Normal,
+    TextureKind::Height,
+];
+
+const BASE: Features = Features {
+    specular: false,
+    bump: true,
+    parallax: Parallax::None,
+    layers: 0,
+    shadow: Shadow::None,
+    shadow_steps: 0,
+    extra_geometry: false,
+};
+
+/// The five scenes of SPEC's table (thesis §5.1), in order.
+pub static REGISTRY: [SceneDesc; 5] = [
+    SceneDesc {
+        id: 1,
+        name: "POM + ray-marched shadows + specular + extra objects",
+        technique: "POM+shadow+objects",
+        features: Features {
+            specular: true,
+            parallax: Parallax::Occlusion,
+            layers: 30,
+            shadow: Shadow::RayMarch,
+            shadow_steps: 30,
+            extra_geometry: true,
+            ..BASE
+        },
+        textures: ALL_TEXTURES,
+    },
+    SceneDesc {
+        id: 2,
+        name: "simple parallax mapping (offset limiting)",
+        technique: "simple parallax",
+        features: Features {
+            parallax: Parallax::Simple,
+            ..BASE
+        },
+        textures: ALL_TEXTURES,
+    },
+    SceneDesc {
+        id: 3,
+        name: "steep parallax mapping (30 layers)",
+        technique: "steep parallax",
+        features: Features {
+            parallax: Parallax::Steep,
+            layers: 30,
+            ..BASE
+        },
+        textures: ALL_TEXTURES,
+    },
+    SceneDesc {
+        id: 4,
+        name: "parallax occlusion mapping (30 layers)",
+        technique: "POM",
+        features: Features {
+            parallax: Parallax::Occlusion,
+            layers: 30,
+            ..BASE
+        },
+        textures: ALL_TEXTURES,
+    },
+    SceneDesc {
+        id: 5,
+        name: "POM + height-map soft shadows",
+        technique: "POM+soft shadow",
+        features: Features {
+            parallax: Parallax::Occlusion,
+            layers: 30,
+            shadow: Shadow::HeightMap,
+            ..BASE
+        },
+        textures: ALL_TEXTURES,
+    },
+];
+
+/// The scene with this id (1..=5).
+pub fn scene(id: u8) -> Option<&'static SceneDesc> {
+    REGISTRY.iter().find(|s| s.id == id)
+}
+
+/// Hex SHA-256 (first 16 hex digits) of everything that decides the pixels: every shader source,
+/// the registry, the scene parameters and the embedded textures. Runs compare only within one
+/// suite version.
+pub fn suite_version() -> String {
+    let mut h = Sha256::new();
+    for (name, src) in shader::SOURCES {
+        h.update(name.as_bytes());
+        h.update(src.as_bytes());
+    }
+    h.update(format!("{REGISTRY:?}").as_bytes());
+    h.update(params::describe().as_bytes());
+    h.update(geometry::describe().as_bytes());
+    for png in [
+        crate::assets::BASE_COLOR_PNG,
+        crate::assets::NORMAL_PNG,
+        crate::assets::HEIGHT_PNG,
+    ] {
+        h.update((png.len() as u64).to_le_bytes());
+        h.update(png);
+    }
+    let digest = h.finalize();
+    hex::encode(&digest[..8])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn registry_matches_the_spec_table() {
+        let ids: Vec<u8> = REGISTRY.iter().map(|s| s.id).collect();
+        assert_eq!(ids, [1, 2, 3, 4, 5]);
+        let f: Vec<Features> = REGISTRY.iter().map(|s| s.features).collect();
+        assert!(f[0].specular && f.iter().skip(1).all(|f| !f.specular));
+        assert!(f.iter().all(|f| f.bump));
+        assert_eq!(
+            f.iter().map(|f| f.parallax).collect::<Vec<_>>(),
+            [
+                Parallax::Occlusion,
+                Parallax::Simple,
+                Parallax::Steep,
+                Parallax::Occlusion,
+                Parallax::Occlusion
+            ]
+        );
+        assert_eq!(
+            f.iter().map(|f| f.layers).collect::<Vec<_>>(),
+            [30, 0, 30, 30, 30]
+        );
+        assert_eq!(
+            f.iter().map(|f| f.shadow).collect::<Vec<_>>(),
+            [
+                Shadow::RayMarch,
+                Shadow::None,
+                Shadow::None,
+                Shadow::None,
+                Shadow::HeightMap
+            ]
+        );
+        assert_eq!(
+            f.iter().map(|f| f.shadow_steps).collect::<Vec<_>>(),
+            [30, 0, 0, 0, 0]
+        );
+        assert_eq!(
+            f.iter().map(|f| f.extra_geometry).collect::<Vec<_>>(),
+            [true, false, false, false, false]
+        );
+        assert!(scene(0).is_none() && scene(6).is_none());
+        assert_eq!(scene(3).map(|s| s.id), Some(3));
+    }
+
+    #[test]
+    fn suite_version_is_stable_hex() {
+        let v = suite_version();
+        assert_eq!(v.len(), 16);
+        assert!(v.chars().all(|c| c.is_ascii_hexdigit()));
+        assert_eq!(v, suite_version());
+    }
+}

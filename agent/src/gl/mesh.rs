@@ -1,0 +1,96 @@
+//! Indexed triangle meshes in a VAO with one interleaved VBO and an index buffer.
+
+use glow::HasContext;
+
+/// Vertex layout shared by every mesh and by `shaders/scene.vert`:
+/// location 0 position, 1 normal, 2 tangent (direction of increasing u), 3 uv.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Vertex {
+    pub pos: [f32; 3],
+    pub normal: [f32; 3],
+    pub tangent: [f32; 3],
+    pub uv: [f32; 2],
+}
+
+const FLOATS: usize = 11;
+
+/// A mesh on the GPU, deleted on drop.
+pub struct Mesh<'gl> {
+    gl: &'gl glow::Context,
+    vao: glow::VertexArray,
+    vbo: glow::Buffer,
+    ebo: glow::Buffer,
+    index_count: i32,
+}
+
+impl<'gl> Mesh<'gl> {
+    pub fn new(
+        gl: &'gl glow::Context,
+        vertices: &[Vertex],
+        indices: &[u32],
+    ) -> Result<Self, String> {
+        let mut bytes = Vec::with_capacity(vertices.len() * FLOATS * 4);
+        for v in vertices {
+            for f in v.pos.iter().chain(&v.normal).chain(&v.tangent).chain(&v.uv) {
+                bytes.extend_from_slice(&f.to_ne_bytes());
+            }
+        }
+        let index_bytes: Vec<u8> = indices.iter().flat_map(|i| i.to_ne_bytes()).collect();
+        let index_count = i32::try_from(indices.len()).map_err(|e| e.to_string())?;
+        // SAFETY: the buffers are created, filled with exactly the bytes built above and
+        // described by attribute pointers inside that size; all are deleted on drop.
+        unsafe {
+            let vao = gl.create_vertex_array()?;
+            let vbo = gl.create_buffer()?;
+            let ebo = gl.create_buffer()?;
+            gl.bind_vertex_array(Some(vao));
+            gl.bind_buffer(glow::ARRAY_BUFFER, Some(vbo));
+            gl.buffer_data_u8_slice(glow::ARRAY_BUFFER, &bytes, glow::STATIC_DRAW);
+            gl.bind_buffer(glow::ELEMENT_ARRAY_BUFFER, Some(ebo));
+            gl.buffer_data_u8_slice(glow::ELEMENT_ARRAY_BUFFER, &index_bytes, glow::STATIC_DRAW);
+            let stride = (FLOATS * 4) as i32;
+            let mut offset = 0;
+            for (loc, size) in [(0u32, 3i32), (1, 3), (2, 3), (3, 2)] {
+                gl.enable_vertex_attrib_array(loc);
+                gl.vertex_attrib_pointer_f32(loc, size, glow::FLOAT, false, stride, offset);
+                offset += size * 4;
+            }
+            gl.bind_vertex_array(None);
+            gl.bind_buffer(glow::ARRAY_BUFFER, None);
+            crate::check_gl!(gl, "creating a mesh");
+            Ok(Mesh {
+                gl,
+                vao,
+                vbo,
+                ebo,
+                index_count,
+            })
+        }
+    }
+
+    /// Number of triangles drawn by [`Mesh::draw`].
+    pub fn triangles(&self) -> usize {
+        self.index_count as usize / 3
+    }
+
+    pub fn draw(&self) {
+        // SAFETY: the VAO holds valid buffers; the count matches the index buffer.
+        unsafe {
+            self.gl.bind_vertex_array(Some(self.vao));
+            self.gl
+                .draw_elements(glow::TRIANGLES, self.index_count, glow::UNSIGNED_INT, 0);
+        }
+    }
+}
+
+impl Drop for Mesh<'_> {
+    fn drop(&mut self) {
+        // SAFETY: made by this context, deleted once.
+        unsafe {
+            self.gl.delete_vertex_array(self.vao);
+            self.gl.delete_buffer(self.vbo);
+            self.gl.delete_buffer(self.ebo);
+        }
+    }
+}

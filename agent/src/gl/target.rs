@@ -1,0 +1,207 @@
+//! The offscreen render target: an FBO with a colour attachment (RGBA8 or RGBA32F), a depth
+//! buffer and, for checks, extra RGBA32F attachments. Everything is a renderbuffer, deleted on
+//! drop. Read-backs return rows top to bottom (image order), not GL's bottom-up order.
+
+use glow::HasContext;
+
+/// Storage of colour attachment 0.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ColorFormat {
+    Rgba8,
+    Rgba32f,
+}
+
+/// An FBO with its attachments.
+pub struct RenderTarget<'gl> {
+    gl: &'gl glow::Context,
+    fbo: glow::Framebuffer,
+    color: glow::Renderbuffer,
+    depth: glow::Renderbuffer,
+    extra: Vec<glow::Renderbuffer>,
+    draw_buffers: Vec<u32>,
+    width: u32,
+    height: u32,
+    format: ColorFormat,
+}
+
+impl<'gl> RenderTarget<'gl> {
+    /// `extra` adds that many RGBA32F attachments (1, 2, …) after the colour attachment.
+    pub fn new(
+        gl: &'gl glow::Context,
+        width: u32,
+        height: u32,
+        format: ColorFormat,
+        extra: usize,
+    ) -> Result<Self, String> {
+        if width == 0 || height == 0 || width > 16384 || height > 16384 {
+            return Err(format!(
+                "render target size {width}x{height} is out of range"
+            ));
+        }
+        let (w, h) = (width as i32, height as i32);
+        // SAFETY: objects are created and attached here; all are deleted on drop (also when the
+        // completeness check fails, through the owner built before it).
+        unsafe {
+            let fbo = gl.create_framebuffer()?;
+            let color = gl.create_renderbuffer()?;
+            let depth = gl.create_renderbuffer()?;
+            let mut target = RenderTarget {
+                gl,
+                fbo,
+                color,
+                depth,
+                extra: Vec::new(),
+                draw_buffers: vec![glow::COLOR_ATTACHMENT0],
+                width,
+                height,
+                format,
+            };
+            gl.bind_framebuffer(glow::FRAMEBUFFER, Some(fbo));
+            let internal = match format {
+                ColorFormat::Rgba8 => glow::RGBA8,
+                ColorFormat::Rgba32f => glow::RGBA32F,
+            };
+            gl.bind_renderbuffer(glow::RENDERBUFFER, Some(color));
+            gl.renderbuffer_storage(glow::RENDERBUFFER, internal, w, h);
+            gl.framebuffer_renderbuffer(
+                glow::FRAMEBUFFER,
+                glow::COLOR_ATTACHMENT0,
+                glow::RENDERBUFFER,
+                Some(color),
+            );
+            gl.bind_renderbuffer(glow::RENDERBUFFER, Some(depth));
+            gl.renderbuffer_storage(glow::RENDERBUFFER, glow::DEPTH_COMPONENT24, w, h);
+            gl.framebuffer_renderbuffer(
+                glow::FRAMEBUFFER,
+                glow::DEPTH_ATTACHMENT,
+                glow::RENDERBUFFER,
+                Some(depth),
+            );
+            for i in 0..extra {
+                let rb = gl.create_renderbuffer()?;
+                target.extra.push(rb);
+                gl.bind_renderbuffer(glow::RENDERBUFFER, Some(rb));
+                gl.renderbuffer_storage(glow::RENDERBUFFER, glow::RGBA32F, w, h);
+                let attachment = glow::COLOR_ATTACHMENT1 + i as u32;
+                gl.framebuffer_renderbuffer(
+                    glow::FRAMEBUFFER,
+                    attachment,
+                    glow::RENDERBUFFER,
+                    Some(rb),
+                );
+                target.draw_buffers.push(attachment);
+            }
+            gl.draw_buffers(&target.draw_buffers);
+            gl.bind_renderbuffer(glow::RENDERBUFFER, None);
+            let status = gl.check_framebuffer_status(glow::FRAMEBUFFER);
+            if status != glow::FRAMEBUFFER_COMPLETE {
+                return Err(format!("framebuffer incomplete (status 0x{status:x})"));
+            }
+            crate::check_gl!(gl, "creating the render target");
+            Ok(target)
+        }
+    }
+
+    pub fn size(&self) -> (u32, u32) {
+        (self.width, self.height)
+    }
+
+    pub fn format(&self) -> ColorFormat {
+        self.format
+    }
+
+    /// Binds the FBO and viewport and clears colour (to `clear`), depth, and the extra
+    /// attachments (to `extra_clear`).
+    pub fn begin(&self, clear: [f32; 4], extra_clear: [f32; 4]) {
+        // SAFETY: the FBO is alive and complete.
+        unsafe {
+            let gl = self.gl;
+            gl.bind_framebuffer(glow::FRAMEBUFFER, Some(self.fbo));
+            gl.viewport(0, 0, self.width as i32, self.height as i32);
+            gl.clear_buffer_f32_slice(glow::COLOR, 0, &clear);
+            for i in 0..self.extra.len() {
+                gl.clear_buffer_f32_slice(glow::COLOR, 1 + i as u32, &extra_clear);
+            }
+            gl.clear_buffer_f32_slice(glow::DEPTH, 0, &[1.0]);
+        }
+    }
+
+    fn read_raw(&self, attachment: u32, format: u32, ty: u32, out: &mut [u8]) {
+        // SAFETY: `out` holds width*height*4 components of `ty`, checked by the callers.
+        unsafe {
+            let gl = self.gl;
+            gl.bind_framebuffer(glow::READ_FRAMEBUFFER, Some(self.fbo));
+            gl.read_buffer(attachment);
+            gl.pixel_store_i32(glow::PACK_ALIGNMENT, 1);
+            gl.read_pixels(
+                0,
+                0,
+                self.width as i32,
+                self.height as i32,
+                format,
+                ty,
+                glow::PixelPackData::Slice(Some(out)),
+            );
+            gl.bind_framebuffer(glow::READ_FRAMEBUFFER, None);
+            crate::check_gl!(gl, "reading pixels");
+        }
+    }
+
+    /// Colour attachment 0 as RGBA8, rows top to bottom (float targets are clamped by GL).
+    pub fn read_rgba8(&self) -> Vec<u8> {
+        let mut out = vec![0u8; self.width as usize * self.height as usize * 4];
+        self.read_raw(
+            glow::COLOR_ATTACHMENT0,
+            glow::RGBA,
+            glow::UNSIGNED_BYTE,
+            &mut out,
+        );
+        flip_rows(&mut out, self.width as usize * 4);
+        out
+    }
+
+    /// Colour attachment `index` (0 = colour, 1.. = extra) as RGBA f32, rows top to bottom.
+    pub fn read_rgba32f(&self, index: usize) -> Vec<f32> {
+        let n = self.width as usize * self.height as usize * 4;
+        let mut bytes = vec![0u8; n * 4];
+        self.read_raw(
+            glow::COLOR_ATTACHMENT0 + index as u32,
+            glow::RGBA,
+            glow::FLOAT,
+            &mut bytes,
+        );
+        flip_rows(&mut bytes, self.width as usize * 16);
+        bytes
+            .chunks_exact(4)
+            .map(|c| f32::from_ne_bytes([c[0], c[1], c[2], c[3]]))
+            .collect()
+    }
+
+    /// Number of extra attachments.
+    pub fn extra_count(&self) -> usize {
+        self.extra.len()
+    }
+}
+
+fn flip_rows(data: &mut [u8], row: usize) {
+    let rows = data.len() / row;
+    for y in 0..rows / 2 {
+        let (top, bottom) = data.split_at_mut((rows - 1 - y) * row);
+        top[y * row..(y + 1) * row].swap_with_slice(&mut bottom[..row]);
+    }
+}
+
+impl Drop for RenderTarget<'_> {
+    fn drop(&mut self) {
+        // SAFETY: made by this context, deleted once.
+        unsafe {
+            let gl = self.gl;
+            gl.delete_framebuffer(self.fbo);
+            gl.delete_renderbuffer(self.color);
+            gl.delete_renderbuffer(self.depth);
+            for rb in &self.extra {
+                gl.delete_renderbuffer(*rb);
+            }
+        }
+    }
+}

@@ -1,0 +1,210 @@
+//! Every scene renders on the machine at hand (llvmpipe in CI): non-black, finite, deterministic
+//! per frame index, and different from frame to frame.
+
+use glperf_agent::gl::GlContext;
+use glperf_agent::scene::{Overrides, SceneRenderer, TargetFormat, REGISTRY};
+use sha2::{Digest, Sha256};
+
+const SIZE: u32 = 64;
+
+fn context() -> GlContext {
+    GlContext::headless(None).expect("a headless GL context (install libegl-mesa0 libgl1-mesa-dri)")
+}
+
+fn sha(bytes: &[u8]) -> String {
+    hex::encode(Sha256::digest(bytes))
+}
+
+/// Mean Rec. 709 luma of an RGBA8 image, in [0, 1].
+fn mean_luma(px: &[u8]) -> f64 {
+    let n = px.len() / 4;
+    px.chunks_exact(4)
+        .map(|p| (0.2126 * p[0] as f64 + 0.7152 * p[1] as f64 + 0.0722 * p[2] as f64) / 255.0)
+        .sum::<f64>()
+        / n as f64
+}
+
+#[test]
+fn every_scene_renders_lit_finite_and_deterministic() {
+    let ctx = context();
+    for desc in &REGISTRY {
+        let mut r = SceneRenderer::new(
+            &ctx,
+            desc,
+            SIZE,
+            SIZE,
+            TargetFormat::Rgba8,
+            &Overrides::default(),
+        )
+        .unwrap_or_else(|e| panic!("scene {}: {e}", desc.id));
+        assert!(r.compile_ms() > 0.0);
+        r.draw(10);
+        r.finish();
+        let a = r.read_rgba8();
+        assert_eq!(a.len(), (SIZE * SIZE * 4) as usize);
+        let luma = mean_luma(&a);
+        assert!(
+            luma > 0.05,
+            "scene {} is nearly black: mean luma {luma}",
+            desc.id
+        );
+        // Not one flat colour either.
+        let distinct: std::collections::HashSet<&[u8]> = a.chunks_exact(4).collect();
+        assert!(
+            distinct.len() > 50,
+            "scene {}: only {} colours",
+            desc.id,
+            distinct.len()
+        );
+
+        // Same frame index, same pixels (drawn after another frame in between).
+        r.draw(11);
+        r.draw(10);
+        r.finish();
+        assert_eq!(
+            sha(&a),
+            sha(&r.read_rgba8()),
+            "scene {} is not deterministic",
+            desc.id
+        );
+
+        // The lights move: another frame gives another image.
+        r.draw(20);
+        r.finish();
+        assert_ne!(
+            sha(&a),
+            sha(&r.read_rgba8()),
+            "scene {}: frames 10 and 20 are equal",
+            desc.id
+        );
+    }
+}
+
+#[test]
+fn float_render_has_no_nan_or_inf() {
+    let ctx = context();
+    for desc in &REGISTRY {
+        let mut r = SceneRenderer::new(
+            &ctx,
+            desc,
+            SIZE,
+            SIZE,
+            TargetFormat::Rgba32f,
+            &Overrides::default(),
+        )
+        .unwrap_or_else(|e| panic!("scene {}: {e}", desc.id));
+        for frame in [0, 33] {
+            r.draw(frame);
+            r.finish();
+            let px = r.read_rgba32f();
+            let bad = px.iter().filter(|v| !v.is_finite()).count();
+            assert_eq!(
+                bad, 0,
+                "scene {} frame {frame}: {bad} non-finite values",
+                desc.id
+            );
+            assert!(
+                px.iter().all(|v| (0.0..=1.0).contains(v)),
+                "scene {}: colour outside [0, 1]",
+                desc.id
+            );
+            let mean = px.iter().sum::<f32>() / px.len() as f32;
+            assert!(mean > 0.05, "scene {} frame {frame}: mean {mean}", desc.id);
+        }
+    }
+}
+
+#[test]
+fn scenes_differ_from_each_other() {
+    let ctx = context();
+    let mut hashes = std::collections::HashSet::new();
+    for desc in &REGISTRY {
+        let mut r = SceneRenderer::new(
+            &ctx,
+            desc,
+            SIZE,
+            SIZE,
+            TargetFormat::Rgba8,
+            &Overrides::default(),
+        )
+        .expect("renderer");
+        r.draw(5);
+        r.finish();
+        hashes.insert(sha(&r.read_rgba8()));
+    }
+    assert_eq!(
+        hashes.len(),
+        REGISTRY.len(),
+        "two scenes render the same image"
+    );
+}
+
+/// Writes every scene at 700×700 to `$GLPERF_DUMP_DIR/scene{N}.png` (for looking at them).
+/// `GLPERF_DUMP_DIR=/tmp/glperf cargo test -p glperf-agent --test render -- --ignored dump`
+#[test]
+#[ignore = "writes PNGs; run by hand"]
+fn dump_pngs() {
+    let Ok(dir) = std::env::var("GLPERF_DUMP_DIR") else {
+        return;
+    };
+    std::fs::create_dir_all(&dir).unwrap();
+    let frame: u64 = std::env::var("GLPERF_DUMP_FRAME")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0);
+    let ctx = context();
+    eprintln!("{:?}", ctx.info());
+    for desc in &REGISTRY {
+        let mut r = SceneRenderer::new(
+            &ctx,
+            desc,
+            700,
+            700,
+            TargetFormat::Rgba8,
+            &Overrides::default(),
+        )
+        .unwrap();
+        r.draw(frame);
+        r.finish();
+        let img = image::RgbaImage::from_raw(700, 700, r.read_rgba8()).unwrap();
+        img.save(format!("{dir}/scene{}.png", desc.id)).unwrap();
+    }
+}
+
+/// Rough FPS of each scene at 700×700: CPU clock around glFinish for about 2 s.
+/// `cargo test --release -p glperf-agent --test render -- --ignored fps --nocapture`
+#[test]
+#[ignore = "benchmark; run by hand in release"]
+fn fps() {
+    let ctx = context();
+    eprintln!("{}", ctx.info().renderer);
+    for desc in &REGISTRY {
+        let mut r = SceneRenderer::new(
+            &ctx,
+            desc,
+            700,
+            700,
+            TargetFormat::Rgba8,
+            &Overrides::default(),
+        )
+        .unwrap();
+        for f in 0..3 {
+            r.draw(f);
+        }
+        r.finish();
+        let start = std::time::Instant::now();
+        let mut frames = 0u64;
+        while start.elapsed().as_secs_f64() < 2.0 {
+            r.draw(frames);
+            r.finish();
+            frames += 1;
+        }
+        let s = start.elapsed().as_secs_f64();
+        eprintln!(
+            "scene {}: {:.1} FPS ({frames} frames in {s:.2} s, {} triangles)",
+            desc.id,
+            frames as f64 / s,
+            r.triangles()
+        );
+    }
+}
