@@ -20,7 +20,7 @@ pub const LABEL_CHARS: usize = 30;
 /// Number of distinct series colours defined in `app.css`.
 pub const PALETTE: usize = 12;
 
-/// A "nice" step (1, 2 or 5 times a power of ten) close to `raw`.
+/// A "nice" step (1, 2 or 5 times a power of ten) near `raw`.
 pub fn nice_step(raw: f64) -> f64 {
     if !raw.is_finite() || raw <= 0.0 {
         return 1.0;
@@ -28,11 +28,12 @@ pub fn nice_step(raw: f64) -> f64 {
     let exp = raw.log10().floor();
     let base = 10f64.powf(exp);
     let f = raw / base;
-    let nice = if f <= 1.0 {
+    // Nearest of 1, 2, 5, 10 (on a log scale), so the tick count stays close to the target.
+    let nice = if f < 1.5 {
         1.0
-    } else if f <= 2.0 {
+    } else if f < 3.0 {
         2.0
-    } else if f <= 5.0 {
+    } else if f < 7.0 {
         5.0
     } else {
         10.0
@@ -69,7 +70,7 @@ fn round_to(v: f64, step: f64) -> f64 {
 
 /// Ticks of a logarithmic axis covering `[min, max]` (both > 0): every power of ten from the
 /// decade at or below `min` to the one at or above `max`, plus 2× and 5× when the range spans
-/// fewer than three decades (otherwise the axis would show only two labels).
+/// at most three decades (otherwise the axis would show only two to four labels).
 pub fn log_ticks(min: f64, max: f64) -> Vec<f64> {
     let (min, max) = if min > 0.0 && max >= min {
         (min, max)
@@ -81,7 +82,7 @@ pub fn log_ticks(min: f64, max: f64) -> Vec<f64> {
     if hi == lo {
         hi += 1;
     }
-    let dense = hi - lo < 3;
+    let dense = hi - lo <= 3;
     let mut ticks = Vec::new();
     for e in lo..=hi {
         let d = 10f64.powi(e);
@@ -585,12 +586,14 @@ mod tests {
 
     #[test]
     fn nice_steps_are_one_two_five() {
-        assert_eq!(nice_step(0.7), 1.0);
-        assert_eq!(nice_step(1.3), 2.0);
+        assert_eq!(nice_step(0.8), 1.0);
+        assert_eq!(nice_step(1.3), 1.0);
+        assert_eq!(nice_step(1.6), 2.0);
         assert_eq!(nice_step(3.0), 5.0);
         assert_eq!(nice_step(7.0), 10.0);
         assert_eq!(nice_step(450.0), 500.0);
-        assert!((nice_step(0.013) - 0.02).abs() < 1e-12);
+        assert!((nice_step(0.013) - 0.01).abs() < 1e-12);
+        assert!((nice_step(0.017) - 0.02).abs() < 1e-12);
         assert_eq!(nice_step(-1.0), 1.0);
     }
 

@@ -82,23 +82,22 @@ pub fn fastest(lines: &[GpuLine]) -> [Option<f64>; 5] {
 }
 
 fn sort(lines: &mut [GpuLine], key: &str, desc: bool) {
+    use std::cmp::Ordering;
+    let dir = |o: Ordering| if desc { o.reverse() } else { o };
     match key {
-        "vendor" => lines.sort_by(|a, b| a.vendor.cmp(&b.vendor).then(a.name.cmp(&b.name))),
-        "runs" => lines.sort_by_key(|l| l.runs()),
+        "vendor" => lines.sort_by(|a, b| dir(a.vendor.cmp(&b.vendor).then(a.name.cmp(&b.name)))),
+        "runs" => lines.sort_by(|a, b| dir(a.runs().cmp(&b.runs()))),
         k if k.len() == 2 && k.starts_with('s') => {
             let i = usize::from(k.as_bytes()[1].wrapping_sub(b'1')).min(4);
             // GPUs without a result sort last whatever the direction.
             lines.sort_by(|a, b| match (a.fps(i), b.fps(i)) {
-                (Some(x), Some(y)) => x.total_cmp(&y),
-                (Some(_), None) => std::cmp::Ordering::Less,
-                (None, Some(_)) => std::cmp::Ordering::Greater,
+                (Some(x), Some(y)) => dir(x.total_cmp(&y)),
+                (Some(_), None) => Ordering::Less,
+                (None, Some(_)) => Ordering::Greater,
                 (None, None) => a.name.cmp(&b.name),
             });
         }
-        _ => lines.sort_by(|a, b| a.name.to_lowercase().cmp(&b.name.to_lowercase())),
-    }
-    if desc {
-        lines.reverse();
+        _ => lines.sort_by(|a, b| dir(a.name.to_lowercase().cmp(&b.name.to_lowercase()))),
     }
 }
 

@@ -1,0 +1,290 @@
+//! Seed data for the page tests and the browser test: runs built field by field, so each test
+//! knows exactly which value every bar and cell must show. They go in through `insert_run`, the
+//! same path a POST takes, so the summary tables are what ingest maintains.
+#![allow(dead_code)]
+
+use chrono::{DateTime, Duration, Utc};
+use glperf_shared::{
+    CheckCase, CheckReport, ErrorPoint, FrameStats, ImageInfo, Machine, QualityPoint,
+    QualityReport, Run, SceneResult, SceneStatus, Settings, TimingSource, SCHEMA_VERSION,
+};
+use sqlx::SqlitePool;
+use uuid::Uuid;
+
+pub const SUITE_OLD: &str = "suite-2026-old-aaaaaaaaaaaa";
+pub const SUITE_NEW: &str = "suite-2026-new-bbbbbbbbbbbb";
+
+pub const GTX480: &str = "NVIDIA GeForce GTX 480/PCIe/SSE2";
+pub const RX6800: &str = "AMD Radeon RX 6800 (radeonsi, navi21, LLVM 15.0.7, DRM 3.49, 6.1.0)";
+pub const LLVMPIPE: &str = "llvmpipe (LLVM 15.0.6, 256 bits)";
+pub const EVIL: &str = "<script>alert(1)</script>";
+
+/// Median FPS per scene of each GPU in the new suite (each GPU's runs are spread symmetrically
+/// around these, so the stored median is exactly this).
+pub const GTX480_FPS: [f64; 5] = [25.0, 2800.0, 1900.0, 1800.0, 280.0];
+pub const RX6800_FPS: [f64; 5] = [60.0, 5000.0, 3000.0, 2900.0, 600.0];
+pub const LLVMPIPE_FPS: [f64; 5] = [1.0, 40.0, 20.0, 19.0, 2.0];
+pub const EVIL_FPS: [f64; 5] = [5.0, 100.0, 50.0, 45.0, 8.0];
+/// The GTX 480 in the old suite.
+pub const GTX480_OLD_FPS: [f64; 5] = [20.0, 2000.0, 1500.0, 1400.0, 200.0];
+
+pub const COMPILE_LOG: &str =
+    "0:12(3): error: syntax error, unexpected '<' in \"while (h < height)\"";
+
+pub fn error_points(rel_at_1s: f64) -> Vec<ErrorPoint> {
+    [0.25, 0.5, 1.0, 2.0, 4.0]
+        .iter()
+        .map(|&t| ErrorPoint {
+            t_s: t,
+            frames: (t * 200.0) as u64,
+            mean_ms: 5.0,
+            rel_ci95: rel_at_1s / f64::sqrt(t),
+        })
+        .collect()
+}
+
+pub fn ok_scene(scene: u8, fps: f64) -> SceneResult {
+    let ms = 1000.0 / fps;
+    SceneResult {
+        scene,
+        status: SceneStatus::Ok,
+        error: None,
+        frames: (fps * 2.0).ceil() as u64,
+        measured_s: 2.0,
+        fps,
+        timing_source: TimingSource::GpuTimer,
+        frame_ms: Some(FrameStats {
+            mean: ms,
+            median: ms,
+            p1: ms * 0.9,
+            p99: ms * 1.3,
+            min: ms * 0.8,
+            max: ms * 1.5,
+            stddev: ms * 0.05,
+        }),
+        ci95_ms: ms * 0.01,
+        rel_ci95: 0.01,
+        effective_samples: 100.0,
+        fps_1pct_low: 1000.0 / (ms * 1.3),
+        compile_ms: 12.5,
+        error_vs_time: error_points(0.02 * f64::from(scene)),
+        image: Some(ImageInfo {
+            sha256: "ab".repeat(32),
+            nonfinite_pixels: 0,
+        }),
+    }
+}
+
+pub fn failed_scene(scene: u8, log: &str) -> SceneResult {
+    SceneResult {
+        scene,
+        status: SceneStatus::CompileFailed,
+        error: Some(log.to_owned()),
+        frames: 0,
+        measured_s: 0.0,
+        fps: 0.0,
+        timing_source: TimingSource::CpuFinish,
+        frame_ms: None,
+        ci95_ms: 0.0,
+        rel_ci95: 0.0,
+        effective_samples: 0.0,
+        fps_1pct_low: 0.0,
+        compile_ms: 3.0,
+        error_vs_time: Vec::new(),
+        image: None,
+    }
+}
+
+pub fn run(
+    renderer: &str,
+    vendor: &str,
+    suite: &str,
+    scenes: Vec<SceneResult>,
+    started_at: DateTime<Utc>,
+) -> Run {
+    Run {
+        schema_version: SCHEMA_VERSION,
+        id: Uuid::new_v4(),
+        agent_version: "0.1.0".to_owned(),
+        suite_version: suite.to_owned(),
+        started_at,
+        machine: Machine {
+            gl_vendor: vendor.to_owned(),
+            gl_renderer: renderer.to_owned(),
+            gl_version: "4.6 (Core Profile) Mesa 23.2.1".to_owned(),
+            glsl_version: "4.60".to_owned(),
+            context: "egl-device surfaceless, GL 3.3 core".to_owned(),
+            os: "Debian GNU/Linux 12".to_owned(),
+            kernel: "6.1.0-18-amd64".to_owned(),
+            cpu: "AMD Ryzen 7 5800X".to_owned(),
+            cpu_cores: 16,
+            memory_mb: 32768,
+        },
+        settings: Settings {
+            width: 700,
+            height: 700,
+            target_rel_error: 0.01,
+            min_time_s: 1.0,
+            max_time_s: 30.0,
+        },
+        scenes,
+        check: None,
+        quality: None,
+    }
+}
+
+fn spread(base: [f64; 5], factor: f64) -> Vec<SceneResult> {
+    (1..=5u8)
+        .map(|n| ok_scene(n, base[usize::from(n) - 1] * factor))
+        .collect()
+}
+
+pub fn check_report() -> CheckReport {
+    let case = |name: &str, scene: u8, nonfinite: u64, passed: bool| CheckCase {
+        case: name.to_owned(),
+        scene,
+        width: 64,
+        height: 64,
+        nonfinite_pixels: nonfinite,
+        out_of_range_pixels: 0,
+        max_offset_texels: 3.5,
+        max_iterations: 31,
+        passed,
+        detail: (!passed).then(|| "NaN where E.z = 0".to_owned()),
+    };
+    CheckReport {
+        passed: false,
+        cases: vec![
+            case("grazing_89_9", 4, 12, false),
+            case("light_below_horizon", 1, 0, true),
+            case("height_checker", 3, 0, true),
+        ],
+    }
+}
+
+/// Scene 4 quality points. The Pareto front (cost, error) is bump, simple, steep 8, pom 8,
+/// pom 30: steep 30 and pom 64 are dominated.
+pub fn quality_report() -> QualityReport {
+    let p = |technique: &str, layers: Option<u32>, rmse: f64, gpu_ms: f64| QualityPoint {
+        scene: 4,
+        technique: technique.to_owned(),
+        layers,
+        rmse,
+        psnr_db: -20.0 * rmse.log10(),
+        ssim: 1.0 - rmse,
+        gpu_ms,
+    };
+    QualityReport {
+        width: 256,
+        height: 256,
+        reference: "2048 linear steps + 8 binary refinements".to_owned(),
+        points: vec![
+            p("bump", None, 0.2, 0.5),
+            p("simple", None, 0.15, 0.55),
+            p("steep", Some(8), 0.1, 0.8),
+            p("steep", Some(30), 0.06, 1.5),
+            p("pom", Some(8), 0.05, 0.9),
+            p("pom", Some(30), 0.03, 1.6),
+            p("pom", Some(64), 0.031, 2.5),
+        ],
+    }
+}
+
+pub const PARETO_POINTS: usize = 5;
+
+/// What [`seed`] stored.
+pub struct Seeded {
+    /// A run of the RX 6800 in the new suite (has a quality report).
+    pub rx_run: Run,
+    /// The llvmpipe run with the compile failure.
+    pub failed_run: Run,
+    pub evil_run: Run,
+}
+
+/// Four GPUs in the new suite (GTX 480 ×3 runs, RX 6800 ×3, llvmpipe ×2 with scene 3 failing
+/// to compile in both, an escaping test GPU ×1) and the GTX 480 ×2 in an older suite, ingested
+/// first so the new suite is the newest.
+pub async fn seed(db: &SqlitePool) -> Seeded {
+    let t0 = Utc::now() - Duration::days(10);
+    let mut at = 0;
+    let mut next = || {
+        at += 1;
+        t0 + Duration::hours(at)
+    };
+    for f in [0.9, 1.1] {
+        insert(
+            db,
+            &run(
+                GTX480,
+                "NVIDIA Corporation",
+                SUITE_OLD,
+                spread(GTX480_OLD_FPS, f),
+                next(),
+            ),
+        )
+        .await;
+    }
+    for f in [0.9, 1.0, 1.1] {
+        let mut r = run(
+            GTX480,
+            "NVIDIA Corporation",
+            SUITE_NEW,
+            spread(GTX480_FPS, f),
+            next(),
+        );
+        if f == 1.0 {
+            r.check = Some(check_report());
+        }
+        insert(db, &r).await;
+    }
+    let mut rx_run = None;
+    for f in [0.9, 1.0, 1.1] {
+        let mut r = run(RX6800, "AMD", SUITE_NEW, spread(RX6800_FPS, f), next());
+        if f == 1.0 {
+            r.quality = Some(quality_report());
+            rx_run = Some(r.clone());
+        }
+        insert(db, &r).await;
+    }
+    let mut failed_run = None;
+    for f in [0.9, 1.1] {
+        let mut scenes = spread(LLVMPIPE_FPS, f);
+        scenes[2] = failed_scene(3, COMPILE_LOG);
+        let r = run(LLVMPIPE, "Mesa", SUITE_NEW, scenes, next());
+        failed_run = Some(r.clone());
+        insert(db, &r).await;
+    }
+    let evil_run = run(
+        EVIL,
+        "Evil <b>Corp</b>",
+        SUITE_NEW,
+        spread(EVIL_FPS, 1.0),
+        next(),
+    );
+    insert(db, &evil_run).await;
+    Seeded {
+        rx_run: rx_run.expect("seeded"),
+        failed_run: failed_run.expect("seeded"),
+        evil_run,
+    }
+}
+
+pub async fn insert(db: &SqlitePool, run: &Run) {
+    if let Err(problems) = glperf_shared::validate::validate(run) {
+        panic!("seed run is invalid: {problems:?}");
+    }
+    glperf_server::db::ingest::insert_run(db, run)
+        .await
+        .expect("insert seed run");
+}
+
+/// The slug the server gave the GPU whose renderer string is `renderer`.
+pub async fn slug_of(db: &SqlitePool, renderer: &str) -> String {
+    sqlx::query_scalar(
+        "SELECT g.slug FROM gpus g JOIN runs r ON r.gpu_id = g.id WHERE r.gl_renderer = ? LIMIT 1",
+    )
+    .bind(renderer)
+    .fetch_one(db)
+    .await
+    .expect("GPU of renderer")
+}
