@@ -1,1 +1,291 @@
-//! Read queries behind the REST API.
+//! Read queries behind the REST API. List queries are keyset-paginated (`seq < cursor`,
+//! `slug > cursor`) so a page costs the same however deep it is, and aggregates come from
+//! `gpu_scene_summary` only, never from scanning runs.
+
+use serde::{Deserialize, Serialize};
+use sqlx::SqlitePool;
+use utoipa::ToSchema;
+
+/// A GPU as the server identified it from `gl_renderer`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, sqlx::FromRow, ToSchema)]
+pub struct GpuRef {
+    /// URL slug, e.g. `nvidia-geforce-gtx-480`.
+    pub slug: String,
+    /// Canonical name, e.g. `NVIDIA GeForce GTX 480`.
+    pub name: String,
+    pub vendor: String,
+    /// True for software renderers (llvmpipe, softpipe, swrast).
+    pub software: bool,
+}
+
+/// A GPU with its database id and run count.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct GpuRow {
+    pub id: i64,
+    pub slug: String,
+    pub name: String,
+    pub vendor: String,
+    pub software: bool,
+    pub first_seen: String,
+    pub runs: i64,
+}
+
+impl GpuRow {
+    pub fn as_ref(&self) -> GpuRef {
+        GpuRef {
+            slug: self.slug.clone(),
+            name: self.name.clone(),
+            vendor: self.vendor.clone(),
+            software: self.software,
+        }
+    }
+}
+
+/// Aggregate of one scene over the runs of one GPU and one suite version. Only runs whose scene
+/// status is `ok` count toward the FPS statistics; the others are `failed_runs`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, sqlx::FromRow, ToSchema)]
+pub struct SceneSummary {
+    pub scene: i64,
+    /// Runs in which this scene was measured.
+    pub runs: i64,
+    /// Runs in which this scene failed (compile failure or other error).
+    pub failed_runs: i64,
+    /// Median of the runs' FPS (linear interpolation between the middle two).
+    pub median_fps: Option<f64>,
+    /// First quartile of the runs' FPS (type-7 quantile, as numpy's default).
+    pub q1_fps: Option<f64>,
+    /// Third quartile of the runs' FPS; `q3_fps - q1_fps` is the interquartile range.
+    pub q3_fps: Option<f64>,
+    pub best_fps: Option<f64>,
+    /// The run that reached `best_fps`.
+    pub best_run_id: Option<String>,
+    /// Median of the runs' median frame time, ms.
+    pub median_frame_ms: Option<f64>,
+}
+
+const SUMMARY_COLUMNS: &str = "scene, runs, failed_runs, median_fps, q1_fps, q3_fps, best_fps, \
+                               best_run_id, median_frame_ms";
+
+/// The newest suite version: the one whose first run arrived last.
+pub async fn newest_suite(db: &SqlitePool) -> sqlx::Result<Option<String>> {
+    sqlx::query_scalar("SELECT suite_version FROM suites ORDER BY first_run_seq DESC LIMIT 1")
+        .fetch_optional(db)
+        .await
+}
+
+pub async fn suite_exists(db: &SqlitePool, suite: &str) -> sqlx::Result<bool> {
+    let n: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM suites WHERE suite_version = ?1")
+        .bind(suite)
+        .fetch_one(db)
+        .await?;
+    Ok(n > 0)
+}
+
+pub async fn gpu_by_slug(db: &SqlitePool, slug: &str) -> sqlx::Result<Option<GpuRow>> {
+    sqlx::query_as(
+        "SELECT id, slug, name, vendor, software, first_seen, runs FROM gpus WHERE slug = ?1",
+    )
+    .bind(slug)
+    .fetch_optional(db)
+    .await
+}
+
+/// One stored run: its canonical body and where it came from.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct StoredRun {
+    pub seq: i64,
+    pub received_at: String,
+    pub body: String,
+    pub slug: String,
+    pub name: String,
+    pub vendor: String,
+    pub software: bool,
+}
+
+pub async fn run_by_id(db: &SqlitePool, id: &str) -> sqlx::Result<Option<StoredRun>> {
+    sqlx::query_as(
+        "SELECT r.seq, r.received_at, r.body, g.slug, g.name, g.vendor, g.software
+         FROM runs r JOIN gpus g ON g.id = r.gpu_id WHERE r.id = ?1",
+    )
+    .bind(id)
+    .fetch_optional(db)
+    .await
+}
+
+/// A run in a list, without its body.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct RunListRow {
+    pub seq: i64,
+    pub id: String,
+    pub suite_version: String,
+    pub agent_version: String,
+    pub started_at: String,
+    pub received_at: String,
+    pub slug: String,
+    pub name: String,
+    pub vendor: String,
+    pub software: bool,
+}
+
+/// One scene of a listed run.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct RunSceneRow {
+    pub run_seq: i64,
+    pub scene: i64,
+    pub status: String,
+    pub fps: f64,
+}
+
+/// Up to `limit` runs older than `before` (newest first), of one GPU or all.
+pub async fn list_runs(
+    db: &SqlitePool,
+    gpu_id: Option<i64>,
+    before: i64,
+    limit: i64,
+) -> sqlx::Result<Vec<RunListRow>> {
+    const COLUMNS: &str = "SELECT r.seq, r.id, r.suite_version, r.agent_version, r.started_at,
+                r.received_at, g.slug, g.name, g.vendor, g.software
+         FROM runs r JOIN gpus g ON g.id = r.gpu_id";
+    // Two statements rather than `(?1 IS NULL OR r.gpu_id = ?1)`, which would keep SQLite from
+    // using `runs_gpu_seq`.
+    match gpu_id {
+        Some(gpu_id) => {
+            sqlx::query_as(&format!(
+                "{COLUMNS} WHERE r.gpu_id = ?1 AND r.seq < ?2 ORDER BY r.seq DESC LIMIT ?3"
+            ))
+            .bind(gpu_id)
+            .bind(before)
+            .bind(limit)
+            .fetch_all(db)
+            .await
+        }
+        None => {
+            sqlx::query_as(&format!(
+                "{COLUMNS} WHERE r.seq < ?1 ORDER BY r.seq DESC LIMIT ?2"
+            ))
+            .bind(before)
+            .bind(limit)
+            .fetch_all(db)
+            .await
+        }
+    }
+}
+
+/// Scene results of the runs with the given sequence numbers.
+pub async fn scenes_of_runs(db: &SqlitePool, seqs: &[i64]) -> sqlx::Result<Vec<RunSceneRow>> {
+    let ids = serde_json::Value::from(seqs.to_vec()).to_string();
+    sqlx::query_as(
+        "SELECT run_seq, scene, status, fps FROM scene_results
+         WHERE run_seq IN (SELECT value FROM json_each(?1)) ORDER BY run_seq, scene",
+    )
+    .bind(ids)
+    .fetch_all(db)
+    .await
+}
+
+/// Up to `limit` GPUs whose slug sorts after `after`.
+pub async fn list_gpus(db: &SqlitePool, after: &str, limit: i64) -> sqlx::Result<Vec<GpuRow>> {
+    sqlx::query_as(
+        "SELECT id, slug, name, vendor, software, first_seen, runs FROM gpus
+         WHERE slug > ?1 ORDER BY slug LIMIT ?2",
+    )
+    .bind(after)
+    .bind(limit)
+    .fetch_all(db)
+    .await
+}
+
+/// A summary row with the GPU it belongs to.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct GpuSummaryRow {
+    pub gpu_id: i64,
+    #[sqlx(flatten)]
+    pub summary: SceneSummary,
+}
+
+/// Summaries of one suite for the given GPUs.
+pub async fn summaries_for_gpus(
+    db: &SqlitePool,
+    suite: &str,
+    gpu_ids: &[i64],
+) -> sqlx::Result<Vec<GpuSummaryRow>> {
+    let ids = serde_json::Value::from(gpu_ids.to_vec()).to_string();
+    sqlx::query_as(&format!(
+        "SELECT gpu_id, {SUMMARY_COLUMNS} FROM gpu_scene_summary
+         WHERE suite_version = ?1 AND gpu_id IN (SELECT value FROM json_each(?2))
+         ORDER BY gpu_id, scene"
+    ))
+    .bind(suite)
+    .bind(ids)
+    .fetch_all(db)
+    .await
+}
+
+/// A summary row with its suite version.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct SuiteSummaryRow {
+    pub suite_version: String,
+    pub first_run_seq: i64,
+    #[sqlx(flatten)]
+    pub summary: SceneSummary,
+}
+
+/// Every summary of one GPU, newest suite first.
+pub async fn summaries_of_gpu(
+    db: &SqlitePool,
+    gpu_id: i64,
+    suite: Option<&str>,
+) -> sqlx::Result<Vec<SuiteSummaryRow>> {
+    sqlx::query_as(
+        "SELECT s.suite_version, u.first_run_seq, s.scene, s.runs, s.failed_runs, s.median_fps,
+                s.q1_fps, s.q3_fps, s.best_fps, s.best_run_id, s.median_frame_ms
+         FROM gpu_scene_summary s JOIN suites u ON u.suite_version = s.suite_version
+         WHERE s.gpu_id = ?1 AND (?2 IS NULL OR s.suite_version = ?2)
+         ORDER BY u.first_run_seq DESC, s.scene",
+    )
+    .bind(gpu_id)
+    .bind(suite)
+    .fetch_all(db)
+    .await
+}
+
+/// A summary row with the GPU's identity, for a scene across GPUs.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct SceneGpuRow {
+    #[sqlx(flatten)]
+    pub gpu: GpuRef,
+    #[sqlx(flatten)]
+    pub summary: SceneSummary,
+}
+
+/// One row per GPU for scene `scene` of suite `suite`, fastest (median FPS) first; GPUs where
+/// the scene never ran go last.
+pub async fn scene_results(
+    db: &SqlitePool,
+    suite: &str,
+    scene: i64,
+) -> sqlx::Result<Vec<SceneGpuRow>> {
+    sqlx::query_as(
+        "SELECT g.slug, g.name, g.vendor, g.software, s.scene, s.runs, s.failed_runs,
+                s.median_fps, s.q1_fps, s.q3_fps, s.best_fps, s.best_run_id, s.median_frame_ms
+         FROM gpu_scene_summary s JOIN gpus g ON g.id = s.gpu_id
+         WHERE s.suite_version = ?1 AND s.scene = ?2
+         ORDER BY s.median_fps IS NULL, s.median_fps DESC, g.slug",
+    )
+    .bind(suite)
+    .bind(scene)
+    .fetch_all(db)
+    .await
+}
+
+/// Row counts of the tables a run writes to, for tests that check nothing changed.
+pub async fn row_counts(db: &SqlitePool) -> sqlx::Result<[i64; 5]> {
+    let (a, b, c, d, e): (i64, i64, i64, i64, i64) = sqlx::query_as(
+        "SELECT (SELECT COUNT(*) FROM runs), (SELECT COUNT(*) FROM scene_results),
+                (SELECT COUNT(*) FROM gpu_scene_summary), (SELECT COUNT(*) FROM gpus),
+                (SELECT COUNT(*) FROM suites)",
+    )
+    .fetch_one(db)
+    .await?;
+    Ok([a, b, c, d, e])
+}
