@@ -1,0 +1,91 @@
+//! A real server on `127.0.0.1:0`, driven over TCP with reqwest: bind first, then spawn, so the
+//! address is known and accepting before any request (no sleeps).
+
+mod api_support;
+
+use api_support::*;
+use glperf_server::{serve, AppState};
+use glperf_shared::{Run, PROTOCOL_HEADER, PROTOCOL_VERSION};
+use serde_json::Value;
+use sqlx::SqlitePool;
+
+#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
+async fn submit_and_read_back_over_http(pool: SqlitePool) {
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
+        .await
+        .expect("bind");
+    let base = format!("http://{}", listener.local_addr().expect("addr"));
+    let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+    let server = tokio::spawn(serve(listener, AppState { db: pool.clone() }, async move {
+        let _ = stopped.await;
+    }));
+
+    let client = reqwest::Client::new();
+    let run = sample_run();
+    let r = client
+        .post(format!("{base}/api/v1/runs"))
+        .json(&run)
+        .send()
+        .await
+        .expect("POST");
+    assert_eq!(r.status(), 201);
+    assert_eq!(
+        r.headers()[PROTOCOL_HEADER],
+        PROTOCOL_VERSION.to_string().as_str()
+    );
+    let created: Value = r.json().await.expect("json");
+    assert_eq!(created["created"], true);
+    assert_eq!(created["url"], format!("/runs/{}", run.id));
+
+    // A retry over the wire is idempotent.
+    let r = client
+        .post(format!("{base}/api/v1/runs"))
+        .json(&run)
+        .send()
+        .await
+        .expect("POST");
+    assert_eq!(r.status(), 200);
+
+    let r = client
+        .get(format!("{base}/api/v1/runs/{}", run.id))
+        .send()
+        .await
+        .expect("GET");
+    assert_eq!(r.status(), 200);
+    let detail: Value = r.json().await.expect("json");
+    let back: Run = serde_json::from_value(detail["run"].clone()).expect("a run");
+    assert_eq!(back, run, "what comes back is exactly what was sent");
+
+    let list: Value = client
+        .get(format!("{base}/api/v1/runs"))
+        .send()
+        .await
+        .expect("GET")
+        .json()
+        .await
+        .expect("json");
+    assert_eq!(list["runs"].as_array().expect("runs").len(), 1);
+
+    let health = client
+        .get(format!("{base}/healthz"))
+        .send()
+        .await
+        .expect("GET");
+    assert_eq!(health.status(), 200);
+
+    // Malformed JSON over a real socket: 400 with a JSON body, and the server keeps serving.
+    let r = client
+        .post(format!("{base}/api/v1/runs"))
+        .header("content-type", "application/json")
+        .body("{\"id\": ")
+        .send()
+        .await
+        .expect("POST");
+    assert_eq!(r.status(), 400);
+    let body: Value = r.json().await.expect("json error body");
+    assert_eq!(body["error"]["code"], "malformed_json");
+    assert_eq!(counts(&pool).await[0], 1);
+
+    stop.send(()).expect("server still running");
+    server.await.expect("join").expect("clean shutdown");
+}
