@@ -61,6 +61,20 @@ impl Error {
         }])
     }
 
+    /// The database is overloaded, locked by another process past the busy timeout, or shut
+    /// down: worth a retry (503), not a server bug.
+    pub fn is_busy(&self) -> bool {
+        match self {
+            Error::Sqlx(sqlx::Error::PoolTimedOut | sqlx::Error::PoolClosed) => true,
+            // SQLITE_BUSY (5) and SQLITE_LOCKED (6), extended codes included.
+            Error::Sqlx(sqlx::Error::Database(e)) => e
+                .code()
+                .and_then(|c| c.parse::<i32>().ok())
+                .is_some_and(|c| matches!(c & 0xff, 5 | 6)),
+            _ => false,
+        }
+    }
+
     pub fn status(&self) -> StatusCode {
         match self {
             Error::BadRequest { .. } => StatusCode::BAD_REQUEST,
@@ -69,7 +83,7 @@ impl Error {
             Error::Invalid(_) => StatusCode::UNPROCESSABLE_ENTITY,
             Error::NotFound(_) => StatusCode::NOT_FOUND,
             Error::Conflict(_) => StatusCode::CONFLICT,
-            Error::Sqlx(sqlx::Error::PoolTimedOut) => StatusCode::SERVICE_UNAVAILABLE,
+            e if e.is_busy() => StatusCode::SERVICE_UNAVAILABLE,
             Error::Sqlx(_) | Error::Anyhow(_) => StatusCode::INTERNAL_SERVER_ERROR,
         }
     }
@@ -83,7 +97,7 @@ impl Error {
             Error::Invalid(_) => "invalid",
             Error::NotFound(_) => "not_found",
             Error::Conflict(_) => "conflict",
-            Error::Sqlx(sqlx::Error::PoolTimedOut) => "unavailable",
+            e if e.is_busy() => "unavailable",
             Error::Sqlx(_) | Error::Anyhow(_) => "internal",
         }
     }
@@ -124,7 +138,7 @@ impl IntoResponse for Error {
     fn into_response(self) -> Response {
         let status = self.status();
         let message = match &self {
-            Error::Sqlx(sqlx::Error::PoolTimedOut) => {
+            e if e.is_busy() => {
                 tracing::warn!(error = %self, "database busy");
                 "the server is busy, retry later".to_owned()
             }

@@ -16,12 +16,16 @@ use std::str::FromStr;
 use std::time::Duration;
 
 use anyhow::Context;
-use axum::http::{HeaderName, HeaderValue};
-use axum::Router;
+use axum::http::{HeaderName, HeaderValue, StatusCode};
+use axum::response::{IntoResponse, Response};
+use axum::{Json, Router};
+use error::ErrorBody;
 use glperf_shared::{PROTOCOL_HEADER, PROTOCOL_VERSION};
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
+use tower_http::catch_panic::CatchPanicLayer;
 use tower_http::set_header::SetResponseHeaderLayer;
-use tower_http::trace::TraceLayer;
+use tower_http::trace::{DefaultMakeSpan, DefaultOnResponse, TraceLayer};
+use tracing::Level;
 
 /// Schema migrations, applied at start-up.
 pub static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("../migrations");
@@ -39,11 +43,32 @@ pub fn app(state: AppState) -> Router {
         .merge(api::router())
         .merge(web::router())
         .with_state(state)
-        .layer(TraceLayer::new_for_http())
+        // A bug in a handler answers a JSON 500 (with the protocol header) instead of
+        // dropping the connection.
+        .layer(CatchPanicLayer::custom(panic_response))
+        .layer(
+            TraceLayer::new_for_http()
+                .make_span_with(DefaultMakeSpan::new().level(Level::INFO))
+                .on_response(DefaultOnResponse::new().level(Level::INFO)),
+        )
         .layer(SetResponseHeaderLayer::overriding(
             HeaderName::from_static(PROTOCOL_HEADER),
             HeaderValue::from(PROTOCOL_VERSION),
         ))
+}
+
+fn panic_response(panic: Box<dyn std::any::Any + Send + 'static>) -> Response {
+    let detail = panic
+        .downcast_ref::<String>()
+        .map(String::as_str)
+        .or_else(|| panic.downcast_ref::<&str>().copied())
+        .unwrap_or("(no message)");
+    tracing::error!(panic = detail, "handler panicked");
+    (
+        StatusCode::INTERNAL_SERVER_ERROR,
+        Json(ErrorBody::new("internal", "internal server error")),
+    )
+        .into_response()
 }
 
 /// Opens (creating if missing) and migrates the SQLite database at `url`.
