@@ -264,7 +264,7 @@ pub fn bar_chart(chart: &BarChart) -> Markup {
                 viewBox={ "0 0 " (c(WIDTH)) " " (c(height)) } width=(c(WIDTH)) height=(c(height))
                 role="img" aria-labelledby=(title_id) data-bars=(n) {
                 title id=(title_id) { (chart.title) }
-                text.chart-title x=(c(plot_x0)) y="20" { (chart.title) }
+                text.chart-title x="4" y="20" { (chart.title) }
                 // Grid and ticks first so bars are drawn over them.
                 @for t in &ticks {
                     @let x = scale.map(*t);
@@ -321,6 +321,9 @@ pub struct Axis<'a> {
     pub log: bool,
     /// Start a linear axis at zero even if the data do not.
     pub zero: bool,
+    /// Values are seconds since the Unix epoch: ticks fall on minutes, hours, days or weeks
+    /// and are labelled as dates (`fmt` is not used).
+    pub time: bool,
     pub fmt: fn(f64) -> String,
 }
 
@@ -330,15 +333,28 @@ impl<'a> Axis<'a> {
             label,
             log: false,
             zero: false,
+            time: false,
             fmt: fmt_tick,
         }
     }
     pub fn log(label: &'a str) -> Self {
         Axis {
-            label,
             log: true,
-            zero: false,
-            fmt: fmt_tick,
+            ..Axis::linear(label)
+        }
+    }
+    pub fn time(label: &'a str) -> Self {
+        Axis {
+            time: true,
+            ..Axis::linear(label)
+        }
+    }
+    /// The label of tick `v` on this axis, whose ticks are `step` apart.
+    fn tick_label(&self, v: f64, step: f64) -> String {
+        if self.time {
+            fmt_time(v, step)
+        } else {
+            (self.fmt)(v)
         }
     }
 }
@@ -391,7 +407,8 @@ pub struct XyChart<'a> {
     pub caption: Option<String>,
 }
 
-fn domain(values: impl Iterator<Item = f64>, axis: &Axis) -> (f64, f64, Vec<f64>) {
+/// The axis range, its ticks and the step between them.
+fn domain(values: impl Iterator<Item = f64>, axis: &Axis) -> (f64, f64, Vec<f64>, f64) {
     let vals: Vec<f64> = values
         .filter(|v| v.is_finite() && (!axis.log || *v > 0.0))
         .collect();
@@ -400,17 +417,58 @@ fn domain(values: impl Iterator<Item = f64>, axis: &Axis) -> (f64, f64, Vec<f64>
     if vals.is_empty() {
         (lo, hi) = if axis.log { (1.0, 10.0) } else { (0.0, 1.0) };
     }
-    if axis.log {
-        let ticks = log_ticks(lo, hi);
-        let (a, b) = (ticks[0], ticks[ticks.len() - 1]);
-        (a, b, ticks)
+    let ticks = if axis.time {
+        time_ticks(lo, hi).0
+    } else if axis.log {
+        log_ticks(lo, hi)
     } else {
         if axis.zero {
             lo = lo.min(0.0);
         }
-        let ticks = linear_ticks(lo, hi, 5);
-        let (a, b) = (ticks[0], ticks[ticks.len() - 1]);
-        (a, b, ticks)
+        linear_ticks(lo, hi, 5)
+    };
+    let (a, b) = (ticks[0], ticks[ticks.len() - 1]);
+    let step = if ticks.len() > 1 {
+        ticks[1] - ticks[0]
+    } else {
+        1.0
+    };
+    (a, b, ticks, step)
+}
+
+/// Tick steps of a time axis, seconds: a minute up to a year.
+const TIME_STEPS: [f64; 15] = [
+    60.0, 300.0, 900.0, 1800.0, 3600.0, 10800.0, 21600.0, 43200.0, 86400.0, 172800.0, 604800.0,
+    1209600.0, 2592000.0, 7776000.0, 31536000.0,
+];
+
+/// Ticks of a time axis over `[min, max]` (seconds since the epoch): multiples of the smallest
+/// step from [`TIME_STEPS`] that gives at most six intervals. Returns the ticks and the step.
+pub fn time_ticks(min: f64, max: f64) -> (Vec<f64>, f64) {
+    let (min, max) = if max > min {
+        (min, max)
+    } else {
+        (min - 3600.0, min + 3600.0)
+    };
+    let step = TIME_STEPS
+        .iter()
+        .copied()
+        .find(|s| (max - min) / s <= 6.0)
+        .unwrap_or_else(|| ((max - min) / 6.0 / 31536000.0).ceil() * 31536000.0);
+    let first = (min / step).floor() as i64;
+    let last = (max / step).ceil() as i64;
+    ((first..=last).map(|i| i as f64 * step).collect(), step)
+}
+
+/// A time tick: date and time when ticks are less than a day apart, else the date.
+pub fn fmt_time(v: f64, step: f64) -> String {
+    let Some(t) = chrono::DateTime::from_timestamp(v as i64, 0) else {
+        return String::new();
+    };
+    if step < 86400.0 {
+        t.format("%m-%d %H:%M").to_string()
+    } else {
+        t.format("%Y-%m-%d").to_string()
     }
 }
 
@@ -418,7 +476,8 @@ fn domain(values: impl Iterator<Item = f64>, axis: &Axis) -> (f64, f64, Vec<f64>
 /// and `data-y`; each line a `<path class="line">` with `data-series`.
 pub fn xy_chart(chart: &XyChart) -> Markup {
     let left = 70.0;
-    let right = 20.0;
+    // Room for half of the last x tick label.
+    let right = 45.0;
     let top = 34.0;
     let plot_h = 300.0;
     let axis_h = 48.0;
@@ -430,8 +489,8 @@ pub fn xy_chart(chart: &XyChart) -> Markup {
     let (x0, x1) = (left, WIDTH - right);
     let (y0, y1) = (top + plot_h, top);
     let all = || chart.series.iter().flat_map(|s| s.points.iter());
-    let (xmin, xmax, xticks) = domain(all().map(|p| p.0), &chart.x);
-    let (ymin, ymax, yticks) = domain(all().map(|p| p.1), &chart.y);
+    let (xmin, xmax, xticks, xstep) = domain(all().map(|p| p.0), &chart.x);
+    let (ymin, ymax, yticks, ystep) = domain(all().map(|p| p.1), &chart.y);
     let sx = Scale {
         min: xmin,
         max: xmax,
@@ -465,16 +524,16 @@ pub fn xy_chart(chart: &XyChart) -> Markup {
                 viewBox={ "0 0 " (c(WIDTH)) " " (c(height)) } width=(c(WIDTH)) height=(c(height))
                 role="img" aria-labelledby=(title_id) data-series-count=(chart.series.len()) {
                 title id=(title_id) { (chart.title) }
-                text.chart-title x=(c(x0)) y="20" { (chart.title) }
+                text.chart-title x="4" y="20" { (chart.title) }
                 @for t in &xticks {
                     @let x = sx.map(*t);
                     line.grid x1=(c(x)) x2=(c(x)) y1=(c(y1)) y2=(c(y0)) {}
-                    text.tick x=(c(x)) y=(c(y0 + 16.0)) text-anchor="middle" { ((chart.x.fmt)(*t)) }
+                    text.tick x=(c(x)) y=(c(y0 + 16.0)) text-anchor="middle" { (chart.x.tick_label(*t, xstep)) }
                 }
                 @for t in &yticks {
                     @let y = sy.map(*t);
                     line.grid x1=(c(x0)) x2=(c(x1)) y1=(c(y)) y2=(c(y)) {}
-                    text.tick x=(c(x0 - 6.0)) y=(c(y + 4.0)) text-anchor="end" { ((chart.y.fmt)(*t)) }
+                    text.tick x=(c(x0 - 6.0)) y=(c(y + 4.0)) text-anchor="end" { (chart.y.tick_label(*t, ystep)) }
                 }
                 line.axis x1=(c(x0)) x2=(c(x1)) y1=(c(y0)) y2=(c(y0)) {}
                 line.axis x1=(c(x0)) x2=(c(x0)) y1=(c(y0)) y2=(c(y1)) {}
@@ -494,11 +553,11 @@ pub fn xy_chart(chart: &XyChart) -> Markup {
                         }
                         @if s.mark != Mark::Guide {
                             @for (j, p) in &pts {
-                                circle.pt cx=(c(sx.map(p.0))) cy=(c(sy.map(p.1))) r=(if s.mark == Mark::Front { "5.5" } else { "3" })
+                                circle.pt cx=(c(sx.map(p.0))) cy=(c(sy.map(p.1))) r=(match s.mark { Mark::Front => "6.5", Mark::Points => "4.5", _ => "3" })
                                     data-series=(s.key) data-x=(p.0) data-y=(p.1) {
                                     title {
                                         @if let Some(l) = s.labels.get(*j) { (l) }
-                                        @else { (s.name) ": " ((chart.x.fmt)(p.0)) ", " ((chart.y.fmt)(p.1)) }
+                                        @else { (s.name) ": " (chart.x.tick_label(p.0, xstep)) ", " (chart.y.tick_label(p.1, ystep)) }
                                     }
                                 }
                             }
@@ -630,6 +689,27 @@ mod tests {
         assert_eq!(log_ticks(10.0, 10.0), vec![10.0, 20.0, 50.0, 100.0]);
         // Non-positive input falls back to one decade.
         assert_eq!(log_ticks(0.0, -1.0)[0], 1.0);
+    }
+
+    #[test]
+    fn time_ticks_fall_on_round_times() {
+        let day = 86400.0;
+        let t0 = 20_000.0 * day; // 2024-10-04 00:00 UTC
+        let (ticks, step) = time_ticks(t0 + 3600.0, t0 + 3.0 * 3600.0);
+        assert_eq!(step, 1800.0);
+        assert_eq!(ticks.first(), Some(&(t0 + 3600.0)));
+        assert_eq!(ticks.len(), 5);
+        assert_eq!(fmt_time(ticks[1], step), "10-04 01:30");
+        let (ticks, step) = time_ticks(t0, t0 + 20.0 * day);
+        assert_eq!(step, 7.0 * day);
+        assert!(ticks[0] <= t0 && *ticks.last().unwrap() >= t0 + 20.0 * day);
+        assert_eq!(fmt_time(t0, step), "2024-10-04");
+        // One instant: an hour either side.
+        let (ticks, _) = time_ticks(t0, t0);
+        assert!(ticks[0] < t0 && *ticks.last().unwrap() > t0);
+        // Decades: whole years.
+        let (_, step) = time_ticks(0.0, 40.0 * 365.0 * day);
+        assert!(step >= 365.0 * day && step % (365.0 * day) == 0.0);
     }
 
     #[test]

@@ -179,8 +179,16 @@ pub async fn page(State(state): State<AppState>, RawQuery(q): RawQuery) -> Resul
                         @for (i, g) in gpus.iter().enumerate() {
                             @let c = cell(g, n);
                             td.num data-gpu=(g.slug) {
-                                strong { (num(c.and_then(|c| c.median_fps))) } " FPS"
-                                @if let Some(c) = c { br; span.spread { (num(c.q1_fps)) "–" (num(c.q3_fps)) } " " span.n { "n=" (c.runs) } }
+                                @match c {
+                                    Some(c) if c.median_fps.is_some() => {
+                                        strong { (num(c.median_fps)) } " FPS"
+                                        br; span.spread { (num(c.q1_fps)) "–" (num(c.q3_fps)) } " " span.n { "n=" (c.runs) }
+                                    }
+                                    Some(c) => {
+                                        a.failed href={ "/gpus/" (g.slug) "#failures" } { "failed ×" (c.failed_runs) }
+                                    }
+                                    None => { "not measured" }
+                                }
                                 @if i > 0 { br; span.ratio { (ratio_text(ratio(g, n))) } }
                             }
                         }

@@ -22,13 +22,6 @@ const HISTORY_ROWS: usize = 50;
 /// Failures listed with their logs.
 const FAILURES: i64 = 50;
 
-/// `2026-12-14` from seconds since the epoch (the history chart's x axis).
-fn fmt_date(v: f64) -> String {
-    chrono::DateTime::from_timestamp(v as i64, 0)
-        .map(|d| d.format("%Y-%m-%d").to_string())
-        .unwrap_or_default()
-}
-
 fn epoch(ts: &str) -> Option<f64> {
     chrono::DateTime::parse_from_rfc3339(ts)
         .ok()
@@ -130,10 +123,7 @@ fn history_chart(gpu: &Gpu, results: &[ResultRow]) -> Markup {
     xy_chart(&XyChart {
         id: "chart-history".to_owned(),
         title: format!("{}: FPS of each run over time", gpu.name),
-        x: Axis {
-            fmt: fmt_date,
-            ..Axis::linear("date the run started")
-        },
+        x: Axis::time("when the run started (UTC)"),
         y: Axis::log("frames per second (log scale)"),
         series,
         caption: Some(
@@ -251,7 +241,7 @@ pub fn quality_chart(id: &str, gpu_name: &str, scene: u8, points: &[&QualityPoin
             zero: true,
             ..Axis::linear("GPU time per frame (ms), lower is cheaper")
         },
-        y: Axis::log("image RMSE against the reference (log scale), lower is better"),
+        y: Axis::log("image RMSE (log scale), lower is better"),
         series: all,
         caption: Some(
             "One point per technique and layer count. Ringed and joined: the Pareto front — no \

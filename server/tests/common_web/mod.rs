@@ -38,7 +38,8 @@ pub fn error_points(rel_at_1s: f64) -> Vec<ErrorPoint> {
             t_s: t,
             frames: (t * 200.0) as u64,
             mean_ms: 5.0,
-            rel_ci95: rel_at_1s / f64::sqrt(t),
+            // A little flatter than 1/√t, as correlated frame times make it.
+            rel_ci95: rel_at_1s * t.powf(-0.42),
         })
         .collect()
 }
@@ -133,9 +134,17 @@ pub fn run(
     }
 }
 
+/// Scenes at `base` FPS × `factor`. The error curves differ per GPU (faster GPUs measure more
+/// frames, so their error falls lower), as they would on real machines.
 fn spread(base: [f64; 5], factor: f64) -> Vec<SceneResult> {
     (1..=5u8)
-        .map(|n| ok_scene(n, base[usize::from(n) - 1] * factor))
+        .map(|n| {
+            let fps = base[usize::from(n) - 1] * factor;
+            let mut s = ok_scene(n, fps);
+            let rel = 0.2 / (1.0 + fps.log10().max(0.0) * 1.5);
+            s.error_vs_time = error_points(rel);
+            s
+        })
         .collect()
 }
 
@@ -287,4 +296,73 @@ pub async fn slug_of(db: &SqlitePool, renderer: &str) -> String {
     .fetch_one(db)
     .await
     .expect("GPU of renderer")
+}
+
+/// Renderer strings of more GPUs, for pages that should look like a real deployment.
+pub const MORE_GPUS: [(&str, &str, f64); 8] = [
+    (
+        "NVIDIA GeForce RTX 3080/PCIe/SSE2",
+        "NVIDIA Corporation",
+        4.2,
+    ),
+    (
+        "AMD Radeon RX 580 Series (polaris10, LLVM 15.0.7, DRM 3.49, 6.1.0)",
+        "AMD",
+        1.3,
+    ),
+    ("Mesa Intel(R) UHD Graphics 630 (CML GT2)", "Intel", 0.35),
+    ("Mesa Intel(R) Arc(tm) A770 Graphics (DG2)", "Intel", 2.1),
+    (
+        "NVIDIA GeForce GT 1030/PCIe/SSE2",
+        "NVIDIA Corporation",
+        0.5,
+    ),
+    ("virgl (NVIDIA GeForce RTX 2070)", "Mesa", 0.9),
+    (
+        "zink Vulkan 1.3(NVIDIA GeForce GTX 1060 6GB (NVIDIA_PROPRIETARY))",
+        "Mesa",
+        1.1,
+    ),
+    (
+        "AMD Radeon RX 7900 XTX (radeonsi, navi31, LLVM 16.0.6, DRM 3.54, 6.5.0)",
+        "AMD",
+        6.0,
+    ),
+];
+
+/// [`seed`] plus two runs of each of [`MORE_GPUS`] in the new suite (FPS = GTX 480 × factor).
+pub async fn seed_many(db: &SqlitePool) -> Seeded {
+    let seeded = seed(db).await;
+    let t0 = Utc::now() - Duration::days(3);
+    for (i, (renderer, vendor, factor)) in MORE_GPUS.iter().enumerate() {
+        for (j, f) in [0.95, 1.05].iter().enumerate() {
+            let at = t0 + Duration::hours((i * 2 + j) as i64);
+            insert(
+                db,
+                &run(
+                    renderer,
+                    vendor,
+                    SUITE_NEW,
+                    spread(GTX480_FPS, factor * f),
+                    at,
+                ),
+            )
+            .await;
+        }
+    }
+    seeded
+}
+
+/// Number of GPUs with a measured median in `scene` of the newest suite.
+pub async fn measured_gpus(db: &SqlitePool, scene: i64) -> usize {
+    let n: i64 = sqlx::query_scalar(
+        "SELECT COUNT(*) FROM gpu_scene_summary WHERE suite_version = ? AND scene = ?
+           AND median_fps IS NOT NULL",
+    )
+    .bind(SUITE_NEW)
+    .bind(scene)
+    .fetch_one(db)
+    .await
+    .expect("count");
+    usize::try_from(n).expect("count")
 }
