@@ -20,7 +20,9 @@ uniform sampler2D u_normal_map;
 #endif
 
 in vec2 v_uv;
+#if USES_EYE
 in vec3 v_eye_ts;
+#endif
 in vec3 v_light_ts[NUM_LIGHTS];
 
 layout(location = 0) out vec4 o_color;
@@ -31,7 +33,9 @@ layout(location = 2) out vec4 o_debug_eye;   // (E_ts normalized, max loop itera
 
 void main() {
     vec2 uv = v_uv;
+#if USES_EYE
     vec3 E = safe_normalize(v_eye_ts, vec3(0.0, 0.0, 1.0));
+#endif
     float iters = 0.0;
     // Derivatives of the unshifted uv, taken in uniform control flow.
     vec2 gx = dFdx(uv);

@@ -7,13 +7,17 @@ layout(location = 2) in vec3 a_tangent;   // direction of increasing u
 layout(location = 3) in vec2 a_uv;
 
 uniform mat4 u_view_proj;
+#if USES_EYE
 uniform vec3 u_eye;                        // camera position, world space
+#endif
 #if FEAT_EXTRA_GEOMETRY
 uniform mat4 u_model;                      // rotation, translation and uniform scale only
 #endif
 
 out vec2 v_uv;
+#if USES_EYE
 out vec3 v_eye_ts;                         // to the eye, tangent space, not normalized
+#endif
 out vec3 v_light_ts[NUM_LIGHTS];           // to each light, tangent space, not normalized
 
 void main() {
@@ -34,7 +38,9 @@ void main() {
     for (int i = 0; i < NUM_LIGHTS; ++i) {
         v_light_ts[i] = (u_light_pos[i].xyz - world.xyz) * TBN;
     }
+#if USES_EYE
     v_eye_ts = (u_eye - world.xyz) * TBN;
+#endif
     v_uv = a_uv * UV_SCALE;
     gl_Position = u_view_proj * world;
 }

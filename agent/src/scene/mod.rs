@@ -74,6 +74,19 @@ impl TextureKind {
     }
 }
 
+/// The textures a program with these features samples: the base colour always, the normal map
+/// with bump mapping, the height map with any parallax or self-shadowing.
+pub fn textures_for(f: &Features) -> Vec<TextureKind> {
+    let mut t = vec![TextureKind::BaseColor];
+    if f.bump {
+        t.push(TextureKind::Normal);
+    }
+    if f.parallax != Parallax::None || f.shadow != Shadow::None {
+        t.push(TextureKind::Height);
+    }
+    t
+}
+
 /// One scene as declared: everything the loader and the compiler need to know.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct SceneDesc {
@@ -237,6 +250,14 @@ mod tests {
             f.iter().map(|f| f.extra_geometry).collect::<Vec<_>>(),
             [true, false, false, false, false]
         );
+        for desc in &REGISTRY {
+            assert_eq!(
+                desc.textures,
+                textures_for(&desc.features).as_slice(),
+                "scene {}",
+                desc.id
+            );
+        }
         assert!(scene(0).is_none() && scene(6).is_none());
         assert_eq!(scene(3).map(|s| s.id), Some(3));
     }

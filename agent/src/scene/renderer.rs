@@ -227,10 +227,17 @@ impl<'a> SceneRenderer<'a> {
         let extra = if ov.debug_outputs { 2 } else { 0 };
         let target = RenderTarget::new(gl, width, height, color, extra).map_err(SceneError::Gl)?;
 
-        // Textures: exactly the declared ones, unit = position in the declaration.
+        // Textures: the declared ones that the (possibly overridden) features sample; unit =
+        // position in that list.
         program.bind();
-        let mut textures = Vec::with_capacity(desc.textures.len());
-        for (unit, kind) in desc.textures.iter().enumerate() {
+        let needed = super::textures_for(&features);
+        let mut textures = Vec::with_capacity(needed.len());
+        for (unit, kind) in desc
+            .textures
+            .iter()
+            .filter(|k| needed.contains(k))
+            .enumerate()
+        {
             let unit = unit as u32;
             let tex = match kind {
                 TextureKind::BaseColor => {
