@@ -245,7 +245,8 @@ fn pits(x: u32, y: u32) -> f64 {
         for ox in [cells - 1, 0, 1] {
             let (gx, gy) = ((cx + ox) % cells, (cy + oy) % cells);
             let h = hash3(gx, gy, 0x9175);
-            if h % 3 != 0 {
+            // A third of the cells hold a pit.
+            if let 1 | 2 = h % 3 {
                 continue;
             }
             let px = f64::from(gx * CELL) + unit(hash3(gx, gy, 1)) * f64::from(CELL);
