@@ -57,6 +57,8 @@ pub fn app(state: AppState) -> Router {
         ))
 }
 
+// CatchPanicLayer hands the panic payload over by value.
+#[allow(clippy::needless_pass_by_value)]
 fn panic_response(panic: Box<dyn std::any::Any + Send + 'static>) -> Response {
     let detail = panic
         .downcast_ref::<String>()

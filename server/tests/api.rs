@@ -74,7 +74,7 @@ async fn create_retry_and_conflict(pool: SqlitePool) {
     let stored: glperf_shared::Run = serde_json::from_value(r.json["run"].clone()).expect("a run");
     assert_eq!(stored, run);
     assert_eq!(r.json["gpu"]["slug"], slug);
-    assert_eq!(r.json["gpu"]["vendor"], "NVIDIA Corporation");
+    assert_eq!(r.json["gpu"]["vendor"], "NVIDIA");
     assert_eq!(r.json["gpu"]["software"], false);
 }
 

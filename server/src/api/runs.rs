@@ -33,34 +33,17 @@ pub struct SubmittedGpu {
 
 /// Checks a decoded run before it is stored; every problem is reported at once.
 fn validate_run(run: &Run) -> Result<()> {
-    let mut problems = Vec::new();
-    // Minimal structural checks until the shared validation lands.
-    let mut seen = [false; 6];
-    for (i, s) in run.scenes.iter().enumerate() {
-        let field = format!("scenes[{i}].scene");
-        match usize::from(s.scene) {
-            n @ 1..=5 if !seen[n] => seen[n] = true,
-            1..=5 => problems.push(FieldProblem {
-                field,
-                message: "scene listed twice".to_owned(),
-            }),
-            _ => problems.push(FieldProblem {
-                field,
-                message: "scene must be 1 to 5".to_owned(),
-            }),
-        }
-        if !s.fps.is_finite() || s.fps < 0.0 {
-            problems.push(FieldProblem {
-                field: format!("scenes[{i}].fps"),
-                message: "must be a finite, non-negative number".to_owned(),
-            });
-        }
-    }
-    if problems.is_empty() {
-        Ok(())
-    } else {
-        Err(Error::Invalid(problems))
-    }
+    glperf_shared::validate::validate(run).map_err(|errors| {
+        Error::Invalid(
+            errors
+                .into_iter()
+                .map(|e| FieldProblem {
+                    field: e.field,
+                    message: e.message,
+                })
+                .collect(),
+        )
+    })
 }
 
 /// Submit a run.

@@ -7,56 +7,14 @@ pub mod pages;
 
 use glperf_shared::Machine;
 
-/// The server's view of a GPU, derived from the GL strings of a run.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct GpuIdentity {
-    pub name: String,
-    pub slug: String,
-    pub vendor: String,
-    pub software: bool,
-    pub driver_version: Option<String>,
-}
+pub use glperf_shared::gpu::GpuIdentity;
 
-/// Canonical GPU identity of a run's machine.
+/// Canonical GPU identity of a run's machine: the grouping key of runs and summaries. The raw
+/// GL strings are stored with each run as well.
 pub fn gpu_identity(machine: &Machine) -> GpuIdentity {
-    let renderer = machine.gl_renderer.trim();
-    // Until the shared GPU-identity table lands: drop `/PCIe/SSE2`-style suffixes and the
-    // parenthesised driver details Mesa appends.
-    let name = renderer
-        .split('/')
-        .next()
-        .unwrap_or(renderer)
-        .split(" (")
-        .next()
-        .unwrap_or(renderer)
-        .trim()
-        .to_owned();
-    let name = if name.is_empty() {
-        "unknown".to_owned()
-    } else {
-        name
-    };
-    let mut slug = String::new();
-    for c in name.chars() {
-        if c.is_ascii_alphanumeric() {
-            slug.push(c.to_ascii_lowercase());
-        } else if !slug.ends_with('-') && !slug.is_empty() {
-            slug.push('-');
-        }
-    }
-    let slug = slug.trim_end_matches('-').to_owned();
-    let lower = name.to_ascii_lowercase();
-    GpuIdentity {
-        software: ["llvmpipe", "softpipe", "swrast", "lavapipe"]
-            .iter()
-            .any(|s| lower.contains(s)),
-        vendor: machine.gl_vendor.trim().to_owned(),
-        slug: if slug.is_empty() {
-            "unknown".to_owned()
-        } else {
-            slug
-        },
-        name,
-        driver_version: None,
-    }
+    glperf_shared::gpu::identify(
+        &machine.gl_vendor,
+        &machine.gl_renderer,
+        &machine.gl_version,
+    )
 }
