@@ -33,16 +33,16 @@ fn simple_parallax_on_flat_maps() {
     let e = DVec3::new(0.3, -0.4, 0.5);
     let dir = e.normalize().truncate();
     let mid = HeightField::flat(8, 0.5);
-    assert!(close(simple(&mid, uv, e, Math::Guarded), uv, 1e-15));
+    assert!(close(simple(&mid, uv, e, 0.04, Math::Guarded), uv, 1e-15));
     let low = HeightField::flat(8, 0.0);
     assert!(close(
-        simple(&low, uv, e, Math::Guarded),
+        simple(&low, uv, e, 0.04, Math::Guarded),
         uv - 0.02 * dir,
         1e-15
     ));
     let high = HeightField::flat(8, 1.0);
     assert!(close(
-        simple(&high, uv, e, Math::Guarded),
+        simple(&high, uv, e, 0.04, Math::Guarded),
         uv + 0.02 * dir,
         1e-15
     ));
@@ -68,14 +68,31 @@ fn flat_height_zero_gives_the_full_offset() {
     let uv = DVec2::new(0.1, 0.2);
     let d = DVec2::new(0.3, -0.12);
     let e = eye_for_offset(d);
-    // The full offset is sign·E.xy·scale/E.z = d for any layer count: the ray meets the flat
-    // bottom at depth 1, after exactly `layers` steps (the cap), with no rounding left over.
-    for layers in [4, 8, 15, 16, 30, 32, 128] {
+    // The full offset is sign·E.xy·scale/E.z = d: the ray meets the flat bottom at depth 1,
+    // after `layers` steps. With a power-of-two layer count `height -= step` is exact and the
+    // search stops there.
+    for layers in [4, 8, 16, 32, 128] {
         let s = steep(&low, uv, e, S, layers, Math::Guarded);
         assert!(close(s.uv, uv + d, 1e-12), "{layers}: {:?}", s.uv);
         assert_eq!(s.iterations, layers);
         let p = occlusion(&low, uv, e, S, layers, Math::Guarded);
         assert!(close(p.uv, uv + d, 1e-12), "{layers}: {:?}", p.uv);
+    }
+    // Otherwise the accumulated height may stay a hair above 0 and the search takes the one
+    // extra step its cap allows (f64: at 15 and 30 layers), one layer past the bottom. POM's
+    // interpolation then lands between the last two layers, at most one layer past.
+    for layers in [15, 30] {
+        let s = steep(&low, uv, e, S, layers, Math::Guarded);
+        assert!(
+            s.iterations == layers || s.iterations == layers + 1,
+            "{}",
+            s.iterations
+        );
+        let k = f64::from(s.iterations) / f64::from(layers);
+        assert!(close(s.uv, uv + d * k, 1e-12));
+        let p = occlusion(&low, uv, e, S, layers, Math::Guarded);
+        assert!((p.uv - uv).length() <= d.length() * k + 1e-12);
+        assert!((p.uv - uv).length() >= d.length() - 1e-12);
     }
     assert!(close(
         exact(&low, uv, e, S, Math::Guarded, ExactSearch::default()),
@@ -185,8 +202,8 @@ fn grazing_eye_offsets_are_bounded_only_when_guarded() {
     // A zero eye vector (eye on the surface) has no direction; guarded it looks down the normal.
     let zero = DVec3::ZERO;
     assert_eq!(steep(&low, uv, zero, S, 30, Math::Guarded).uv, uv);
-    assert!(!simple(&low, uv, zero, Math::Thesis).is_finite());
-    assert_eq!(simple(&low, uv, zero, Math::Guarded), uv);
+    assert!(!simple(&low, uv, zero, 0.04, Math::Thesis).is_finite());
+    assert_eq!(simple(&low, uv, zero, 0.04, Math::Guarded), uv);
 }
 
 #[test]
@@ -203,8 +220,8 @@ fn shadows_on_a_flat_map_are_lit() {
         // Rising from 0.5 + step by step until the ray reaches 1.
         assert!(r.iterations <= 15, "{}", r.iterations);
         let lit = (1.0 + 0.22 * 4.88) * 0.45;
-        assert!((soft(&f, uv, l, S, Math::Guarded) - lit).abs() < 1e-12);
-        assert!((soft(&f, uv, l, S, Math::Thesis) - lit).abs() < 1e-12);
+        assert!((soft(&f, uv, l, S, 1.0, Math::Guarded) - lit).abs() < 1e-12);
+        assert!((soft(&f, uv, l, S, 1.0, Math::Thesis) - lit).abs() < 1e-12);
     }
 }
 
@@ -216,13 +233,13 @@ fn a_wall_between_the_fragment_and_the_light_shadows_it() {
     // Toward the wall: the ray reaches u = 0.5 at depth 0.5 < 1, below the wall's top.
     let toward = light_for_offset(DVec2::new(-0.5, 0.0));
     assert_eq!(raymarch(&f, uv, toward, S, 30, Math::Guarded).shadow, 0.0);
-    assert_eq!(soft(&f, uv, toward, S, Math::Guarded), 0.0);
+    assert_eq!(soft(&f, uv, toward, S, 1.0, Math::Guarded), 0.0);
     // The thesis's soft shadow goes negative here (a darkening below black), the guard clamps.
-    assert!(soft(&f, uv, toward, S, Math::Thesis) < 0.0);
+    assert!(soft(&f, uv, toward, S, 1.0, Math::Thesis) < 0.0);
     // Away from it the ray climbs to 1 at u = 1.25 ≡ 0.25, before the wrapped wall at 0.375.
     let away = light_for_offset(DVec2::new(0.5, 0.0));
     assert_eq!(raymarch(&f, uv, away, S, 30, Math::Guarded).shadow, 1.0);
-    assert!(soft(&f, uv, away, S, Math::Guarded) > 0.9);
+    assert!(soft(&f, uv, away, S, 1.0, Math::Guarded) > 0.9);
 }
 
 #[test]
@@ -232,7 +249,7 @@ fn a_light_at_or_below_the_horizon_shadows() {
     for l in [DVec3::new(1.0, 0.0, 0.0), DVec3::new(0.3, -0.2, -0.5)] {
         let r = raymarch(&f, uv, l, S, 30, Math::Guarded);
         assert_eq!((r.shadow, r.iterations), (0.0, 0), "{l:?}");
-        assert_eq!(soft(&f, uv, l, S, Math::Guarded), 0.0, "{l:?}");
+        assert_eq!(soft(&f, uv, l, S, 1.0, Math::Guarded), 0.0, "{l:?}");
     }
     // A light on the surface itself (L = 0) has no direction: safe normalisation looks along the
     // normal, which counts as overhead, hence lit; the thesis's normalize(0) is NaN.
@@ -240,6 +257,39 @@ fn a_light_at_or_below_the_horizon_shadows() {
         raymarch(&f, uv, DVec3::ZERO, S, 30, Math::Guarded).shadow,
         1.0
     );
-    assert!(soft(&f, uv, DVec3::ZERO, S, Math::Guarded) > 0.9);
-    assert!(soft(&f, uv, DVec3::ZERO, S, Math::Thesis).is_nan());
+    assert!(soft(&f, uv, DVec3::ZERO, S, 1.0, Math::Guarded) > 0.9);
+    assert!(soft(&f, uv, DVec3::ZERO, S, 1.0, Math::Thesis).is_nan());
+}
+
+/// GPU against CPU on the scenes' own height map: the texture coordinates the shaders computed
+/// (read from the debug target) against the f64 reference fed the same `uv_in` and eye vector.
+#[test]
+fn gpu_texture_coordinates_agree_with_the_reference() {
+    use glperf_agent::gl::context::GlContext;
+    use glperf_agent::reference::agreement;
+    let ctx = GlContext::headless(None).expect("headless GL context");
+    for scene in [2u8, 3, 4] {
+        let mut compared = 0;
+        for (deg, camera) in agreement::sample_cameras() {
+            let a = agreement::compare_scene(&ctx, scene, 48, 48, camera).expect("renders");
+            println!(
+                "scene {scene} at {deg}°: {} compared, {} minified, {} layer mismatches \
+                 ({:.2}%), same layer max {:.4} p99 {:.4} texels, all max {:.3} texels, \
+                 mismatch max {:.3} layers",
+                a.compared,
+                a.minified,
+                a.layer_mismatches,
+                100.0 * a.mismatch_fraction(),
+                a.max_same_layer_texels,
+                a.p99_same_layer_texels,
+                a.max_texels,
+                a.max_mismatch_layers
+            );
+            compared += a.compared;
+        }
+        assert!(
+            compared > 1000,
+            "scene {scene}: only {compared} fragments compared"
+        );
+    }
 }

@@ -1,3 +1,344 @@
-//! Placeholder.
+//! `glperf-agent quality`: the image error of each parallax technique and layer count, and of
+//! both shadow methods, against an accurate reference rendered on the same GPU, together with
+//! what each costs per frame.
+//!
+//! - Parallax: scene 4 (the room, POM, no shadow) is rendered with its technique swapped for
+//!   plain bump mapping, simple parallax, and steep and occlusion parallax at each layer count.
+//!   The reference is the same scene intersected with [`QualityOptions::reference_layers`]
+//!   (2048) POM layers: the layer step is then 1/2048 of the relief, and POM's interpolation
+//!   takes the remaining error below what 8-bit output can show. (`agent/tests/reference.rs`
+//!   checks that more layers converge on the f64 exact intersection.)
+//! - Shadows: scene 1 with its ray march at each step count, and scene 5's height-map soft
+//!   shadow, each against its own scene with the ray march at 2048 steps (parallax unchanged,
+//!   so only the shadow differs).
+//! - Error: RMSE and PSNR over RGB, and SSIM (Gaussian 11×11, σ 1.5) of the luma, on the
+//!   8-bit frames as they are displayed ([`metrics`]).
+//! - Cost: wall time per frame around `glFinish`, after one warm-up frame (on llvmpipe, where
+//!   rendering is synchronous, this is the GPU time; the benchmark uses timer queries where the
+//!   driver has them).
 
 pub mod metrics;
+
+use std::io::Write as _;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::Context as _;
+use glperf_shared::{QualityPoint, QualityReport};
+
+use crate::gl::context::GlContext;
+use crate::scene::{self, Overrides, Parallax, SceneRenderer, Shadow, TargetFormat};
+use metrics::Rgb;
+
+/// Layer counts of the sweep: the issue's 4, 8, 16, 30, 64, 128, and 15 for the thesis's claim
+/// that POM at 15 layers looks better than steep at 30.
+pub const LAYERS: [u32; 7] = [4, 8, 15, 16, 30, 64, 128];
+
+/// The scene whose parallax technique is swapped (POM, no shadow, no extra objects).
+pub const PARALLAX_SCENE: u8 = 4;
+
+/// What [`run_quality`] renders.
+#[derive(Debug, Clone, PartialEq)]
+pub struct QualityOptions {
+    pub width: u32,
+    pub height: u32,
+    pub layers: Vec<u32>,
+    /// Layers of the POM reference.
+    pub reference_layers: u32,
+    /// Steps of the ray-marched shadow reference.
+    pub reference_shadow_steps: u32,
+    /// Frame indices (camera and lights) the error is averaged over.
+    pub frames: Vec<u64>,
+    /// Frames timed per point (after one warm-up frame).
+    pub timed_frames: u32,
+    /// Include the shadow points (scenes 1 and 5).
+    pub shadows: bool,
+}
+
+impl Default for QualityOptions {
+    fn default() -> Self {
+        Self {
+            width: 128,
+            height: 128,
+            layers: LAYERS.to_vec(),
+            reference_layers: 2048,
+            reference_shadow_steps: 2048,
+            frames: vec![0],
+            timed_frames: 5,
+            shadows: true,
+        }
+    }
+}
+
+/// One configuration's frames, and its time per frame.
+struct Rendered {
+    images: Vec<Rgb>,
+    ms: f64,
+}
+
+fn render(
+    ctx: &GlContext,
+    scene_id: u8,
+    ov: &Overrides,
+    opts: &QualityOptions,
+    timed: bool,
+) -> anyhow::Result<Rendered> {
+    let desc = scene::scene(scene_id).with_context(|| format!("no scene {scene_id}"))?;
+    let mut r = SceneRenderer::new(ctx, desc, opts.width, opts.height, TargetFormat::Rgba8, ov)
+        .with_context(|| format!("scene {scene_id}"))?;
+    let mut images = Vec::with_capacity(opts.frames.len());
+    for &f in &opts.frames {
+        r.draw(f);
+        r.finish();
+        images.push(Rgb::from_rgba8(opts.width, opts.height, &r.read_rgba8())?);
+    }
+    let mut ms = 0.0;
+    if timed && opts.timed_frames > 0 {
+        let frame = opts.frames.first().copied().unwrap_or(0);
+        r.draw(frame);
+        r.finish();
+        let start = Instant::now();
+        for _ in 0..opts.timed_frames {
+            r.draw(frame);
+            r.finish();
+        }
+        ms = start.elapsed().as_secs_f64() * 1e3 / f64::from(opts.timed_frames);
+    }
+    Ok(Rendered { images, ms })
+}
+
+/// RMSE, PSNR and SSIM of `test` against `reference`, averaged over the frames (PSNR from the
+/// mean squared error of all frames together).
+fn compare(test: &Rendered, reference: &Rendered) -> anyhow::Result<(f64, f64, f64)> {
+    let n = reference.images.len().max(1) as f64;
+    let (mut mse, mut ssim) = (0.0, 0.0);
+    for (t, r) in test.images.iter().zip(&reference.images) {
+        mse += metrics::rmse(t, r)?.powi(2);
+        ssim += metrics::ssim(t, r)?;
+    }
+    let rmse = (mse / n).sqrt();
+    Ok((rmse, metrics::psnr_db(rmse), ssim / n))
+}
+
+fn point(
+    scene: u8,
+    technique: &str,
+    layers: Option<u32>,
+    test: &Rendered,
+    reference: &Rendered,
+) -> anyhow::Result<QualityPoint> {
+    let (rmse, psnr_db, ssim) = compare(test, reference)?;
+    Ok(QualityPoint {
+        scene,
+        technique: technique.to_owned(),
+        layers,
+        rmse,
+        psnr_db,
+        ssim,
+        gpu_ms: test.ms,
+    })
+}
+
+/// The sweep of [`QualityOptions`].
+pub fn run_quality(ctx: &GlContext, opts: &QualityOptions) -> anyhow::Result<QualityReport> {
+    anyhow::ensure!(!opts.frames.is_empty(), "no frames to compare");
+    let mut points = Vec::new();
+    let sc = PARALLAX_SCENE;
+    let with = |parallax: Parallax, layers: Option<u32>| Overrides {
+        parallax: Some(parallax),
+        layers,
+        ..Overrides::default()
+    };
+    let reference = render(
+        ctx,
+        sc,
+        &with(Parallax::Occlusion, Some(opts.reference_layers)),
+        opts,
+        false,
+    )?;
+    let bump = render(ctx, sc, &with(Parallax::None, None), opts, true)?;
+    points.push(point(sc, "bump", None, &bump, &reference)?);
+    let simple = render(ctx, sc, &with(Parallax::Simple, None), opts, true)?;
+    points.push(point(sc, "simple", None, &simple, &reference)?);
+    for (name, technique) in [("steep", Parallax::Steep), ("pom", Parallax::Occlusion)] {
+        for &n in &opts.layers {
+            let r = render(ctx, sc, &with(technique, Some(n)), opts, true)?;
+            points.push(point(sc, name, Some(n), &r, &reference)?);
+        }
+    }
+    if opts.shadows {
+        let march = |steps: u32| Overrides {
+            shadow: Some(Shadow::RayMarch),
+            shadow_steps: Some(steps),
+            ..Overrides::default()
+        };
+        let reference_1 = render(ctx, 1, &march(opts.reference_shadow_steps), opts, false)?;
+        for &n in &opts.layers {
+            let r = render(ctx, 1, &march(n), opts, true)?;
+            points.push(point(1, "shadow_raymarch", Some(n), &r, &reference_1)?);
+        }
+        let reference_5 = render(ctx, 5, &march(opts.reference_shadow_steps), opts, false)?;
+        let soft = render(ctx, 5, &Overrides::default(), opts, true)?;
+        points.push(point(5, "shadow_soft", None, &soft, &reference_5)?);
+    }
+    Ok(QualityReport {
+        width: opts.width,
+        height: opts.height,
+        reference: format!(
+            "same GPU: POM with {} layers (scene {sc}); ray-marched shadow with {} steps \
+             (scenes 1 and 5); frames {:?}",
+            opts.reference_layers, opts.reference_shadow_steps, opts.frames
+        ),
+        points,
+    })
+}
+
+/// The thesis's claim, "POM at 15 layers looks better than steep parallax at 30", as the
+/// numbers decide it: `Some(true)` when POM@15 has both the lower RMSE and the higher SSIM,
+/// `Some(false)` when it has neither, `None` when the metrics disagree or a point is missing.
+pub fn thesis_claim(report: &QualityReport) -> Option<bool> {
+    let find = |t: &str, n: u32| {
+        report
+            .points
+            .iter()
+            .find(|p| p.technique == t && p.layers == Some(n))
+    };
+    let (pom, steep) = (find("pom", 15)?, find("steep", 30)?);
+    let rmse = pom.rmse < steep.rmse;
+    let ssim = pom.ssim > steep.ssim;
+    (rmse == ssim).then_some(rmse)
+}
+
+/// The report as a text table.
+pub fn table(report: &QualityReport) -> String {
+    let mut s = format!(
+        "{}x{}, reference: {}\n{:>2} {:<16} {:>6} {:>9} {:>8} {:>7} {:>9}\n",
+        report.width,
+        report.height,
+        report.reference,
+        "sc",
+        "technique",
+        "layers",
+        "rmse",
+        "psnr dB",
+        "ssim",
+        "ms/frame"
+    );
+    for p in &report.points {
+        s.push_str(&format!(
+            "{:>2} {:<16} {:>6} {:>9.5} {:>8.2} {:>7.4} {:>9.3}\n",
+            p.scene,
+            p.technique,
+            p.layers.map_or("-".to_owned(), |n| n.to_string()),
+            p.rmse,
+            p.psnr_db,
+            p.ssim,
+            p.gpu_ms
+        ));
+    }
+    s.push_str(match thesis_claim(report) {
+        Some(true) => "thesis claim (POM@15 better than steep@30): confirmed\n",
+        Some(false) => "thesis claim (POM@15 better than steep@30): refuted\n",
+        None => "thesis claim (POM@15 better than steep@30): undecided (RMSE and SSIM disagree)\n",
+    });
+    s
+}
+
+/// Flags of `glperf-agent quality`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct QualityArgs {
+    /// Render size, width x height.
+    #[arg(long, value_name = "WxH", default_value = "128x128",
+          value_parser = crate::stability::parse_size)]
+    pub size: (u32, u32),
+    /// Layer (and shadow step) counts, comma-separated.
+    #[arg(
+        long,
+        value_name = "LIST",
+        value_delimiter = ',',
+        default_value = "4,8,15,16,30,64,128"
+    )]
+    pub layers: Vec<u32>,
+    /// Layers of the POM reference (and steps of the ray-marched shadow reference).
+    #[arg(long, value_name = "N", default_value_t = 2048)]
+    pub reference_layers: u32,
+    /// Frame indices to compare, comma-separated.
+    #[arg(long, value_name = "LIST", value_delimiter = ',', default_value = "0")]
+    pub frames: Vec<u64>,
+    /// Leave out the shadow points.
+    #[arg(long)]
+    pub no_shadows: bool,
+    /// Write the report as JSON to FILE.
+    #[arg(long, value_name = "FILE")]
+    pub output: Option<PathBuf>,
+    /// EGL device to use (default: the first hardware device, else the software one).
+    #[arg(long, value_name = "N")]
+    pub device: Option<usize>,
+}
+
+/// Runs `glperf-agent quality`: prints the table and writes `--output`.
+pub fn run_quality_command(args: &QualityArgs) -> anyhow::Result<ExitCode> {
+    let ctx = GlContext::headless(args.device).context("creating the OpenGL context")?;
+    let info = ctx.info();
+    let opts = QualityOptions {
+        width: args.size.0,
+        height: args.size.1,
+        layers: args.layers.clone(),
+        reference_layers: args.reference_layers,
+        reference_shadow_steps: args.reference_layers,
+        frames: args.frames.clone(),
+        shadows: !args.no_shadows,
+        ..QualityOptions::default()
+    };
+    println!("{} / {}", info.renderer, info.version);
+    let start = Instant::now();
+    let report = run_quality(&ctx, &opts)?;
+    let mut out = std::io::stdout().lock();
+    write!(out, "{}", table(&report))?;
+    writeln!(
+        out,
+        "quality sweep took {:.1} s",
+        start.elapsed().as_secs_f64()
+    )?;
+    if let Some(path) = &args.output {
+        let json = serde_json::to_string_pretty(&report)?;
+        std::fs::write(path, json).with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn p(technique: &str, layers: u32, rmse: f64, ssim: f64) -> QualityPoint {
+        QualityPoint {
+            scene: 4,
+            technique: technique.to_owned(),
+            layers: Some(layers),
+            rmse,
+            psnr_db: metrics::psnr_db(rmse),
+            ssim,
+            gpu_ms: 1.0,
+        }
+    }
+
+    #[test]
+    fn thesis_claim_needs_both_metrics() {
+        let mut r = QualityReport {
+            width: 1,
+            height: 1,
+            reference: String::new(),
+            points: vec![p("pom", 15, 0.01, 0.99), p("steep", 30, 0.02, 0.98)],
+        };
+        assert_eq!(thesis_claim(&r), Some(true));
+        r.points[0].rmse = 0.03;
+        assert_eq!(thesis_claim(&r), None);
+        r.points[0].ssim = 0.9;
+        assert_eq!(thesis_claim(&r), Some(false));
+        r.points.pop();
+        assert_eq!(thesis_claim(&r), None);
+        assert!(table(&r).contains("undecided"));
+    }
+}

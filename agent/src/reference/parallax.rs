@@ -4,7 +4,7 @@
 use glam::{DVec2, DVec3};
 
 use super::height::HeightField;
-use super::{Math, EYE_SIGN, EYE_Z_MIN, SIMPLE_BIAS, SIMPLE_SCALE};
+use super::{Math, EYE_SIGN, EYE_Z_MIN};
 
 /// Where a parallax search ended.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -36,10 +36,11 @@ pub fn layer_delta(e: DVec3, height_scale: f64, layers: u32, math: Math) -> DVec
 }
 
 /// Simple parallax mapping with offset limiting (Welsh 2004):
-/// `uv' = uv + (h·0.04 − 0.02) · normalize(E).xy`.
-pub fn simple(field: &HeightField, uv: DVec2, e: DVec3, math: Math) -> DVec2 {
+/// `uv' = uv + (h·s − s/2) · normalize(E).xy`, with the thesis's `s = 0.04` (bias 0.02) as the
+/// scenes' default height scale. A raised texel is seen earlier along the ray, i.e. toward `E`.
+pub fn simple(field: &HeightField, uv: DVec2, e: DVec3, height_scale: f64, math: Math) -> DVec2 {
     let h = field.sample(uv);
-    let v = h * SIMPLE_SCALE - SIMPLE_BIAS;
+    let v = h * height_scale - 0.5 * height_scale;
     let dir = match math {
         Math::Guarded => super::safe_normalize(e),
         Math::Thesis => e.normalize(),
@@ -47,11 +48,14 @@ pub fn simple(field: &HeightField, uv: DVec2, e: DVec3, math: Math) -> DVec2 {
     uv + v * dir.truncate()
 }
 
-/// The hard cap on the search loop, guarded: `layers`. After `layers` steps the ray is at depth
-/// 1, where every height (≥ 0) stops it; a further step only happens when `height -= step`
-/// accumulated in f32 leaves `height` a hair above 0, and it would overshoot the full offset.
+/// The hard cap on the search loop, guarded, as in `shaders/lib/parallax.glsl`: `layers + 1`.
+///
+/// After `layers` steps the ray is at depth 1, where every height (≥ 0) stops it; the extra
+/// iteration is reached only when `height -= step` accumulated in floating point leaves `height`
+/// a hair above 0 (f32 at 15 layers: 4.5e-8; f64 at 15 and 30), and it then moves the coordinate
+/// one layer past the full offset.
 pub fn loop_cap(layers: u32) -> u32 {
-    layers.max(1)
+    layers.max(1) + 1
 }
 
 /// Steep parallax mapping (McGuire 2005): walk down from height 1 in `layers` equal steps until
@@ -92,9 +96,8 @@ pub fn steep(
 /// Parallax occlusion mapping (Tatarchuk 2006): the steep search, then one step back and a
 /// linear interpolation between the last two layers.
 ///
-/// Guarded, the weight `w = h_cur / (h_cur − h_prev)` is taken as 0 when the denominator is not
-/// positive (the search stopped by the cap, or both samples on the layer) and clamped to
-/// `[0, 1]`, so the result always lies between the two layers.
+/// Guarded, the weight `w = h_cur / (h_cur − h_prev)` is taken as 0 when the denominator is
+/// (nearly) zero and clamped to `[0, 1]`, so the result always lies between the two layers.
 pub fn occlusion(
     field: &HeightField,
     uv: DVec2,
@@ -112,7 +115,7 @@ pub fn occlusion(
     let denom = h_cur - h_prev;
     let w = match math {
         Math::Guarded => {
-            if denom > POM_DENOM_MIN {
+            if denom.abs() > POM_DENOM_MIN {
                 (h_cur / denom).clamp(0.0, 1.0)
             } else {
                 0.0
@@ -126,7 +129,7 @@ pub fn occlusion(
     }
 }
 
-/// Below this the POM weight's denominator counts as zero (guarded).
+/// Below this magnitude the POM weight's denominator counts as zero (guarded).
 pub const POM_DENOM_MIN: f64 = 1e-6;
 
 /// How [`exact`] intersects: linear steps, then bisection of the bracketing step.

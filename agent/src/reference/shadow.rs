@@ -4,6 +4,7 @@
 use glam::{DVec2, DVec3};
 
 use super::height::HeightField;
+use super::LZ_MIN;
 use super::{Math, LIGHT_SIGN, LIGHT_Z_MIN};
 
 /// Result of [`raymarch`]: 1 = lit, 0 = in shadow.
@@ -17,9 +18,10 @@ pub struct ShadowHit {
 /// `ldelta = sign·L.xy · scale / (L.z · steps)`, starting at `h(uv) + step` and rising by `step`
 /// while the field stays below the ray and the ray stays below 1; lit if the ray escaped.
 ///
-/// Guarded, a light at or below the surface's horizon (`L.z ≤ LIGHT_Z_MIN` after a safe
-/// normalisation) is a shadow outright, and the loop is capped at `steps + 1` iterations. The
-/// thesis's formula divides by `L.z` as it comes, so a light on the plane gives an infinite step.
+/// Guarded, a light at or below the surface's horizon (`L.z ≤ 0` after a safe normalisation) is
+/// a shadow outright, `L.z` is raised to [`LZ_MIN`] in the division and the loop is capped at
+/// `steps + 1` iterations. The thesis's formula divides by `L.z` as it comes, so a light on the
+/// plane gives an infinite step.
 pub fn raymarch(
     field: &HeightField,
     uv: DVec2,
@@ -39,10 +41,10 @@ pub fn raymarch(
                     iterations: 0,
                 };
             }
-            (l, n + 1)
+            (l.truncate().extend(l.z.max(LZ_MIN)), n + 1)
         }
         // The thesis's loop ends by itself once the ray reaches 1 (at most `steps` rises).
-        Math::Thesis => (l, u32::MAX),
+        Math::Thesis => (l.normalize(), u32::MAX),
     };
     let ldelta = LIGHT_SIGN * l.truncate() * height_scale / (l.z * f64::from(n));
     let mut offset = uv;
@@ -66,12 +68,20 @@ pub const SOFT_T: [f64; 7] = [0.88, 0.77, 0.66, 0.55, 0.44, 0.33, 0.22];
 pub const SOFT_M: [f64; 7] = [4.22, 4.33, 4.44, 4.55, 4.66, 4.77, 4.88];
 
 /// Height-map soft shadow (thesis §5.4.7.2): with `r = sign·L.xy · scale` and `h0 = h(uv)`,
-/// `s_k = (h(uv + r·t_k·4) − h0 − t_k)·m_k` and `shadow = (1 − max_k s_k)·0.45`.
+/// `s_k = (h(uv + r·t_k·4) − h0 − t_k)·m_k·softening` and `shadow = (1 − max_k s_k)·0.45`
+/// (softening 1 in every scene).
 ///
 /// Guarded, a light at or below the horizon gives 0 and the result is clamped to `[0, 1]`
 /// (on a flat map the thesis's formula gives `(1 + 0.22·4.88)·0.45 ≈ 0.93`, inside the range,
 /// so the clamp does not change the lit look). `L` is used normalised (safely, guarded).
-pub fn soft(field: &HeightField, uv: DVec2, l: DVec3, height_scale: f64, math: Math) -> f64 {
+pub fn soft(
+    field: &HeightField,
+    uv: DVec2,
+    l: DVec3,
+    height_scale: f64,
+    softening: f64,
+    math: Math,
+) -> f64 {
     let l = match math {
         Math::Guarded => {
             let l = super::safe_normalize(l);
@@ -86,7 +96,7 @@ pub fn soft(field: &HeightField, uv: DVec2, l: DVec3, height_scale: f64, math: M
     let h0 = field.sample(uv);
     let mut worst = f64::NEG_INFINITY;
     for (t, m) in SOFT_T.iter().zip(SOFT_M) {
-        let s = (field.sample(uv + r * *t * 4.0) - h0 - t) * m;
+        let s = (field.sample(uv + r * *t * 4.0) - h0 - t) * m * softening;
         worst = worst.max(s);
     }
     let shadow = (1.0 - worst) * 0.45;

@@ -1,0 +1,174 @@
+//! GPU against CPU: the parallax-corrected texture coordinates that a scene's shader wrote into
+//! its debug target, recomputed from the same inputs (`uv_in` and the eye vector the fragment
+//! used) by the f64 reference.
+
+use anyhow::Context as _;
+use glam::{DVec2, DVec3, Vec3};
+
+use super::{HeightField, Math};
+use crate::gl::context::GlContext;
+use crate::scene::{self, Overrides, Parallax, SceneRenderer, TargetFormat};
+
+/// How closely one scene's GPU coordinates follow the reference.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct UvAgreement {
+    pub scene: u8,
+    /// Fragments compared (covered, sampled at mip level 0, all finite).
+    pub compared: u64,
+    /// Fragments left out because their height lookups read a coarser mip level than 0, which
+    /// the reference does not model.
+    pub minified: u64,
+    /// Fragments whose search stopped at a different layer on the GPU than in the reference.
+    pub layer_mismatches: u64,
+    /// Largest and 99th-percentile difference over the fragments that stopped at the same layer,
+    /// texels.
+    pub max_same_layer_texels: f64,
+    pub p99_same_layer_texels: f64,
+    /// Largest difference over all compared fragments, texels.
+    pub max_texels: f64,
+    /// Largest difference among the layer mismatches, in units of that fragment's layer step.
+    pub max_mismatch_layers: f64,
+}
+
+impl UvAgreement {
+    pub fn mismatch_fraction(&self) -> f64 {
+        if self.compared == 0 {
+            0.0
+        } else {
+            self.layer_mismatches as f64 / self.compared as f64
+        }
+    }
+}
+
+/// Largest uv change between neighbouring pixels, in texels, below which `height_lod` is 0 for
+/// sure: the shader's LOD is `log2` of the largest derivative (clamped at 0), and GL derivatives
+/// are taken over 2×2 quads, which neighbouring-pixel differences approximate; 0.7 leaves room.
+const MAX_TEXELS_PER_PIXEL: f64 = 0.7;
+
+/// Renders scene `scene_id` with `camera` at `width`×`height` and compares every fragment that
+/// reads mip level 0. Scenes with extra objects (scene 1) are refused: their objects use a
+/// height scale of 0 that the debug target does not tell apart.
+pub fn compare_scene(
+    ctx: &GlContext,
+    scene_id: u8,
+    width: u32,
+    height: u32,
+    camera: (Vec3, Vec3),
+) -> anyhow::Result<UvAgreement> {
+    let desc = scene::scene(scene_id).with_context(|| format!("no scene {scene_id}"))?;
+    anyhow::ensure!(
+        !desc.features.extra_geometry,
+        "scene {scene_id} has extra objects"
+    );
+    let ov = Overrides {
+        camera: Some(camera),
+        debug_outputs: true,
+        ..Overrides::default()
+    };
+    let mut r = SceneRenderer::new(ctx, desc, width, height, TargetFormat::Rgba32f, &ov)?;
+    r.draw(0);
+    r.finish();
+    let (uv, eye) = r.read_debug().context("no debug outputs")?;
+    let features = r.features();
+    let field = HeightField::from_gray(
+        &crate::assets::decode_gray(crate::assets::HEIGHT_PNG).context("height map")?,
+    );
+    let s = f64::from(scene::params::HEIGHT_SCALE);
+    let texels = f64::from(field.width());
+    let (w, h) = (width as usize, height as usize);
+    let px = |x: usize, y: usize| -> Option<[f64; 4]> {
+        let i = (y * w + x) * 4;
+        if crate::stability::eval::is_background(&eye[i..i + 4]) {
+            return None;
+        }
+        Some([0, 1, 2, 3].map(|k| f64::from(uv[i + k])))
+    };
+    let mut out = UvAgreement {
+        scene: scene_id,
+        ..UvAgreement::default()
+    };
+    let mut same = Vec::new();
+    for y in 0..h {
+        for x in 0..w {
+            let Some(d) = px(x, y) else { continue };
+            let i = (y * w + x) * 4;
+            let e = DVec3::new(
+                f64::from(eye[i]),
+                f64::from(eye[i + 1]),
+                f64::from(eye[i + 2]),
+            );
+            let gpu_iters = eye[i + 3];
+            if !d.iter().all(|v| v.is_finite()) || !e.is_finite() {
+                continue;
+            }
+            // Footprint: the larger uv step to a neighbour in x and in y, in texels.
+            let step = |nx: Option<usize>, ny: Option<usize>| -> Option<f64> {
+                let q = px(nx?, ny?)?;
+                Some(((q[0] - d[0]).abs().max((q[1] - d[1]).abs())) * texels)
+            };
+            let fx =
+                step(x.checked_sub(1), Some(y)).or(step(Some(x + 1).filter(|&v| v < w), Some(y)));
+            let fy =
+                step(Some(x), y.checked_sub(1)).or(step(Some(x), Some(y + 1).filter(|&v| v < h)));
+            match (fx, fy) {
+                (Some(a), Some(b)) if a.max(b) < MAX_TEXELS_PER_PIXEL => {}
+                _ => {
+                    out.minified += 1;
+                    continue;
+                }
+            }
+            let uv_in = DVec2::new(d[0], d[1]);
+            let gpu = DVec2::new(d[2], d[3]);
+            let (cpu, cpu_iters, layer) = match features.parallax {
+                Parallax::None => (uv_in, 0, 0.0),
+                Parallax::Simple => (super::simple(&field, uv_in, e, s, Math::Guarded), 1, 0.0),
+                Parallax::Steep => {
+                    let hit = super::steep(&field, uv_in, e, s, features.layers, Math::Guarded);
+                    let delta = super::layer_delta(e, s, features.layers, Math::Guarded);
+                    (hit.uv, hit.iterations, delta.length())
+                }
+                Parallax::Occlusion => {
+                    let hit = super::occlusion(&field, uv_in, e, s, features.layers, Math::Guarded);
+                    let delta = super::layer_delta(e, s, features.layers, Math::Guarded);
+                    (hit.uv, hit.iterations, delta.length())
+                }
+            };
+            let err = (cpu - gpu).length();
+            out.compared += 1;
+            out.max_texels = out.max_texels.max(err * texels);
+            let gpu_search = if features.parallax == Parallax::None {
+                0.0
+            } else {
+                f64::from(gpu_iters)
+            };
+            if (gpu_search - f64::from(cpu_iters)).abs() > 0.5 {
+                out.layer_mismatches += 1;
+                if layer > 0.0 {
+                    out.max_mismatch_layers = out.max_mismatch_layers.max(err / layer);
+                }
+            } else {
+                same.push(err * texels);
+            }
+        }
+    }
+    same.sort_by(f64::total_cmp);
+    if let Some(&m) = same.last() {
+        out.max_same_layer_texels = m;
+        out.p99_same_layer_texels = same[((same.len() - 1) as f64 * 0.99).round() as usize];
+    }
+    Ok(out)
+}
+
+/// Cameras of the comparison: the back wall at 0°, 30°, 60° and 75° from its normal, close
+/// enough (1.2 units) that the height map is magnified at small targets.
+pub fn sample_cameras() -> Vec<(f64, (Vec3, Vec3))> {
+    [0.0f64, 30.0, 60.0, 75.0]
+        .into_iter()
+        .map(|deg| {
+            let t = deg.to_radians();
+            let p = crate::stability::cases::WALL_POINT;
+            let dir = Vec3::new(t.sin() as f32, 0.0, t.cos() as f32);
+            (deg, (p + dir * 1.2, p))
+        })
+        .collect()
+}

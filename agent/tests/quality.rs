@@ -1,0 +1,79 @@
+//! The image-quality sweep on one scene at a small size: error falls as layers rise, POM is at
+//! least as good as steep at equal layers, and the reference against itself gives zero.
+
+use glperf_agent::gl::context::GlContext;
+use glperf_agent::quality::{self, metrics, QualityOptions};
+use glperf_shared::QualityPoint;
+
+/// Image error that counts as equal: a handful of pixels changing by one 8-bit level at 48×48
+/// moves the RMSE by about 1e-4.
+const RMSE_TIE: f64 = 5e-4;
+
+fn opts() -> QualityOptions {
+    QualityOptions {
+        width: 48,
+        height: 48,
+        layers: vec![4, 8, 16, 30, 64],
+        reference_layers: 1024,
+        timed_frames: 1,
+        shadows: false,
+        ..QualityOptions::default()
+    }
+}
+
+fn series<'a>(points: &'a [QualityPoint], technique: &str) -> Vec<&'a QualityPoint> {
+    points.iter().filter(|p| p.technique == technique).collect()
+}
+
+#[test]
+fn error_falls_with_layers_and_pom_beats_steep() {
+    let ctx = GlContext::headless(None).expect("headless GL context");
+    let report = quality::run_quality(&ctx, &opts()).expect("sweep runs");
+    print!("{}", quality::table(&report));
+    for technique in ["steep", "pom"] {
+        let s = series(&report.points, technique);
+        assert_eq!(s.len(), 5);
+        for pair in s.windows(2) {
+            assert!(
+                pair[1].rmse <= pair[0].rmse + RMSE_TIE,
+                "{technique}: {} layers rmse {} > {} layers rmse {}",
+                pair[1].layers.unwrap_or(0),
+                pair[1].rmse,
+                pair[0].layers.unwrap_or(0),
+                pair[0].rmse
+            );
+        }
+        // Over the whole sweep the fall is real, not a tie.
+        assert!(
+            s[4].rmse < s[0].rmse - RMSE_TIE,
+            "{technique}: no improvement"
+        );
+    }
+    let (steep, pom) = (
+        series(&report.points, "steep"),
+        series(&report.points, "pom"),
+    );
+    for (s, p) in steep.iter().zip(&pom) {
+        assert_eq!(s.layers, p.layers);
+        assert!(p.rmse <= s.rmse + RMSE_TIE, "{:?} vs {:?}", p, s);
+    }
+    for p in &report.points {
+        assert!(p.rmse.is_finite() && p.psnr_db.is_finite() && (-1.0..=1.0).contains(&p.ssim));
+        assert!(p.gpu_ms > 0.0, "{p:?}");
+    }
+}
+
+#[test]
+fn the_reference_against_itself_is_zero() {
+    let ctx = GlContext::headless(None).expect("headless GL context");
+    let o = QualityOptions {
+        layers: vec![1024],
+        ..opts()
+    };
+    let report = quality::run_quality(&ctx, &o).expect("sweep runs");
+    // POM at the reference's own layer count renders the reference again.
+    let p = series(&report.points, "pom")[0];
+    assert_eq!(p.rmse, 0.0, "{p:?}");
+    assert_eq!(p.psnr_db, metrics::PSNR_IDENTICAL_DB);
+    assert!((p.ssim - 1.0).abs() < 1e-12);
+}

@@ -1,0 +1,65 @@
+//! The extreme-case matrix at a small size on the machine at hand (llvmpipe in CI): every case
+//! finite and bounded with the guarded shaders, and the check able to fail (the thesis's
+//! unguarded formulas fail some case).
+
+use glperf_agent::gl::context::GlContext;
+use glperf_agent::stability::{self, cases, CheckOptions};
+
+fn small(safe_math: bool) -> CheckOptions {
+    CheckOptions {
+        width: 16,
+        height: 16,
+        safe_math,
+        large: false,
+        ..CheckOptions::default()
+    }
+}
+
+#[test]
+fn every_extreme_case_is_finite_and_bounded_with_the_guards() {
+    let ctx = GlContext::headless(None).expect("headless GL context");
+    let results = stability::run_all(&ctx, &small(true)).expect("check runs");
+    print!("{}", stability::table(&results));
+    let cases = cases::all(16, 16, false).len();
+    assert_eq!(results.len(), cases * 5, "every case with every scene");
+    for r in &results {
+        assert!(
+            r.stats.covered > 0,
+            "{} scene {}: nothing drawn",
+            r.case.case,
+            r.case.scene
+        );
+        assert!(
+            r.case.passed,
+            "{} scene {}: {:?}",
+            r.case.case, r.case.scene, r.case.detail
+        );
+    }
+    let report = stability::report(&results);
+    assert!(report.passed);
+    // The grazing views really are grazing: the search ran into the E.z limit somewhere.
+    let grazing = results
+        .iter()
+        .find(|r| r.case.case == "view_89_9_deep" && r.case.scene == 3)
+        .expect("grazing case");
+    assert!(grazing.case.max_offset_texels > 100.0, "{:?}", grazing.case);
+}
+
+#[test]
+fn the_unguarded_thesis_formulas_fail_some_case() {
+    let ctx = GlContext::headless(None).expect("headless GL context");
+    let results = stability::run_all(&ctx, &small(false)).expect("check runs");
+    print!("{}", stability::table(&results));
+    let failed: Vec<String> = results
+        .iter()
+        .filter(|r| !r.case.passed)
+        .map(|r| format!("{}/{}", r.case.case, r.case.scene))
+        .collect();
+    assert!(!failed.is_empty(), "the check never fails");
+    // The grazing view divides by E.z ≈ 0.0017: far past the offset the guard allows.
+    assert!(
+        failed.iter().any(|f| f.starts_with("view_89_9")),
+        "{failed:?}"
+    );
+    assert!(!stability::report(&results).passed);
+}
