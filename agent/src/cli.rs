@@ -1,0 +1,401 @@
+//! Command line: the flags of SPEC's "Fixed interfaces" and the subcommands, and the main run
+//! that ties context, measurement, report and submission together.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context as _;
+use clap::error::ErrorKind;
+use clap::{Args, CommandFactory, Parser, Subcommand};
+use glperf_agent::gl::context::{list_devices, GlContext};
+use glperf_agent::measure::{
+    self, MeasureOptions, DEFAULT_MAX_TIME_S, DEFAULT_MIN_TIME_S, DEFAULT_TARGET_REL_ERROR,
+};
+use glperf_agent::report::{self, SceneProgress};
+use glperf_agent::submit::{self, Spool, SubmitConfig, SubmitOutcome, Submitter, DEFAULT_SERVER};
+use glperf_agent::{scene, sysinfo};
+use glperf_shared::{Machine, Run, SceneStatus, Settings, SCHEMA_VERSION};
+
+use crate::error::{EXIT_FATAL, EXIT_OK, EXIT_SCENE_FAILED};
+
+/// Largest accepted `--size` side (and GL implementations rarely allow more).
+const MAX_SIDE: u32 = 16384;
+
+/// Renders the five glperf OpenGL scenes headless, measures them and submits the run.
+///
+/// Exit status: 0 every scene measured; 2 some scene failed (the others are still reported);
+/// 1 fatal error (bad arguments, no OpenGL context, run refused by the server).
+#[derive(Debug, Parser)]
+#[command(name = "glperf-agent", version, args_conflicts_with_subcommands = true)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+    #[command(flatten)]
+    pub run: RunArgs,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Send every run waiting in the spool (runs the server could not take earlier).
+    Upload(UploadArgs),
+    /// Numerical-stability check: render extreme cases into float targets and verify every
+    /// pixel is finite and bounded.
+    Check(PendingArgs),
+    /// Image quality of each parallax technique and layer count against its GPU time.
+    Quality(PendingArgs),
+}
+
+// TODO(stability, quality): replaced by `stability::CheckArgs` / `quality::QualityArgs` and
+// their `run_*_command` functions once those modules land.
+#[derive(Debug, Args)]
+pub struct PendingArgs {
+    #[arg(trailing_var_arg = true, allow_hyphen_values = true, hide = true)]
+    rest: Vec<String>,
+}
+
+/// The main run (no subcommand).
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Server to submit the run to.
+    #[arg(long, env = "GLPERF_SERVER", default_value = DEFAULT_SERVER, value_name = "URL")]
+    pub server: String,
+    /// Measure and report, but do not submit.
+    #[arg(long)]
+    pub no_submit: bool,
+    /// Write the run JSON (exactly the body that is, or would be, POSTed) to FILE.
+    #[arg(long, value_name = "FILE")]
+    pub output: Option<PathBuf>,
+    /// Scenes to run, comma-separated.
+    #[arg(long, value_name = "LIST", value_delimiter = ',', default_value = "1,2,3,4,5",
+          value_parser = clap::value_parser!(u8).range(1..=5))]
+    pub scenes: Vec<u8>,
+    /// Render size, width x height in pixels.
+    #[arg(long, value_name = "WxH", default_value = "700x700", value_parser = parse_size)]
+    pub size: (u32, u32),
+    /// Stop a scene once the 95% CI of its mean frame time is within this fraction of the mean.
+    #[arg(long, value_name = "REL", default_value_t = DEFAULT_TARGET_REL_ERROR,
+          value_parser = parse_target, allow_negative_numbers = true)]
+    pub target_error: f64,
+    /// Measure each scene at least this long, seconds (after a warm-up of 1-3 s that is not counted).
+    #[arg(long, value_name = "S", default_value_t = DEFAULT_MIN_TIME_S, value_parser = parse_seconds, allow_negative_numbers = true)]
+    pub min_time: f64,
+    /// Measure each scene at most this long, seconds; a scene that hits it reports the error it
+    /// reached.
+    #[arg(long, value_name = "S", default_value_t = DEFAULT_MAX_TIME_S, value_parser = parse_seconds, allow_negative_numbers = true)]
+    pub max_time: f64,
+    /// EGL device to use (see --list-devices); default: the first hardware device, else the
+    /// software one.
+    #[arg(long, value_name = "N")]
+    pub device: Option<usize>,
+    /// List the EGL devices and exit.
+    #[arg(long)]
+    pub list_devices: bool,
+    /// Where runs wait when the server cannot be reached
+    /// [default: $XDG_DATA_HOME/glperf/spool or ~/.local/share/glperf/spool].
+    #[arg(long, env = "GLPERF_SPOOL_DIR", value_name = "DIR")]
+    pub spool_dir: Option<PathBuf>,
+    /// Skip the quick numerical-stability check that is otherwise part of the run.
+    #[arg(long)]
+    pub no_check: bool,
+    /// Also run the image-quality sweep and include it in the run.
+    #[arg(long)]
+    pub quality: bool,
+    /// No progress bars or status lines (the table and errors are still printed).
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct UploadArgs {
+    /// Server to send the spooled runs to.
+    #[arg(long, env = "GLPERF_SERVER", default_value = DEFAULT_SERVER, value_name = "URL")]
+    pub server: String,
+    /// Spool folder [default: $XDG_DATA_HOME/glperf/spool or ~/.local/share/glperf/spool].
+    #[arg(long, env = "GLPERF_SPOOL_DIR", value_name = "DIR")]
+    pub spool_dir: Option<PathBuf>,
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("`{s}` is not WIDTHxHEIGHT, e.g. 700x700"))?;
+    let side = |v: &str| -> Result<u32, String> {
+        let n: u32 = v
+            .trim()
+            .parse()
+            .map_err(|_| format!("`{v}` in `{s}` is not a whole number"))?;
+        if (1..=MAX_SIDE).contains(&n) {
+            Ok(n)
+        } else {
+            Err(format!("each side must be 1 to {MAX_SIDE} pixels, got {n}"))
+        }
+    };
+    Ok((side(w)?, side(h)?))
+}
+
+fn parse_target(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
+    if v.is_finite() && v > 0.0 && v < 1.0 {
+        Ok(v)
+    } else {
+        Err(format!(
+            "must be a fraction between 0 and 1 (0.01 means ±1%), got {s}"
+        ))
+    }
+}
+
+fn parse_seconds(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
+    if v.is_finite() && (0.0..=3600.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("must be 0 to 3600 seconds, got {s}"))
+    }
+}
+
+impl Cli {
+    /// Checks that need more than one flag; errors look like clap's own.
+    pub fn validate(&self) -> Result<(), clap::Error> {
+        let r = &self.run;
+        if self.command.is_none() && r.max_time <= 0.0 {
+            return Err(
+                Cli::command().error(ErrorKind::InvalidValue, "--max-time must be greater than 0")
+            );
+        }
+        if self.command.is_none() && r.min_time > r.max_time {
+            return Err(Cli::command().error(
+                ErrorKind::ArgumentConflict,
+                format!(
+                    "--min-time ({}) must not exceed --max-time ({})",
+                    r.min_time, r.max_time
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Runs what the command line asked for.
+pub fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
+    match cli.command {
+        None => run_benchmark(&cli.run),
+        Some(Command::Upload(args)) => upload(&args),
+        // TODO(stability, quality): not built yet.
+        Some(Command::Check(_)) => anyhow::bail!("`check` is not built yet"),
+        Some(Command::Quality(_)) => anyhow::bail!("`quality` is not built yet"),
+    }
+}
+
+fn spool_of(dir: Option<&PathBuf>) -> Spool {
+    Spool::new(dir.cloned().unwrap_or_else(Spool::default_dir))
+}
+
+fn upload(args: &UploadArgs) -> anyhow::Result<ExitCode> {
+    let spool = spool_of(args.spool_dir.as_ref());
+    let submitter = Submitter::new(SubmitConfig::new(&args.server))?;
+    let s = submit::upload_spool(&submitter, &spool)?;
+    for url in &s.urls {
+        println!("sent: {url}");
+    }
+    for p in &s.problems {
+        eprintln!("{p}");
+    }
+    println!(
+        "{} sent, {} rejected, {} kept in {}",
+        s.sent,
+        s.rejected,
+        s.kept,
+        spool.dir().display()
+    );
+    Ok(ExitCode::from(if s.rejected == 0 && s.kept == 0 {
+        EXIT_OK
+    } else {
+        EXIT_FATAL
+    }))
+}
+
+fn print_devices() -> anyhow::Result<ExitCode> {
+    let devices = list_devices()?;
+    for d in &devices {
+        println!(
+            "{}: {}{}",
+            d.index,
+            d.name,
+            if d.software { " (software)" } else { "" }
+        );
+    }
+    if devices.is_empty() {
+        println!("no EGL devices");
+    }
+    Ok(ExitCode::from(EXIT_OK))
+}
+
+fn run_benchmark(args: &RunArgs) -> anyhow::Result<ExitCode> {
+    if args.list_devices {
+        return print_devices();
+    }
+    let started_at = chrono::Utc::now();
+    let mut scenes = args.scenes.clone();
+    scenes.sort_unstable();
+    scenes.dedup();
+    let (width, height) = args.size;
+
+    let ctx = GlContext::headless(args.device)?;
+    let gl = ctx.info();
+    let sys = sysinfo::collect();
+    if !args.quiet {
+        eprintln!(
+            "glperf-agent {}: {} ({}), {width}x{height}",
+            env!("CARGO_PKG_VERSION"),
+            gl.renderer,
+            gl.version
+        );
+    }
+
+    let opts = MeasureOptions {
+        target_rel_error: args.target_error,
+        min_time_s: args.min_time,
+        max_time_s: args.max_time,
+        ..MeasureOptions::default()
+    };
+    let mut results = Vec::with_capacity(scenes.len());
+    for &id in &scenes {
+        let desc = scene::scene(id).with_context(|| format!("scene {id} is not in the suite"))?;
+        let label = format!("scene {id} {}", desc.technique);
+        let progress = SceneProgress::start(&label, opts.max_time_s, args.quiet);
+        let m = measure::measure_scene(&ctx, desc, width, height, &opts, &progress);
+        progress.finish();
+        results.push(m.result);
+    }
+
+    let check = if args.no_check {
+        None
+    } else {
+        // TODO(stability): stability::run_check(&ctx, &CheckOptions::quick()).
+        tracing::warn!("the stability check is not built yet; run without it");
+        None
+    };
+    let quality = if args.quality {
+        // TODO(quality): quality::run_quality(&ctx, &QualityOptions::default()).
+        anyhow::bail!("--quality is not built yet")
+    } else {
+        None
+    };
+
+    let run = Run {
+        schema_version: SCHEMA_VERSION,
+        id: uuid::Uuid::new_v4(),
+        agent_version: env!("CARGO_PKG_VERSION").to_owned(),
+        suite_version: scene::suite_version(),
+        started_at,
+        machine: Machine {
+            gl_vendor: gl.vendor,
+            gl_renderer: gl.renderer,
+            gl_version: gl.version,
+            glsl_version: gl.glsl_version,
+            context: gl.context,
+            os: sys.os,
+            kernel: sys.kernel,
+            cpu: sys.cpu,
+            cpu_cores: sys.cpu_cores,
+            memory_mb: sys.memory_mb,
+        },
+        settings: Settings {
+            width,
+            height,
+            target_rel_error: args.target_error,
+            min_time_s: args.min_time,
+            max_time_s: args.max_time,
+        },
+        scenes: results,
+        check,
+        quality,
+    };
+    glperf_shared::validate::validate(&run)
+        .map_err(|e| anyhow::anyhow!("the run failed its own validation: {e}"))?;
+    let body = serde_json::to_vec(&run).context("serialising the run")?;
+
+    print!(
+        "{}",
+        report::table(&run, &|n| scene::scene(n)
+            .map_or_else(|| "?".to_owned(), |d| d.technique.to_string()))
+    );
+    if let Some(path) = &args.output {
+        submit::write_atomic(path, &body)
+            .with_context(|| format!("writing the run to {}", path.display()))?;
+        if !args.quiet {
+            eprintln!("run written to {}", path.display());
+        }
+    }
+
+    let all_ok = run.scenes.iter().all(|s| s.status == SceneStatus::Ok);
+    let scene_code = if all_ok { EXIT_OK } else { EXIT_SCENE_FAILED };
+    if args.no_submit {
+        return Ok(ExitCode::from(scene_code));
+    }
+    let spool = spool_of(args.spool_dir.as_ref());
+    let submitter = Submitter::new(SubmitConfig::new(&args.server))?;
+    match submit::submit_run(&submitter, &spool, run.id, &body)? {
+        SubmitOutcome::Sent(accepted) => {
+            println!("submitted: {}", accepted.url);
+            Ok(ExitCode::from(scene_code))
+        }
+        SubmitOutcome::Spooled { path, error } => {
+            eprintln!(
+                "not submitted: {error}\nthe run is saved in {}; send it later with \
+                 `glperf-agent upload`",
+                path.display()
+            );
+            Ok(ExitCode::from(scene_code))
+        }
+        SubmitOutcome::Rejected { path, error } => {
+            eprintln!(
+                "not submitted: {error}\nthe run is kept in {}",
+                path.display()
+            );
+            Ok(ExitCode::from(EXIT_FATAL))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sizes_parse_and_bad_ones_say_why() {
+        assert_eq!(parse_size("700x700"), Ok((700, 700)));
+        assert_eq!(parse_size("48X32"), Ok((48, 32)));
+        assert!(parse_size("0x5").unwrap_err().contains("1 to 16384"));
+        assert!(parse_size("700").unwrap_err().contains("WIDTHxHEIGHT"));
+        assert!(parse_size("ax5").unwrap_err().contains("whole number"));
+    }
+
+    #[test]
+    fn targets_and_seconds_are_bounded() {
+        assert_eq!(parse_target("0.01"), Ok(0.01));
+        assert!(parse_target("-1").is_err());
+        assert!(parse_target("0").is_err());
+        assert!(parse_target("NaN").is_err());
+        assert_eq!(parse_seconds("2.5"), Ok(2.5));
+        assert!(parse_seconds("-0.1").is_err());
+        assert!(parse_seconds("inf").is_err());
+    }
+
+    #[test]
+    fn defaults_and_cross_checks() {
+        let cli = Cli::try_parse_from(["glperf-agent"]).expect("defaults parse");
+        assert_eq!(cli.run.scenes, vec![1, 2, 3, 4, 5]);
+        assert_eq!(cli.run.size, (700, 700));
+        assert_eq!(cli.run.target_error, 0.01);
+        assert!(cli.validate().is_ok());
+        let cli = Cli::try_parse_from(["glperf-agent", "--min-time", "5", "--max-time", "1"])
+            .expect("parses");
+        let e = cli.validate().expect_err("min > max");
+        assert!(e
+            .to_string()
+            .contains("--min-time (5) must not exceed --max-time (1)"));
+        assert!(Cli::try_parse_from(["glperf-agent", "--scenes", "7"]).is_err());
+        Cli::command().debug_assert();
+    }
+}

@@ -1,0 +1,104 @@
+//! The command line of the real binary: bad input is a clear message and exit status 1
+//! (clap's own usage status 2 would mean "a scene failed" here); --help exits 0.
+
+use std::process::Command;
+
+fn agent(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_glperf-agent"))
+        .args(args)
+        .env_remove("GLPERF_SERVER")
+        .env_remove("GLPERF_SPOOL_DIR")
+        .output()
+        .expect("the agent runs");
+    (
+        out.status.code().expect("exited"),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn bad_values_exit_1_with_a_message() {
+    let cases: &[(&[&str], &str)] = &[
+        (
+            &["--size", "0x5"],
+            "each side must be 1 to 16384 pixels, got 0",
+        ),
+        (&["--size", "700"], "is not WIDTHxHEIGHT"),
+        (&["--scenes", "7"], "7 is not in 1..=5"),
+        (&["--scenes", "1,x"], "invalid value 'x'"),
+        (
+            &["--target-error", "-1"],
+            "must be a fraction between 0 and 1",
+        ),
+        (&["--min-time", "-3"], "must be 0 to 3600 seconds"),
+        (
+            &["--min-time", "5", "--max-time", "1"],
+            "--min-time (5) must not exceed --max-time (1)",
+        ),
+        (&["--max-time", "0"], "--max-time must be greater than 0"),
+        (&["--bogus"], "unexpected argument '--bogus'"),
+        (&["--size", "8x8", "upload"], "cannot be used with"),
+    ];
+    for (args, needle) in cases {
+        let (code, stdout, stderr) = agent(args);
+        assert_eq!(code, 1, "{args:?}: stdout {stdout:?} stderr {stderr:?}");
+        assert!(
+            stderr.contains(needle),
+            "{args:?}: {needle:?} not in {stderr:?}"
+        );
+    }
+}
+
+#[test]
+fn help_and_version_exit_0_and_help_shows_the_defaults() {
+    let (code, stdout, _) = agent(&["--help"]);
+    assert_eq!(code, 0);
+    for needle in [
+        "--server <URL>",
+        "[default: http://127.0.0.1:8080]",
+        "[default: 700x700]",
+        "[default: 1,2,3,4,5]",
+        "[default: 0.01]",
+        "--min-time <S>",
+        "[default: 2]",
+        "[default: 15]",
+        "--no-submit",
+        "--output <FILE>",
+        "--spool-dir <DIR>",
+        "--list-devices",
+        "--no-check",
+        "--quality",
+        "upload",
+        "check",
+        "Exit status: 0 every scene measured; 2 some scene failed",
+    ] {
+        assert!(
+            stdout.contains(needle),
+            "{needle:?} not in --help:\n{stdout}"
+        );
+    }
+    let (code, stdout, _) = agent(&["--version"]);
+    assert_eq!(code, 0);
+    assert_eq!(
+        stdout.trim(),
+        format!("glperf-agent {}", env!("CARGO_PKG_VERSION"))
+    );
+}
+
+#[test]
+fn upload_with_an_empty_spool_sends_nothing_and_succeeds() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let spool = dir.path().join("spool");
+    let spool = spool.to_str().expect("utf-8 path");
+    // Nothing listens on port 9 of localhost (discard), and nothing needs to be sent.
+    let (code, stdout, stderr) = agent(&[
+        "upload",
+        "--server",
+        "http://127.0.0.1:9",
+        "--spool-dir",
+        spool,
+    ]);
+    assert_eq!(code, 0, "{stdout} {stderr}");
+    assert!(stdout.contains("0 sent, 0 rejected, 0 kept"), "{stdout}");
+}

@@ -1,0 +1,90 @@
+//! The real binary on whatever EGL device this machine has (llvmpipe in CI): every scene renders,
+//! the JSON it writes is a valid run, and a real server takes it.
+
+use std::process::Command;
+
+use glperf_shared::{Run, SceneStatus};
+
+fn agent() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_glperf-agent"));
+    c.env_remove("GLPERF_SERVER").env_remove("GLPERF_SPOOL_DIR");
+    c
+}
+
+#[test]
+fn every_scene_measures_at_a_small_size_and_the_json_validates() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("run.json");
+    let status = agent()
+        .args(["--size", "48x48", "--min-time", "0.3", "--max-time", "1"])
+        .args(["--no-submit", "--quiet", "--output"])
+        .arg(&out)
+        .output()
+        .expect("the agent runs");
+    let stdout = String::from_utf8_lossy(&status.stdout);
+    let stderr = String::from_utf8_lossy(&status.stderr);
+    assert_eq!(
+        status.status.code(),
+        Some(0),
+        "stdout:\n{stdout}\nstderr:\n{stderr}"
+    );
+
+    let text = std::fs::read_to_string(&out).expect("output written");
+    let run: Run = serde_json::from_str(&text).expect("a run");
+    glperf_shared::validate::validate(&run).expect("the run validates");
+    // The file is the canonical body (what is POSTed), not a pretty-printed variant.
+    assert_eq!(text, run.canonical_json());
+    assert_eq!((run.settings.width, run.settings.height), (48, 48));
+    assert_eq!(run.settings.max_time_s, 1.0);
+    assert_eq!(
+        run.scenes.iter().map(|s| s.scene).collect::<Vec<_>>(),
+        [1, 2, 3, 4, 5]
+    );
+    for s in &run.scenes {
+        assert_eq!(
+            s.status,
+            SceneStatus::Ok,
+            "scene {}: {:?}",
+            s.scene,
+            s.error
+        );
+        assert!(s.frames >= 4 && s.fps > 0.0, "scene {}", s.scene);
+        assert!((s.fps - s.frames as f64 / s.measured_s).abs() < 1e-6 * s.fps);
+        assert!(
+            s.measured_s >= 0.3 && s.measured_s < 2.0,
+            "scene {}: {}",
+            s.scene,
+            s.measured_s
+        );
+        let f = s.frame_ms.expect("frame stats");
+        assert!(f.min <= f.p1 && f.p1 <= f.median && f.median <= f.p99 && f.p99 <= f.max);
+        assert!(s.rel_ci95 > 0.0 && s.rel_ci95.is_finite());
+        assert!(s.effective_samples >= 1.0 && s.effective_samples <= s.frames as f64);
+        let last = s.error_vs_time.last().expect("error against time");
+        assert!((last.t_s - s.measured_s).abs() < 1e-9);
+        let image = s.image.as_ref().expect("image");
+        assert_eq!(image.sha256.len(), 64);
+        assert_eq!(image.nonfinite_pixels, 0, "scene {}", s.scene);
+    }
+    // The table went to stdout.
+    assert!(stdout.contains("GL renderer:"), "{stdout}");
+    assert_eq!(
+        stdout
+            .lines()
+            .filter(|l| l.trim_end().ends_with(" ok"))
+            .count(),
+        5,
+        "{stdout}"
+    );
+}
+
+#[test]
+fn an_unknown_scene_is_a_clear_fatal_error() {
+    let out = agent()
+        .args(["--scenes", "9", "--no-submit"])
+        .output()
+        .expect("runs");
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("9 is not in 1..=5"), "{stderr}");
+}

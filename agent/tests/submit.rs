@@ -1,0 +1,406 @@
+//! Submission against a real `glperf-server` on 127.0.0.1:0 (bound before it is spawned, so no
+//! sleeps), the spool with the server down, and retries against a scripted HTTP peer.
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::{SocketAddr, TcpListener, TcpStream};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use glperf_agent::submit::{
+    submit_run, upload_spool, Spool, SubmitConfig, SubmitError, SubmitOutcome, Submitter,
+};
+use glperf_shared::{
+    ErrorPoint, FrameStats, ImageInfo, Machine, Run, SceneResult, SceneStatus, Settings,
+    TimingSource, SCHEMA_VERSION,
+};
+
+/// A real server on its own runtime thread, stopped on drop.
+struct Server {
+    addr: SocketAddr,
+    stop: Option<tokio::sync::oneshot::Sender<()>>,
+    thread: Option<JoinHandle<()>>,
+    _db: tempfile::TempDir,
+}
+
+impl Server {
+    fn start() -> Self {
+        let listener = TcpListener::bind("127.0.0.1:0").expect("bind");
+        Self::start_on(listener)
+    }
+
+    fn start_on(listener: TcpListener) -> Self {
+        let addr = listener.local_addr().expect("addr");
+        listener.set_nonblocking(true).expect("nonblocking");
+        let db_dir = tempfile::tempdir().expect("tempdir");
+        let url = format!("sqlite://{}", db_dir.path().join("runs.db").display());
+        let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+        let thread = std::thread::spawn(move || {
+            let rt = tokio::runtime::Builder::new_multi_thread()
+                .worker_threads(2)
+                .enable_all()
+                .build()
+                .expect("runtime");
+            rt.block_on(async move {
+                let db = glperf_server::open_database(&url).await.expect("database");
+                let listener = tokio::net::TcpListener::from_std(listener).expect("listener");
+                let state = glperf_server::AppState { db };
+                glperf_server::serve(listener, state, async {
+                    let _ = stopped.await;
+                })
+                .await
+                .expect("serve");
+            });
+        });
+        Self {
+            addr,
+            stop: Some(stop),
+            thread: Some(thread),
+            _db: db_dir,
+        }
+    }
+
+    fn url(&self) -> String {
+        format!("http://{}", self.addr)
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        if let Some(s) = self.stop.take() {
+            let _ = s.send(());
+        }
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+fn fast(server: &str) -> SubmitConfig {
+    SubmitConfig {
+        attempts: 3,
+        first_delay: Duration::from_millis(20),
+        timeout: Duration::from_secs(10),
+        ..SubmitConfig::new(server)
+    }
+}
+
+fn scene(n: u8, mean_ms: f64) -> SceneResult {
+    let frames = (2.0 * 1000.0 / mean_ms) as u64;
+    let measured_s = frames as f64 * mean_ms / 1000.0;
+    let p99 = mean_ms * 1.2;
+    let ci = mean_ms * 0.004;
+    SceneResult {
+        scene: n,
+        status: SceneStatus::Ok,
+        error: None,
+        frames,
+        measured_s,
+        fps: frames as f64 / measured_s,
+        timing_source: TimingSource::CpuFinish,
+        frame_ms: Some(FrameStats {
+            mean: mean_ms,
+            median: mean_ms * 0.98,
+            p1: mean_ms * 0.9,
+            p99,
+            min: mean_ms * 0.85,
+            max: mean_ms * 1.5,
+            stddev: mean_ms * 0.05,
+        }),
+        ci95_ms: ci,
+        rel_ci95: ci / mean_ms,
+        effective_samples: frames as f64 / 3.0,
+        fps_1pct_low: 1000.0 / p99,
+        compile_ms: 40.0,
+        error_vs_time: vec![
+            ErrorPoint {
+                t_s: 0.25,
+                frames: frames / 8,
+                mean_ms,
+                rel_ci95: 0.02,
+            },
+            ErrorPoint {
+                t_s: measured_s,
+                frames,
+                mean_ms,
+                rel_ci95: ci / mean_ms,
+            },
+        ],
+        image: Some(ImageInfo {
+            sha256: "ab".repeat(32),
+            nonfinite_pixels: 0,
+        }),
+    }
+}
+
+fn sample_run() -> Run {
+    Run {
+        schema_version: SCHEMA_VERSION,
+        id: uuid::Uuid::new_v4(),
+        agent_version: env!("CARGO_PKG_VERSION").to_owned(),
+        suite_version: "cd".repeat(32),
+        started_at: chrono::Utc::now(),
+        machine: Machine {
+            gl_vendor: "Mesa".into(),
+            gl_renderer: "llvmpipe (LLVM 19.1.1, 256 bits)".into(),
+            gl_version: "4.5 (Core Profile) Mesa 24.2.8-1ubuntu1~24.04.1".into(),
+            glsl_version: "4.50".into(),
+            context: "egl-device surfaceless, GL 3.3 core, device 0: llvmpipe (software)".into(),
+            os: "Ubuntu 24.04.1 LTS".into(),
+            kernel: "6.8.0-51-generic".into(),
+            cpu: "AMD EPYC 7B13".into(),
+            cpu_cores: 2,
+            memory_mb: 24105,
+        },
+        settings: Settings {
+            width: 700,
+            height: 700,
+            target_rel_error: 0.01,
+            min_time_s: 2.0,
+            max_time_s: 15.0,
+        },
+        scenes: vec![
+            scene(1, 400.0),
+            scene(2, 12.0),
+            scene(3, 30.0),
+            scene(4, 33.0),
+            scene(5, 90.0),
+        ],
+        check: None,
+        quality: None,
+    }
+}
+
+fn body(run: &Run) -> Vec<u8> {
+    serde_json::to_vec(run).expect("serialises")
+}
+
+#[test]
+fn round_trip_and_idempotent_retry() {
+    let server = Server::start();
+    let submitter = Submitter::new(fast(&server.url())).expect("client");
+    let run = sample_run();
+    let first = submitter.post_run(run.id, &body(&run)).expect("accepted");
+    assert_eq!(first.status, 201);
+    assert_eq!(first.url, format!("{}/runs/{}", server.url(), run.id));
+
+    // The same run again (a retry after a lost answer): 200, nothing duplicated.
+    let again = submitter
+        .post_run(run.id, &body(&run))
+        .expect("accepted again");
+    assert_eq!(again.status, 200);
+
+    // The stored run reads back equal.
+    #[derive(serde::Deserialize)]
+    struct Detail {
+        run: Run,
+    }
+    let detail: Detail = reqwest::blocking::get(format!("{}/api/v1/runs/{}", server.url(), run.id))
+        .expect("get")
+        .json()
+        .expect("a run");
+    let stored = detail.run;
+    assert_eq!(stored.id, run.id);
+    assert_eq!(stored.scenes.len(), 5);
+    assert_eq!(stored.body_sha256(), run.body_sha256());
+}
+
+#[test]
+fn a_4xx_is_not_retried_and_shows_the_servers_error() {
+    let server = Server::start();
+    let submitter = Submitter::new(fast(&server.url())).expect("client");
+    let run = sample_run();
+    submitter.post_run(run.id, &body(&run)).expect("accepted");
+
+    // Same id, different body: 409 with the server's JSON error.
+    let mut changed = run.clone();
+    changed.scenes[0].compile_ms += 1.0;
+    let e = submitter
+        .post_run(changed.id, &body(&changed))
+        .expect_err("conflict");
+    match &e {
+        SubmitError::Rejected {
+            status,
+            code,
+            message,
+            ..
+        } => {
+            assert_eq!(*status, 409);
+            assert!(!code.is_empty() && code != "unparsed", "{code}");
+            assert!(!message.is_empty());
+        }
+        other => panic!("expected a rejection, got {other:?}"),
+    }
+    assert!(e
+        .to_string()
+        .starts_with("the server rejected the run: HTTP 409"));
+
+    // Not JSON at all: 400.
+    let e = submitter
+        .post_run(run.id, b"{ not json")
+        .expect_err("malformed");
+    assert!(
+        matches!(e, SubmitError::Rejected { status: 400, .. }),
+        "{e}"
+    );
+}
+
+#[test]
+fn server_down_spools_then_upload_sends_and_empties_the_spool() {
+    // A port nothing listens on: bind, note the port, close.
+    let port = TcpListener::bind("127.0.0.1:0")
+        .expect("bind")
+        .local_addr()
+        .expect("addr")
+        .port();
+    let spool_dir = tempfile::tempdir().expect("tempdir");
+    let spool = Spool::new(spool_dir.path().join("spool"));
+    let down = Submitter::new(fast(&format!("http://127.0.0.1:{port}"))).expect("client");
+    let run = sample_run();
+    let outcome = submit_run(&down, &spool, run.id, &body(&run)).expect("spooled, not lost");
+    let path = match outcome {
+        SubmitOutcome::Spooled { path, error } => {
+            assert!(
+                matches!(error, SubmitError::Unreachable { attempts: 3, .. }),
+                "{error}"
+            );
+            path
+        }
+        other => panic!("expected the run in the spool, got {other:?}"),
+    };
+    assert_eq!(path, spool.dir().join(format!("{}.json", run.id)));
+    assert_eq!(std::fs::read(&path).expect("spooled body"), body(&run));
+
+    // Upload while still down keeps it.
+    let s = upload_spool(&down, &spool).expect("upload");
+    assert_eq!((s.sent, s.rejected, s.kept), (0, 0, 1));
+    assert_eq!(spool.list().expect("list").len(), 1);
+
+    let server = Server::start();
+    let up = Submitter::new(fast(&server.url())).expect("client");
+    let s = upload_spool(&up, &spool).expect("upload");
+    assert_eq!((s.sent, s.rejected, s.kept), (1, 0, 0));
+    assert_eq!(s.urls, vec![format!("{}/runs/{}", server.url(), run.id)]);
+    assert!(spool.list().expect("list").is_empty());
+    let got =
+        reqwest::blocking::get(format!("{}/api/v1/runs/{}", server.url(), run.id)).expect("get");
+    assert_eq!(got.status(), 200);
+}
+
+#[test]
+fn submit_run_clears_the_spool_on_success_and_sets_rejected_runs_aside() {
+    let server = Server::start();
+    let submitter = Submitter::new(fast(&server.url())).expect("client");
+    let spool_dir = tempfile::tempdir().expect("tempdir");
+    let spool = Spool::new(spool_dir.path());
+    let run = sample_run();
+    let outcome = submit_run(&submitter, &spool, run.id, &body(&run)).expect("submitted");
+    assert!(
+        matches!(outcome, SubmitOutcome::Sent(ref a) if a.status == 201),
+        "{outcome:?}"
+    );
+    assert!(spool.list().expect("list").is_empty());
+
+    let mut changed = run;
+    changed.machine.cpu_cores = 3;
+    let outcome = submit_run(&submitter, &spool, changed.id, &body(&changed)).expect("handled");
+    assert!(
+        matches!(outcome, SubmitOutcome::Rejected { .. }),
+        "{outcome:?}"
+    );
+    assert!(spool.list().expect("list").is_empty());
+    assert_eq!(spool.rejected().expect("list").len(), 1);
+}
+
+/// A scripted HTTP/1.1 peer: answers each request with the next (status, protocol header).
+fn scripted(answers: Vec<(u16, Option<&'static str>)>) -> (String, JoinHandle<usize>) {
+    let listener = TcpListener::bind("127.0.0.1:0").expect("bind");
+    let url = format!("http://{}", listener.local_addr().expect("addr"));
+    let handle = std::thread::spawn(move || {
+        let mut served = 0;
+        for (status, header) in answers {
+            let (stream, _) = listener.accept().expect("accept");
+            answer(stream, status, header);
+            served += 1;
+        }
+        served
+    });
+    (url, handle)
+}
+
+fn answer(stream: TcpStream, status: u16, header: Option<&str>) {
+    let mut reader = BufReader::new(stream);
+    let mut length = 0usize;
+    loop {
+        let mut line = String::new();
+        reader.read_line(&mut line).expect("request line");
+        let l = line.trim_end();
+        if l.is_empty() {
+            break;
+        }
+        if let Some((k, v)) = l.split_once(':') {
+            if k.eq_ignore_ascii_case("content-length") {
+                length = v.trim().parse().expect("length");
+            }
+        }
+    }
+    let mut body = vec![0; length];
+    reader.read_exact(&mut body).expect("body");
+    let payload = if status >= 400 {
+        r#"{"error":{"code":"unavailable","message":"try later"}}"#.to_owned()
+    } else {
+        r#"{"id":"x","url":"/runs/x"}"#.to_owned()
+    };
+    let proto = header
+        .map(|v| format!("x-glperf-protocol: {v}\r\n"))
+        .unwrap_or_default();
+    let mut stream = reader.into_inner();
+    write!(
+        stream,
+        "HTTP/1.1 {status} X\r\ncontent-type: application/json\r\n{proto}content-length: {}\r\nconnection: close\r\n\r\n{payload}",
+        payload.len()
+    )
+    .expect("answer");
+}
+
+#[test]
+fn five_hundreds_are_retried_with_backoff() {
+    let (url, peer) = scripted(vec![(503, Some("1")), (502, None), (201, Some("1"))]);
+    let submitter = Submitter::new(fast(&url)).expect("client");
+    let id = uuid::Uuid::new_v4();
+    let t = std::time::Instant::now();
+    let accepted = submitter
+        .post_run(id, b"{}")
+        .expect("third attempt succeeds");
+    assert_eq!(accepted.status, 201);
+    assert_eq!(accepted.url, format!("{url}/runs/x"));
+    assert_eq!(peer.join().expect("peer"), 3);
+    // Waits of ~20 ms and ~40 ms (±25%).
+    assert!(
+        t.elapsed() >= Duration::from_millis(45),
+        "{:?}",
+        t.elapsed()
+    );
+}
+
+#[test]
+fn a_server_of_another_protocol_gets_a_clear_message() {
+    let (url, peer) = scripted(vec![(201, Some("99"))]);
+    let submitter = Submitter::new(fast(&url)).expect("client");
+    let e = submitter
+        .post_run(uuid::Uuid::new_v4(), b"{}")
+        .expect_err("mismatch");
+    assert!(matches!(e, SubmitError::Protocol(_)));
+    assert!(
+        e.to_string().contains("protocol 99, this agent speaks 1"),
+        "{e}"
+    );
+    peer.join().expect("peer");
+
+    let (url, peer) = scripted(vec![(404, None)]);
+    let e = Submitter::new(fast(&url))
+        .expect("client")
+        .post_run(uuid::Uuid::new_v4(), b"{}")
+        .expect_err("not glperf");
+    assert!(e.to_string().contains("is it a glperf server"), "{e}");
+    peer.join().expect("peer");
+}
