@@ -13,7 +13,7 @@ use glperf_agent::measure::{
 };
 use glperf_agent::report::{self, SceneProgress};
 use glperf_agent::submit::{self, Spool, SubmitConfig, SubmitOutcome, Submitter, DEFAULT_SERVER};
-use glperf_agent::{scene, sysinfo};
+use glperf_agent::{quality, scene, stability, sysinfo};
 use glperf_shared::{Machine, Run, SceneStatus, Settings, SCHEMA_VERSION};
 
 use crate::error::{EXIT_FATAL, EXIT_OK, EXIT_SCENE_FAILED};
@@ -40,17 +40,9 @@ pub enum Command {
     Upload(UploadArgs),
     /// Numerical-stability check: render extreme cases into float targets and verify every
     /// pixel is finite and bounded.
-    Check(PendingArgs),
+    Check(stability::CheckArgs),
     /// Image quality of each parallax technique and layer count against its GPU time.
-    Quality(PendingArgs),
-}
-
-// TODO(stability, quality): replaced by `stability::CheckArgs` / `quality::QualityArgs` and
-// their `run_*_command` functions once those modules land.
-#[derive(Debug, Args)]
-pub struct PendingArgs {
-    #[arg(trailing_var_arg = true, allow_hyphen_values = true, hide = true)]
-    rest: Vec<String>,
+    Quality(quality::QualityArgs),
 }
 
 /// The main run (no subcommand).
@@ -180,9 +172,8 @@ pub fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         None => run_benchmark(&cli.run),
         Some(Command::Upload(args)) => upload(&args),
-        // TODO(stability, quality): not built yet.
-        Some(Command::Check(_)) => anyhow::bail!("`check` is not built yet"),
-        Some(Command::Quality(_)) => anyhow::bail!("`quality` is not built yet"),
+        Some(Command::Check(args)) => stability::run_check_command(&args),
+        Some(Command::Quality(args)) => quality::run_quality_command(&args),
     }
 }
 
@@ -271,13 +262,26 @@ fn run_benchmark(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let check = if args.no_check {
         None
     } else {
-        // TODO(stability): stability::run_check(&ctx, &CheckOptions::quick()).
-        tracing::warn!("the stability check is not built yet; run without it");
-        None
+        if !args.quiet {
+            eprintln!("stability check (quick, small size) ...");
+        }
+        match stability::run_check(&ctx, &stability::CheckOptions::quick()) {
+            Ok(report) => Some(report),
+            Err(e) => {
+                // The measurement stands on its own; the run then simply carries no check.
+                tracing::warn!("the stability check could not run: {e:#}");
+                None
+            }
+        }
     };
     let quality = if args.quality {
-        // TODO(quality): quality::run_quality(&ctx, &QualityOptions::default()).
-        anyhow::bail!("--quality is not built yet")
+        if !args.quiet {
+            eprintln!("quality sweep ...");
+        }
+        Some(quality::run_quality(
+            &ctx,
+            &quality::QualityOptions::default(),
+        )?)
     } else {
         None
     };

@@ -89,6 +89,30 @@ pub fn table(run: &Run, technique_of: &dyn Fn(u8) -> String) -> String {
         let _ = writeln!(out, "{}", line(r));
     }
 
+    if let Some(check) = &run.check {
+        let failed: Vec<String> = check
+            .cases
+            .iter()
+            .filter(|c| !c.passed)
+            .map(|c| format!("scene {} {}", c.scene, c.case))
+            .collect();
+        if failed.is_empty() {
+            let _ = writeln!(
+                out,
+                "\nStability check: passed ({} cases)",
+                check.cases.len()
+            );
+        } else {
+            let _ = writeln!(
+                out,
+                "\nStability check: {} of {} cases failed: {}",
+                failed.len(),
+                check.cases.len(),
+                failed.join(", ")
+            );
+        }
+    }
+
     for s in run.scenes.iter().filter(|s| s.status != SceneStatus::Ok) {
         let Some(error) = &s.error else { continue };
         let _ = writeln!(out, "\nscene {} {}:", s.scene, s.status.as_str());

@@ -66,6 +66,10 @@ fn every_scene_measures_at_a_small_size_and_the_json_validates() {
         assert_eq!(image.sha256.len(), 64);
         assert_eq!(image.nonfinite_pixels, 0, "scene {}", s.scene);
     }
+    // The quick stability check is part of a default run.
+    let check = run.check.as_ref().expect("the run carries the quick check");
+    assert!(!check.cases.is_empty());
+    assert!(stdout.contains("Stability check:"), "{stdout}");
     // The table went to stdout.
     assert!(stdout.contains("GL renderer:"), "{stdout}");
     assert_eq!(
