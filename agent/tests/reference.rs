@@ -192,7 +192,8 @@ fn grazing_eye_offsets_are_bounded_only_when_guarded() {
     let uv = DVec2::new(0.5, 0.5);
     let grazing = DVec3::new(1.0, 0.0, 1e-9);
     let g = steep(&low, uv, grazing, S, 30, Math::Guarded);
-    assert!((g.uv - uv).length() <= S / reference::EYE_Z_MIN + 1e-12);
+    // At most the full offset with E.z at its limit, plus the one extra layer the cap allows.
+    assert!((g.uv - uv).length() <= S / reference::EYE_Z_MIN * 31.0 / 30.0 + 1e-12);
     let t = steep(&low, uv, grazing, S, 30, Math::Thesis);
     assert!((t.uv - uv).length() > 1e6, "{:?}", t.uv);
     // E.z = 0 exactly: the thesis's step is infinite.
@@ -252,43 +253,76 @@ fn a_light_at_or_below_the_horizon_shadows() {
         assert_eq!(soft(&f, uv, l, S, 1.0, Math::Guarded), 0.0, "{l:?}");
     }
     // A light on the surface itself (L = 0) has no direction: safe normalisation looks along the
-    // normal, which counts as overhead, hence lit; the thesis's normalize(0) is NaN.
+    // normal, which counts as overhead, hence lit; the thesis's normalize(0) is NaN, every
+    // sample is NaN and the max over them never rises from its start: an infinite shadow.
     assert_eq!(
         raymarch(&f, uv, DVec3::ZERO, S, 30, Math::Guarded).shadow,
         1.0
     );
     assert!(soft(&f, uv, DVec3::ZERO, S, 1.0, Math::Guarded) > 0.9);
-    assert!(soft(&f, uv, DVec3::ZERO, S, 1.0, Math::Thesis).is_nan());
+    assert!(!soft(&f, uv, DVec3::ZERO, S, 1.0, Math::Thesis).is_finite());
 }
 
 /// GPU against CPU on the scenes' own height map: the texture coordinates the shaders computed
 /// (read from the debug target) against the f64 reference fed the same `uv_in` and eye vector.
+///
+/// The bounds, in texels of the 512² height map:
+/// - Simple parallax, everywhere: 0.1. GPUs filter with 8-bit bilinear weights (llvmpipe
+///   too), so a sampled height is off by up to 2⁻⁸ of the step between neighbouring texels (≤ 1);
+///   the offset is `h·s·E.xy`, so 0.04 · 512 · 2⁻⁸ = 0.08, plus f32 rounding.
+/// - Steep, where both searches stop at the same layer: [`F32_ROUNDING_TEXELS`]. The layer
+///   discretisation is the same on both sides; only the f32 sum of the steps differs.
+/// - POM, same layer: never more than one layer step (both interpolate on the same segment,
+///   `w ∈ [0, 1]`), and at the 99th percentile 0.1 texel: the weight `h_cur / (h_cur − h_prev)`
+///   divides the height error by the height difference across the layer, small where the ray
+///   grazes the surface.
+/// - Searches that stop at a different layer (a sample within the filtering error of the layer
+///   height): at most 3% of fragments; at most 0.2% more than 1.5 layers apart (the ray grazes a
+///   ridge: one side stops on it, the other passes and finds the floor).
 #[test]
 fn gpu_texture_coordinates_agree_with_the_reference() {
     use glperf_agent::gl::context::GlContext;
-    use glperf_agent::reference::agreement;
+    use glperf_agent::reference::agreement::{self, F32_ROUNDING_TEXELS};
     let ctx = GlContext::headless(None).expect("headless GL context");
     for scene in [2u8, 3, 4] {
         let mut compared = 0;
         for (deg, camera) in agreement::sample_cameras() {
-            let a = agreement::compare_scene(&ctx, scene, 48, 48, camera).expect("renders");
+            let a = agreement::compare_scene(&ctx, scene, 128, 128, camera).expect("renders");
             println!(
                 "scene {scene} at {deg}°: {} compared, {} minified, {} layer mismatches \
-                 ({:.2}%), same layer max {:.4} p99 {:.4} texels, all max {:.3} texels, \
+                 ({:.2}%, {} far), same layer max {:.4} p99 {:.4} texels, all max {:.3} texels, \
                  mismatch max {:.3} layers",
                 a.compared,
                 a.minified,
                 a.layer_mismatches,
                 100.0 * a.mismatch_fraction(),
+                a.far_mismatches,
                 a.max_same_layer_texels,
                 a.p99_same_layer_texels,
                 a.max_texels,
                 a.max_mismatch_layers
             );
             compared += a.compared;
+            let ctx = format!("scene {scene} at {deg}°: {a:?}");
+            match scene {
+                2 => {
+                    assert!(a.max_texels <= 0.1, "{ctx}");
+                    assert_eq!(a.layer_mismatches, 0, "{ctx}");
+                }
+                3 => assert!(a.max_same_layer_texels <= F32_ROUNDING_TEXELS, "{ctx}"),
+                _ => {
+                    assert_eq!(a.same_layer_beyond_step, 0, "{ctx}");
+                    assert!(a.p99_same_layer_texels <= 0.1, "{ctx}");
+                }
+            }
+            assert!(a.mismatch_fraction() <= 0.03, "{ctx}");
+            assert!(
+                a.far_mismatches as f64 <= 0.002 * a.compared as f64,
+                "{ctx}"
+            );
         }
         assert!(
-            compared > 1000,
+            compared > 10_000,
             "scene {scene}: only {compared} fragments compared"
         );
     }

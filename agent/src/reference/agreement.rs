@@ -28,6 +28,12 @@ pub struct UvAgreement {
     pub max_texels: f64,
     /// Largest difference among the layer mismatches, in units of that fragment's layer step.
     pub max_mismatch_layers: f64,
+    /// Layer mismatches more than 1.5 layer steps apart: the two searches took different sides
+    /// of a ridge the ray only grazes, and found different surfaces.
+    pub far_mismatches: u64,
+    /// Same-layer fragments more than one layer step (+ f32 rounding) apart. Both results lie on
+    /// the same segment between the last two layers, so this must be 0.
+    pub same_layer_beyond_step: u64,
 }
 
 impl UvAgreement {
@@ -39,6 +45,11 @@ impl UvAgreement {
         }
     }
 }
+
+/// What f32 arithmetic alone may move a coordinate, texels: the search adds up to `layers + 1`
+/// steps to a coordinate below 4 (the room's tiling), each rounded by half an ulp (2.4e-7), so
+/// 31 · 2.4e-7 · 512 ≈ 0.004 texels at 30 layers; 0.005 rounds it up.
+pub const F32_ROUNDING_TEXELS: f64 = 0.005;
 
 /// Largest uv change between neighbouring pixels, in texels, below which `height_lod` is 0 for
 /// sure: the shader's LOD is `log2` of the largest derivative (clamped at 0), and GL derivatives
@@ -145,8 +156,14 @@ pub fn compare_scene(
                 out.layer_mismatches += 1;
                 if layer > 0.0 {
                     out.max_mismatch_layers = out.max_mismatch_layers.max(err / layer);
+                    if err > 1.5 * layer {
+                        out.far_mismatches += 1;
+                    }
                 }
             } else {
+                if layer > 0.0 && err > layer + F32_ROUNDING_TEXELS / texels {
+                    out.same_layer_beyond_step += 1;
+                }
                 same.push(err * texels);
             }
         }
@@ -160,7 +177,8 @@ pub fn compare_scene(
 }
 
 /// Cameras of the comparison: the back wall at 0°, 30°, 60° and 75° from its normal, close
-/// enough (1.2 units) that the height map is magnified at small targets.
+/// enough (0.25 units: about 0.6 texels per pixel at 128×128) that the height map is magnified
+/// around the centre.
 pub fn sample_cameras() -> Vec<(f64, (Vec3, Vec3))> {
     [0.0f64, 30.0, 60.0, 75.0]
         .into_iter()
@@ -168,7 +186,7 @@ pub fn sample_cameras() -> Vec<(f64, (Vec3, Vec3))> {
             let t = deg.to_radians();
             let p = crate::stability::cases::WALL_POINT;
             let dir = Vec3::new(t.sin() as f32, 0.0, t.cos() as f32);
-            (deg, (p + dir * 1.2, p))
+            (deg, (p + dir * 0.25, p))
         })
         .collect()
 }
