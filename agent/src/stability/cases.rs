@@ -15,6 +15,9 @@ pub struct Case {
     pub height: u32,
     /// The change to the scene; `safe_math` and `debug_outputs` are set by the check.
     pub overrides: Overrides,
+    /// Every light is at or below the horizon of every visible surface: a scene with a
+    /// self-shadowing technique must then render black (the `L.z ≤ 0 → shadow` guard).
+    pub expect_dark: bool,
 }
 
 /// The point on the back wall (`z = −ROOM_HALF`, normal +z, `u` along +x, `v` along +y) that
@@ -69,22 +72,22 @@ pub fn spike_map() -> GrayImage {
 
 /// Every case at `width`×`height`, plus the 1×1 target and, with `large`, the 4096×4096 one.
 pub fn all(width: u32, height: u32, large: bool) -> Vec<Case> {
-    let mut out = Vec::new();
+    let mut cases: Vec<(String, u32, u32, Overrides, bool)> = Vec::new();
     let mut push = |name: &str, w: u32, h: u32, overrides: Overrides| {
-        out.push(Case {
-            name: name.to_owned(),
-            width: w,
-            height: h,
-            overrides,
-        });
+        cases.push((name.to_owned(), w, h, overrides, false));
     };
     push("default", width, height, Overrides::default());
+    // Odd sizes put a pixel centre on the image centre, where the camera aims: the fragment at
+    // WALL_POINT itself is drawn, at exactly the stated angle. (With an even size the nearest
+    // pixel centres sit half a pixel off it, E.z ≈ 0.044 at 16×16, and the grazing band next
+    // to the wall's vanishing line falls between them.)
+    let (ow, oh) = (width | 1, height | 1);
     for deg in VIEW_ANGLES_DEG {
         let name = format!("view_{}", format!("{deg}").replace('.', "_"));
         push(
             &name,
-            width,
-            height,
+            ow,
+            oh,
             Overrides {
                 camera: Some(camera_at_angle(deg)),
                 ..Overrides::default()
@@ -94,8 +97,8 @@ pub fn all(width: u32, height: u32, large: bool) -> Vec<Case> {
     // The most stretched search: grazing view, everything at the bottom, ten times the depth.
     push(
         "view_89_9_deep",
-        width,
-        height,
+        ow,
+        oh,
         Overrides {
             camera: Some(camera_at_angle(89.9)),
             height_map: Some(flat_map(0)),
@@ -104,26 +107,6 @@ pub fn all(width: u32, height: u32, large: bool) -> Vec<Case> {
         },
     );
     let side = camera_at_angle(45.0);
-    push(
-        "light_at_horizon",
-        width,
-        height,
-        Overrides {
-            camera: Some(side),
-            lights: Some(lights_on_plane(-ROOM_HALF)),
-            ..Overrides::default()
-        },
-    );
-    push(
-        "light_below_horizon",
-        width,
-        height,
-        Overrides {
-            camera: Some(side),
-            lights: Some(lights_on_plane(-ROOM_HALF - 0.5)),
-            ..Overrides::default()
-        },
-    );
     let mut on_surface = params::light_positions(0).to_vec();
     on_surface[0] = WALL_POINT;
     on_surface[1] = Vec3::new(0.0, 0.0, 0.0); // on the floor
@@ -189,7 +172,30 @@ pub fn all(width: u32, height: u32, large: bool) -> Vec<Case> {
     if large {
         push("size_4096", 4096, 4096, Overrides::default());
     }
-    out
+    // Lights on and behind the back wall's plane, seen square-on from 1 unit: only the back
+    // wall is in view (the view spans ±0.7 units around WALL_POINT).
+    let facing = (WALL_POINT + Vec3::Z, WALL_POINT);
+    for (name, z) in [
+        ("light_at_horizon", -ROOM_HALF),
+        ("light_below_horizon", -ROOM_HALF - 0.5),
+    ] {
+        let ov = Overrides {
+            camera: Some(facing),
+            lights: Some(lights_on_plane(z)),
+            ..Overrides::default()
+        };
+        cases.push((name.to_owned(), width, height, ov, true));
+    }
+    cases
+        .into_iter()
+        .map(|(name, width, height, overrides, expect_dark)| Case {
+            name,
+            width,
+            height,
+            overrides,
+            expect_dark,
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -219,6 +225,17 @@ mod tests {
         assert_eq!(names.len(), large.len());
         assert!(names.contains(&"view_89_9".to_owned()));
         assert!(small.iter().all(|c| c.width <= 17 && c.overrides.safe_math));
+        let dark: Vec<_> = small
+            .iter()
+            .filter(|c| c.expect_dark)
+            .map(|c| &c.name)
+            .collect();
+        assert_eq!(dark, ["light_at_horizon", "light_below_horizon"]);
+        let grazing = small
+            .iter()
+            .find(|c| c.name == "view_89_9")
+            .expect("grazing case");
+        assert_eq!((grazing.width % 2, grazing.height % 2), (1, 1));
     }
 
     #[test]

@@ -94,6 +94,23 @@ pub struct Stats {
     /// Offset of the worst violation relative to its bound.
     pub worst_offset_ratio: f64,
     pub max_iterations: u32,
+    /// Smallest tangent-space `E.z` of a covered fragment (how grazing the case really got).
+    pub min_eye_z: f64,
+    /// In a case whose lights are all at or below the horizon, with a self-shadowing scene:
+    /// pixels brighter than [`DARK_MAX`] (lit through the surface).
+    pub lit_below_horizon: u64,
+}
+
+/// Brightest channel that still counts as black: one 8-bit step.
+pub const DARK_MAX: f32 = 1.0 / 255.0;
+
+/// Counts the pixels of `color` (RGBA f32) brighter than [`DARK_MAX`]; NaN counts as lit.
+pub fn lit_pixels(color: &[f32], eye: &[f32]) -> u64 {
+    color
+        .chunks_exact(4)
+        .zip(eye.chunks_exact(4))
+        .filter(|(c, e)| !is_background(e) && c[..3].iter().any(|v| !(*v <= DARK_MAX)))
+        .count() as u64
 }
 
 impl Stats {
@@ -102,6 +119,7 @@ impl Stats {
             && self.out_of_range == 0
             && self.offset_violations == 0
             && self.max_iterations <= limits.iteration_cap
+            && self.lit_below_horizon == 0
     }
 
     /// Why a case failed, in words (`None` when it passed).
@@ -128,6 +146,12 @@ impl Stats {
                 self.max_iterations, limits.iteration_cap
             ));
         }
+        if self.lit_below_horizon > 0 {
+            why.push(format!(
+                "{} pixels lit by lights at or below the horizon",
+                self.lit_below_horizon
+            ));
+        }
         (!why.is_empty()).then(|| why.join("; "))
     }
 }
@@ -146,7 +170,10 @@ fn ulp(x: f64) -> f64 {
 
 /// Scans one frame: `color`, `uv` and `eye` are RGBA f32 buffers of equal length.
 pub fn evaluate(color: &[f32], uv: &[f32], eye: &[f32], limits: &Limits) -> Stats {
-    let mut s = Stats::default();
+    let mut s = Stats {
+        min_eye_z: 1.0,
+        ..Stats::default()
+    };
     let texels = f64::from(limits.texture_size);
     // Each layer step adds up to half an ulp to the coordinate; allow a few ulps per step.
     let steps = f64::from(limits.iteration_cap.max(1) + 2);
@@ -164,6 +191,9 @@ pub fn evaluate(color: &[f32], uv: &[f32], eye: &[f32], limits: &Limits) -> Stat
             s.nonfinite += 1;
         } else if c[..3].iter().any(|&v| !(0.0..=COLOR_MAX).contains(&v)) {
             s.out_of_range += 1;
+        }
+        if e[2].is_finite() {
+            s.min_eye_z = s.min_eye_z.min(f64::from(e[2]));
         }
         if e[3].is_finite() && e[3] >= 0.0 {
             s.max_iterations = s.max_iterations.max(e[3].round() as u32);
@@ -206,7 +236,8 @@ mod tests {
     fn background_pixels_are_skipped() {
         let bg = [DEBUG_BACKGROUND; 4];
         let s = evaluate(&[f32::NAN; 4], &bg, &bg, &pom(30));
-        assert_eq!(s, Stats::default());
+        assert_eq!(s.covered, 0);
+        assert!(s.passed(&pom(30)));
     }
 
     #[test]
@@ -224,6 +255,7 @@ mod tests {
         assert_eq!(s.covered, 1);
         assert!((s.max_offset_texels - 0.02 * 512.0).abs() < 1e-3);
         assert_eq!(s.max_iterations, 30);
+        assert!((s.min_eye_z - 0.8).abs() < 1e-6);
     }
 
     #[test]
@@ -245,9 +277,29 @@ mod tests {
         assert!(far.failure(&l).is_some_and(|w| w.contains("offsets")));
         let long = evaluate(&[0.0; 4], &ok_uv, &[0.6, 0.0, 0.8, 32.0], &l);
         assert!(!long.passed(&l));
-        for s in [nan, inf_uv, neg, big, far, long] {
+        let through = Stats {
+            lit_below_horizon: 2,
+            ..Stats::default()
+        };
+        for s in [nan, inf_uv, neg, big, far, long, through] {
             assert!(!s.passed(&l));
         }
+        let bg = [DEBUG_BACKGROUND; 4];
+        let eyes = [
+            [0.0, 0.0, 1.0, 1.0],
+            bg,
+            [0.0, 0.0, 1.0, 1.0],
+            [0.0, 0.0, 1.0, 1.0],
+        ]
+        .concat();
+        let colors = [
+            [0.0, 0.0, 0.0, 1.0],
+            [1.0; 4],
+            [0.0, 0.5, 0.0, 1.0],
+            [f32::NAN; 4],
+        ]
+        .concat();
+        assert_eq!(lit_pixels(&colors, &eyes), 2);
     }
 
     #[test]

@@ -105,7 +105,10 @@ pub fn run_case(
         .context("the renderer returned no debug outputs")?;
     let elapsed_ms = start.elapsed().as_secs_f64() * 1e3;
     let limits = Limits::new(&r.features(), height_scale, texture_size);
-    let stats = eval::evaluate(&color, &uv, &eye, &limits);
+    let mut stats = eval::evaluate(&color, &uv, &eye, &limits);
+    if case.expect_dark && r.features().shadow != scene::Shadow::None {
+        stats.lit_below_horizon = eval::lit_pixels(&color, &eye);
+    }
     let passed = stats.passed(&limits);
     let case = CheckCase {
         case: case.name.clone(),
@@ -156,18 +159,29 @@ pub fn report(results: &[CaseResult]) -> CheckReport {
 /// The results as a text table, one line per case and scene.
 pub fn table(results: &[CaseResult]) -> String {
     let mut s = format!(
-        "{:<20} {:>2} {:>9} {:>8} {:>8} {:>10} {:>9} {:>5} {:>4} {:>8}  result\n",
-        "case", "sc", "size", "nonfin", "range", "offset/tx", "bound/tx", "iter", "cap", "ms"
+        "{:<20} {:>2} {:>9} {:>7} {:>7} {:>8} {:>10} {:>9} {:>5} {:>4} {:>8}  result\n",
+        "case",
+        "sc",
+        "size",
+        "nonfin",
+        "range",
+        "min E.z",
+        "offset/tx",
+        "bound/tx",
+        "iter",
+        "cap",
+        "ms"
     );
     for r in results {
         let c = &r.case;
         s.push_str(&format!(
-            "{:<20} {:>2} {:>9} {:>8} {:>8} {:>10.2} {:>9.1} {:>5} {:>4} {:>8.1}  {}\n",
+            "{:<20} {:>2} {:>9} {:>7} {:>7} {:>8.5} {:>10.2} {:>9.1} {:>5} {:>4} {:>8.1}  {}\n",
             c.case,
             c.scene,
             format!("{}x{}", c.width, c.height),
             c.nonfinite_pixels,
             c.out_of_range_pixels,
+            r.stats.min_eye_z,
             c.max_offset_texels,
             r.limits.offset_bound_texels(),
             c.max_iterations,
