@@ -5,9 +5,9 @@ use glperf_agent::gl::context::GlContext;
 use glperf_agent::quality::{self, metrics, QualityOptions};
 use glperf_shared::QualityPoint;
 
-/// Image error that counts as equal: a handful of pixels changing by one 8-bit level at 48×48
-/// moves the RMSE by about 1e-4.
-const RMSE_TIE: f64 = 5e-4;
+/// Image error that counts as equal: one pixel of 48×48 changing by 0.1 in one channel moves
+/// the RMSE by about 1e-3; a tie allows a tenth of that.
+const RMSE_TIE: f64 = 1e-4;
 
 fn opts() -> QualityOptions {
     QualityOptions {
@@ -76,4 +76,18 @@ fn the_reference_against_itself_is_zero() {
     assert_eq!(p.rmse, 0.0, "{p:?}");
     assert_eq!(p.psnr_db, metrics::PSNR_IDENTICAL_DB);
     assert!((p.ssim - 1.0).abs() < 1e-12);
+}
+
+/// The full sweep as `glperf-agent quality` runs it (128×128, shadows included), with
+/// timings. Run it with
+/// `cargo test --release -p glperf-agent --test quality -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn full_sweep() {
+    let ctx = GlContext::headless(None).expect("headless GL context");
+    let start = std::time::Instant::now();
+    let report = quality::run_quality(&ctx, &QualityOptions::default()).expect("sweep runs");
+    print!("{}", quality::table(&report));
+    println!("full sweep: {:.1} s", start.elapsed().as_secs_f64());
+    println!("{}", serde_json::to_string(&report).expect("serialises"));
 }

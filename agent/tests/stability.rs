@@ -63,3 +63,17 @@ fn the_unguarded_thesis_formulas_fail_some_case() {
     );
     assert!(!stability::report(&results).passed);
 }
+
+/// The full check as `glperf-agent check` runs it (64×64, the 1×1 and the 4096×4096 targets),
+/// with timings. Too slow for CI on llvmpipe; run it with
+/// `cargo test --release -p glperf-agent --test stability -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn full_check_with_the_large_target() {
+    let ctx = GlContext::headless(None).expect("headless GL context");
+    let start = std::time::Instant::now();
+    let results = stability::run_all(&ctx, &CheckOptions::default()).expect("check runs");
+    print!("{}", stability::table(&results));
+    println!("full check: {:.1} s", start.elapsed().as_secs_f64());
+    assert!(stability::report(&results).passed);
+}

@@ -34,6 +34,31 @@ impl Rgb {
         })
     }
 
+    /// From RGBA f32 (alpha ignored), each channel clamped to `[0, 1]`; a non-finite channel
+    /// is an error (the stability check's business, not a quality to average over).
+    pub fn from_rgba32f(width: u32, height: u32, rgba: &[f32]) -> anyhow::Result<Self> {
+        ensure!(
+            rgba.len() == (width as usize) * (height as usize) * 4,
+            "expected {}×{}×4 floats, got {}",
+            width,
+            height,
+            rgba.len()
+        );
+        ensure!(
+            rgba.iter().all(|v| v.is_finite()),
+            "the image has non-finite pixels"
+        );
+        let pixels = rgba
+            .chunks_exact(4)
+            .map(|p| [p[0], p[1], p[2]].map(|c| f64::from(c).clamp(0.0, 1.0)))
+            .collect();
+        Ok(Self {
+            width,
+            height,
+            pixels,
+        })
+    }
+
     /// Rec. 709 luma of every pixel: SSIM is computed on it, as in Wang et al. for colour images.
     pub fn luma(&self) -> Vec<f64> {
         self.pixels
@@ -207,5 +232,8 @@ mod tests {
         assert!(rmse(&a, &b).is_err());
         assert!(ssim(&a, &b).is_err());
         assert!(Rgb::from_rgba8(2, 2, &[0; 15]).is_err());
+        assert!(Rgb::from_rgba32f(1, 1, &[0.0, f32::NAN, 0.0, 1.0]).is_err());
+        let c = Rgb::from_rgba32f(1, 1, &[-0.5, 0.25, 2.0, 1.0]).unwrap();
+        assert_eq!(c.pixels[0], [0.0, 0.25, 1.0]);
     }
 }

@@ -11,11 +11,13 @@
 //! - Shadows: scene 1 with its ray march at each step count, and scene 5's height-map soft
 //!   shadow, each against its own scene with the ray march at 2048 steps (parallax unchanged,
 //!   so only the shadow differs).
-//! - Error: RMSE and PSNR over RGB, and SSIM (Gaussian 11×11, σ 1.5) of the luma, on the
-//!   8-bit frames as they are displayed ([`metrics`]).
-//! - Cost: wall time per frame around `glFinish`, after one warm-up frame (on llvmpipe, where
-//!   rendering is synchronous, this is the GPU time; the benchmark uses timer queries where the
-//!   driver has them).
+//! - Error: RMSE and PSNR over RGB, and SSIM (Gaussian 11×11, σ 1.5) of the luma
+//!   ([`metrics`]), on the frames rendered into a float target (channels in `[0, 1]`, as the
+//!   shaders clamp): an 8-bit target would round away every error below half a level (RMSE
+//!   ≈ 0.002), where POM already is at a few layers, and the sweep could not rank those points.
+//! - Cost: wall time per frame around `glFinish` on the RGBA8 target the benchmark measures,
+//!   after one warm-up frame (on llvmpipe, where rendering is synchronous, this is the GPU time;
+//!   the benchmark uses timer queries where the driver has them).
 
 pub mod metrics;
 
@@ -85,16 +87,20 @@ fn render(
     timed: bool,
 ) -> anyhow::Result<Rendered> {
     let desc = scene::scene(scene_id).with_context(|| format!("no scene {scene_id}"))?;
-    let mut r = SceneRenderer::new(ctx, desc, opts.width, opts.height, TargetFormat::Rgba8, ov)
+    let (w, h) = (opts.width, opts.height);
+    let mut r = SceneRenderer::new(ctx, desc, w, h, TargetFormat::Rgba32f, ov)
         .with_context(|| format!("scene {scene_id}"))?;
     let mut images = Vec::with_capacity(opts.frames.len());
     for &f in &opts.frames {
         r.draw(f);
         r.finish();
-        images.push(Rgb::from_rgba8(opts.width, opts.height, &r.read_rgba8())?);
+        images.push(Rgb::from_rgba32f(w, h, &r.read_rgba32f())?);
     }
+    drop(r);
     let mut ms = 0.0;
     if timed && opts.timed_frames > 0 {
+        let mut r = SceneRenderer::new(ctx, desc, w, h, TargetFormat::Rgba8, ov)
+            .with_context(|| format!("scene {scene_id}"))?;
         let frame = opts.frames.first().copied().unwrap_or(0);
         r.draw(frame);
         r.finish();
