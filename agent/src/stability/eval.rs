@@ -109,7 +109,7 @@ pub fn lit_pixels(color: &[f32], eye: &[f32]) -> u64 {
     color
         .chunks_exact(4)
         .zip(eye.chunks_exact(4))
-        .filter(|(c, e)| !is_background(e) && c[..3].iter().any(|v| !(*v <= DARK_MAX)))
+        .filter(|(c, e)| !is_background(e) && c[..3].iter().any(|v| v.is_nan() || *v > DARK_MAX))
         .count() as u64
 }
 
