@@ -238,8 +238,10 @@ pub fn timed_loop<S: FrameSource + ?Sized>(
         }
         let ci = stats::batch_means_ci(&samples);
         let rel = ci.map_or(f64::INFINITY, |c| c.rel);
-        while elapsed >= next_checkpoint && error_vs_time.len() < MAX_ERROR_POINTS - 1 {
-            if let Some(c) = ci {
+        if elapsed >= next_checkpoint {
+            // One point per check, even when a slow frame stepped over several checkpoints:
+            // the points are then at strictly increasing times, as the server requires.
+            if let (Some(c), true) = (ci, error_vs_time.len() < MAX_ERROR_POINTS - 1) {
                 error_vs_time.push(ErrorPoint {
                     t_s: elapsed,
                     frames: samples.len() as u64,
@@ -247,7 +249,9 @@ pub fn timed_loop<S: FrameSource + ?Sized>(
                     rel_ci95: c.rel,
                 });
             }
-            next_checkpoint *= 2.0;
+            while next_checkpoint <= elapsed {
+                next_checkpoint *= 2.0;
+            }
         }
         progress.update(elapsed, frames, rel);
         if elapsed >= opts.min_time_s && rel <= opts.target_rel_error {
@@ -530,6 +534,24 @@ mod tests {
         assert_eq!(last.frames, r.frames);
         assert_eq!(last.t_s, r.wall_s);
         assert!(r.inside_gl_s <= r.wall_s);
+    }
+
+    #[test]
+    fn slow_frames_that_step_over_checkpoints_give_increasing_points() {
+        // 120 ms frames with checkpoints from 25 ms: each frame crosses one or more.
+        let mut src = Spin::new(120_000, 0);
+        let opts = MeasureOptions {
+            target_rel_error: 1e-9,
+            min_time_s: 0.0,
+            max_time_s: 1.0,
+            ..quick()
+        };
+        let r = timed_loop(&mut src, None, 0, 8.0, &opts, &NoProgress);
+        assert!(r.error_vs_time.len() >= 2, "{:?}", r.error_vs_time);
+        for pair in r.error_vs_time.windows(2) {
+            assert!(pair[1].t_s > pair[0].t_s, "{:?}", r.error_vs_time);
+            assert!(pair[1].frames > pair[0].frames, "{:?}", r.error_vs_time);
+        }
     }
 
     #[test]
