@@ -747,3 +747,52 @@ async fn a_failure_mid_ingest_leaves_nothing(pool: SqlitePool) {
     );
     assert_eq!(counts(&pool).await, [1, 5, 5, 1, 1]);
 }
+
+#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
+async fn concurrent_retries_store_one_run(pool: SqlitePool) {
+    let app = router(&pool);
+    let run = sample_run();
+    let mut tasks = Vec::new();
+    for _ in 0..16 {
+        let (app, run) = (app.clone(), run.clone());
+        tasks.push(tokio::spawn(
+            async move { post_run(&app, &run).await.status },
+        ));
+    }
+    let mut statuses = Vec::new();
+    for t in tasks {
+        statuses.push(t.await.expect("task"));
+    }
+    let created = statuses
+        .iter()
+        .filter(|s| **s == StatusCode::CREATED)
+        .count();
+    let retried = statuses.iter().filter(|s| **s == StatusCode::OK).count();
+    assert_eq!((created, retried), (1, 15), "{statuses:?}");
+    assert_eq!(counts(&pool).await, [1, 5, 5, 1, 1]);
+}
+
+#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
+async fn concurrent_submissions_all_land_in_the_summary(pool: SqlitePool) {
+    let app = router(&pool);
+    let mut tasks = Vec::new();
+    for i in 0..24 {
+        let app = app.clone();
+        let run = run_fps(GTX480, SUITE_A, [f64::from(i + 1); 5]);
+        tasks.push(tokio::spawn(
+            async move { post_run(&app, &run).await.status },
+        ));
+    }
+    for t in tasks {
+        assert_eq!(t.await.expect("task"), StatusCode::CREATED);
+    }
+    assert_eq!(counts(&pool).await, [24, 120, 5, 1, 1]);
+    let r = get(&app, "/api/v1/scenes/4/results").await;
+    let row = &r.json["results"][0];
+    assert_eq!(row["runs"], 24);
+    // FPS 1..=24: median 12.5, q1 at h = 5.75: 6.75, q3 at h = 17.25: 18.25.
+    approx(&row["median_fps"], 12.5);
+    approx(&row["q1_fps"], 6.75);
+    approx(&row["q3_fps"], 18.25);
+    approx(&row["best_fps"], 24.0);
+}
