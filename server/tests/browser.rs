@@ -21,6 +21,9 @@ use std::time::{Duration, Instant};
 
 const CHROMIUM: &str = "/usr/bin/chromium";
 
+/// A chart's element id and the number of bars it must have.
+type ChartBars = (String, usize);
+
 /// Flags that keep Chromium from talking to anything but our server.
 const QUIET: &[&str] = &[
     "--headless",
@@ -154,7 +157,7 @@ async fn pages_render_in_headless_chromium() {
     let artifacts = workspace_root().join("ci-artifacts");
     std::fs::create_dir_all(&artifacts).expect("ci-artifacts");
     let compare = format!("/compare?gpu={gtx}&gpu={rx}&gpu={llvm}");
-    let pages: Vec<(&str, String, Vec<(String, usize)>)> = vec![
+    let pages: Vec<(&str, String, Vec<ChartBars>)> = vec![
         (
             "index",
             "/".to_owned(),
@@ -244,7 +247,7 @@ async fn pages_render_in_headless_chromium() {
 }
 
 /// Expected bars of each scene chart on `/`: every GPU with a median in that scene.
-async fn expected_bars(db: &sqlx::SqlitePool, id: impl Fn(i64) -> String) -> Vec<(String, usize)> {
+async fn expected_bars(db: &sqlx::SqlitePool, id: impl Fn(i64) -> String) -> Vec<ChartBars> {
     let mut v = Vec::new();
     for n in 1..=5 {
         v.push((id(n), measured_gpus(db, n).await));

@@ -12,13 +12,17 @@ use tower::ServiceExt;
 
 async fn get(db: &SqlitePool, uri: &str) -> (StatusCode, HeaderMap, String) {
     let res = app(AppState { db: db.clone() })
-        .oneshot(Request::get(uri).body(Body::empty()).unwrap())
+        .oneshot(Request::get(uri).body(Body::empty()).expect("request"))
         .await
-        .unwrap();
+        .expect("response");
     let status = res.status();
     let headers = res.headers().clone();
-    let body = res.into_body().collect().await.unwrap().to_bytes();
-    (status, headers, String::from_utf8(body.to_vec()).unwrap())
+    let body = res.into_body().collect().await.expect("body").to_bytes();
+    (
+        status,
+        headers,
+        String::from_utf8(body.to_vec()).expect("UTF-8 body"),
+    )
 }
 
 async fn page(db: &SqlitePool, uri: &str) -> String {
@@ -27,7 +31,7 @@ async fn page(db: &SqlitePool, uri: &str) -> String {
     assert!(
         headers[header::CONTENT_TYPE]
             .to_str()
-            .unwrap()
+            .expect("content type")
             .starts_with("text/html"),
         "{uri}"
     );
@@ -40,7 +44,7 @@ fn assert_csp(headers: &HeaderMap) {
         .get(header::CONTENT_SECURITY_POLICY)
         .expect("Content-Security-Policy header")
         .to_str()
-        .unwrap();
+        .expect("ASCII header");
     assert!(csp.contains("script-src 'self'"), "{csp}");
     assert!(!csp.contains("unsafe-inline"), "{csp}");
 }
@@ -88,7 +92,6 @@ async fn index_has_one_row_and_one_bar_per_gpu_with_the_stored_medians(db: Sqlit
         assert_eq!(bar_fps(chart, &rx), Some(RX6800_FPS[n - 1]), "scene {n}");
         // The fastest GPU of every scene is the RX 6800, and only it is marked.
         assert_eq!(chart.matches("class=\"bar marked\"").count(), 1);
-        assert!(chart.contains(&format!("class=\"bar marked\" x=")));
         let marked_at = chart.find("<rect class=\"bar marked\"").unwrap();
         assert!(chart[marked_at..].contains(&format!("data-gpu=\"{rx}\"")));
         // Bars are sorted: the fastest first.
@@ -476,4 +479,77 @@ async fn static_files_are_served_with_their_types(db: SqlitePool) {
         !html.contains(" style=\""),
         "inline styles are blocked by the CSP"
     );
+}
+
+#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
+async fn every_page_renders_for_realistic_fixture_runs(db: SqlitePool) {
+    let runs = glperf_shared::fixture::realistic_runs(200, 7);
+    for r in &runs {
+        insert(&db, r).await;
+    }
+    let newest: String =
+        sqlx::query_scalar("SELECT suite_version FROM suites ORDER BY first_run_seq DESC LIMIT 1")
+            .fetch_one(&db)
+            .await
+            .unwrap();
+    let count = |sql: &'static str, scene: Option<i64>| {
+        let db = db.clone();
+        let newest = newest.clone();
+        async move {
+            let q = sqlx::query_scalar::<_, i64>(sql).bind(newest);
+            let q = match scene {
+                Some(s) => q.bind(s),
+                None => q,
+            };
+            q.fetch_one(&db).await.unwrap() as usize
+        }
+    };
+    let html = page(&db, "/").await;
+    let gpus = count(
+        "SELECT COUNT(DISTINCT gpu_id) FROM gpu_scene_summary WHERE suite_version = ?",
+        None,
+    )
+    .await;
+    assert!(gpus >= 10, "{gpus}");
+    assert_eq!(rows(&html), gpus);
+    for n in 1..=5 {
+        let expected = count(
+            "SELECT COUNT(*) FROM gpu_scene_summary WHERE suite_version = ? AND scene = ?
+               AND median_fps IS NOT NULL",
+            Some(n),
+        )
+        .await;
+        assert_eq!(bar_count(svg(&html, &format!("chart-scene-{n}"))), expected);
+        let scene = page(&db, &format!("/scenes/{n}")).await;
+        assert_eq!(
+            bar_count(svg(&scene, &format!("chart-scene-{n}"))),
+            expected
+        );
+    }
+    // Every GPU page and a sample of run pages render.
+    let slugs: Vec<String> = sqlx::query_scalar("SELECT slug FROM gpus")
+        .fetch_all(&db)
+        .await
+        .unwrap();
+    for s in &slugs {
+        page(&db, &format!("/gpus/{s}")).await;
+    }
+    for r in runs.iter().step_by(17) {
+        page(&db, &format!("/runs/{}", r.id)).await;
+    }
+    // Runs with check and quality reports show them.
+    let with_quality = runs
+        .iter()
+        .find(|r| r.quality.is_some())
+        .expect("a quality run");
+    let html = page(&db, &format!("/runs/{}", with_quality.id)).await;
+    assert!(html.contains("chart-quality-"));
+    let with_check = runs
+        .iter()
+        .find(|r| r.check.is_some())
+        .expect("a check run");
+    let html = page(&db, &format!("/runs/{}", with_check.id)).await;
+    assert!(html.contains("Stability on extreme cases"));
+    let compare = format!("/compare?gpu={}&gpu={}", slugs[0], slugs[1]);
+    page(&db, &compare).await;
 }

@@ -25,7 +25,7 @@ fn chooser(all: &[Gpu], chosen: &[Gpu]) -> Markup {
     html! {
         form.filters.chooser method="get" action="/compare" {
             label {
-                "GPUs to compare (the first is the baseline; hold Ctrl to pick several) "
+                "GPUs to compare (hold Ctrl or Shift to pick several; the first one in the list is the baseline, ratios are to it) "
                 select name="gpu" multiple size=(all.len().clamp(2, 12)) {
                     @for g in all {
                         option value=(g.slug) selected[chosen.iter().any(|c| c.id == g.id)] {
@@ -145,7 +145,7 @@ pub async fn page(State(state): State<AppState>, RawQuery(q): RawQuery) -> Resul
                 (chooser(&all, &gpus))
             }
         };
-        return Ok(layout::page("Compare GPUs", Nav::Compare, body).into_response());
+        return Ok(layout::page("Compare GPUs", Nav::Compare, &body).into_response());
     }
     // Geometric mean of the ratios over the scenes both GPUs measured: one number per GPU that
     // weights a 2× gain in a slow scene like a 2× gain in a fast one.
@@ -235,5 +235,5 @@ pub async fn page(State(state): State<AppState>, RawQuery(q): RawQuery) -> Resul
             (chooser(&all, &gpus))
         }
     };
-    Ok(layout::page("Compare GPUs", Nav::Compare, body).into_response())
+    Ok(layout::page("Compare GPUs", Nav::Compare, &body).into_response())
 }

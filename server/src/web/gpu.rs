@@ -473,5 +473,5 @@ pub async fn page(
         h2 { "Image error against cost" }
         (quality_section(&gpu, quality.as_ref()))
     };
-    Ok(layout::page(&gpu.name, Nav::None, body).into_response())
+    Ok(layout::page(&gpu.name, Nav::None, &body).into_response())
 }

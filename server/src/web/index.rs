@@ -211,7 +211,7 @@ pub async fn page(State(state): State<AppState>, RawQuery(q): RawQuery) -> Resul
         return Ok(layout::page(
             "All results",
             Nav::Results,
-            html! { h1 { "glperf results" } (layout::how_to_submit()) },
+            &html! { h1 { "glperf results" } (layout::how_to_submit()) },
         )
         .into_response());
     };
@@ -322,7 +322,7 @@ pub async fn page(State(state): State<AppState>, RawQuery(q): RawQuery) -> Resul
             }
         }
     };
-    Ok(layout::page("All results", Nav::Results, body).into_response())
+    Ok(layout::page("All results", Nav::Results, &body).into_response())
 }
 
 fn export_links_for(params: &Params) -> Markup {

@@ -17,7 +17,7 @@ pub enum Nav {
 }
 
 /// A whole HTML page. CSS and JS come from `/static/` (the CSP allows nothing inline).
-pub fn page(title: &str, nav: Nav, content: Markup) -> Markup {
+pub fn page(title: &str, nav: Nav, content: &Markup) -> Markup {
     html! {
         (DOCTYPE)
         html lang="en" {

@@ -126,7 +126,7 @@ impl IntoResponse for WebError {
         let body = layout::page(
             title,
             layout::Nav::None,
-            maud::html! {
+            &maud::html! {
                 h1 { (title) }
                 p.error-message { (message) }
                 p { a href="/" { "Back to all results" } }

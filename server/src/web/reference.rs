@@ -185,7 +185,7 @@ pub async fn page(RawQuery(q): RawQuery) -> Result<Response> {
         @for chart in &charts { (chart) }
         p { a href="/" { "Live results of this server →" } }
     };
-    Ok(layout::page("Thesis results, 2012", Nav::Reference, body).into_response())
+    Ok(layout::page("Thesis results, 2012", Nav::Reference, &body).into_response())
 }
 
 #[cfg(test)]

@@ -189,5 +189,5 @@ pub async fn page(
             (quality_section(&stored.gpu, Some(&stored)))
         }
     };
-    Ok(layout::page(&format!("Run {}", run.id), Nav::None, body).into_response())
+    Ok(layout::page(&format!("Run {}", run.id), Nav::None, &body).into_response())
 }

@@ -171,7 +171,7 @@ pub async fn page(
         return Ok(layout::page(
             &title,
             Nav::Scene(n),
-            html! { h1 { (layout::scene_title(n)) } (spec_row(n)) (layout::how_to_submit()) },
+            &html! { h1 { (layout::scene_title(n)) } (spec_row(n)) (layout::how_to_submit()) },
         )
         .into_response());
     };
@@ -286,5 +286,5 @@ pub async fn page(
             }
         }
     };
-    Ok(layout::page(&title, Nav::Scene(n), body).into_response())
+    Ok(layout::page(&title, Nav::Scene(n), &body).into_response())
 }

@@ -1,0 +1,611 @@
+//! Page and API latency at scale: 100,000 runs across 1,000 GPUs (two suite versions, five
+//! scenes each, some compile failures), then each page and API endpoint requested 50 times
+//! through the real router (`oneshot`), printing median and p99 latency and the response size.
+//!
+//! `cargo bench -p glperf-server --bench pages`. `GLPERF_BENCH_GPUS` and
+//! `GLPERF_BENCH_RUNS_PER_GPU` change the scale (defaults 1000 and 100), `GLPERF_BENCH_REQUESTS`
+//! the requests per endpoint (default 50).
+//!
+//! Seeding goes straight into the tables in one transaction (100,000 fsynced `insert_run` calls
+//! would take many minutes): runs get their real canonical JSON bodies, scene results the
+//! columns ingest writes, and the summary rows are computed here with the definitions ingest
+//! uses (type-7 quantiles, best = highest FPS then newest run). To prove the two agree, one more
+//! run of GPU 0 then goes through the real `insert_run`, which recomputes that GPU's summary
+//! rows, and the bench checks them against this file's computation.
+// Without `harness = false` for this bench in Cargo.toml, it is built as a test and `main` is
+// never called; keep that build warning-free.
+#![cfg_attr(test, allow(dead_code, unused_imports))]
+
+use anyhow::{ensure, Context};
+use axum::body::Body;
+use axum::http::{Request, StatusCode};
+use chrono::{DateTime, Duration as TimeDelta, SecondsFormat, TimeZone, Utc};
+use glperf_server::db::{gpu_identity, ingest::insert_run};
+use glperf_server::{app, open_database, AppState};
+use glperf_shared::{
+    ErrorPoint, FrameStats, ImageInfo, Machine, Run, SceneResult, SceneStatus, Settings,
+    TimingSource, SCHEMA_VERSION,
+};
+use http_body_util::BodyExt;
+use sqlx::SqlitePool;
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+use tower::ServiceExt;
+use uuid::Uuid;
+
+const SUITE_OLD: &str = "bench-suite-old-0000000000000000";
+const SUITE_NEW: &str = "bench-suite-new-1111111111111111";
+const BASE_FPS: [f64; 5] = [25.0, 2800.0, 1900.0, 1800.0, 280.0];
+
+/// A small deterministic generator (xorshift64*): the same database every time, no extra crate.
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+fn env_usize(name: &str, default: usize) -> usize {
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
+/// The GL strings of bench GPU `g`: a mix of vendors, every tenth a software renderer.
+fn machine(g: usize) -> Machine {
+    let (vendor, renderer) = match g % 10 {
+        9 => (
+            "Mesa",
+            format!("llvmpipe bench {g} (LLVM 15.0.6, 256 bits)"),
+        ),
+        0..=3 => (
+            "NVIDIA Corporation",
+            format!("NVIDIA GeForce Bench {g}/PCIe/SSE2"),
+        ),
+        4..=6 => (
+            "AMD",
+            format!("AMD Radeon Bench {g} (radeonsi, navi21, LLVM 15.0.7)"),
+        ),
+        _ => (
+            "Intel",
+            format!("Mesa Intel(R) Bench {g} Graphics (ADL GT2)"),
+        ),
+    };
+    Machine {
+        gl_vendor: vendor.to_owned(),
+        gl_renderer: renderer,
+        gl_version: "4.6 (Core Profile) Mesa 23.2.1".to_owned(),
+        glsl_version: "4.60".to_owned(),
+        context: "egl-device surfaceless, GL 3.3 core".to_owned(),
+        os: "Debian GNU/Linux 12".to_owned(),
+        kernel: "6.1.0-18-amd64".to_owned(),
+        cpu: "AMD EPYC 7B13".to_owned(),
+        cpu_cores: 16,
+        memory_mb: 65536,
+    }
+}
+
+fn scene(n: u8, fps: f64, status: SceneStatus) -> SceneResult {
+    if status != SceneStatus::Ok {
+        return SceneResult {
+            scene: n,
+            status,
+            error: Some("0:41(12): error: `height' undeclared".to_owned()),
+            frames: 0,
+            measured_s: 0.0,
+            fps: 0.0,
+            timing_source: TimingSource::GpuTimer,
+            frame_ms: None,
+            ci95_ms: 0.0,
+            rel_ci95: 0.0,
+            effective_samples: 0.0,
+            fps_1pct_low: 0.0,
+            compile_ms: 2.0,
+            error_vs_time: Vec::new(),
+            image: None,
+        };
+    }
+    let ms = 1000.0 / fps;
+    SceneResult {
+        scene: n,
+        status,
+        error: None,
+        frames: (fps * 3.0).ceil() as u64,
+        measured_s: 3.0,
+        fps,
+        timing_source: TimingSource::GpuTimer,
+        frame_ms: Some(FrameStats {
+            mean: ms,
+            median: ms,
+            p1: ms * 0.9,
+            p99: ms * 1.3,
+            min: ms * 0.85,
+            max: ms * 1.6,
+            stddev: ms * 0.05,
+        }),
+        ci95_ms: ms * 0.008,
+        rel_ci95: 0.008,
+        effective_samples: 200.0,
+        fps_1pct_low: fps / 1.3,
+        compile_ms: 15.0,
+        error_vs_time: [0.25, 0.5, 1.0, 2.0, 3.0]
+            .iter()
+            .map(|&t| ErrorPoint {
+                t_s: t,
+                frames: (fps * t) as u64,
+                mean_ms: ms,
+                rel_ci95: 0.014 / f64::sqrt(t),
+            })
+            .collect(),
+        image: Some(ImageInfo {
+            sha256: "c0ffee".repeat(10) + "abcd",
+            nonfinite_pixels: 0,
+        }),
+    }
+}
+
+/// One scene result as the summary computation needs it.
+#[derive(Clone)]
+struct Cell {
+    seq: i64,
+    run_id: String,
+    ok: bool,
+    fps: f64,
+    median_ms: Option<f64>,
+}
+
+#[derive(Debug, PartialEq, sqlx::FromRow)]
+struct Summary {
+    runs: i64,
+    failed_runs: i64,
+    median_fps: Option<f64>,
+    q1_fps: Option<f64>,
+    q3_fps: Option<f64>,
+    best_fps: Option<f64>,
+    best_run_id: Option<String>,
+    median_frame_ms: Option<f64>,
+}
+
+/// Type-7 quantile of sorted values (as ingest computes it).
+fn quantile(sorted: &[f64], p: f64) -> Option<f64> {
+    glperf_server::web::charts::quantile(sorted, p)
+}
+
+fn summarise(cells: &[Cell]) -> Summary {
+    let ok: Vec<&Cell> = cells.iter().filter(|c| c.ok).collect();
+    let mut fps: Vec<f64> = ok.iter().map(|c| c.fps).collect();
+    fps.sort_by(f64::total_cmp);
+    let mut ms: Vec<f64> = ok.iter().filter_map(|c| c.median_ms).collect();
+    ms.sort_by(f64::total_cmp);
+    let best = ok
+        .iter()
+        .max_by(|a, b| a.fps.total_cmp(&b.fps).then(a.seq.cmp(&b.seq)));
+    Summary {
+        runs: ok.len() as i64,
+        failed_runs: (cells.len() - ok.len()) as i64,
+        median_fps: quantile(&fps, 0.5),
+        q1_fps: quantile(&fps, 0.25),
+        q3_fps: quantile(&fps, 0.75),
+        best_fps: best.map(|c| c.fps),
+        best_run_id: best.map(|c| c.run_id.clone()),
+        median_frame_ms: quantile(&ms, 0.5),
+    }
+}
+
+fn rfc3339(t: DateTime<Utc>) -> String {
+    t.to_rfc3339_opts(SecondsFormat::AutoSi, true)
+}
+
+/// The run `r` of GPU `g`, deterministic but for its id.
+fn make_run(
+    g: usize,
+    r: usize,
+    runs_per_gpu: usize,
+    scale: f64,
+    rng: &mut Rng,
+    t: DateTime<Utc>,
+) -> Run {
+    let suite = if r < runs_per_gpu / 5 {
+        SUITE_OLD
+    } else {
+        SUITE_NEW
+    };
+    let scenes = (1..=5u8)
+        .map(|n| {
+            // Every 50th GPU never compiles scene 3; every 97th fails scene 5 in one run of ten.
+            let (g50, g97, r10) = (g % 50, g % 97, r % 10);
+            let status = if g50 == 7 && n == 3 {
+                SceneStatus::CompileFailed
+            } else if g97 == 0 && n == 5 && r10 == 0 {
+                SceneStatus::Failed
+            } else {
+                SceneStatus::Ok
+            };
+            let noise = 0.95 + 0.1 * rng.next();
+            scene(n, BASE_FPS[usize::from(n) - 1] * scale * noise, status)
+        })
+        .collect();
+    Run {
+        schema_version: SCHEMA_VERSION,
+        id: Uuid::new_v4(),
+        agent_version: "0.1.0".to_owned(),
+        suite_version: suite.to_owned(),
+        started_at: t,
+        machine: machine(g),
+        settings: Settings {
+            width: 700,
+            height: 700,
+            target_rel_error: 0.01,
+            min_time_s: 1.0,
+            max_time_s: 30.0,
+        },
+        scenes,
+        check: None,
+        quality: None,
+    }
+}
+
+type Groups = BTreeMap<(i64, String, i64), Vec<Cell>>;
+
+async fn seed(db: &SqlitePool, gpus: usize, runs_per_gpu: usize) -> anyhow::Result<Groups> {
+    let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
+    let t0 = Utc
+        .with_ymd_and_hms(2026, 1, 1, 0, 0, 0)
+        .single()
+        .context("date")?;
+    let mut tx = db.begin().await?;
+    let mut groups: Groups = BTreeMap::new();
+    let mut gpu_ids = Vec::with_capacity(gpus);
+    for g in 0..gpus {
+        let id = gpu_identity(&machine(g));
+        let gpu_id: i64 = sqlx::query_scalar(
+            "INSERT INTO gpus (slug, name, vendor, software, first_seen, runs)
+             VALUES (?, ?, ?, ?, ?, ?) RETURNING id",
+        )
+        .bind(&id.slug)
+        .bind(&id.name)
+        .bind(&id.vendor)
+        .bind(id.software)
+        .bind(rfc3339(t0))
+        .bind(runs_per_gpu as i64)
+        .fetch_one(&mut *tx)
+        .await?;
+        // Speeds spread log-uniformly over two orders of magnitude, as real GPUs do.
+        gpu_ids.push((gpu_id, 10f64.powf(rng.next() * 2.2 - 1.3)));
+    }
+    let mut seq: i64 = 0;
+    let mut suites: BTreeMap<&str, (String, String, i64, i64)> = BTreeMap::new();
+    // Runs interleave GPUs in time, as submissions from many machines do.
+    for r in 0..runs_per_gpu {
+        for (g, &(gpu_id, scale)) in gpu_ids.iter().enumerate() {
+            seq += 1;
+            let t = t0 + TimeDelta::minutes(seq);
+            let run = make_run(g, r, runs_per_gpu, scale, &mut rng, t);
+            let id = gpu_identity(&run.machine);
+            let at = rfc3339(t);
+            sqlx::query(
+                "INSERT INTO runs (seq, id, gpu_id, suite_version, agent_version, started_at,
+                                   received_at, gl_vendor, gl_renderer, gl_version,
+                                   driver_version, check_passed, body_sha256, body)
+                 VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, NULL, ?, ?)",
+            )
+            .bind(seq)
+            .bind(run.id.to_string())
+            .bind(gpu_id)
+            .bind(&run.suite_version)
+            .bind(&run.agent_version)
+            .bind(&at)
+            .bind(&at)
+            .bind(&run.machine.gl_vendor)
+            .bind(&run.machine.gl_renderer)
+            .bind(&run.machine.gl_version)
+            .bind(id.driver_version.as_deref())
+            .bind(run.body_sha256())
+            .bind(run.canonical_json())
+            .execute(&mut *tx)
+            .await?;
+            let suite = suites
+                .entry(if run.suite_version == SUITE_OLD {
+                    SUITE_OLD
+                } else {
+                    SUITE_NEW
+                })
+                .or_insert_with(|| (at.clone(), at.clone(), 0, seq));
+            suite.1 = at.clone();
+            suite.2 += 1;
+            for s in &run.scenes {
+                let median_ms = s.frame_ms.map(|f| f.median);
+                sqlx::query(
+                    "INSERT INTO scene_results (run_seq, gpu_id, suite_version, scene, status,
+                         error, frames, fps, mean_ms, median_ms, p1_ms, p99_ms, ci95_ms,
+                         rel_ci95, timing_source)
+                     VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                )
+                .bind(seq)
+                .bind(gpu_id)
+                .bind(&run.suite_version)
+                .bind(i64::from(s.scene))
+                .bind(s.status.as_str())
+                .bind(s.error.as_deref())
+                .bind(s.frames as i64)
+                .bind(s.fps)
+                .bind(s.frame_ms.map(|f| f.mean))
+                .bind(median_ms)
+                .bind(s.frame_ms.map(|f| f.p1))
+                .bind(s.frame_ms.map(|f| f.p99))
+                .bind(s.ci95_ms)
+                .bind(s.rel_ci95)
+                .bind(s.timing_source.as_str())
+                .execute(&mut *tx)
+                .await?;
+                groups
+                    .entry((gpu_id, run.suite_version.clone(), i64::from(s.scene)))
+                    .or_default()
+                    .push(Cell {
+                        seq,
+                        run_id: run.id.to_string(),
+                        ok: s.status == SceneStatus::Ok,
+                        fps: s.fps,
+                        median_ms,
+                    });
+            }
+        }
+    }
+    for (suite, (first, last, runs, first_seq)) in &suites {
+        sqlx::query(
+            "INSERT INTO suites (suite_version, first_seen, last_seen, runs, first_run_seq)
+             VALUES (?, ?, ?, ?, ?)",
+        )
+        .bind(suite)
+        .bind(first)
+        .bind(last)
+        .bind(runs)
+        .bind(first_seq)
+        .execute(&mut *tx)
+        .await?;
+    }
+    for ((gpu_id, suite, scene), cells) in &groups {
+        write_summary(&mut tx, *gpu_id, suite, *scene, &summarise(cells)).await?;
+    }
+    tx.commit().await?;
+    Ok(groups)
+}
+
+async fn write_summary(
+    tx: &mut sqlx::Transaction<'static, sqlx::Sqlite>,
+    gpu_id: i64,
+    suite: &str,
+    scene: i64,
+    s: &Summary,
+) -> anyhow::Result<()> {
+    sqlx::query(
+        "INSERT INTO gpu_scene_summary (gpu_id, suite_version, scene, runs, failed_runs,
+             median_fps, q1_fps, q3_fps, best_fps, best_run_id, median_frame_ms)
+         VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+    )
+    .bind(gpu_id)
+    .bind(suite)
+    .bind(scene)
+    .bind(s.runs)
+    .bind(s.failed_runs)
+    .bind(s.median_fps)
+    .bind(s.q1_fps)
+    .bind(s.q3_fps)
+    .bind(s.best_fps)
+    .bind(&s.best_run_id)
+    .bind(s.median_frame_ms)
+    .execute(&mut **tx)
+    .await?;
+    Ok(())
+}
+
+async fn stored_summary(
+    db: &SqlitePool,
+    gpu_id: i64,
+    suite: &str,
+    scene: i64,
+) -> anyhow::Result<Summary> {
+    Ok(sqlx::query_as(
+        "SELECT runs, failed_runs, median_fps, q1_fps, q3_fps, best_fps, best_run_id,
+                median_frame_ms
+         FROM gpu_scene_summary WHERE gpu_id = ? AND suite_version = ? AND scene = ?",
+    )
+    .bind(gpu_id)
+    .bind(suite)
+    .bind(scene)
+    .fetch_one(db)
+    .await?)
+}
+
+fn close(a: &Summary, b: &Summary) -> bool {
+    let f = |x: Option<f64>, y: Option<f64>| match (x, y) {
+        (Some(x), Some(y)) => (x - y).abs() <= 1e-9 * x.abs().max(1.0),
+        (None, None) => true,
+        _ => false,
+    };
+    a.runs == b.runs
+        && a.failed_runs == b.failed_runs
+        && f(a.median_fps, b.median_fps)
+        && f(a.q1_fps, b.q1_fps)
+        && f(a.q3_fps, b.q3_fps)
+        && f(a.best_fps, b.best_fps)
+        && a.best_run_id == b.best_run_id
+        && f(a.median_frame_ms, b.median_frame_ms)
+}
+
+/// Sends one more run of GPU 0 through the real `insert_run` and checks that the summaries it
+/// recomputes equal this file's computation over the same results.
+async fn check_against_ingest(db: &SqlitePool, mut groups: Groups) -> anyhow::Result<()> {
+    let mut rng = Rng(42);
+    let run = make_run(
+        0,
+        usize::MAX / 2,
+        100,
+        1.0,
+        &mut rng,
+        Utc::now() - TimeDelta::hours(1),
+    );
+    insert_run(db, &run).await.context("insert_run")?;
+    let (gpu_id, seq): (i64, i64) = sqlx::query_as("SELECT gpu_id, seq FROM runs WHERE id = ?")
+        .bind(run.id.to_string())
+        .fetch_one(db)
+        .await?;
+    for s in &run.scenes {
+        let key = (gpu_id, run.suite_version.clone(), i64::from(s.scene));
+        let cells = groups.entry(key).or_default();
+        cells.push(Cell {
+            seq,
+            run_id: run.id.to_string(),
+            ok: s.status == SceneStatus::Ok,
+            fps: s.fps,
+            median_ms: s.frame_ms.map(|f| f.median),
+        });
+        let ours = summarise(cells);
+        let theirs = stored_summary(db, gpu_id, &run.suite_version, i64::from(s.scene)).await?;
+        ensure!(
+            close(&ours, &theirs),
+            "scene {}: bench summary {ours:?} differs from ingest's {theirs:?}",
+            s.scene
+        );
+    }
+    Ok(())
+}
+
+struct Timing {
+    label: String,
+    median: Duration,
+    p99: Duration,
+    bytes: usize,
+}
+
+async fn time(state: &AppState, label: &str, uri: &str, requests: usize) -> anyhow::Result<Timing> {
+    let router = app(state.clone());
+    let mut times = Vec::with_capacity(requests);
+    let mut bytes = 0;
+    for i in 0..requests + 3 {
+        let start = Instant::now();
+        let res = router
+            .clone()
+            .oneshot(Request::get(uri).body(Body::empty())?)
+            .await?;
+        let status = res.status();
+        let body = res.into_body().collect().await?.to_bytes();
+        let elapsed = start.elapsed();
+        ensure!(status == StatusCode::OK, "{uri}: {status}");
+        bytes = body.len();
+        // The first three warm the statement cache and the page cache.
+        if i >= 3 {
+            times.push(elapsed);
+        }
+    }
+    times.sort_unstable();
+    let rank = |p: f64| times[((p * times.len() as f64).ceil() as usize).clamp(1, times.len()) - 1];
+    Ok(Timing {
+        label: label.to_owned(),
+        median: rank(0.5),
+        p99: rank(0.99),
+        bytes,
+    })
+}
+
+#[tokio::main]
+async fn main() -> anyhow::Result<()> {
+    let gpus = env_usize("GLPERF_BENCH_GPUS", 1000);
+    let runs_per_gpu = env_usize("GLPERF_BENCH_RUNS_PER_GPU", 100);
+    let requests = env_usize("GLPERF_BENCH_REQUESTS", 50);
+    let dir = tempfile::tempdir()?;
+    let url = format!("sqlite://{}", dir.path().join("bench.db").display());
+    let db = open_database(&url).await?;
+
+    let start = Instant::now();
+    let groups = seed(&db, gpus, runs_per_gpu).await?;
+    println!(
+        "seeded {} runs across {gpus} GPUs ({} summary rows) in {:.1} s",
+        gpus * runs_per_gpu,
+        groups.len(),
+        start.elapsed().as_secs_f64()
+    );
+    sqlx::query("ANALYZE").execute(&db).await?;
+    check_against_ingest(&db, groups).await?;
+    println!("summary rows agree with insert_run's recomputation");
+
+    let (slug, run_id): (String, String) = sqlx::query_as(
+        "SELECT g.slug, r.id FROM runs r JOIN gpus g ON g.id = r.gpu_id ORDER BY r.seq DESC LIMIT 1",
+    )
+    .fetch_one(&db)
+    .await?;
+    let others: Vec<String> =
+        sqlx::query_scalar("SELECT slug FROM gpus ORDER BY id LIMIT 3 OFFSET 10")
+            .fetch_all(&db)
+            .await?;
+    let compare = format!(
+        "/compare?gpu={slug}{}",
+        others
+            .iter()
+            .map(|s| format!("&gpu={s}"))
+            .collect::<String>()
+    );
+    let state = AppState { db: db.clone() };
+    let endpoints: Vec<(&str, String)> = vec![
+        ("page  /", "/".to_owned()),
+        (
+            "page  /?renderer=hardware&vendor=AMD",
+            "/?renderer=hardware&vendor=AMD".to_owned(),
+        ),
+        ("page  /?suite=<old>", format!("/?suite={SUITE_OLD}")),
+        ("page  /?format=csv", "/?format=csv".to_owned()),
+        ("page  /?format=json", "/?format=json".to_owned()),
+        ("page  /scenes/1", "/scenes/1".to_owned()),
+        ("page  /scenes/5", "/scenes/5".to_owned()),
+        ("page  /gpus/{slug}", format!("/gpus/{slug}")),
+        ("page  /runs/{id}", format!("/runs/{run_id}")),
+        ("page  /compare (4 GPUs)", compare),
+        (
+            "page  /reference/thesis-2012",
+            "/reference/thesis-2012".to_owned(),
+        ),
+        ("api   /api/v1/gpus", "/api/v1/gpus".to_owned()),
+        (
+            "api   /api/v1/gpus/{slug}/scenes",
+            format!("/api/v1/gpus/{slug}/scenes"),
+        ),
+        (
+            "api   /api/v1/scenes/1/results",
+            "/api/v1/scenes/1/results".to_owned(),
+        ),
+        ("api   /api/v1/runs/{id}", format!("/api/v1/runs/{run_id}")),
+        (
+            "api   /api/v1/runs?gpu={slug}&limit=50",
+            format!("/api/v1/runs?gpu={slug}&limit=50"),
+        ),
+        ("api   /api/openapi.json", "/api/openapi.json".to_owned()),
+        ("api   /healthz", "/healthz".to_owned()),
+    ];
+    println!();
+    println!(
+        "{:<44} {:>10} {:>10} {:>12}",
+        "endpoint", "median ms", "p99 ms", "bytes"
+    );
+    let mut failures = Vec::new();
+    for (label, uri) in &endpoints {
+        match time(&state, label, uri, requests).await {
+            Ok(t) => println!(
+                "{:<44} {:>10.2} {:>10.2} {:>12}",
+                t.label,
+                t.median.as_secs_f64() * 1000.0,
+                t.p99.as_secs_f64() * 1000.0,
+                t.bytes
+            ),
+            Err(e) => {
+                println!("{label:<44} FAILED: {e:#}");
+                failures.push(label.to_string());
+            }
+        }
+    }
+    ensure!(failures.is_empty(), "endpoints failed: {failures:?}");
+    Ok(())
+}
