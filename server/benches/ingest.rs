@@ -107,6 +107,81 @@ async fn drive(base: &str, clients: usize, runs: Vec<Run>) -> anyhow::Result<Lev
     })
 }
 
+/// Ingest into a (GPU, suite) group that already holds `group` runs. Each ingest recomputes the
+/// group's summary by walking its index (median and quartiles by `LIMIT/OFFSET`), so this is the
+/// cost a very popular GPU adds. The group is seeded with SQL copies of one real run (FPS
+/// scattered), which takes seconds where ingesting them one by one would take minutes.
+async fn big_group(url: &str, group: usize, runs: &[Run]) -> anyhow::Result<Level> {
+    let db = open_database(url).await?;
+    let first = runs.first().context("no runs")?;
+    insert_run(&db, first).await?;
+    let start = Instant::now();
+    let mut tx = db.begin().await?;
+    sqlx::query(
+        "WITH RECURSIVE n(i) AS (SELECT 1 UNION ALL SELECT i + 1 FROM n WHERE i < ?1)
+         INSERT INTO runs (id, gpu_id, suite_version, agent_version, started_at, received_at,
+                           gl_vendor, gl_renderer, gl_version, driver_version, check_passed,
+                           body_sha256, body)
+         SELECT 'seed-' || i, gpu_id, suite_version, agent_version, started_at, received_at,
+                gl_vendor, gl_renderer, gl_version, driver_version, check_passed, body_sha256, '{}'
+         FROM n, (SELECT * FROM runs WHERE seq = 1)",
+    )
+    .bind(group as i64)
+    .execute(&mut *tx)
+    .await?;
+    sqlx::query(
+        "INSERT INTO scene_results (run_seq, gpu_id, suite_version, scene, status, error, frames,
+                                    fps, mean_ms, median_ms, p1_ms, p99_ms, ci95_ms, rel_ci95,
+                                    timing_source)
+         SELECT r.seq, s.gpu_id, s.suite_version, s.scene, s.status, s.error, s.frames,
+                s.fps * (0.5 + (abs(random()) % 1000) / 1000.0), s.mean_ms,
+                s.median_ms * (0.5 + (abs(random()) % 1000) / 1000.0), s.p1_ms, s.p99_ms,
+                s.ci95_ms, s.rel_ci95, s.timing_source
+         FROM runs r JOIN scene_results s ON s.run_seq = 1 WHERE r.seq > 1",
+    )
+    .execute(&mut *tx)
+    .await?;
+    tx.commit().await?;
+    let seeded = start.elapsed();
+
+    let same: Vec<&Run> = runs[1..]
+        .iter()
+        .filter(|r| {
+            r.machine.gl_renderer == first.machine.gl_renderer
+                && r.suite_version == first.suite_version
+        })
+        .take(200)
+        .collect();
+    let start = Instant::now();
+    for run in &same {
+        ensure!(
+            insert_run(&db, run).await? == Inserted::Created,
+            "duplicate id"
+        );
+    }
+    let elapsed = start.elapsed();
+    let in_summary: i64 =
+        sqlx::query_scalar("SELECT MAX(runs) FROM gpu_scene_summary WHERE suite_version = ?1")
+            .bind(&first.suite_version)
+            .fetch_one(&db)
+            .await?;
+    ensure!(
+        in_summary >= (group + same.len()) as i64 * 9 / 10,
+        "summary counts {in_summary} runs"
+    );
+    db.close().await;
+    println!(
+        "  (group of {group} seeded by SQL in {:.2} s; summary now counts {in_summary} runs)",
+        seeded.as_secs_f64()
+    );
+    Ok(Level {
+        label: format!("insert_run into a {group}-run group"),
+        runs: same.len(),
+        elapsed,
+        latencies: Vec::new(),
+    })
+}
+
 #[tokio::main]
 async fn main() -> anyhow::Result<()> {
     let per_level: usize = std::env::var("GLPERF_BENCH_RUNS")
@@ -172,6 +247,13 @@ async fn main() -> anyhow::Result<()> {
     );
     raw.print();
     db.close().await;
+
+    let group: usize = std::env::var("GLPERF_BENCH_GROUP")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(100_000);
+    let url = format!("sqlite://{}", dir.path().join("group.db").display());
+    big_group(&url, group, &batch).await?.print();
 
     println!(
         "ok: no errors; every acknowledged run stored ({} over HTTP, {} direct)",
