@@ -354,7 +354,9 @@ async fn thesis_page_reproduces_the_2012_table_and_charts_apart_from_live_data(d
     seed(&db).await;
     let html = page(&db, "/reference/thesis-2012").await;
     assert!(html.contains("Measured in 2012 by the original application, FPS only."));
-    assert_eq!(html.matches("<tr><td>").count(), 13);
+    assert_eq!(html.matches("<tr><td class=\"gpu-name\">").count(), 13);
+    // The transcription's notes are footnotes.
+    assert_eq!(html.matches("<li id=\"note-").count(), 2);
     for n in 1..=5 {
         let chart = svg(&html, &format!("chart-thesis-{n}"));
         // 13 rows, one of which printed no values.

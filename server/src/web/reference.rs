@@ -144,6 +144,12 @@ pub async fn page(RawQuery(q): RawQuery) -> Result<Response> {
         return Ok(export(&rows).response(params.format()));
     }
     let charts: Vec<Markup> = (0..5).map(|i| thesis_chart(&rows, i)).collect();
+    // Notes of the transcription, shown as footnotes so the table stays narrow.
+    let notes: Vec<&str> = rows
+        .iter()
+        .map(|r| r.note.as_str())
+        .filter(|n| !n.is_empty())
+        .collect();
     let body = html! {
         h1 { "Thesis results, 2012" }
         div.banner.reference role="note" {
@@ -158,16 +164,23 @@ pub async fn page(RawQuery(q): RawQuery) -> Result<Response> {
         (layout::export_links("/reference/thesis-2012", &params))
         div.table-wrap { table.results.thesis {
             thead { tr {
-                th { "GPU" } th.num { "GPU clock (MHz)" } th.num { "shader clock (MHz)" }
-                th.num { "pipelines" } th { "DirectX" } th { "OpenGL" } th { "released" }
-                @for n in 1..=5 { th.num { "scene " (n) " (FPS)" } }
+                th { "GPU" }
+                th.num { "GPU clock" br; span.unit { "MHz" } }
+                th.num { "shader clock" br; span.unit { "MHz" } }
+                th.num { "pipelines" }
+                th { "DirectX" }
+                th { "OpenGL" }
+                th { "released" }
+                @for n in 1..=5 { th.num { "scene " (n) br; span.unit { "FPS" } } }
             } }
             tbody {
                 @for r in &rows {
                     tr {
-                        td {
+                        td.gpu-name {
                             (r.gpu)
-                            @if !r.note.is_empty() { br; span.note { (r.note) } }
+                            @if let Some(i) = notes.iter().position(|n| *n == r.note.as_str()) {
+                                sup { a href={ "#note-" (i + 1) } { "[" (i + 1) "]" } }
+                            }
                         }
                         td.num { (opt(r.gpu_clock_mhz)) }
                         td.num { (opt(r.shader_clock_mhz)) }
@@ -180,6 +193,13 @@ pub async fn page(RawQuery(q): RawQuery) -> Result<Response> {
                 }
             }
         } }
+        @if !notes.is_empty() {
+            ol.notes {
+                @for (i, n) in notes.iter().enumerate() {
+                    li id={ "note-" (i + 1) } { (n) }
+                }
+            }
+        }
         h2 { "The thesis's five charts" }
         p.note { "Redrawn from the table above, fastest first. Measured in 2012, FPS only, no error bars." }
         @for chart in &charts { (chart) }
