@@ -33,7 +33,7 @@ fn stage_name(kind: u32) -> &'static str {
 }
 
 /// A non-empty log: some drivers return "" on failure, which would hide the failure's reason.
-fn nonempty(log: String, fallback: &str) -> String {
+fn nonempty(log: &str, fallback: &str) -> String {
     let log = log.trim().to_owned();
     if log.is_empty() {
         fallback.to_owned()
@@ -71,7 +71,7 @@ impl<'gl> Program<'gl> {
                 gl.shader_source(shader, src);
                 gl.compile_shader(shader);
                 if !gl.get_shader_compile_status(shader) {
-                    let log = nonempty(gl.get_shader_info_log(shader), "(the driver gave no log)");
+                    let log = nonempty(&gl.get_shader_info_log(shader), "(the driver gave no log)");
                     gl.delete_shader(shader);
                     shaders.into_iter().for_each(|s| gl.delete_shader(s));
                     gl.delete_program(raw);
@@ -92,7 +92,7 @@ impl<'gl> Program<'gl> {
                 gl.delete_shader(s);
             }
             if !gl.get_program_link_status(raw) {
-                let log = nonempty(gl.get_program_info_log(raw), "(the driver gave no log)");
+                let log = nonempty(&gl.get_program_info_log(raw), "(the driver gave no log)");
                 gl.delete_program(raw);
                 return Err(ProgramError::Link { log });
             }
