@@ -40,6 +40,10 @@ pub struct MeasureOptions {
     pub first_checkpoint_s: f64,
     /// Shortest interval between stopping-rule checks.
     pub check_interval_s: f64,
+    /// Fewest frames before the target may stop a scene early. With few batches the variance
+    /// of the batch means is itself very uncertain (2 batches: one degree of freedom), so a
+    /// lucky low estimate would end the scene; 100 frames give 10 batches.
+    pub min_stop_frames: u64,
 }
 
 /// Default `--min-time`, seconds per scene.
@@ -60,6 +64,7 @@ impl Default for MeasureOptions {
             warmup_max_s: 3.0,
             first_checkpoint_s: 0.25,
             check_interval_s: 0.1,
+            min_stop_frames: 100,
         }
     }
 }
@@ -254,7 +259,8 @@ pub fn timed_loop<S: FrameSource + ?Sized>(
             }
         }
         progress.update(elapsed, frames, rel);
-        if elapsed >= opts.min_time_s && rel <= opts.target_rel_error {
+        let enough = samples.len() as u64 >= opts.min_stop_frames;
+        if elapsed >= opts.min_time_s && enough && rel <= opts.target_rel_error {
             reached_target = true;
             break;
         }
@@ -495,6 +501,7 @@ mod tests {
             warmup_max_s: 0.3,
             first_checkpoint_s: 0.025,
             check_interval_s: 0.01,
+            min_stop_frames: 100,
         }
     }
 
@@ -552,6 +559,23 @@ mod tests {
             assert!(pair[1].t_s > pair[0].t_s, "{:?}", r.error_vs_time);
             assert!(pair[1].frames > pair[0].frames, "{:?}", r.error_vs_time);
         }
+    }
+
+    #[test]
+    fn a_few_identical_frames_do_not_stop_a_scene_early() {
+        // Constant GPU times give a zero-width interval at once; with fewer frames than
+        // min_stop_frames in max_time the scene still runs to the cap.
+        let mut src = Spin::new(20_000, 0);
+        let mut timer = FakeTimer::constant(20.0);
+        let opts = MeasureOptions {
+            min_time_s: 0.0,
+            max_time_s: 0.5,
+            ..quick()
+        };
+        let r = timed_loop(&mut src, Some(&mut timer), 0, 50.0, &opts, &NoProgress);
+        assert!(r.frames < opts.min_stop_frames);
+        assert!(!r.reached_target);
+        assert!(r.wall_s >= opts.max_time_s);
     }
 
     #[test]
