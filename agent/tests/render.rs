@@ -208,3 +208,112 @@ fn fps() {
         );
     }
 }
+
+#[test]
+fn safe_math_looks_the_same_at_normal_angles() {
+    let ctx = context();
+    for desc in &REGISTRY {
+        let render = |safe_math: bool| {
+            let ov = Overrides {
+                safe_math,
+                ..Default::default()
+            };
+            let mut r = SceneRenderer::new(&ctx, desc, SIZE, SIZE, TargetFormat::Rgba8, &ov)
+                .unwrap_or_else(|e| panic!("scene {} safe_math {safe_math}: {e}", desc.id));
+            r.draw(7);
+            r.finish();
+            r.read_rgba8()
+        };
+        let (safe, raw) = (render(true), render(false));
+        let diffs: Vec<u8> = safe.iter().zip(&raw).map(|(a, b)| a.abs_diff(*b)).collect();
+        let mean = diffs.iter().map(|&d| d as f64).sum::<f64>() / diffs.len() as f64;
+        let big = diffs.iter().filter(|&&d| d > 8).count() as f64 / diffs.len() as f64;
+        eprintln!(
+            "scene {}: mean |diff| {mean:.3}, {:.2}% channels differ by > 8",
+            desc.id,
+            big * 100.0
+        );
+        assert!(
+            mean < 1.0,
+            "scene {}: mean |safe - unsafe| = {mean}",
+            desc.id
+        );
+        assert!(
+            big < 0.01,
+            "scene {}: {:.2}% of channels differ by > 8",
+            desc.id,
+            big * 100.0
+        );
+    }
+}
+
+#[test]
+fn debug_outputs_report_uv_eye_and_iterations() {
+    let ctx = context();
+    let plain = SceneRenderer::new(
+        &ctx,
+        &REGISTRY[3],
+        SIZE,
+        SIZE,
+        TargetFormat::Rgba8,
+        &Overrides::default(),
+    )
+    .expect("renderer");
+    assert!(
+        plain.read_debug().is_none(),
+        "debug attachments without debug_outputs"
+    );
+
+    let ov = Overrides {
+        debug_outputs: true,
+        ..Default::default()
+    };
+    for (id, max_iters) in [(2usize, 1.0f32), (4, 31.0), (5, 31.0), (1, 31.0)] {
+        let mut r = SceneRenderer::new(
+            &ctx,
+            &REGISTRY[id - 1],
+            SIZE,
+            SIZE,
+            TargetFormat::Rgba32f,
+            &ov,
+        )
+        .unwrap_or_else(|e| panic!("scene {id}: {e}"));
+        r.draw(4);
+        r.finish();
+        let (uv, eye) = r.read_debug().expect("debug attachments");
+        assert_eq!(uv.len(), (SIZE * SIZE * 4) as usize);
+        let mut drawn = 0;
+        let mut moved = 0;
+        for (uv, e) in uv.chunks_exact(4).zip(eye.chunks_exact(4)) {
+            if e[3] < 0.0 {
+                continue; // background marker (-1): nothing drawn here
+            }
+            drawn += 1;
+            let len = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
+            assert!((len - 1.0).abs() < 1e-3, "scene {id}: |E| = {len}");
+            assert!(
+                e[2] > 0.0,
+                "scene {id}: a visible surface faces away from the eye"
+            );
+            assert!(
+                e[3] >= 1.0 && e[3] <= max_iters,
+                "scene {id}: {} iterations",
+                e[3]
+            );
+            let shift = ((uv[2] - uv[0]).powi(2) + (uv[3] - uv[1]).powi(2)).sqrt();
+            // Bounded by height_scale / EZ_MIN (the guard) plus a layer.
+            assert!(
+                shift <= 0.04 / 0.05 + 0.01,
+                "scene {id}: parallax shift {shift}"
+            );
+            if shift > 1e-4 {
+                moved += 1;
+            }
+        }
+        assert_eq!(drawn, SIZE * SIZE, "scene {id}: the room fills the view");
+        assert!(
+            moved > drawn / 2,
+            "scene {id}: parallax moved only {moved} of {drawn} pixels"
+        );
+    }
+}

@@ -61,7 +61,9 @@ float self_shadow(vec2 uv, vec3 L, float lod, inout float iters) {
     iters = max(iters, 7.0);
     float shadow = (1.0 - s) * 0.45;
 #if SAFE_MATH
-    shadow = clamp(shadow, 0.0, 1.0);
+    // Never negative light. Above 1 it brightens texels that look down a slope toward the
+    // light, as in the thesis; the height map's range bounds it (at most 0.45 * (1 + 1.88 * 4.88)).
+    shadow = max(shadow, 0.0);
 #endif
     return shadow;
 }
