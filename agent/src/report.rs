@@ -33,9 +33,9 @@ pub fn table(run: &Run, technique_of: &dyn Fn(u8) -> String) -> String {
         "Size {}x{}, target ±{}%, {}–{} s per scene",
         run.settings.width,
         run.settings.height,
-        fmt_num(run.settings.target_rel_error * 100.0),
-        fmt_num(run.settings.min_time_s),
-        fmt_num(run.settings.max_time_s)
+        run.settings.target_rel_error * 100.0,
+        run.settings.min_time_s,
+        run.settings.max_time_s
     );
     out.push('\n');
 
