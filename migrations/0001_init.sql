@@ -48,10 +48,11 @@ CREATE TABLE scene_results (
     timing_source  TEXT    NOT NULL,
     PRIMARY KEY (run_seq, scene)
 );
--- Order statistics of a group (median, quartiles, best) are read by walking these indexes with
--- LIMIT/OFFSET, so recomputing a summary never loads a group's rows into memory.
+-- Order statistics of a group (median, quartiles, best) are read from these indexes: ordered by
+-- (value, run_seq), a total order, so a quantile can be found from its previous position with a
+-- few O(log n) neighbour look-ups (see db/ingest.rs), and small groups by LIMIT/OFFSET.
 CREATE INDEX scene_results_group ON scene_results (gpu_id, suite_version, scene, status, fps, run_seq);
-CREATE INDEX scene_results_frame_ms ON scene_results (gpu_id, suite_version, scene, status, median_ms);
+CREATE INDEX scene_results_frame_ms ON scene_results (gpu_id, suite_version, scene, status, median_ms, run_seq);
 CREATE INDEX scene_results_scene ON scene_results (suite_version, scene);
 
 -- One row per (GPU, suite version, scene), recomputed from scene_results of that group in the
@@ -68,6 +69,14 @@ CREATE TABLE gpu_scene_summary (
     best_fps        REAL,
     best_run_id     TEXT,
     median_frame_ms REAL,
+    -- Bookkeeping of the incremental quantiles: runs with a frame-time median, and the run_seq of
+    -- the result at rank floor((n - 1) p) of each quantile (q1, median, q3 of FPS; median of
+    -- frame ms). Null until the group has an ok result.
+    frame_ms_runs   INTEGER NOT NULL DEFAULT 0,
+    q1_seq          INTEGER,
+    median_seq      INTEGER,
+    q3_seq          INTEGER,
+    frame_ms_seq    INTEGER,
     PRIMARY KEY (gpu_id, suite_version, scene)
 );
 CREATE INDEX gpu_scene_summary_scene ON gpu_scene_summary (suite_version, scene, median_fps);

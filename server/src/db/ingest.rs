@@ -5,7 +5,7 @@
 use crate::db::gpu_identity;
 use crate::error::Error;
 use chrono::{SecondsFormat, Utc};
-use glperf_shared::{Run, SceneStatus};
+use glperf_shared::{Run, SceneResult, SceneStatus};
 use sqlx::{Sqlite, SqlitePool, Transaction};
 
 /// What [`insert_run`] did.
@@ -131,97 +131,281 @@ pub async fn insert_run(pool: &SqlitePool, run: &Run) -> Result<Inserted, Error>
         .await?;
     }
 
-    let mut scenes: Vec<u8> = run.scenes.iter().map(|s| s.scene).collect();
-    scenes.sort_unstable();
-    scenes.dedup();
-    for scene in scenes {
-        recompute_summary(&mut tx, gpu_id, &run.suite_version, i64::from(scene)).await?;
+    // Each scene appears at most once (validation, and the primary key of scene_results).
+    for scene in &run.scenes {
+        let group = Group {
+            gpu_id,
+            suite: &run.suite_version,
+            scene: i64::from(scene.scene),
+        };
+        update_summary(&mut tx, &group, seq, scene).await?;
     }
 
     tx.commit().await?;
     Ok(Inserted::Created)
 }
 
-/// Linear-interpolation quantile (Hyndman–Fan type 7, numpy's default) of a sorted sequence of
-/// `n` values, given where its two neighbours sit: position `h = (n - 1) * p`.
+/// One summary group: a GPU's results of one scene in one suite version.
+struct Group<'a> {
+    gpu_id: i64,
+    suite: &'a str,
+    scene: i64,
+}
+
+/// The ordered statistic a quantile is taken of. Both are ordered by (value, run_seq) in an
+/// index, a total order even when values tie.
+#[derive(Clone, Copy)]
+enum Col {
+    Fps,
+    FrameMs,
+}
+
+/// A position in a group's order: (value, run_seq).
+type Key = (f64, i64);
+
+fn key_less(a: Key, b: Key) -> bool {
+    a.0 < b.0 || (a.0 == b.0 && a.1 < b.1)
+}
+
+impl Col {
+    /// The result at rank `rank` (0-based), by OFFSET: O(rank).
+    fn nth_sql(self) -> &'static str {
+        match self {
+            Col::Fps => {
+                "SELECT fps, run_seq FROM scene_results
+                 WHERE gpu_id = ?1 AND suite_version = ?2 AND scene = ?3 AND status = 'ok'
+                 ORDER BY fps, run_seq LIMIT 1 OFFSET ?4"
+            }
+            Col::FrameMs => {
+                "SELECT median_ms, run_seq FROM scene_results
+                 WHERE gpu_id = ?1 AND suite_version = ?2 AND scene = ?3 AND status = 'ok'
+                   AND median_ms IS NOT NULL
+                 ORDER BY median_ms, run_seq LIMIT 1 OFFSET ?4"
+            }
+        }
+    }
+
+    /// The next result after (or before) a key: one index seek, O(log n).
+    fn neighbour_sql(self, after: bool) -> &'static str {
+        match (self, after) {
+            (Col::Fps, true) => {
+                "SELECT fps, run_seq FROM scene_results
+                 WHERE gpu_id = ?1 AND suite_version = ?2 AND scene = ?3 AND status = 'ok'
+                   AND (fps, run_seq) > (?4, ?5)
+                 ORDER BY fps, run_seq LIMIT 1"
+            }
+            (Col::Fps, false) => {
+                "SELECT fps, run_seq FROM scene_results
+                 WHERE gpu_id = ?1 AND suite_version = ?2 AND scene = ?3 AND status = 'ok'
+                   AND (fps, run_seq) < (?4, ?5)
+                 ORDER BY fps DESC, run_seq DESC LIMIT 1"
+            }
+            (Col::FrameMs, true) => {
+                "SELECT median_ms, run_seq FROM scene_results
+                 WHERE gpu_id = ?1 AND suite_version = ?2 AND scene = ?3 AND status = 'ok'
+                   AND median_ms IS NOT NULL AND (median_ms, run_seq) > (?4, ?5)
+                 ORDER BY median_ms, run_seq LIMIT 1"
+            }
+            (Col::FrameMs, false) => {
+                "SELECT median_ms, run_seq FROM scene_results
+                 WHERE gpu_id = ?1 AND suite_version = ?2 AND scene = ?3 AND status = 'ok'
+                   AND median_ms IS NOT NULL AND (median_ms, run_seq) < (?4, ?5)
+                 ORDER BY median_ms DESC, run_seq DESC LIMIT 1"
+            }
+        }
+    }
+
+    /// The value of the result of run `seq` in the group's scene.
+    fn value_sql(self) -> &'static str {
+        match self {
+            Col::Fps => {
+                "SELECT fps FROM scene_results
+                 WHERE run_seq = ?1 AND scene = ?2 AND status = 'ok'"
+            }
+            Col::FrameMs => {
+                "SELECT median_ms FROM scene_results
+                 WHERE run_seq = ?1 AND scene = ?2 AND status = 'ok' AND median_ms IS NOT NULL"
+            }
+        }
+    }
+}
+
+type Tx = Transaction<'static, Sqlite>;
+
+async fn nth(tx: &mut Tx, col: Col, g: &Group<'_>, rank: i64) -> Result<Option<Key>, Error> {
+    Ok(sqlx::query_as(col.nth_sql())
+        .bind(g.gpu_id)
+        .bind(g.suite)
+        .bind(g.scene)
+        .bind(rank)
+        .fetch_optional(&mut **tx)
+        .await?)
+}
+
+async fn neighbour(
+    tx: &mut Tx,
+    col: Col,
+    g: &Group<'_>,
+    key: Key,
+    after: bool,
+) -> Result<Option<Key>, Error> {
+    Ok(sqlx::query_as(col.neighbour_sql(after))
+        .bind(g.gpu_id)
+        .bind(g.suite)
+        .bind(g.scene)
+        .bind(key.0)
+        .bind(key.1)
+        .fetch_optional(&mut **tx)
+        .await?)
+}
+
+async fn value_of(tx: &mut Tx, col: Col, g: &Group<'_>, seq: i64) -> Result<Option<f64>, Error> {
+    Ok(sqlx::query_scalar(col.value_sql())
+        .bind(seq)
+        .bind(g.scene)
+        .fetch_optional(&mut **tx)
+        .await?)
+}
+
+/// Below this many values a quantile is found by OFFSET (cheap, and it re-anchors from scratch);
+/// from here on it is moved from its previous position, at O(log n) whatever the group size.
+const INCREMENTAL_FROM: i64 = 64;
+
+/// Linear-interpolation quantile (Hyndman–Fan type 7, numpy's default) position of `p` among `n`
+/// sorted values: the rank `lo` below it and the fraction of the way to `lo + 1`.
 fn quantile_position(n: i64, p: f64) -> (i64, f64) {
     let h = (n - 1) as f64 * p;
     let lo = h.floor();
     (lo as i64, h - lo)
 }
 
-/// Reads the value at rank `rank` and the one after it from an ordered, index-backed query
-/// (`LIMIT 2 OFFSET ?4`), and interpolates between them.
-async fn interpolated(
-    tx: &mut Transaction<'static, Sqlite>,
-    sql: &'static str,
-    (gpu_id, suite, scene): (i64, &str, i64),
+/// Quantile `p` of the group's `n` values (the new one included), and the key at its lower
+/// rank to anchor the next update. `previous` is the anchor for the `n - 1` values before this
+/// ingest and `added` the key just added; without them the rank is found by OFFSET.
+///
+/// Moving the anchor: adding one value below the anchor shifts the anchor up one rank, so the
+/// value now at the old rank is the anchor's predecessor; a value above leaves it in place. The
+/// rank itself, floor((n - 1) p), grows by 0 or 1 with n: then step to the successor.
+async fn quantile(
+    tx: &mut Tx,
+    col: Col,
+    g: &Group<'_>,
     n: i64,
     p: f64,
-) -> Result<Option<f64>, Error> {
+    previous: Option<i64>,
+    added: Key,
+) -> Result<Option<(f64, i64)>, Error> {
     if n == 0 {
         return Ok(None);
     }
-    let (rank, frac) = quantile_position(n, p);
-    let values: Vec<f64> = sqlx::query_scalar(sql)
-        .bind(gpu_id)
-        .bind(suite)
-        .bind(scene)
-        .bind(rank)
-        .fetch_all(&mut **tx)
-        .await?;
-    Ok(match values.as_slice() {
-        [] => None,
-        [a] => Some(*a),
-        [a, b, ..] => Some(a + frac * (b - a)),
-    })
+    let (lo, frac) = quantile_position(n, p);
+    let mut at = None;
+    if let Some(anchor_seq) = previous.filter(|_| n - 1 >= INCREMENTAL_FROM) {
+        if let Some(anchor_value) = value_of(tx, col, g, anchor_seq).await? {
+            let anchor = (anchor_value, anchor_seq);
+            let (old_lo, _) = quantile_position(n - 1, p);
+            let mut cur = if key_less(added, anchor) {
+                neighbour(tx, col, g, anchor, false).await?
+            } else {
+                Some(anchor)
+            };
+            if lo == old_lo + 1 {
+                if let Some(c) = cur {
+                    cur = neighbour(tx, col, g, c, true).await?;
+                }
+            }
+            at = cur;
+        }
+    }
+    let at = match at {
+        Some(at) => Some(at),
+        None => nth(tx, col, g, lo).await?,
+    };
+    let Some(at) = at else {
+        return Ok(None);
+    };
+    let value = if frac > 0.0 {
+        match neighbour(tx, col, g, at, true).await? {
+            Some(next) => at.0 + frac * (next.0 - at.0),
+            None => at.0,
+        }
+    } else {
+        at.0
+    };
+    Ok(Some((value, at.1)))
 }
 
-/// Recomputes the summary row of one (GPU, suite version, scene) group from its scene results.
-/// Every statistic is read through `scene_results_group` / `scene_results_frame_ms`, so the cost
-/// is a walk along one index range, never a load of the group's rows.
-async fn recompute_summary(
-    tx: &mut Transaction<'static, Sqlite>,
-    gpu_id: i64,
-    suite: &str,
-    scene: i64,
+/// The summary row as it was before this ingest.
+#[derive(Debug, Default, sqlx::FromRow)]
+struct Previous {
+    runs: i64,
+    failed_runs: i64,
+    frame_ms_runs: i64,
+    q1_seq: Option<i64>,
+    median_seq: Option<i64>,
+    q3_seq: Option<i64>,
+    frame_ms_seq: Option<i64>,
+    median_fps: Option<f64>,
+    q1_fps: Option<f64>,
+    q3_fps: Option<f64>,
+    median_frame_ms: Option<f64>,
+}
+
+/// Brings the summary row of one (GPU, suite version, scene) group up to date with the scene
+/// result of run `seq` (already inserted). Counts are carried forward; quantiles move from their
+/// previous anchors with a handful of index seeks (see [`quantile`]), so the cost does not grow
+/// with the group; the best run is one seek at the end of `scene_results_group`.
+async fn update_summary(
+    tx: &mut Tx,
+    g: &Group<'_>,
+    seq: i64,
+    scene: &SceneResult,
 ) -> Result<(), Error> {
-    let ok = SceneStatus::Ok.as_str();
-    let (runs, failed_runs): (i64, i64) = sqlx::query_as(
-        "SELECT COALESCE(SUM(status = ?4), 0), COALESCE(SUM(status <> ?4), 0)
-         FROM scene_results WHERE gpu_id = ?1 AND suite_version = ?2 AND scene = ?3",
+    let prev: Previous = sqlx::query_as(
+        "SELECT runs, failed_runs, frame_ms_runs, q1_seq, median_seq, q3_seq, frame_ms_seq,
+                median_fps, q1_fps, q3_fps, median_frame_ms
+         FROM gpu_scene_summary WHERE gpu_id = ?1 AND suite_version = ?2 AND scene = ?3",
     )
-    .bind(gpu_id)
-    .bind(suite)
-    .bind(scene)
-    .bind(ok)
-    .fetch_one(&mut **tx)
-    .await?;
+    .bind(g.gpu_id)
+    .bind(g.suite)
+    .bind(g.scene)
+    .fetch_optional(&mut **tx)
+    .await?
+    .unwrap_or_default();
 
-    const FPS_AT: &str = "SELECT fps FROM scene_results
-         WHERE gpu_id = ?1 AND suite_version = ?2 AND scene = ?3 AND status = 'ok'
-         ORDER BY fps LIMIT 2 OFFSET ?4";
-    const FRAME_MS_AT: &str = "SELECT median_ms FROM scene_results
-         WHERE gpu_id = ?1 AND suite_version = ?2 AND scene = ?3 AND status = 'ok'
-           AND median_ms IS NOT NULL
-         ORDER BY median_ms LIMIT 2 OFFSET ?4";
-    let group = (gpu_id, suite, scene);
+    let ok = scene.status == SceneStatus::Ok;
+    let runs = prev.runs + i64::from(ok);
+    let failed_runs = prev.failed_runs + i64::from(!ok);
 
-    let median_fps = interpolated(tx, FPS_AT, group, runs, 0.5).await?;
-    let q1_fps = interpolated(tx, FPS_AT, group, runs, 0.25).await?;
-    let q3_fps = interpolated(tx, FPS_AT, group, runs, 0.75).await?;
+    let (mut median_fps, mut q1_fps, mut q3_fps) = (prev.median_fps, prev.q1_fps, prev.q3_fps);
+    let (mut q1_seq, mut median_seq, mut q3_seq) = (prev.q1_seq, prev.median_seq, prev.q3_seq);
+    if ok {
+        let added = (scene.fps, seq);
+        let q1 = quantile(tx, Col::Fps, g, runs, 0.25, prev.q1_seq, added).await?;
+        let med = quantile(tx, Col::Fps, g, runs, 0.5, prev.median_seq, added).await?;
+        let q3 = quantile(tx, Col::Fps, g, runs, 0.75, prev.q3_seq, added).await?;
+        (q1_fps, q1_seq) = (q1.map(|q| q.0), q1.map(|q| q.1));
+        (median_fps, median_seq) = (med.map(|q| q.0), med.map(|q| q.1));
+        (q3_fps, q3_seq) = (q3.map(|q| q.0), q3.map(|q| q.1));
+    }
 
-    let with_ms: i64 = sqlx::query_scalar(
-        "SELECT COUNT(*) FROM scene_results
-         WHERE gpu_id = ?1 AND suite_version = ?2 AND scene = ?3 AND status = 'ok'
-           AND median_ms IS NOT NULL",
-    )
-    .bind(gpu_id)
-    .bind(suite)
-    .bind(scene)
-    .fetch_one(&mut **tx)
-    .await?;
-    let median_frame_ms = interpolated(tx, FRAME_MS_AT, group, with_ms, 0.5).await?;
+    let (mut frame_ms_runs, mut median_frame_ms, mut frame_ms_seq) =
+        (prev.frame_ms_runs, prev.median_frame_ms, prev.frame_ms_seq);
+    if let (true, Some(stats)) = (ok, scene.frame_ms.as_ref()) {
+        frame_ms_runs += 1;
+        let added = (stats.median, seq);
+        let m = quantile(
+            tx,
+            Col::FrameMs,
+            g,
+            frame_ms_runs,
+            0.5,
+            prev.frame_ms_seq,
+            added,
+        )
+        .await?;
+        (median_frame_ms, frame_ms_seq) = (m.map(|q| q.0), m.map(|q| q.1));
+    }
 
     // Ties on FPS go to the newest run (the index is ordered by fps, then run_seq).
     let best: Option<(f64, String)> = sqlx::query_as(
@@ -229,9 +413,9 @@ async fn recompute_summary(
          WHERE s.gpu_id = ?1 AND s.suite_version = ?2 AND s.scene = ?3 AND s.status = 'ok'
          ORDER BY s.fps DESC, s.run_seq DESC LIMIT 1",
     )
-    .bind(gpu_id)
-    .bind(suite)
-    .bind(scene)
+    .bind(g.gpu_id)
+    .bind(g.suite)
+    .bind(g.scene)
     .fetch_optional(&mut **tx)
     .await?;
     let (best_fps, best_run_id) = best.map_or((None, None), |(f, id)| (Some(f), Some(id)));
@@ -239,17 +423,21 @@ async fn recompute_summary(
     sqlx::query(
         "INSERT INTO gpu_scene_summary (gpu_id, suite_version, scene, runs, failed_runs,
                                         median_fps, q1_fps, q3_fps, best_fps, best_run_id,
-                                        median_frame_ms)
-         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)
+                                        median_frame_ms, frame_ms_runs, q1_seq, median_seq,
+                                        q3_seq, frame_ms_seq)
+         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16)
          ON CONFLICT (gpu_id, suite_version, scene) DO UPDATE SET
              runs = excluded.runs, failed_runs = excluded.failed_runs,
              median_fps = excluded.median_fps, q1_fps = excluded.q1_fps,
              q3_fps = excluded.q3_fps, best_fps = excluded.best_fps,
-             best_run_id = excluded.best_run_id, median_frame_ms = excluded.median_frame_ms",
+             best_run_id = excluded.best_run_id, median_frame_ms = excluded.median_frame_ms,
+             frame_ms_runs = excluded.frame_ms_runs, q1_seq = excluded.q1_seq,
+             median_seq = excluded.median_seq, q3_seq = excluded.q3_seq,
+             frame_ms_seq = excluded.frame_ms_seq",
     )
-    .bind(gpu_id)
-    .bind(suite)
-    .bind(scene)
+    .bind(g.gpu_id)
+    .bind(g.suite)
+    .bind(g.scene)
     .bind(runs)
     .bind(failed_runs)
     .bind(median_fps)
@@ -258,6 +446,11 @@ async fn recompute_summary(
     .bind(best_fps)
     .bind(best_run_id)
     .bind(median_frame_ms)
+    .bind(frame_ms_runs)
+    .bind(q1_seq)
+    .bind(median_seq)
+    .bind(q3_seq)
+    .bind(frame_ms_seq)
     .execute(&mut **tx)
     .await?;
     Ok(())
