@@ -91,3 +91,24 @@ fn full_sweep() {
     println!("full sweep: {:.1} s", start.elapsed().as_secs_f64());
     println!("{}", serde_json::to_string(&report).expect("serialises"));
 }
+
+/// The guards act only on extreme cases: at the scenes' own cameras the guarded and the
+/// thesis's unguarded programs draw nearly the same frame. What differs (scene 1, about 1% of
+/// the pixels, by a few levels) is where a light is below a curved object's horizon (L.z ≤ 0)
+/// while its normal map still faces the light: the thesis marches a shadow ray there, the guard
+/// counts it as shadowed.
+#[test]
+fn the_guards_do_not_change_the_look_at_the_scenes_cameras() {
+    let ctx = GlContext::headless(None).expect("headless GL context");
+    for scene in 1..=5u8 {
+        for frame in [0u64, 200] {
+            let (rmse, share) = quality::guard_effect(&ctx, scene, 64, 64, frame).expect("renders");
+            println!(
+                "scene {scene} frame {frame}: rmse {rmse:.5}, {:.2}% pixels differ",
+                100.0 * share
+            );
+            assert!(rmse <= 0.005, "scene {scene} frame {frame}: rmse {rmse}");
+            assert!(share <= 0.03, "scene {scene} frame {frame}: {share}");
+        }
+    }
+}

@@ -241,6 +241,13 @@ fn a_wall_between_the_fragment_and_the_light_shadows_it() {
     let away = light_for_offset(DVec2::new(0.5, 0.0));
     assert_eq!(raymarch(&f, uv, away, S, 30, Math::Guarded).shadow, 1.0);
     assert!(soft(&f, uv, away, S, 1.0, Math::Guarded) > 0.9);
+    // On top of the wall looking over its edge down to the floor, toward the light: every sample
+    // is 1 below h0, the thesis brightens (shadow > 1) and the guard keeps it.
+    let top = DVec2::new(0.45, 0.5);
+    let bright = 0.45 * (1.0 + 1.22 * 4.88);
+    for math in [Math::Guarded, Math::Thesis] {
+        assert!((soft(&f, top, away, S, 1.0, math) - bright).abs() < 1e-12);
+    }
 }
 
 #[test]

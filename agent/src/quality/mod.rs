@@ -200,6 +200,43 @@ pub fn run_quality(ctx: &GlContext, opts: &QualityOptions) -> anyhow::Result<Qua
     })
 }
 
+/// How much the guards change what a scene looks like at its own camera: RMSE and the share of
+/// pixels that differ at all between the guarded and the unguarded (thesis) program, on the
+/// displayed 8-bit frame `frame` at `width`×`height`. The guards should only act on the extreme
+/// cases, so at the scenes' own cameras this should be (nearly) zero.
+pub fn guard_effect(
+    ctx: &GlContext,
+    scene_id: u8,
+    width: u32,
+    height: u32,
+    frame: u64,
+) -> anyhow::Result<(f64, f64)> {
+    let desc = scene::scene(scene_id).with_context(|| format!("no scene {scene_id}"))?;
+    let mut frames = Vec::with_capacity(2);
+    for safe_math in [true, false] {
+        let ov = Overrides {
+            safe_math,
+            ..Overrides::default()
+        };
+        let mut r = SceneRenderer::new(ctx, desc, width, height, TargetFormat::Rgba8, &ov)?;
+        r.draw(frame);
+        r.finish();
+        frames.push(r.read_rgba8());
+    }
+    let a = Rgb::from_rgba8(width, height, &frames[0])?;
+    let b = Rgb::from_rgba8(width, height, &frames[1])?;
+    let differing = a
+        .pixels
+        .iter()
+        .zip(&b.pixels)
+        .filter(|(p, q)| p != q)
+        .count();
+    Ok((
+        metrics::rmse(&a, &b)?,
+        differing as f64 / a.pixels.len().max(1) as f64,
+    ))
+}
+
 /// The thesis's claim, "POM at 15 layers looks better than steep parallax at 30", as the
 /// numbers decide it: `Some(true)` when POM@15 has both the lower RMSE and the higher SSIM,
 /// `Some(false)` when it has neither, `None` when the metrics disagree or a point is missing.

@@ -71,9 +71,11 @@ pub const SOFT_M: [f64; 7] = [4.22, 4.33, 4.44, 4.55, 4.66, 4.77, 4.88];
 /// `s_k = (h(uv + r·t_k·4) − h0 − t_k)·m_k·softening` and `shadow = (1 − max_k s_k)·0.45`
 /// (softening 1 in every scene).
 ///
-/// Guarded, a light at or below the horizon gives 0 and the result is clamped to `[0, 1]`
-/// (on a flat map the thesis's formula gives `(1 + 0.22·4.88)·0.45 ≈ 0.93`, inside the range,
-/// so the clamp does not change the lit look). `L` is used normalised (safely, guarded).
+/// Guarded, a light at or below the horizon gives 0 and the result is never negative (the
+/// thesis's formula goes below 0 behind an occluder, i.e. negative light). Above 1 is kept, as
+/// in the thesis: texels looking down a slope toward the light are brightened, by at most
+/// `0.45·(1 + 1.88·4.88)`. On a flat map it gives `(1 + 0.22·4.88)·0.45 ≈ 0.93` either way.
+/// `L` is used normalised (safely, guarded).
 pub fn soft(
     field: &HeightField,
     uv: DVec2,
@@ -101,7 +103,7 @@ pub fn soft(
     }
     let shadow = (1.0 - worst) * 0.45;
     match math {
-        Math::Guarded => shadow.clamp(0.0, 1.0),
+        Math::Guarded => shadow.max(0.0),
         Math::Thesis => shadow,
     }
 }
