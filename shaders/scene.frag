@@ -19,6 +19,16 @@ uniform sampler2D u_base_color;
 uniform sampler2D u_normal_map;
 #endif
 
+#if FEAT_EXTRA_GEOMETRY
+// 1 while drawing the room, 0 for the curved extra objects: those are normal-mapped and lit
+// but get no parallax offset and no self-shadowing (the thesis drew its teapots with their own,
+// simpler shader).
+uniform int u_relief;
+#define RELIEF (u_relief != 0)
+#else
+#define RELIEF true
+#endif
+
 in vec2 v_uv;
 #if USES_EYE
 in vec3 v_eye_ts;
@@ -43,10 +53,11 @@ void main() {
 #if FEAT_PARALLAX > 0 || FEAT_SHADOW > 0
     float lod = height_lod(uv);
 #endif
-#if FEAT_PARALLAX > 0
-    vec2 uv_p = parallax_uv(uv, E, lod, iters);
-#else
     vec2 uv_p = uv;
+#if FEAT_PARALLAX > 0
+    if (RELIEF) {
+        uv_p = parallax_uv(uv, E, lod, iters);
+    }
 #endif
     vec3 base = textureGrad(u_base_color, uv_p, gx, gy).rgb;
 #if FEAT_BUMP
@@ -65,12 +76,15 @@ void main() {
         float ndotl = max(dot(n, L), 0.0);
 #if FEAT_SHADOW == 1
         // As the thesis: the ray is marched only where the light reaches the surface.
-        float shadow = 0.0;
-        if (ndotl > 0.0) {
+        float shadow = RELIEF ? 0.0 : 1.0;
+        if (RELIEF && ndotl > 0.0) {
             shadow = self_shadow(uv_p, L, lod, iters);
         }
 #elif FEAT_SHADOW == 2
-        float shadow = self_shadow(uv_p, L, lod, iters);
+        float shadow = 1.0;
+        if (RELIEF) {
+            shadow = self_shadow(uv_p, L, lod, iters);
+        }
 #else
         float shadow = 1.0;
 #endif

@@ -55,6 +55,7 @@ fn expected_uniforms(f: &Features) -> BTreeSet<String> {
     }
     if f.extra_geometry {
         add("u_model");
+        add("u_relief");
     }
     u
 }

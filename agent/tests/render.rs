@@ -268,7 +268,14 @@ fn debug_outputs_report_uv_eye_and_iterations() {
         debug_outputs: true,
         ..Default::default()
     };
-    for (id, max_iters) in [(2usize, 1.0f32), (4, 31.0), (5, 31.0), (1, 31.0)] {
+    // (scene, fewest and most loop iterations a drawn pixel can report); scene 1's curved objects
+    // skip the loops (0).
+    for (id, min_iters, max_iters) in [
+        (2usize, 1.0f32, 1.0f32),
+        (4, 1.0, 31.0),
+        (5, 7.0, 31.0),
+        (1, 0.0, 31.0),
+    ] {
         let mut r = SceneRenderer::new(
             &ctx,
             &REGISTRY[id - 1],
@@ -296,7 +303,7 @@ fn debug_outputs_report_uv_eye_and_iterations() {
                 "scene {id}: a visible surface faces away from the eye"
             );
             assert!(
-                e[3] >= 1.0 && e[3] <= max_iters,
+                e[3] >= min_iters && e[3] <= max_iters,
                 "scene {id}: {} iterations",
                 e[3]
             );

@@ -8,9 +8,9 @@
 //! Extra objects: the thesis put GLUT teapots of 22,086 polygons in all into scene 1. Here they
 //! are two tori (64 × 48 quads each, 6,144 triangles each) and a UV sphere (71 slices × 70
 //! stacks, one triangle per pole quad, 9,798 triangles): [`EXTRA_TRIANGLES`] = 22,086 triangles,
-//! counted from the index buffers. They are normal-mapped and lit like the room, with a height
-//! scale of 0 (no parallax offset and no self-shadow on the curved surfaces, though the program's
-//! loops still run).
+//! counted from the index buffers. They are normal-mapped and lit like the room (specular
+//! included) but drawn with `u_relief = 0`: no parallax offset and no self-shadowing on the
+//! curved surfaces, whose loops are skipped.
 
 use std::f32::consts::{PI, TAU};
 

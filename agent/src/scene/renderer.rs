@@ -153,6 +153,7 @@ struct Locations {
     eye: Option<glow::UniformLocation>,
     model: Option<glow::UniformLocation>,
     height_scale: Option<glow::UniformLocation>,
+    relief: Option<glow::UniformLocation>,
 }
 
 /// One scene ready to draw at one size.
@@ -169,7 +170,6 @@ pub struct SceneRenderer<'a> {
     loc: Locations,
     camera: Option<(Vec3, Vec3)>,
     lights: Option<[Vec3; NUM_LIGHTS]>,
-    height_scale: f32,
     aspect: f32,
     ubo_len: usize,
     last_frame: Cell<u64>,
@@ -306,6 +306,7 @@ impl<'a> SceneRenderer<'a> {
             eye: program.uniform("u_eye"),
             model: program.uniform("u_model"),
             height_scale: program.uniform("u_height_scale"),
+            relief: program.uniform("u_relief"),
         };
         program.set_f32(loc.height_scale.as_ref(), height_scale);
         crate::check_gl!(gl, "setting up a scene");
@@ -323,7 +324,6 @@ impl<'a> SceneRenderer<'a> {
             loc,
             camera: ov.camera,
             lights,
-            height_scale,
             aspect: width as f32 / height as f32,
             ubo_len,
             last_frame: Cell::new(0),
@@ -387,15 +387,14 @@ impl<'a> SceneRenderer<'a> {
 
         self.program
             .set_mat4(self.loc.model.as_ref(), &Mat4::IDENTITY.to_cols_array());
-        self.program
-            .set_f32(self.loc.height_scale.as_ref(), self.height_scale);
+        self.program.set_i32(self.loc.relief.as_ref(), 1);
         self.room.draw();
         if let Some(objects) = &self.objects {
             // Curved objects: normal-mapped, no parallax offset, no self-shadow.
             let model = geometry::objects_model(frame);
             self.program
                 .set_mat4(self.loc.model.as_ref(), &model.to_cols_array());
-            self.program.set_f32(self.loc.height_scale.as_ref(), 0.0);
+            self.program.set_i32(self.loc.relief.as_ref(), 0);
             objects.draw();
         }
         crate::check_gl!(gl, "drawing a scene");
