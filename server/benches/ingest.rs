@@ -9,7 +9,7 @@
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, ensure, Context};
-use glperf_server::db::ingest::{insert_run, Inserted};
+use glperf_server::db::ingest::{insert_run, rebuild_summaries, Inserted};
 use glperf_server::{open_database, serve, AppState};
 use glperf_shared::fixture::realistic_runs;
 use glperf_shared::Run;
@@ -142,6 +142,8 @@ async fn big_group(url: &str, group: usize, runs: &[Run]) -> anyhow::Result<Leve
     .execute(&mut *tx)
     .await?;
     tx.commit().await?;
+    // The bulk load bypassed ingest: bring the summary (and its quantile anchors) up to date.
+    rebuild_summaries(&db).await?;
     let seeded = start.elapsed();
 
     let same: Vec<&Run> = runs[1..]

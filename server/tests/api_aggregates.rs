@@ -5,7 +5,7 @@
 mod api_support;
 
 use api_support::*;
-use glperf_server::db::ingest::insert_run;
+use glperf_server::db::ingest::{insert_run, rebuild_summaries};
 use sqlx::SqlitePool;
 
 /// Type-7 quantile of sorted values.
@@ -118,4 +118,30 @@ async fn incremental_quantiles_match_brute_force(pool: SqlitePool) {
     let s = summary(&pool, GTX480, 1).await;
     assert_eq!(s.runs, 200);
     close(s.median_fps, 50.0, "constant median", 200);
+
+    // A rebuild from scratch (OFFSET walks) agrees with what ingest maintained, and ingest
+    // carries on correctly from the rebuilt anchors.
+    let before = summary(&pool, LLVMPIPE, 3).await;
+    let groups = rebuild_summaries(&pool).await.expect("rebuild");
+    assert_eq!(groups, 4, "two GPUs x scenes 1 and 3");
+    let after = summary(&pool, LLVMPIPE, 3).await;
+    assert_eq!(format!("{before:?}"), format!("{after:?}"));
+    for value in [0.5, 5000.0, 20.0] {
+        fps[1].push(value);
+        let run = run_with(LLVMPIPE, SUITE_A, vec![ok_scene(3, value)]);
+        insert_run(&pool, &run).await.expect("insert");
+    }
+    let mut sorted = fps[1].clone();
+    sorted.sort_by(f64::total_cmp);
+    let s = summary(&pool, LLVMPIPE, 3).await;
+    let n = sorted.len();
+    close(
+        s.median_fps,
+        quantile(&sorted, 0.5),
+        "median after rebuild",
+        n,
+    );
+    close(s.q1_fps, quantile(&sorted, 0.25), "q1 after rebuild", n);
+    close(s.q3_fps, quantile(&sorted, 0.75), "q3 after rebuild", n);
+    close(s.best_fps, 5000.0, "best after rebuild", n);
 }

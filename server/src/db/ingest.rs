@@ -335,6 +335,120 @@ async fn quantile(
     Ok(Some((value, at.1)))
 }
 
+/// Recomputes every summary row from `scene_results` by OFFSET walks, O(group size) each: for
+/// repairs after rows were changed by hand (or bulk-loaded), never on the ingest path. Returns
+/// the number of groups.
+pub async fn rebuild_summaries(pool: &SqlitePool) -> Result<usize, Error> {
+    let _guard = WRITE_LOCK.lock().await;
+    let mut tx = pool.begin_with("BEGIN IMMEDIATE").await?;
+    sqlx::query("DELETE FROM gpu_scene_summary")
+        .execute(&mut *tx)
+        .await?;
+    let groups: Vec<(i64, String, i64)> =
+        sqlx::query_as("SELECT DISTINCT gpu_id, suite_version, scene FROM scene_results")
+            .fetch_all(&mut *tx)
+            .await?;
+    for (gpu_id, suite, scene) in &groups {
+        let g = Group {
+            gpu_id: *gpu_id,
+            suite,
+            scene: *scene,
+        };
+        let (runs, failed_runs, frame_ms_runs): (i64, i64, i64) = sqlx::query_as(
+            "SELECT COALESCE(SUM(status = 'ok'), 0), COALESCE(SUM(status <> 'ok'), 0),
+                    COALESCE(SUM(status = 'ok' AND median_ms IS NOT NULL), 0)
+             FROM scene_results WHERE gpu_id = ?1 AND suite_version = ?2 AND scene = ?3",
+        )
+        .bind(g.gpu_id)
+        .bind(g.suite)
+        .bind(g.scene)
+        .fetch_one(&mut *tx)
+        .await?;
+        // No anchors: every quantile is found by OFFSET. `added` is irrelevant then.
+        let none = (0.0, 0);
+        let q1 = quantile(&mut tx, Col::Fps, &g, runs, 0.25, None, none).await?;
+        let med = quantile(&mut tx, Col::Fps, &g, runs, 0.5, None, none).await?;
+        let q3 = quantile(&mut tx, Col::Fps, &g, runs, 0.75, None, none).await?;
+        let ms = quantile(&mut tx, Col::FrameMs, &g, frame_ms_runs, 0.5, None, none).await?;
+        let row = Summary {
+            runs,
+            failed_runs,
+            frame_ms_runs,
+            q1,
+            median: med,
+            q3,
+            frame_ms: ms,
+        };
+        write_summary(&mut tx, &g, &row).await?;
+    }
+    tx.commit().await?;
+    Ok(groups.len())
+}
+
+/// A summary row to write: quantiles as (value, anchor run_seq).
+struct Summary {
+    runs: i64,
+    failed_runs: i64,
+    frame_ms_runs: i64,
+    q1: Option<(f64, i64)>,
+    median: Option<(f64, i64)>,
+    q3: Option<(f64, i64)>,
+    frame_ms: Option<(f64, i64)>,
+}
+
+/// Writes a group's summary row; the best run is read here, one seek at the top of
+/// `scene_results_group`.
+async fn write_summary(tx: &mut Tx, g: &Group<'_>, row: &Summary) -> Result<(), Error> {
+    // Ties on FPS go to the newest run (the index is ordered by fps, then run_seq).
+    let best: Option<(f64, String)> = sqlx::query_as(
+        "SELECT s.fps, r.id FROM scene_results s JOIN runs r ON r.seq = s.run_seq
+         WHERE s.gpu_id = ?1 AND s.suite_version = ?2 AND s.scene = ?3 AND s.status = 'ok'
+         ORDER BY s.fps DESC, s.run_seq DESC LIMIT 1",
+    )
+    .bind(g.gpu_id)
+    .bind(g.suite)
+    .bind(g.scene)
+    .fetch_optional(&mut **tx)
+    .await?;
+    let (best_fps, best_run_id) = best.map_or((None, None), |(f, id)| (Some(f), Some(id)));
+    let value = |q: Option<(f64, i64)>| q.map(|q| q.0);
+    let anchor = |q: Option<(f64, i64)>| q.map(|q| q.1);
+    sqlx::query(
+        "INSERT INTO gpu_scene_summary (gpu_id, suite_version, scene, runs, failed_runs,
+                                        median_fps, q1_fps, q3_fps, best_fps, best_run_id,
+                                        median_frame_ms, frame_ms_runs, q1_seq, median_seq,
+                                        q3_seq, frame_ms_seq)
+         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16)
+         ON CONFLICT (gpu_id, suite_version, scene) DO UPDATE SET
+             runs = excluded.runs, failed_runs = excluded.failed_runs,
+             median_fps = excluded.median_fps, q1_fps = excluded.q1_fps,
+             q3_fps = excluded.q3_fps, best_fps = excluded.best_fps,
+             best_run_id = excluded.best_run_id, median_frame_ms = excluded.median_frame_ms,
+             frame_ms_runs = excluded.frame_ms_runs, q1_seq = excluded.q1_seq,
+             median_seq = excluded.median_seq, q3_seq = excluded.q3_seq,
+             frame_ms_seq = excluded.frame_ms_seq",
+    )
+    .bind(g.gpu_id)
+    .bind(g.suite)
+    .bind(g.scene)
+    .bind(row.runs)
+    .bind(row.failed_runs)
+    .bind(value(row.median))
+    .bind(value(row.q1))
+    .bind(value(row.q3))
+    .bind(best_fps)
+    .bind(best_run_id)
+    .bind(value(row.frame_ms))
+    .bind(row.frame_ms_runs)
+    .bind(anchor(row.q1))
+    .bind(anchor(row.median))
+    .bind(anchor(row.q3))
+    .bind(anchor(row.frame_ms))
+    .execute(&mut **tx)
+    .await?;
+    Ok(())
+}
+
 /// The summary row as it was before this ingest.
 #[derive(Debug, Default, sqlx::FromRow)]
 struct Previous {
@@ -377,83 +491,38 @@ async fn update_summary(
     let runs = prev.runs + i64::from(ok);
     let failed_runs = prev.failed_runs + i64::from(!ok);
 
-    let (mut median_fps, mut q1_fps, mut q3_fps) = (prev.median_fps, prev.q1_fps, prev.q3_fps);
-    let (mut q1_seq, mut median_seq, mut q3_seq) = (prev.q1_seq, prev.median_seq, prev.q3_seq);
+    // A failed scene leaves the quantiles where they were.
+    let kept = |value: Option<f64>, seq: Option<i64>| value.zip(seq);
+    let mut row = Summary {
+        runs,
+        failed_runs,
+        frame_ms_runs: prev.frame_ms_runs,
+        q1: kept(prev.q1_fps, prev.q1_seq),
+        median: kept(prev.median_fps, prev.median_seq),
+        q3: kept(prev.q3_fps, prev.q3_seq),
+        frame_ms: kept(prev.median_frame_ms, prev.frame_ms_seq),
+    };
     if ok {
         let added = (scene.fps, seq);
-        let q1 = quantile(tx, Col::Fps, g, runs, 0.25, prev.q1_seq, added).await?;
-        let med = quantile(tx, Col::Fps, g, runs, 0.5, prev.median_seq, added).await?;
-        let q3 = quantile(tx, Col::Fps, g, runs, 0.75, prev.q3_seq, added).await?;
-        (q1_fps, q1_seq) = (q1.map(|q| q.0), q1.map(|q| q.1));
-        (median_fps, median_seq) = (med.map(|q| q.0), med.map(|q| q.1));
-        (q3_fps, q3_seq) = (q3.map(|q| q.0), q3.map(|q| q.1));
+        row.q1 = quantile(tx, Col::Fps, g, runs, 0.25, prev.q1_seq, added).await?;
+        row.median = quantile(tx, Col::Fps, g, runs, 0.5, prev.median_seq, added).await?;
+        row.q3 = quantile(tx, Col::Fps, g, runs, 0.75, prev.q3_seq, added).await?;
+        if let Some(stats) = &scene.frame_ms {
+            row.frame_ms_runs += 1;
+            let added = (stats.median, seq);
+            row.frame_ms = quantile(
+                tx,
+                Col::FrameMs,
+                g,
+                row.frame_ms_runs,
+                0.5,
+                prev.frame_ms_seq,
+                added,
+            )
+            .await?;
+        }
     }
-
-    let (mut frame_ms_runs, mut median_frame_ms, mut frame_ms_seq) =
-        (prev.frame_ms_runs, prev.median_frame_ms, prev.frame_ms_seq);
-    if let (true, Some(stats)) = (ok, scene.frame_ms.as_ref()) {
-        frame_ms_runs += 1;
-        let added = (stats.median, seq);
-        let m = quantile(
-            tx,
-            Col::FrameMs,
-            g,
-            frame_ms_runs,
-            0.5,
-            prev.frame_ms_seq,
-            added,
-        )
-        .await?;
-        (median_frame_ms, frame_ms_seq) = (m.map(|q| q.0), m.map(|q| q.1));
-    }
-
-    // Ties on FPS go to the newest run (the index is ordered by fps, then run_seq).
-    let best: Option<(f64, String)> = sqlx::query_as(
-        "SELECT s.fps, r.id FROM scene_results s JOIN runs r ON r.seq = s.run_seq
-         WHERE s.gpu_id = ?1 AND s.suite_version = ?2 AND s.scene = ?3 AND s.status = 'ok'
-         ORDER BY s.fps DESC, s.run_seq DESC LIMIT 1",
-    )
-    .bind(g.gpu_id)
-    .bind(g.suite)
-    .bind(g.scene)
-    .fetch_optional(&mut **tx)
-    .await?;
-    let (best_fps, best_run_id) = best.map_or((None, None), |(f, id)| (Some(f), Some(id)));
-
-    sqlx::query(
-        "INSERT INTO gpu_scene_summary (gpu_id, suite_version, scene, runs, failed_runs,
-                                        median_fps, q1_fps, q3_fps, best_fps, best_run_id,
-                                        median_frame_ms, frame_ms_runs, q1_seq, median_seq,
-                                        q3_seq, frame_ms_seq)
-         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16)
-         ON CONFLICT (gpu_id, suite_version, scene) DO UPDATE SET
-             runs = excluded.runs, failed_runs = excluded.failed_runs,
-             median_fps = excluded.median_fps, q1_fps = excluded.q1_fps,
-             q3_fps = excluded.q3_fps, best_fps = excluded.best_fps,
-             best_run_id = excluded.best_run_id, median_frame_ms = excluded.median_frame_ms,
-             frame_ms_runs = excluded.frame_ms_runs, q1_seq = excluded.q1_seq,
-             median_seq = excluded.median_seq, q3_seq = excluded.q3_seq,
-             frame_ms_seq = excluded.frame_ms_seq",
-    )
-    .bind(g.gpu_id)
-    .bind(g.suite)
-    .bind(g.scene)
-    .bind(runs)
-    .bind(failed_runs)
-    .bind(median_fps)
-    .bind(q1_fps)
-    .bind(q3_fps)
-    .bind(best_fps)
-    .bind(best_run_id)
-    .bind(median_frame_ms)
-    .bind(frame_ms_runs)
-    .bind(q1_seq)
-    .bind(median_seq)
-    .bind(q3_seq)
-    .bind(frame_ms_seq)
-    .execute(&mut **tx)
-    .await?;
-    Ok(())
+    write_summary(tx, g, &row).await
 }
 
 #[cfg(test)]
