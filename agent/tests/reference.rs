@@ -271,66 +271,37 @@ fn a_light_at_or_below_the_horizon_shadows() {
 }
 
 /// GPU against CPU on the scenes' own height map: the texture coordinates the shaders computed
-/// (read from the debug target) against the f64 reference fed the same `uv_in` and eye vector.
-///
-/// The bounds, in texels of the 512² height map:
-/// - Simple parallax, everywhere: 0.1. GPUs filter with 8-bit bilinear weights (llvmpipe
-///   too), so a sampled height is off by up to 2⁻⁸ of the step between neighbouring texels (≤ 1);
-///   the offset is `h·s·E.xy`, so 0.04 · 512 · 2⁻⁸ = 0.08, plus f32 rounding.
-/// - Steep, where both searches stop at the same layer: [`F32_ROUNDING_TEXELS`]. The layer
-///   discretisation is the same on both sides; only the f32 sum of the steps differs.
-/// - POM, same layer: never more than one layer step (both interpolate on the same segment,
-///   `w ∈ [0, 1]`), and at the 99th percentile 0.1 texel: the weight `h_cur / (h_cur − h_prev)`
-///   divides the height error by the height difference across the layer, small where the ray
-///   grazes the surface.
-/// - Searches that stop at a different layer (a sample within the filtering error of the layer
-///   height): at most 3% of fragments; at most 0.2% more than 1.5 layers apart (the ray grazes a
-///   ridge: one side stops on it, the other passes and finds the floor).
+/// (read from the debug target) against the f64 reference fed the same `uv_in` and eye vector,
+/// within the bounds stated and justified at `UvAgreement::within_bounds`.
 #[test]
 fn gpu_texture_coordinates_agree_with_the_reference() {
     use glperf_agent::gl::context::GlContext;
-    use glperf_agent::reference::agreement::{self, F32_ROUNDING_TEXELS};
+    use glperf_agent::reference::agreement;
     let ctx = GlContext::headless(None).expect("headless GL context");
-    for scene in [2u8, 3, 4] {
-        let mut compared = 0;
-        for (deg, camera) in agreement::sample_cameras() {
-            let a = agreement::compare_scene(&ctx, scene, 128, 128, camera).expect("renders");
-            println!(
-                "scene {scene} at {deg}°: {} compared, {} minified, {} layer mismatches \
-                 ({:.2}%, {} far), same layer max {:.4} p99 {:.4} texels, all max {:.3} texels, \
-                 mismatch max {:.3} layers",
-                a.compared,
-                a.minified,
-                a.layer_mismatches,
-                100.0 * a.mismatch_fraction(),
-                a.far_mismatches,
-                a.max_same_layer_texels,
-                a.p99_same_layer_texels,
-                a.max_texels,
-                a.max_mismatch_layers
-            );
-            compared += a.compared;
-            let ctx = format!("scene {scene} at {deg}°: {a:?}");
-            match scene {
-                2 => {
-                    assert!(a.max_texels <= 0.1, "{ctx}");
-                    assert_eq!(a.layer_mismatches, 0, "{ctx}");
-                }
-                3 => assert!(a.max_same_layer_texels <= F32_ROUNDING_TEXELS, "{ctx}"),
-                _ => {
-                    assert_eq!(a.same_layer_beyond_step, 0, "{ctx}");
-                    assert!(a.p99_same_layer_texels <= 0.1, "{ctx}");
-                }
-            }
-            assert!(a.mismatch_fraction() <= 0.03, "{ctx}");
-            assert!(
-                a.far_mismatches as f64 <= 0.002 * a.compared as f64,
-                "{ctx}"
-            );
+    let all = agreement::compare_all(&ctx, 128, 128).expect("renders");
+    let mut per_scene = std::collections::BTreeMap::new();
+    for (deg, a) in &all {
+        println!("scene {} at {deg}°: {}", a.scene, agreement::describe(a));
+        let parallax = a.parallax.expect("technique recorded");
+        if let Err(why) = a.within_bounds(parallax) {
+            panic!("scene {} at {deg}°: {why}", a.scene);
         }
+        *per_scene.entry(a.scene).or_insert(0) += a.compared;
+    }
+    assert_eq!(per_scene.keys().copied().collect::<Vec<_>>(), [2, 3, 4]);
+    for (scene, compared) in per_scene {
         assert!(
             compared > 10_000,
             "scene {scene}: only {compared} fragments compared"
         );
     }
+    // The check can fail: a coordinate moved by a tenth of a layer is out of the steep bound.
+    let off = agreement::UvAgreement {
+        compared: 100,
+        max_same_layer_texels: 0.05,
+        ..agreement::UvAgreement::default()
+    };
+    assert!(off
+        .within_bounds(glperf_agent::scene::Parallax::Steep)
+        .is_err());
 }

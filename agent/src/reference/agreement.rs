@@ -13,6 +13,8 @@ use crate::scene::{self, Overrides, Parallax, SceneRenderer, TargetFormat};
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct UvAgreement {
     pub scene: u8,
+    /// The technique the scene's program ran.
+    pub parallax: Option<Parallax>,
     /// Fragments compared (covered, sampled at mip level 0, all finite).
     pub compared: u64,
     /// Fragments left out because their height lookups read a coarser mip level than 0, which
@@ -36,7 +38,91 @@ pub struct UvAgreement {
     pub same_layer_beyond_step: u64,
 }
 
+/// The bounds GPU and CPU must agree within, texels of the 512² height map (justified in
+/// [`UvAgreement::within_bounds`]).
+pub const SIMPLE_MAX_TEXELS: f64 = 0.1;
+pub const POM_P99_SAME_LAYER_TEXELS: f64 = 0.1;
+pub const MAX_MISMATCH_FRACTION: f64 = 0.03;
+pub const MAX_FAR_MISMATCH_FRACTION: f64 = 0.002;
+
 impl UvAgreement {
+    /// Whether the GPU followed the reference within the stated bounds, and if not, why.
+    ///
+    /// - Simple parallax, everywhere: [`SIMPLE_MAX_TEXELS`]. GPUs filter with 8-bit bilinear
+    ///   weights (llvmpipe too), so a sampled height is off by up to 2⁻⁸ of the step between
+    ///   neighbouring texels (≤ 1); the offset is `h·s·E.xy`, so 0.04 · 512 · 2⁻⁸ = 0.08, plus
+    ///   f32 rounding.
+    /// - Steep, where both searches stop at the same layer: [`F32_ROUNDING_TEXELS`]. The layer
+    ///   discretisation is the same on both sides; only the f32 sum of the steps differs.
+    /// - POM, same layer: never more than one layer step (both interpolate on the same segment,
+    ///   `w ∈ [0, 1]`), and at the 99th percentile [`POM_P99_SAME_LAYER_TEXELS`]: the weight
+    ///   `h_cur / (h_cur − h_prev)` divides the height error by the height difference across
+    ///   the layer, small where the ray grazes the surface.
+    /// - Searches that stop at a different layer (a sample within the filtering error of the
+    ///   layer height): at most [`MAX_MISMATCH_FRACTION`] of fragments, and at most
+    ///   [`MAX_FAR_MISMATCH_FRACTION`] more than 1.5 layers apart (the ray grazes a ridge: one
+    ///   side stops on it, the other passes and finds the floor).
+    pub fn within_bounds(&self, parallax: Parallax) -> Result<(), String> {
+        let mut why = Vec::new();
+        match parallax {
+            Parallax::None => {
+                if self.max_texels > F32_ROUNDING_TEXELS {
+                    why.push(format!(
+                        "moved {:.3} texels without parallax",
+                        self.max_texels
+                    ));
+                }
+            }
+            Parallax::Simple => {
+                if self.max_texels > SIMPLE_MAX_TEXELS {
+                    why.push(format!(
+                        "max {:.3} > {SIMPLE_MAX_TEXELS} texels",
+                        self.max_texels
+                    ));
+                }
+            }
+            Parallax::Steep => {
+                if self.max_same_layer_texels > F32_ROUNDING_TEXELS {
+                    why.push(format!(
+                        "same-layer max {:.4} > {F32_ROUNDING_TEXELS} texels",
+                        self.max_same_layer_texels
+                    ));
+                }
+            }
+            Parallax::Occlusion => {
+                if self.same_layer_beyond_step > 0 {
+                    why.push(format!(
+                        "{} same-layer fragments more than a layer apart",
+                        self.same_layer_beyond_step
+                    ));
+                }
+                if self.p99_same_layer_texels > POM_P99_SAME_LAYER_TEXELS {
+                    why.push(format!(
+                        "same-layer p99 {:.3} > {POM_P99_SAME_LAYER_TEXELS} texels",
+                        self.p99_same_layer_texels
+                    ));
+                }
+            }
+        }
+        if self.mismatch_fraction() > MAX_MISMATCH_FRACTION {
+            why.push(format!(
+                "{:.2}% of searches stopped at another layer",
+                100.0 * self.mismatch_fraction()
+            ));
+        }
+        if self.far_mismatches as f64 > MAX_FAR_MISMATCH_FRACTION * self.compared as f64 {
+            why.push(format!(
+                "{} searches more than 1.5 layers apart",
+                self.far_mismatches
+            ));
+        }
+        if why.is_empty() {
+            Ok(())
+        } else {
+            Err(why.join("; "))
+        }
+    }
+
     pub fn mismatch_fraction(&self) -> f64 {
         if self.compared == 0 {
             0.0
@@ -57,8 +143,8 @@ pub const F32_ROUNDING_TEXELS: f64 = 0.005;
 const MAX_TEXELS_PER_PIXEL: f64 = 0.7;
 
 /// Renders scene `scene_id` with `camera` at `width`×`height` and compares every fragment that
-/// reads mip level 0. Scenes with extra objects (scene 1) are refused: their objects use a
-/// height scale of 0 that the debug target does not tell apart.
+/// reads mip level 0. Scenes with extra objects (scene 1) are refused: their objects get no
+/// parallax, which the debug target does not tell apart.
 pub fn compare_scene(
     ctx: &GlContext,
     scene_id: u8,
@@ -96,6 +182,7 @@ pub fn compare_scene(
     };
     let mut out = UvAgreement {
         scene: scene_id,
+        parallax: Some(features.parallax),
         ..UvAgreement::default()
     };
     let mut same = Vec::new();
@@ -172,6 +259,44 @@ pub fn compare_scene(
     if let Some(&m) = same.last() {
         out.max_same_layer_texels = m;
         out.p99_same_layer_texels = same[((same.len() - 1) as f64 * 0.99).round() as usize];
+    }
+    Ok(out)
+}
+
+/// One line per comparison, for tables and test output.
+pub fn describe(a: &UvAgreement) -> String {
+    format!(
+        "{} compared, {} minified, {} layer mismatches ({:.2}%, {} far), same layer max {:.4} \
+         p99 {:.4} texels, all max {:.3} texels, mismatch max {:.2} layers",
+        a.compared,
+        a.minified,
+        a.layer_mismatches,
+        100.0 * a.mismatch_fraction(),
+        a.far_mismatches,
+        a.max_same_layer_texels,
+        a.p99_same_layer_texels,
+        a.max_texels,
+        a.max_mismatch_layers
+    )
+}
+
+/// Every scene without self-shadowing and extra objects (2, 3 and 4: one per parallax
+/// technique) at every [`sample_cameras`] angle. Scene 5 runs scene 4's search, but its debug
+/// iteration count is the larger of the search's and the soft shadow's 7, which hides the layer
+/// the search stopped at.
+pub fn compare_all(
+    ctx: &GlContext,
+    width: u32,
+    height: u32,
+) -> anyhow::Result<Vec<(f64, UvAgreement)>> {
+    let mut out = Vec::new();
+    for desc in scene::REGISTRY
+        .iter()
+        .filter(|d| !d.features.extra_geometry && d.features.shadow == scene::Shadow::None)
+    {
+        for (deg, camera) in sample_cameras() {
+            out.push((deg, compare_scene(ctx, desc.id, width, height, camera)?));
+        }
     }
     Ok(out)
 }

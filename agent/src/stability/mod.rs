@@ -267,6 +267,27 @@ pub fn run_check_command(args: &CheckArgs) -> anyhow::Result<ExitCode> {
     let mut out = std::io::stdout().lock();
     write!(out, "{}", table(&results))?;
     writeln!(out, "check took {:.1} s", start.elapsed().as_secs_f64())?;
+    // Informative (not part of the exit status): how closely this GPU's texture coordinates
+    // follow the f64 reference, against the bounds stated in `reference::agreement`.
+    if opts.safe_math {
+        writeln!(
+            out,
+            "GPU vs f64 reference, parallax-corrected texture coordinates (128x128):"
+        )?;
+        for (deg, a) in crate::reference::agreement::compare_all(&ctx, 128, 128)? {
+            let verdict = match a.parallax.map(|p| a.within_bounds(p)) {
+                Some(Ok(())) => "within bounds".to_owned(),
+                Some(Err(why)) => format!("OUT OF BOUNDS: {why}"),
+                None => "no technique".to_owned(),
+            };
+            writeln!(
+                out,
+                "  scene {} at {deg:>2}°: {} — {verdict}",
+                a.scene,
+                crate::reference::agreement::describe(&a)
+            )?;
+        }
+    }
     if let Some(path) = &args.output {
         let json = serde_json::to_string_pretty(&report)?;
         std::fs::write(path, json).with_context(|| format!("writing {}", path.display()))?;
