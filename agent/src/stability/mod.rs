@@ -1,10 +1,24 @@
 //! `glperf-agent check`: every scene rendered at the extreme cases of [`cases`] into a float
 //! (RGBA32F) target with the debug outputs on, and each result judged by [`eval`]: no NaN/Inf in
 //! any channel, colour in `[0, COLOR_MAX]`, every parallax offset within the bound the guarded
-//! formulas promise for that fragment's eye vector, every loop within its hard cap.
+//! formulas promise for that fragment's eye vector, every loop within its hard cap, and — where
+//! every light is at or below the horizon — no light reaching a self-shadowing scene's surface.
 //!
 //! The same matrix with `--unguarded` (the thesis's formulas, `SAFE_MATH 0`) shows which guard
-//! each failing case needs: that is the evidence behind each guard in `shaders/lib/`.
+//! each failing case needs. On llvmpipe (Mesa 22.3.6, 64×64):
+//!
+//! | guard | cases that fail without it |
+//! |---|---|
+//! | `E.z ≥ EZ_MIN` | `view_89_9`, `view_89_9_deep` in scenes 1, 3, 4, 5: offsets up to 9.6× (32× with the flat-0 map and ×10 scale) the bound, 4,000 and 135,000 texels |
+//! | `L.z ≤ 0 → shadow` | `light_at_horizon`, `light_below_horizon` in scenes 1 and 5: the wall lit through itself |
+//! | soft shadow `≥ 0` | `view_89`, `view_89_9`, `light_at_horizon`, `light_below_horizon` in scene 5: negative colour |
+//!
+//! No case needed the others on this driver: the thesis's loops end by themselves (`height`
+//! moves by `step` each iteration, and a NaN comparison is false), no fragment lands exactly on
+//! a light or the eye (an interpolated vector is exactly zero only at a vertex), the
+//! attenuation's constant term is 1, and a search that ended normally has `h_cur ≥ 0 > h_prev`,
+//! so the POM weight's denominator is positive and `w` already lies in `[0, 1]`. Those guards stay for drivers that differ; the check reports them
+//! when they do. Simple parallax (scene 2) divides by nothing and never fails.
 
 pub mod cases;
 pub mod eval;
