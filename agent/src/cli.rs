@@ -12,6 +12,7 @@ use glperf_agent::measure::{
     self, MeasureOptions, DEFAULT_MAX_TIME_S, DEFAULT_MIN_TIME_S, DEFAULT_TARGET_REL_ERROR,
 };
 use glperf_agent::report::{self, SceneProgress};
+use glperf_agent::scene::Overrides;
 use glperf_agent::submit::{self, Spool, SubmitConfig, SubmitOutcome, Submitter, DEFAULT_SERVER};
 use glperf_agent::{quality, scene, stability, sysinfo};
 use glperf_shared::{Machine, Run, SceneStatus, Settings, SCHEMA_VERSION};
@@ -95,6 +96,11 @@ pub struct RunArgs {
     /// No progress bars or status lines (the table and errors are still printed).
     #[arg(long, short)]
     pub quiet: bool,
+    /// Testing aid: make the shader of these scenes fail to compile (`#error`), to walk the
+    /// compile-failure path (status `compile_failed`, exit 2) on any driver.
+    #[arg(long, value_name = "LIST", value_delimiter = ',', hide = true,
+          value_parser = clap::value_parser!(u8).range(1..=5))]
+    pub force_compile_error: Vec<u8>,
 }
 
 #[derive(Debug, Args)]
@@ -254,7 +260,12 @@ fn run_benchmark(args: &RunArgs) -> anyhow::Result<ExitCode> {
         let desc = scene::scene(id).with_context(|| format!("scene {id} is not in the suite"))?;
         let label = format!("scene {id} {}", desc.technique);
         let progress = SceneProgress::start(&label, opts.max_time_s, args.quiet);
-        let m = measure::measure_scene(&ctx, desc, width, height, &opts, &progress);
+        let overrides = Overrides {
+            force_compile_error: args.force_compile_error.contains(&id),
+            ..Overrides::default()
+        };
+        let m =
+            measure::measure_scene_with(&ctx, desc, width, height, &opts, &overrides, &progress);
         progress.finish();
         results.push(m.result);
     }

@@ -169,3 +169,45 @@ fn a_real_server_stores_exactly_the_run_written_to_output() {
     assert_eq!(left, 0);
     let _ = stop.send(());
 }
+
+#[test]
+fn a_scene_that_does_not_compile_is_reported_and_the_others_still_run() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("run.json");
+    let res = agent()
+        .args([
+            "--scenes",
+            "2,3",
+            "--size",
+            "32x32",
+            "--min-time",
+            "0.2",
+            "--max-time",
+            "0.4",
+        ])
+        .args([
+            "--no-check",
+            "--no-submit",
+            "--quiet",
+            "--force-compile-error",
+            "2",
+        ])
+        .arg("--output")
+        .arg(&out)
+        .output()
+        .expect("the agent runs");
+    let stdout = String::from_utf8_lossy(&res.stdout);
+    assert_eq!(res.status.code(), Some(2), "{stdout}");
+    let run: Run = serde_json::from_slice(&std::fs::read(&out).expect("output")).expect("run");
+    glperf_shared::validate::validate(&run).expect("a run with a failed scene still validates");
+    let (two, three) = (&run.scenes[0], &run.scenes[1]);
+    assert_eq!(two.status, SceneStatus::CompileFailed);
+    let log = two.error.as_deref().expect("the driver's log");
+    assert!(log.contains("forced compile error"), "{log}");
+    assert!(two.frame_ms.is_none() && two.image.is_none() && two.frames == 0);
+    assert_eq!(three.status, SceneStatus::Ok);
+    assert!(three.frames > 0);
+    // The table shows the status and the first lines of the log under it.
+    assert!(stdout.contains("scene 2 compile_failed:"), "{stdout}");
+    assert!(stdout.contains("forced compile error"), "{stdout}");
+}

@@ -19,7 +19,7 @@ use std::time::Instant;
 
 use glperf_shared::{ErrorPoint, TimingSource};
 
-pub use scene::{measure_scene, SceneMeasurement};
+pub use scene::{measure_scene, measure_scene_with, SceneMeasurement};
 
 /// How long and how precisely each scene is measured.
 #[derive(Debug, Clone, PartialEq)]

@@ -110,22 +110,38 @@ pub fn measure_scene(
     opts: &MeasureOptions,
     progress: &dyn ProgressSink,
 ) -> SceneMeasurement {
-    let id = desc.id;
-    let mut renderer = match SceneRenderer::new(
+    measure_scene_with(
         ctx,
         desc,
         width,
         height,
-        TargetFormat::Rgba8,
+        opts,
         &Overrides::default(),
-    ) {
-        Ok(r) => r,
-        Err(e) => {
-            let (status, error) = classify(&e);
-            tracing::warn!(scene = id, "scene not built: {error}");
-            return SceneMeasurement::without_frames(id, status, error, 0.0);
-        }
-    };
+        progress,
+    )
+}
+
+/// [`measure_scene`] with the scene changed by `overrides` (tests use
+/// `force_compile_error` to walk the compile-failure path on any driver).
+pub fn measure_scene_with(
+    ctx: &GlContext,
+    desc: &'static SceneDesc,
+    width: u32,
+    height: u32,
+    opts: &MeasureOptions,
+    overrides: &Overrides,
+    progress: &dyn ProgressSink,
+) -> SceneMeasurement {
+    let id = desc.id;
+    let mut renderer =
+        match SceneRenderer::new(ctx, desc, width, height, TargetFormat::Rgba8, overrides) {
+            Ok(r) => r,
+            Err(e) => {
+                let (status, error) = classify(&e);
+                tracing::warn!(scene = id, "scene not built: {error}");
+                return SceneMeasurement::without_frames(id, status, error, 0.0);
+            }
+        };
     let compile_ms = renderer.compile_ms();
 
     let mut ring = match TimerRing::new(ctx.gl(), DEFAULT_RING) {
@@ -188,7 +204,7 @@ pub fn measure_scene(
     let pixels = renderer.read_rgba8();
     let sha256 = hex::encode(Sha256::digest(&pixels));
     drop(renderer);
-    let nonfinite = match count_nonfinite(ctx, desc, width, height, run.last_frame) {
+    let nonfinite = match count_nonfinite(ctx, desc, width, height, overrides, run.last_frame) {
         Ok(n) => n,
         Err(e) => {
             m.result.status = SceneStatus::Failed;
@@ -231,16 +247,10 @@ fn count_nonfinite(
     desc: &'static SceneDesc,
     width: u32,
     height: u32,
+    overrides: &Overrides,
     frame: u64,
 ) -> Result<u64, SceneError> {
-    let mut float = SceneRenderer::new(
-        ctx,
-        desc,
-        width,
-        height,
-        TargetFormat::Rgba32f,
-        &Overrides::default(),
-    )?;
+    let mut float = SceneRenderer::new(ctx, desc, width, height, TargetFormat::Rgba32f, overrides)?;
     float.draw(frame);
     float.finish();
     let px = float.read_rgba32f();
