@@ -4,7 +4,7 @@
 //!
 //! `cargo bench -p glperf-server --bench pages`. `GLPERF_BENCH_GPUS` and
 //! `GLPERF_BENCH_RUNS_PER_GPU` change the scale (defaults 1000 and 100), `GLPERF_BENCH_REQUESTS`
-//! the requests per endpoint (default 50).
+//! the requests per endpoint (default 50), `GLPERF_BENCH_DB` keeps the database at that path.
 //!
 //! Seeding goes straight into the tables in one transaction (100,000 fsynced `insert_run` calls
 //! would take many minutes): runs get their real canonical JSON bodies, scene results the
@@ -518,7 +518,12 @@ async fn main() -> anyhow::Result<()> {
     let runs_per_gpu = env_usize("GLPERF_BENCH_RUNS_PER_GPU", 100);
     let requests = env_usize("GLPERF_BENCH_REQUESTS", 50);
     let dir = tempfile::tempdir()?;
-    let url = format!("sqlite://{}", dir.path().join("bench.db").display());
+    // GLPERF_BENCH_DB keeps the seeded database for a look at query plans afterwards.
+    let path = std::env::var("GLPERF_BENCH_DB")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|_| dir.path().join("bench.db"));
+    let _ = std::fs::remove_file(&path);
+    let url = format!("sqlite://{}", path.display());
     let db = open_database(&url).await?;
 
     let start = Instant::now();

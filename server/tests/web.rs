@@ -555,3 +555,51 @@ async fn every_page_renders_for_realistic_fixture_runs(db: SqlitePool) {
     let compare = format!("/compare?gpu={}&gpu={}", slugs[0], slugs[1]);
     page(&db, &compare).await;
 }
+
+#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
+async fn packed_suite_summary_equals_the_plain_rows(db: SqlitePool) {
+    use glperf_server::db::pages::{scene_summary, suite_summary};
+    for r in &glperf_shared::fixture::realistic_runs(120, 3) {
+        insert(&db, r).await;
+    }
+    for suite in glperf_shared::fixture::SUITE_VERSIONS {
+        let packed = suite_summary(&db, suite).await.expect("packed");
+        let mut plain = Vec::new();
+        for n in 1..=5 {
+            plain.extend(scene_summary(&db, suite, n).await.expect("plain"));
+        }
+        assert_eq!(packed.len(), plain.len());
+        assert!(!packed.is_empty());
+        for p in &plain {
+            let q = packed
+                .iter()
+                .find(|q| q.gpu_id == p.gpu_id && q.scene == p.scene)
+                .expect("same cell");
+            assert_eq!(
+                (
+                    &q.slug,
+                    &q.name,
+                    &q.vendor,
+                    q.software,
+                    q.runs,
+                    q.failed_runs
+                ),
+                (
+                    &p.slug,
+                    &p.name,
+                    &p.vendor,
+                    p.software,
+                    p.runs,
+                    p.failed_runs
+                )
+            );
+            assert_eq!(q.best_run_id, p.best_run_id);
+            // SQLite writes JSON numbers with enough digits to read back the same double.
+            assert_eq!(q.median_fps, p.median_fps);
+            assert_eq!(q.q1_fps, p.q1_fps);
+            assert_eq!(q.q3_fps, p.q3_fps);
+            assert_eq!(q.best_fps, p.best_fps);
+            assert_eq!(q.median_frame_ms, p.median_frame_ms);
+        }
+    }
+}

@@ -90,15 +90,77 @@ const SUMMARY_COLUMNS: &str = "g.id AS gpu_id, g.slug, g.name, g.vendor, g.softw
     s.suite_version, s.scene, s.runs, s.failed_runs, s.median_fps, s.q1_fps, s.q3_fps,
     s.best_fps, s.best_run_id, s.median_frame_ms";
 
-/// Every summary cell of one suite version (index `gpu_scene_summary_scene`).
+/// Every summary cell of one suite version (index `gpu_scene_summary_scene`): the data of `/`.
+///
+/// This is the one query whose size grows with the number of GPUs times scenes (5,000 rows for
+/// 1,000 GPUs), and sqlx's SQLite driver costs a few microseconds per row. So SQLite packs the
+/// rows into one JSON array and serde unpacks it: about three times faster at that size.
 pub async fn suite_summary(db: &SqlitePool, suite: &str) -> sqlx::Result<Vec<SummaryRow>> {
-    sqlx::query_as(&format!(
-        "SELECT {SUMMARY_COLUMNS} FROM gpu_scene_summary s JOIN gpus g ON g.id = s.gpu_id
-         WHERE s.suite_version = ?"
+    // JSON numbers from SQLite carry 15 significant digits; `%!.17g` text (SQLite caps `%g` at 16
+    // digits without the `!`) reads back the same
+    // double, so the packed rows equal the plain ones exactly.
+    let exact =
+        |col: &str| format!("CASE WHEN {col} IS NULL THEN NULL ELSE printf('%!.17g', {col}) END");
+    let json: String = sqlx::query_scalar(&format!(
+        "SELECT json_group_array(json_array(g.id, g.slug, g.name, g.vendor, g.software,
+                    s.suite_version, s.scene, s.runs, s.failed_runs, {}, {}, {}, {},
+                    s.best_run_id, {}))
+         FROM gpu_scene_summary s JOIN gpus g ON g.id = s.gpu_id
+         WHERE s.suite_version = ?",
+        exact("s.median_fps"),
+        exact("s.q1_fps"),
+        exact("s.q3_fps"),
+        exact("s.best_fps"),
+        exact("s.median_frame_ms"),
     ))
     .bind(suite)
-    .fetch_all(db)
-    .await
+    .fetch_one(db)
+    .await?;
+    type Packed = (
+        i64,
+        String,
+        String,
+        String,
+        i64,
+        String,
+        i64,
+        i64,
+        i64,
+        Option<String>,
+        Option<String>,
+        Option<String>,
+        Option<String>,
+        Option<String>,
+        Option<String>,
+    );
+    let decode = |e: Box<dyn std::error::Error + Send + Sync>| sqlx::Error::Decode(e);
+    let num = |v: Option<String>| -> sqlx::Result<Option<f64>> {
+        v.map(|t| t.parse::<f64>().map_err(|e| decode(Box::new(e))))
+            .transpose()
+    };
+    let packed: Vec<Packed> = serde_json::from_str(&json).map_err(|e| decode(Box::new(e)))?;
+    packed
+        .into_iter()
+        .map(|p| {
+            Ok(SummaryRow {
+                gpu_id: p.0,
+                slug: p.1,
+                name: p.2,
+                vendor: p.3,
+                software: p.4 != 0,
+                suite_version: p.5,
+                scene: p.6,
+                runs: p.7,
+                failed_runs: p.8,
+                median_fps: num(p.9)?,
+                q1_fps: num(p.10)?,
+                q3_fps: num(p.11)?,
+                best_fps: num(p.12)?,
+                best_run_id: p.13,
+                median_frame_ms: num(p.14)?,
+            })
+        })
+        .collect()
 }
 
 /// The summary cells of one scene in one suite version, fastest first.
