@@ -198,7 +198,7 @@ impl SceneProgress {
         let st2 = Arc::clone(&state);
         let st3 = Arc::clone(&state);
         let style = ProgressStyle::with_template(
-            "{prefix:<28} [{bar:30}] {secs} s  {err}  {frames} frames",
+            "{prefix:<26} [{bar:30}] {secs} s  {err}  {frames} frames",
         )
         .unwrap_or_else(|_| ProgressStyle::default_bar())
         .progress_chars("=> ")
@@ -212,7 +212,9 @@ impl SceneProgress {
             "err",
             move |_: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
                 let rel = st2.rel_ci95();
-                if rel.is_finite() {
+                if st2.frames() == 0 {
+                    let _ = write!(w, "warm-up");
+                } else if rel.is_finite() {
                     let _ = write!(w, "±{:.2}%", rel * 100.0);
                 } else {
                     let _ = write!(w, "±  …  ");
