@@ -1,6 +1,11 @@
 //! Where a run is stored: [`insert_run`] writes the run, its scene results and the summaries
 //! they change in one SQLite transaction, so a run lands whole or not at all, and the pages read
 //! only the summary tables however many runs there are.
+//!
+//! Summaries are exact (median and quartiles of the runs' FPS, type-7 interpolation) and kept up
+//! to date at a cost that does not grow with the group: each quantile remembers which result sat
+//! at its rank, and one new value moves it by at most one place, found by an index seek
+//! ([`quantile`]). [`rebuild_summaries`] recomputes everything from scratch for repairs.
 
 use crate::db::gpu_identity;
 use crate::error::Error;
@@ -23,7 +28,7 @@ pub enum Inserted {
 /// `BEGIN IMMEDIATE` and the busy timeout still cover another process on the same file.
 static WRITE_LOCK: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
 
-/// Stores `run` (already validated) with its scene results, and recomputes the summary rows of
+/// Stores `run` (already validated) with its scene results, and updates the summary rows of
 /// every (GPU, suite version, scene) group it touches, in one transaction.
 ///
 /// Idempotent: the same id with the same canonical body gives [`Inserted::Unchanged`] and writes
@@ -300,7 +305,8 @@ async fn quantile(
     }
     let (lo, frac) = quantile_position(n, p);
     let mut at = None;
-    if let Some(anchor_seq) = previous.filter(|_| n - 1 >= INCREMENTAL_FROM) {
+    // Incremental once the previous n - 1 values reach INCREMENTAL_FROM.
+    if let Some(anchor_seq) = previous.filter(|_| n > INCREMENTAL_FROM) {
         if let Some(anchor_value) = value_of(tx, col, g, anchor_seq).await? {
             let anchor = (anchor_value, anchor_seq);
             let (old_lo, _) = quantile_position(n - 1, p);
