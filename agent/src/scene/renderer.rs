@@ -14,7 +14,7 @@ use crate::gl::buffer::UniformBuffer;
 use crate::gl::mesh::Mesh;
 use crate::gl::program::{Program, ProgramError};
 use crate::gl::target::{ColorFormat, RenderTarget};
-use crate::gl::texture::{self, TexelFormat, Texture};
+use crate::gl::texture::{self, Filter, TexelFormat, Texture};
 use crate::gl::{state, GlContext};
 
 /// Storage of the colour target.
@@ -247,6 +247,7 @@ impl<'a> SceneRenderer<'a> {
                         img.width(),
                         img.height(),
                         TexelFormat::Rgba8,
+                        Filter::Trilinear,
                         img.as_raw(),
                     )
                 }
@@ -257,6 +258,7 @@ impl<'a> SceneRenderer<'a> {
                         img.width(),
                         img.height(),
                         TexelFormat::Rgba8,
+                        Filter::Trilinear,
                         img.as_raw(),
                     )
                 }
@@ -265,7 +267,14 @@ impl<'a> SceneRenderer<'a> {
                         Some(img) => img.clone(),
                         None => decode_gray(crate::assets::HEIGHT_PNG, "height map")?,
                     };
-                    Texture::new(gl, img.width(), img.height(), TexelFormat::R8, img.as_raw())
+                    Texture::new(
+                        gl,
+                        img.width(),
+                        img.height(),
+                        TexelFormat::R8,
+                        Filter::NearestMip,
+                        img.as_raw(),
+                    )
                 }
             }
             .map_err(SceneError::Gl)?;
