@@ -8,6 +8,7 @@ use std::time::Instant;
 
 use glperf_agent::gl::context::GlContext;
 use glperf_agent::measure::{self, timed_loop, FrameSource, MeasureOptions, NoProgress};
+use glperf_agent::report::SceneProgress;
 use glperf_agent::scene;
 
 /// A frame source that does nothing: the loop's cost per frame with no GL work at all.
@@ -70,7 +71,10 @@ fn main() -> anyhow::Result<()> {
     let mut all_reached = true;
     for desc in scene::REGISTRY.iter() {
         let t = Instant::now();
-        let m = measure::measure_scene(&ctx, desc, w, h, &MeasureOptions::default(), &NoProgress);
+        // The agent's own progress sink, its bar hidden (no terminal): its updates are part of
+        // the measured bookkeeping.
+        let progress = SceneProgress::start("bench", MeasureOptions::default().max_time_s, true);
+        let m = measure::measure_scene(&ctx, desc, w, h, &MeasureOptions::default(), &progress);
         let total = t.elapsed().as_secs_f64();
         let r = &m.result;
         all_reached &= m.reached_target;
