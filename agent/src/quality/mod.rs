@@ -9,8 +9,14 @@
 //!   takes the remaining error below what 8-bit output can show. (`agent/tests/reference.rs`
 //!   checks that more layers converge on the f64 exact intersection.)
 //! - Shadows: scene 1 with its ray march at each step count, and scene 5's height-map soft
-//!   shadow, each against its own scene with the ray march at 2048 steps (parallax unchanged,
-//!   so only the shadow differs).
+//!   shadow, each against its own scene with the ray march at
+//!   [`QualityOptions::reference_shadow_steps`] (256) steps (parallax unchanged, so only the
+//!   shadow differs). Not more: the march starts one step above the surface and rises one step
+//!   per sample, and once two steps are less than one 8-bit height level (n > 510) a filtered
+//!   height one level up — llvmpipe filters 8-bit textures in 8-bit fixed point — blocks the ray
+//!   at its first sample. Measured on llvmpipe against a 2048-step march: RMSE 0.034 for every
+//!   step count from 4 (0.039) through 200 to 400, then 0.017 at 512 and 0.008 at 1024 — acne
+//!   that only marches above 510 steps share. Against 256 steps, 128 steps are off by 0.004.
 //! - Error: RMSE and PSNR over RGB, and SSIM (Gaussian 11×11, σ 1.5) of the luma
 //!   ([`metrics`]), on the frames rendered into a float target (channels in `[0, 1]`, as the
 //!   shaders clamp): an 8-bit target would round away every error below half a level (RMSE
@@ -65,7 +71,7 @@ impl Default for QualityOptions {
             height: 128,
             layers: LAYERS.to_vec(),
             reference_layers: 2048,
-            reference_shadow_steps: 2048,
+            reference_shadow_steps: 256,
             frames: vec![0],
             timed_frames: 5,
             shadows: true,
@@ -303,9 +309,12 @@ pub struct QualityArgs {
         default_value = "4,8,15,16,30,64,128"
     )]
     pub layers: Vec<u32>,
-    /// Layers of the POM reference (and steps of the ray-marched shadow reference).
+    /// Layers of the POM reference.
     #[arg(long, value_name = "N", default_value_t = 2048)]
     pub reference_layers: u32,
+    /// Steps of the ray-marched shadow reference (see the module doc for why not more).
+    #[arg(long, value_name = "N", default_value_t = 256)]
+    pub reference_shadow_steps: u32,
     /// Frame indices to compare, comma-separated.
     #[arg(long, value_name = "LIST", value_delimiter = ',', default_value = "0")]
     pub frames: Vec<u64>,
@@ -329,7 +338,7 @@ pub fn run_quality_command(args: &QualityArgs) -> anyhow::Result<ExitCode> {
         height: args.size.1,
         layers: args.layers.clone(),
         reference_layers: args.reference_layers,
-        reference_shadow_steps: args.reference_layers,
+        reference_shadow_steps: args.reference_shadow_steps,
         frames: args.frames.clone(),
         shadows: !args.no_shadows,
         ..QualityOptions::default()
