@@ -324,3 +324,57 @@ fn debug_outputs_report_uv_eye_and_iterations() {
         );
     }
 }
+
+/// The parallax search moves the texture coordinate away from the eye: the view ray enters the
+/// relief and travels on under the surface. In tangent space that is dot(uv_out - uv_in, E.xy)
+/// < 0; on the floor seen from +z, whose v runs toward -z (B = cross(N, T) = cross(+y, +x)), the
+/// eye vector has E.y < 0 and the search moves v up.
+#[test]
+fn parallax_moves_away_from_the_eye() {
+    use glam::Vec3;
+    let ctx = context();
+    let ov = Overrides {
+        debug_outputs: true,
+        camera: Some((Vec3::new(0.0, 1.0, 4.0), Vec3::new(0.0, 0.0, 0.0))),
+        ..Default::default()
+    };
+    for id in [3usize, 4] {
+        let mut r = SceneRenderer::new(
+            &ctx,
+            &REGISTRY[id - 1],
+            SIZE,
+            SIZE,
+            TargetFormat::Rgba32f,
+            &ov,
+        )
+        .expect("renderer");
+        r.draw(0);
+        r.finish();
+        let (uv, eye) = r.read_debug().expect("debug attachments");
+        let (mut moved, mut away, mut floor_up) = (0, 0, 0);
+        // Bottom quarter of the image: the floor.
+        let start = (SIZE * SIZE * 3 / 4 * 4) as usize;
+        for (uv, e) in uv[start..]
+            .chunks_exact(4)
+            .zip(eye[start..].chunks_exact(4))
+        {
+            let (du, dv) = (uv[2] - uv[0], uv[3] - uv[1]);
+            if du.hypot(dv) < 1e-4 {
+                continue;
+            }
+            moved += 1;
+            if du * e[0] + dv * e[1] < 0.0 {
+                away += 1;
+            }
+            if e[1] < 0.0 && dv > 0.0 {
+                floor_up += 1;
+            }
+        }
+        assert!(moved > 100, "scene {id}: only {moved} floor pixels moved");
+        assert_eq!(away, moved, "scene {id}: some offsets point toward the eye");
+        assert_eq!(
+            floor_up, moved,
+            "scene {id}: floor tangent frame not as built"
+        );
+    }
+}
