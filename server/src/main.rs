@@ -2,17 +2,20 @@
 
 use anyhow::Context;
 use clap::Parser;
-use glperf_server::{config::Config, open_database, serve, AppState};
+use glperf_server::config::{Config, LogFormat};
+use glperf_server::{open_database, serve, AppState};
+use std::io::IsTerminal;
 use tracing_subscriber::EnvFilter;
 
 #[tokio::main]
 async fn main() -> anyhow::Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info")),
-        )
-        .init();
     let config = Config::parse();
+    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
+    let logs = tracing_subscriber::fmt().with_env_filter(filter);
+    match config.log_format {
+        LogFormat::Json => logs.json().init(),
+        LogFormat::Text => logs.with_ansi(std::io::stdout().is_terminal()).init(),
+    }
 
     let db = open_database(&config.database).await?;
     let listener = tokio::net::TcpListener::bind(&config.listen)
