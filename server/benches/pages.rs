@@ -8,10 +8,10 @@
 //!
 //! Seeding goes straight into the tables in one transaction (100,000 fsynced `insert_run` calls
 //! would take many minutes): runs get their real canonical JSON bodies, scene results the
-//! columns ingest writes, and the summary rows are computed here with the definitions ingest
-//! uses (type-7 quantiles, best = highest FPS then newest run). To prove the two agree, one more
-//! run of GPU 0 then goes through the real `insert_run`, which recomputes that GPU's summary
-//! rows, and the bench checks them against this file's computation.
+//! columns ingest writes, and ingest's `rebuild_summaries` then computes the summary rows. The
+//! bench checks every summary row against its own computation from the generated results
+//! (type-7 quantiles, best = highest FPS then newest run), then sends one more run of GPU 0
+//! through the real `insert_run` (the incremental path) and checks those rows again.
 // Without `harness = false` for this bench in Cargo.toml, it is built as a test and `main` is
 // never called; keep that build warning-free.
 #![cfg_attr(test, allow(dead_code, unused_imports))]
@@ -20,7 +20,8 @@ use anyhow::{ensure, Context};
 use axum::body::Body;
 use axum::http::{Request, StatusCode};
 use chrono::{DateTime, Duration as TimeDelta, SecondsFormat, TimeZone, Utc};
-use glperf_server::db::{gpu_identity, ingest::insert_run};
+use glperf_server::db::gpu_identity;
+use glperf_server::db::ingest::{insert_run, rebuild_summaries};
 use glperf_server::{app, open_database, AppState};
 use glperf_shared::{
     ErrorPoint, FrameStats, ImageInfo, Machine, Run, SceneResult, SceneStatus, Settings,
@@ -368,39 +369,15 @@ async fn seed(db: &SqlitePool, gpus: usize, runs_per_gpu: usize) -> anyhow::Resu
         .execute(&mut *tx)
         .await?;
     }
-    for ((gpu_id, suite, scene), cells) in &groups {
-        write_summary(&mut tx, *gpu_id, suite, *scene, &summarise(cells)).await?;
-    }
     tx.commit().await?;
+    // Summary rows (with ingest's quantile bookkeeping) come from ingest's own rebuild.
+    let rebuilt = rebuild_summaries(db).await.context("rebuild_summaries")?;
+    ensure!(
+        rebuilt == groups.len(),
+        "rebuilt {rebuilt} groups of {}",
+        groups.len()
+    );
     Ok(groups)
-}
-
-async fn write_summary(
-    tx: &mut sqlx::Transaction<'static, sqlx::Sqlite>,
-    gpu_id: i64,
-    suite: &str,
-    scene: i64,
-    s: &Summary,
-) -> anyhow::Result<()> {
-    sqlx::query(
-        "INSERT INTO gpu_scene_summary (gpu_id, suite_version, scene, runs, failed_runs,
-             median_fps, q1_fps, q3_fps, best_fps, best_run_id, median_frame_ms)
-         VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-    )
-    .bind(gpu_id)
-    .bind(suite)
-    .bind(scene)
-    .bind(s.runs)
-    .bind(s.failed_runs)
-    .bind(s.median_fps)
-    .bind(s.q1_fps)
-    .bind(s.q3_fps)
-    .bind(s.best_fps)
-    .bind(&s.best_run_id)
-    .bind(s.median_frame_ms)
-    .execute(&mut **tx)
-    .await?;
-    Ok(())
 }
 
 async fn stored_summary(
@@ -438,7 +415,7 @@ fn close(a: &Summary, b: &Summary) -> bool {
 }
 
 /// Sends one more run of GPU 0 through the real `insert_run` and checks that the summaries it
-/// recomputes equal this file's computation over the same results.
+/// updates equal this file's computation over the same results.
 async fn check_against_ingest(db: &SqlitePool, mut groups: Groups) -> anyhow::Result<()> {
     let mut rng = Rng(42);
     let run = make_run(
@@ -535,8 +512,16 @@ async fn main() -> anyhow::Result<()> {
         start.elapsed().as_secs_f64()
     );
     sqlx::query("ANALYZE").execute(&db).await?;
+    for ((gpu_id, suite, scene), cells) in &groups {
+        let theirs = stored_summary(&db, *gpu_id, suite, *scene).await?;
+        let ours = summarise(cells);
+        ensure!(
+            close(&ours, &theirs),
+            "GPU {gpu_id} scene {scene}: expected {ours:?}, stored {theirs:?}"
+        );
+    }
     check_against_ingest(&db, groups).await?;
-    println!("summary rows agree with insert_run's recomputation");
+    println!("every summary row matches the generated results, before and after one insert_run");
 
     let (slug, run_id): (String, String) = sqlx::query_as(
         "SELECT g.slug, r.id FROM runs r JOIN gpus g ON g.id = r.gpu_id ORDER BY r.seq DESC LIMIT 1",
