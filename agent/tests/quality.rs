@@ -13,7 +13,9 @@ fn opts() -> QualityOptions {
     QualityOptions {
         width: 48,
         height: 48,
-        layers: vec![4, 8, 16, 30, 64],
+        // At 48×48 POM reaches the error floor of the 8-bit height map by about 8 layers, so
+        // the sweep starts lower to see it fall.
+        layers: vec![1, 2, 4, 8, 16, 30],
         reference_layers: 1024,
         timed_frames: 1,
         shadows: false,
@@ -32,7 +34,7 @@ fn error_falls_with_layers_and_pom_beats_steep() {
     print!("{}", quality::table(&report));
     for technique in ["steep", "pom"] {
         let s = series(&report.points, technique);
-        assert_eq!(s.len(), 5);
+        assert_eq!(s.len(), 6);
         for pair in s.windows(2) {
             assert!(
                 pair[1].rmse <= pair[0].rmse + RMSE_TIE,
