@@ -378,3 +378,56 @@ fn parallax_moves_away_from_the_eye() {
         );
     }
 }
+
+#[test]
+fn context_reports_device_and_gl_strings() {
+    let ctx = context();
+    let info = ctx.info();
+    assert!(!info.vendor.is_empty() && !info.renderer.is_empty());
+    assert!(
+        info.version.starts_with(|c: char| c.is_ascii_digit()),
+        "{}",
+        info.version
+    );
+    assert!(!info.glsl_version.is_empty());
+    assert!(
+        info.context
+            .starts_with("egl-device surfaceless, GL 3.3 core, device "),
+        "{}",
+        info.context
+    );
+    let devices = glperf_agent::gl::list_devices().expect("devices");
+    assert!(devices
+        .iter()
+        .enumerate()
+        .all(|(i, d)| d.index == i && !d.name.is_empty()));
+    assert!(devices.contains(ctx.device()));
+    // Choosing the same device explicitly works; a device that does not exist is a clear error.
+    assert!(GlContext::headless(Some(ctx.device().index)).is_ok());
+    let err = GlContext::headless(Some(devices.len() + 5))
+        .err()
+        .expect("no such device");
+    assert!(err.to_string().contains("--list-devices"), "{err}");
+}
+
+#[test]
+fn scene_one_draws_the_thesis_triangle_count() {
+    let ctx = context();
+    for desc in &REGISTRY {
+        let r = SceneRenderer::new(
+            &ctx,
+            desc,
+            SIZE,
+            SIZE,
+            TargetFormat::Rgba8,
+            &Overrides::default(),
+        )
+        .expect("renderer");
+        let extra = if desc.features.extra_geometry {
+            22_086
+        } else {
+            0
+        };
+        assert_eq!(r.triangles(), 12 + extra, "scene {}", desc.id);
+    }
+}

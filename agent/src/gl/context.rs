@@ -228,3 +228,37 @@ impl GlContext {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn errors_say_what_to_install() {
+        for e in [
+            ContextError::NoEgl {
+                reason: "libEGL.so.1 not found".into(),
+            },
+            ContextError::NoDevice,
+            ContextError::AllFailed {
+                tried: "device 0 (x): eglCreateContext failed".into(),
+            },
+        ] {
+            let msg = e.to_string();
+            assert!(
+                msg.contains("libegl-mesa0") && msg.contains("libgl1-mesa-dri"),
+                "{msg}"
+            );
+        }
+        let msg = ContextError::NoEgl {
+            reason: "libEGL.so.1 not found".into(),
+        }
+        .to_string();
+        assert!(msg.starts_with("no EGL device found") && msg.contains("libEGL.so.1 not found"));
+        let msg = ContextError::AllFailed {
+            tried: "device 0 (x): boom".into(),
+        }
+        .to_string();
+        assert!(msg.contains("device 0 (x): boom"));
+    }
+}
