@@ -603,3 +603,31 @@ async fn packed_suite_summary_equals_the_plain_rows(db: SqlitePool) {
         }
     }
 }
+
+#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
+async fn scene_page_draws_one_technique_across_gpus(db: SqlitePool) {
+    seed(&db).await;
+    let rx = slug_of(&db, RX6800).await;
+    let html = page(&db, "/scenes/4").await;
+    let chart = svg(&html, "chart-quality-gpus");
+    // The RX 6800's POM at 8, 30 and 64 layers.
+    assert_eq!(chart.matches("<path class=\"line\"").count(), 1);
+    assert_eq!(
+        chart
+            .matches(&format!("data-series=\"{rx}\" data-x"))
+            .count(),
+        3
+    );
+    let steep = page(&db, "/scenes/4?technique=steep").await;
+    assert_eq!(
+        svg(&steep, "chart-quality-gpus")
+            .matches("<circle class=\"pt\"")
+            .count(),
+        2
+    );
+    assert!(steep.contains("href=\"/scenes/4?technique=pom\""));
+    // Scene 1 has no quality points.
+    assert!(page(&db, "/scenes/1")
+        .await
+        .contains("has submitted a quality sweep"));
+}

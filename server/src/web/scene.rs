@@ -13,7 +13,7 @@ use crate::db::pages::{self, StoredRun, SummaryRow};
 use crate::AppState;
 use axum::extract::{Path, RawQuery, State};
 use axum::response::{IntoResponse, Response};
-use glperf_shared::ErrorPoint;
+use glperf_shared::{ErrorPoint, QualityPoint};
 use maud::{html, Markup};
 
 /// Lines in the error-against-time chart when the visitor did not choose GPUs: more would not be
@@ -155,6 +155,81 @@ fn export(rows: &[SummaryRow], n: u8) -> Table {
     t
 }
 
+/// One technique's image error against its cost on each of `gpus` (their newest quality sweep),
+/// one line per GPU through its layer counts, with links to the other techniques.
+async fn quality_across_gpus(
+    state: &AppState,
+    gpus: &[&SummaryRow],
+    n: u8,
+    technique: &str,
+) -> Result<Markup> {
+    let mut techniques: Vec<String> = Vec::new();
+    let mut series = Vec::new();
+    for g in gpus {
+        let Some(stored) = pages::latest_quality_run(&state.db, g.gpu_id).await? else {
+            continue;
+        };
+        let Some(report) = &stored.run.quality else {
+            continue;
+        };
+        let mut pts: Vec<&QualityPoint> = report.points.iter().filter(|p| p.scene == n).collect();
+        techniques.extend(pts.iter().map(|p| p.technique.clone()));
+        pts.retain(|p| p.technique == technique);
+        pts.sort_by_key(|p| p.layers);
+        if pts.is_empty() {
+            continue;
+        }
+        let mut s = Series::new(g.name.clone(), g.slug.clone(), Mark::Line);
+        for p in pts {
+            s.points.push((p.gpu_ms, p.rmse));
+            s.labels.push(format!(
+                "{}: {} {}: {} ms, RMSE {}",
+                g.name,
+                p.technique,
+                p.layers.map(|l| format!("{l} layers")).unwrap_or_default(),
+                super::charts::fmt_sig(p.gpu_ms),
+                super::charts::fmt_sig(p.rmse)
+            ));
+        }
+        series.push(s);
+    }
+    techniques.sort();
+    techniques.dedup();
+    if series.is_empty() && techniques.is_empty() {
+        return Ok(html! {
+            p.note {
+                "None of the GPUs shown here has submitted a quality sweep for this scene ("
+                code { "glperf-agent quality" } ")."
+            }
+        });
+    }
+    Ok(html! {
+        p.note {
+            "Technique: "
+            @for (i, t) in techniques.iter().enumerate() {
+                @if i > 0 { " · " }
+                @if t == technique { strong { (t) } }
+                @else { a href={ "/scenes/" (n) "?technique=" (super::params::encode(t)) } { (t) } }
+            }
+        }
+        (xy_chart(&XyChart {
+            id: "chart-quality-gpus".to_owned(),
+            title: format!("Scene {n}, {technique}: image error against ms per frame, per GPU"),
+            x: Axis {
+                zero: true,
+                ..Axis::linear("GPU time per frame (ms)")
+            },
+            y: Axis::log("image RMSE (log scale), lower is better"),
+            series,
+            caption: Some(
+                "One line per GPU through the technique's layer counts, from its newest quality \
+                 sweep: where more layers stop buying image quality on that GPU."
+                    .to_owned(),
+            ),
+        }))
+    })
+}
+
 pub async fn page(
     State(state): State<AppState>,
     Path(n): Path<String>,
@@ -227,6 +302,9 @@ pub async fn page(
         })
         .collect();
 
+    let technique = params.get("technique").unwrap_or("pom");
+    let quality = quality_across_gpus(&state, &chosen, n, technique).await?;
+
     let body = html! {
         h1 { (layout::scene_title(n)) }
         h2 { "What the scene uses" }
@@ -253,6 +331,8 @@ pub async fn page(
             }
         }
         (error_chart("chart-error", format!("Scene {n}: relative 95% error against run time"), lines))
+        h2 { "Image error against cost across GPUs" }
+        (quality)
         h2 { "Results" }
         (layout::export_links(&format!("/scenes/{n}"), &params))
         div.table-wrap {
