@@ -169,6 +169,11 @@ async fn pages_render_in_headless_chromium() {
             vec![("chart-scene-1".to_owned(), measured_gpus(&db, 1).await)],
         ),
         (
+            "scene-4",
+            "/scenes/4".to_owned(),
+            vec![("chart-scene-4".to_owned(), measured_gpus(&db, 4).await)],
+        ),
+        (
             "compare",
             compare,
             (1..=5)
