@@ -31,19 +31,19 @@ vec2 parallax_uv(vec2 uv, vec3 E, float lod, inout float iters) {
 #else
     float ez = E.z;
 #endif
-    float step = 1.0 / n;
+    float layer_step = 1.0 / n;  // not `step`: that names a built-in function
     float height = 1.0;
     vec2 offset = uv;
     float h = height_at(offset, lod);
     vec2 delta = -E.xy * u_height_scale / (ez * n);
     int it = 0;
 #if SAFE_MATH
-    // height falls by `step` per layer and h >= 0, so n + 1 iterations always suffice.
+    // height falls by `layer_step` per layer and h >= 0, so n + 1 iterations always suffice.
     for (int i = 0; i <= FEAT_LAYERS && h < height; ++i) {
 #else
     while (h < height) {
 #endif
-        height -= step;
+        height -= layer_step;
         offset += delta;
         h = height_at(offset, lod);
         ++it;
@@ -51,7 +51,7 @@ vec2 parallax_uv(vec2 uv, vec3 E, float lod, inout float iters) {
     iters = max(iters, float(it));
 #if FEAT_PARALLAX == 3
     vec2 prev = offset - delta;
-    float h_prev = height_at(prev, lod) - (height + step);
+    float h_prev = height_at(prev, lod) - (height + layer_step);
     float h_cur = h - height;
 #if SAFE_MATH
     float denom = h_cur - h_prev;

@@ -7,7 +7,7 @@
 uniform int u_shadow_steps;
 
 // Ray marching (5.4.7.1): start one step above the surface (the first step is skipped), rise by
-// `step` while the height field stays below the ray and the ray below 1. 1 = lit, 0 = shadowed.
+// `layer_step` while the height field stays below the ray and the ray below 1. 1 = lit, 0 = shadowed.
 float self_shadow(vec2 uv, vec3 L, float lod, inout float iters) {
     float n = float(u_shadow_steps);
 #if SAFE_MATH
@@ -17,19 +17,19 @@ float self_shadow(vec2 uv, vec3 L, float lod, inout float iters) {
 #else
     float lz = L.z;
 #endif
-    float step = 1.0 / n;
+    float layer_step = 1.0 / n;  // not `step`: that names a built-in function
     vec2 ldelta = L.xy * u_height_scale / (lz * n);
     vec2 offset = uv;
     float h = height_at(offset, lod);
-    float height = h + step;
+    float height = h + layer_step;
     int it = 0;
 #if SAFE_MATH
-    // height rises by `step` per iteration from >= step to 1: at most n iterations.
+    // height rises by `layer_step` per iteration from >= layer_step to 1: at most n iterations.
     for (int i = 0; i <= FEAT_SHADOW_STEPS && h < height && height < 1.0; ++i) {
 #else
     while (h < height && height < 1.0) {
 #endif
-        height += step;
+        height += layer_step;
         offset += ldelta;
         h = height_at(offset, lod);
         ++it;
