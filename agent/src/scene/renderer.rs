@@ -227,17 +227,12 @@ impl<'a> SceneRenderer<'a> {
         let extra = if ov.debug_outputs { 2 } else { 0 };
         let target = RenderTarget::new(gl, width, height, color, extra).map_err(SceneError::Gl)?;
 
-        // Textures: the declared ones that the (possibly overridden) features sample; unit =
-        // position in that list.
+        // Textures: exactly those the (possibly overridden) features sample, which for the
+        // declared scenes is their `textures` list (a registry test checks); unit = position.
         program.bind();
         let needed = super::textures_for(&features);
         let mut textures = Vec::with_capacity(needed.len());
-        for (unit, kind) in desc
-            .textures
-            .iter()
-            .filter(|k| needed.contains(k))
-            .enumerate()
-        {
+        for (unit, kind) in needed.iter().enumerate() {
             let unit = unit as u32;
             let tex = match kind {
                 TextureKind::BaseColor => {
