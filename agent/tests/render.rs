@@ -431,3 +431,41 @@ fn scene_one_draws_the_thesis_triangle_count() {
         assert_eq!(r.triangles(), 12 + extra, "scene {}", desc.id);
     }
 }
+
+#[global_allocator]
+static ALLOC: glperf_agent::gl::alloc_count::CountingAlloc =
+    glperf_agent::gl::alloc_count::CountingAlloc;
+
+#[test]
+fn draw_does_not_allocate() {
+    // The counter sees allocations at all.
+    let b = glperf_agent::gl::alloc_count::allocations();
+    let v = std::hint::black_box(vec![1u8; 64]);
+    assert!(glperf_agent::gl::alloc_count::allocations() > b);
+    drop(v);
+    let ctx = context();
+    for desc in &REGISTRY {
+        let mut r = SceneRenderer::new(
+            &ctx,
+            desc,
+            SIZE,
+            SIZE,
+            TargetFormat::Rgba8,
+            &Overrides::default(),
+        )
+        .expect("renderer");
+        r.draw(0);
+        r.finish();
+        let before = glperf_agent::gl::alloc_count::allocations();
+        for frame in 1..20 {
+            r.draw(frame);
+        }
+        r.finish();
+        let made = glperf_agent::gl::alloc_count::allocations() - before;
+        assert_eq!(
+            made, 0,
+            "scene {}: draw() allocated {made} times in 19 frames",
+            desc.id
+        );
+    }
+}

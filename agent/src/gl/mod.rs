@@ -8,6 +8,7 @@
 //! buffer size is found by the tests instead of silently producing a black frame. Release builds
 //! skip it (a `glGetError` per call would stall the pipeline that is being measured).
 
+pub mod alloc_count;
 pub mod buffer;
 pub mod context;
 pub mod mesh;
