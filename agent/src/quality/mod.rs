@@ -21,8 +21,8 @@
 //!   ([`metrics`]), on the frames rendered into a float target (channels in `[0, 1]`, as the
 //!   shaders clamp): an 8-bit target would round away every error below half a level (RMSE
 //!   ≈ 0.002), where POM already is at a few layers, and the sweep could not rank those points.
-//! - Cost: wall time per frame around `glFinish` on the RGBA8 target the benchmark measures,
-//!   after one warm-up frame (on llvmpipe, where rendering is synchronous, this is the GPU time;
+//! - Cost: the median of single-frame wall times around `glFinish` on the RGBA8 target the
+//!   benchmark measures, after one warm-up frame (on llvmpipe, where rendering is synchronous, this is the GPU time;
 //!   the benchmark uses timer queries where the driver has them).
 
 pub mod metrics;
@@ -58,7 +58,7 @@ pub struct QualityOptions {
     pub reference_shadow_steps: u32,
     /// Frame indices (camera and lights) the error is averaged over.
     pub frames: Vec<u64>,
-    /// Frames timed per point (after one warm-up frame).
+    /// Frames timed per point (after one warm-up frame); the point's time is their median.
     pub timed_frames: u32,
     /// Include the shadow points (scenes 1 and 5).
     pub shadows: bool,
@@ -73,7 +73,7 @@ impl Default for QualityOptions {
             reference_layers: 2048,
             reference_shadow_steps: 256,
             frames: vec![0],
-            timed_frames: 5,
+            timed_frames: 9,
             shadows: true,
         }
     }
@@ -110,12 +110,18 @@ fn render(
         let frame = opts.frames.first().copied().unwrap_or(0);
         r.draw(frame);
         r.finish();
-        let start = Instant::now();
-        for _ in 0..opts.timed_frames {
-            r.draw(frame);
-            r.finish();
-        }
-        ms = start.elapsed().as_secs_f64() * 1e3 / f64::from(opts.timed_frames);
+        // The median of single frames, each timed around its glFinish: one frame stalled by
+        // another process on a shared CPU moves a mean, not the median.
+        let mut times: Vec<f64> = (0..opts.timed_frames)
+            .map(|_| {
+                let start = Instant::now();
+                r.draw(frame);
+                r.finish();
+                start.elapsed().as_secs_f64() * 1e3
+            })
+            .collect();
+        times.sort_by(f64::total_cmp);
+        ms = times[times.len() / 2];
     }
     Ok(Rendered { images, ms })
 }
