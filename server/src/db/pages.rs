@@ -334,11 +334,15 @@ pub async fn latest_checked_run(db: &SqlitePool, gpu_id: i64) -> sqlx::Result<Op
 }
 
 /// The newest run of a GPU that carries a `quality` report. There is no column for it, so this
-/// looks into the bodies of that GPU's runs (newest first, stopping at the first hit).
+/// looks into the bodies of that GPU's runs (newest first, stopping at the first hit). The
+/// canonical body has the key `"quality":` only when a report is present (an escaped string can
+/// never contain the unescaped quotes), so a substring test rules out most runs before the JSON
+/// parse that confirms it.
 pub async fn latest_quality_run(db: &SqlitePool, gpu_id: i64) -> sqlx::Result<Option<StoredRun>> {
     let row: Option<StoredRunRow> = sqlx::query_as(&format!(
         "SELECT {STORED_RUN_COLUMNS} FROM runs r JOIN gpus g ON g.id = r.gpu_id
-         WHERE r.gpu_id = ? AND json_type(r.body, '$.quality') = 'object'
+         WHERE r.gpu_id = ? AND instr(r.body, '\"quality\":') > 0
+           AND json_type(r.body, '$.quality') = 'object'
          ORDER BY r.seq DESC LIMIT 1"
     ))
     .bind(gpu_id)
