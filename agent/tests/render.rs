@@ -469,3 +469,80 @@ fn draw_does_not_allocate() {
         );
     }
 }
+
+/// With SAFE_MATH the extreme cases stay finite and bounded: a light on the surface (d = 0), a
+/// grazing camera (E.z → 0), flat and spiky height maps, a huge height scale, coordinates far
+/// outside [0, 1]. The loops never exceed their caps.
+#[test]
+fn safe_math_survives_extreme_cases() {
+    use glam::Vec3;
+    let ctx = context();
+    let flat = image::GrayImage::from_pixel(64, 64, image::Luma([0]));
+    let spikes = image::GrayImage::from_fn(64, 64, |x, y| {
+        image::Luma([if (x * 7 + y * 3) % 11 == 0 { 255 } else { 0 }])
+    });
+    let cases: Vec<(&str, Overrides)> = vec![
+        (
+            "light on the floor, grazing eye",
+            Overrides {
+                lights: Some(vec![Vec3::new(0.0, 0.0, 0.0); 8]),
+                camera: Some((Vec3::new(0.0, 0.01, 4.9), Vec3::new(0.0, 0.0, -5.0))),
+                ..Default::default()
+            },
+        ),
+        (
+            "flat zero height, huge scale",
+            Overrides {
+                height_map: Some(flat),
+                height_scale: Some(50.0),
+                ..Default::default()
+            },
+        ),
+        (
+            "spikes, uv far outside",
+            Overrides {
+                height_map: Some(spikes),
+                uv_scale: Some(1.0e4),
+                ..Default::default()
+            },
+        ),
+        (
+            "lights below every surface",
+            Overrides {
+                lights: Some(vec![Vec3::new(0.0, -3.0, 0.0); 8]),
+                height_scale: Some(-1.0),
+                ..Default::default()
+            },
+        ),
+    ];
+    for desc in &REGISTRY {
+        for (what, ov) in &cases {
+            let ov = Overrides {
+                debug_outputs: true,
+                ..ov.clone()
+            };
+            let mut r = SceneRenderer::new(&ctx, desc, SIZE, SIZE, TargetFormat::Rgba32f, &ov)
+                .unwrap_or_else(|e| panic!("scene {} {what}: {e}", desc.id));
+            r.draw(1);
+            r.finish();
+            let px = r.read_rgba32f();
+            assert!(
+                px.iter().all(|v| v.is_finite() && (0.0..=1.0).contains(v)),
+                "scene {} {what}: colour out of range",
+                desc.id
+            );
+            let (uv, eye) = r.read_debug().expect("debug");
+            assert!(
+                uv.iter().chain(&eye).all(|v| v.is_finite()),
+                "scene {} {what}: non-finite debug output",
+                desc.id
+            );
+            let cap = desc.features.layers.max(desc.features.shadow_steps).max(7) as f32 + 1.0;
+            assert!(
+                eye.chunks_exact(4).all(|e| e[3] <= cap),
+                "scene {} {what}: a loop ran past its cap",
+                desc.id
+            );
+        }
+    }
+}
