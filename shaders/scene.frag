@@ -97,9 +97,8 @@ void main() {
         light += term * shadow;
     }
     vec3 color = light * base;
-#if SAFE_MATH
-    color = (any(isnan(color)) || any(isinf(color))) ? vec3(0.0) : clamp(color, 0.0, 1.0);
-#endif
+    // No clamp and no NaN mask here: the guards above keep the maths finite, and the stability
+    // check must see what the maths produced (an RGBA8 target clamps on write anyway).
     o_color = vec4(color, 1.0);
 #if FEAT_DEBUG
     o_debug_uv = vec4(uv, uv_p);

@@ -3,6 +3,7 @@
 
 use glperf_agent::gl::GlContext;
 use glperf_agent::scene::{Overrides, SceneRenderer, TargetFormat, REGISTRY};
+use glperf_agent::stability::eval::COLOR_MAX;
 use sha2::{Digest, Sha256};
 
 const SIZE: u32 = 64;
@@ -103,9 +104,11 @@ fn float_render_has_no_nan_or_inf() {
                 "scene {} frame {frame}: {bad} non-finite values",
                 desc.id
             );
+            // The shader writes its colour unclamped (an RGBA8 target clamps on write), so the
+            // bound is the stability check's: finite, never negative, never absurdly bright.
             assert!(
-                px.iter().all(|v| (0.0..=1.0).contains(v)),
-                "scene {}: colour outside [0, 1]",
+                px.iter().all(|v| (0.0..=COLOR_MAX).contains(v)),
+                "scene {}: colour outside [0, {COLOR_MAX}]",
                 desc.id
             );
             let mean = px.iter().sum::<f32>() / px.len() as f32;
@@ -527,7 +530,8 @@ fn safe_math_survives_extreme_cases() {
             r.finish();
             let px = r.read_rgba32f();
             assert!(
-                px.iter().all(|v| v.is_finite() && (0.0..=1.0).contains(v)),
+                px.iter()
+                    .all(|v| v.is_finite() && (0.0..=COLOR_MAX).contains(v)),
                 "scene {} {what}: colour out of range",
                 desc.id
             );

@@ -42,6 +42,8 @@ pub fn app(state: AppState) -> Router {
     Router::new()
         .merge(api::router())
         .merge(web::router())
+        // Unknown `/api/...` paths answer JSON (api::router); every other unknown path an HTML page.
+        .fallback(web::not_found)
         .with_state(state)
         // A bug in a handler answers a JSON 500 (with the protocol header) instead of
         // dropping the connection.

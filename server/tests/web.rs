@@ -211,6 +211,7 @@ async fn unknown_gpu_run_and_scene_are_html_404s(db: SqlitePool) {
         "/scenes/6",
         "/scenes/one",
         "/compare?gpu=no-such-gpu&gpu=other",
+        "/no/such/page",
     ] {
         let (status, headers, body) = get(&db, uri).await;
         assert_eq!(status, StatusCode::NOT_FOUND, "{uri}");
