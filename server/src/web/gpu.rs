@@ -5,7 +5,7 @@
 use super::charts::{fmt_sig, pareto_front, quantile, xy_chart, Axis, Mark, Series, XyChart};
 use super::layout::{self, day, minute, num, Nav};
 use super::params::{Format, Params};
-use super::table::Table;
+use super::table::{summary_cells, Cell, Table, SUMMARY_COLUMNS};
 use super::{Result, WebError};
 use crate::db::pages::{self, Gpu, ResultRow, StoredRun, SummaryRow};
 use crate::AppState;
@@ -29,38 +29,12 @@ fn epoch(ts: &str) -> Option<f64> {
 }
 
 fn export(gpu: &Gpu, rows: &[SummaryRow]) -> Table {
-    let mut t = Table::new(
-        format!("glperf-gpu-{}", gpu.slug),
-        &[
-            "gpu",
-            "slug",
-            "suite_version",
-            "scene",
-            "runs",
-            "failed_runs",
-            "median_fps",
-            "q1_fps",
-            "q3_fps",
-            "best_fps",
-            "best_run_id",
-            "median_frame_ms",
-        ],
-    );
+    let columns: Vec<&str> = ["gpu", "slug"].into_iter().chain(SUMMARY_COLUMNS).collect();
+    let mut t = Table::new(format!("glperf-gpu-{}", gpu.slug), &columns);
     for r in rows {
-        t.rows.push(vec![
-            gpu.name.as_str().into(),
-            gpu.slug.as_str().into(),
-            r.suite_version.as_str().into(),
-            r.scene.into(),
-            r.runs.into(),
-            r.failed_runs.into(),
-            r.median_fps.into(),
-            r.q1_fps.into(),
-            r.q3_fps.into(),
-            r.best_fps.into(),
-            r.best_run_id.clone().unwrap_or_default().into(),
-            r.median_frame_ms.into(),
-        ]);
+        let mut row: Vec<Cell> = vec![gpu.name.as_str().into(), gpu.slug.as_str().into()];
+        row.extend(summary_cells(r));
+        t.rows.push(row);
     }
     t
 }

@@ -7,7 +7,7 @@ use super::charts::{
 };
 use super::layout::{self, num, Nav, SCENES};
 use super::params::{Format, Params};
-use super::table::Table;
+use super::table::{summary_cells, Cell, Table, SUMMARY_COLUMNS};
 use super::{Result, WebError};
 use crate::db::pages::{self, StoredRun, SummaryRow};
 use crate::AppState;
@@ -115,42 +115,20 @@ pub fn points_of(run: &StoredRun, n: u8) -> Vec<ErrorPoint> {
 }
 
 fn export(rows: &[SummaryRow], n: u8) -> Table {
-    let mut t = Table::new(
-        format!("glperf-scene-{n}"),
-        &[
-            "gpu",
-            "slug",
-            "vendor",
-            "software",
-            "suite_version",
-            "scene",
-            "runs",
-            "failed_runs",
-            "median_fps",
-            "q1_fps",
-            "q3_fps",
-            "best_fps",
-            "best_run_id",
-            "median_frame_ms",
-        ],
-    );
+    let columns: Vec<&str> = ["gpu", "slug", "vendor", "software"]
+        .into_iter()
+        .chain(SUMMARY_COLUMNS)
+        .collect();
+    let mut t = Table::new(format!("glperf-scene-{n}"), &columns);
     for r in rows {
-        t.rows.push(vec![
+        let mut row: Vec<Cell> = vec![
             r.name.as_str().into(),
             r.slug.as_str().into(),
             r.vendor.as_str().into(),
             i64::from(r.software).into(),
-            r.suite_version.as_str().into(),
-            r.scene.into(),
-            r.runs.into(),
-            r.failed_runs.into(),
-            r.median_fps.into(),
-            r.q1_fps.into(),
-            r.q3_fps.into(),
-            r.best_fps.into(),
-            r.best_run_id.clone().unwrap_or_default().into(),
-            r.median_frame_ms.into(),
-        ]);
+        ];
+        row.extend(summary_cells(r));
+        t.rows.push(row);
     }
     t
 }

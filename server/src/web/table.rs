@@ -4,6 +4,7 @@
 //! disagrees with the page it is linked from.
 
 use super::params::Format;
+use crate::db::pages::SummaryRow;
 use axum::{
     http::header,
     response::{IntoResponse, Response},
@@ -42,6 +43,37 @@ impl From<i64> for Cell {
     fn from(v: i64) -> Self {
         Cell::Int(v)
     }
+}
+
+/// The columns of one `gpu_scene_summary` cell in an export, after the columns that name its
+/// GPU; [`summary_cells`] gives their values, so every page exports a cell the same way.
+pub const SUMMARY_COLUMNS: [&str; 10] = [
+    "suite_version",
+    "scene",
+    "runs",
+    "failed_runs",
+    "median_fps",
+    "q1_fps",
+    "q3_fps",
+    "best_fps",
+    "best_run_id",
+    "median_frame_ms",
+];
+
+/// The values of [`SUMMARY_COLUMNS`] for one summary cell.
+pub fn summary_cells(r: &SummaryRow) -> [Cell; 10] {
+    [
+        r.suite_version.as_str().into(),
+        r.scene.into(),
+        r.runs.into(),
+        r.failed_runs.into(),
+        r.median_fps.into(),
+        r.q1_fps.into(),
+        r.q3_fps.into(),
+        r.best_fps.into(),
+        r.best_run_id.clone().unwrap_or_default().into(),
+        r.median_frame_ms.into(),
+    ]
 }
 
 /// Rows with named columns.
