@@ -2,9 +2,12 @@
 //! buffers are exactly what its declaration implies. Also: compile failures come back typed with
 //! the driver's log, and GL errors are caught.
 
+mod common;
+
 use std::collections::BTreeSet;
 
-use glperf_agent::gl::{self, GlContext};
+use common::{context, renderer, renderer_with};
+use glperf_agent::gl;
 use glperf_agent::scene::renderer::compile_program;
 use glperf_agent::scene::{
     textures_for, Features, Overrides, Parallax, SceneError, SceneRenderer, Shadow, TargetFormat,
@@ -12,10 +15,6 @@ use glperf_agent::scene::{
 };
 
 const SIZE: u32 = 32;
-
-fn context() -> GlContext {
-    GlContext::headless(None).expect("a headless GL context")
-}
 
 /// The uniforms a program with these features must have, derived from the features alone.
 fn expected_uniforms(f: &Features) -> BTreeSet<String> {
@@ -84,15 +83,7 @@ fn check(r: &SceneRenderer, f: &Features, what: &str) {
 fn each_scene_has_exactly_what_it_declares() {
     let ctx = context();
     for desc in &REGISTRY {
-        let mut r = SceneRenderer::new(
-            &ctx,
-            desc,
-            SIZE,
-            SIZE,
-            TargetFormat::Rgba8,
-            &Overrides::default(),
-        )
-        .unwrap_or_else(|e| panic!("scene {}: {e}", desc.id));
+        let mut r = renderer(&ctx, desc, SIZE, TargetFormat::Rgba8);
         r.draw(3);
         check(&r, &desc.features, &format!("scene {}", desc.id));
         assert_eq!(
@@ -108,15 +99,7 @@ fn each_scene_has_exactly_what_it_declares() {
 fn the_spec_examples_hold() {
     let ctx = context();
     let uniforms = |id: usize| -> BTreeSet<String> {
-        let r = SceneRenderer::new(
-            &ctx,
-            &REGISTRY[id - 1],
-            SIZE,
-            SIZE,
-            TargetFormat::Rgba8,
-            &Overrides::default(),
-        )
-        .expect("renderer");
+        let r = renderer(&ctx, &REGISTRY[id - 1], SIZE, TargetFormat::Rgba8);
         r.active_uniforms().into_iter().collect()
     };
     let s2 = uniforms(2);
@@ -147,8 +130,7 @@ fn overrides_that_drop_a_technique_drop_its_uniforms_and_textures() {
         shadow: Some(Shadow::None),
         ..Default::default()
     };
-    let mut r = SceneRenderer::new(&ctx, &REGISTRY[3], SIZE, SIZE, TargetFormat::Rgba8, &ov)
-        .expect("renderer");
+    let mut r = renderer_with(&ctx, &REGISTRY[3], SIZE, TargetFormat::Rgba8, &ov);
     r.draw(0);
     let f = r.features();
     assert_eq!(
@@ -163,8 +145,7 @@ fn overrides_that_drop_a_technique_drop_its_uniforms_and_textures() {
         shadow: Some(Shadow::RayMarch),
         ..Default::default()
     };
-    let r = SceneRenderer::new(&ctx, &REGISTRY[3], SIZE, SIZE, TargetFormat::Rgba8, &ov)
-        .expect("renderer");
+    let r = renderer_with(&ctx, &REGISTRY[3], SIZE, TargetFormat::Rgba8, &ov);
     assert_eq!(r.features().shadow_steps, 30);
     check(&r, &r.features(), "scene 4 with ray-marched shadows");
 }

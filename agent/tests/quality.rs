@@ -1,7 +1,9 @@
 //! The image-quality sweep on one scene at a small size: error falls as layers rise, POM is at
 //! least as good as steep at equal layers, and the reference against itself gives zero.
 
-use glperf_agent::gl::context::GlContext;
+mod common;
+
+use common::context;
 use glperf_agent::quality::{self, metrics, QualityOptions};
 use glperf_shared::QualityPoint;
 
@@ -29,7 +31,7 @@ fn series<'a>(points: &'a [QualityPoint], technique: &str) -> Vec<&'a QualityPoi
 
 #[test]
 fn error_falls_with_layers_and_pom_beats_steep() {
-    let ctx = GlContext::headless(None).expect("headless GL context");
+    let ctx = context();
     let report = quality::run_quality(&ctx, &opts()).expect("sweep runs");
     print!("{}", quality::table(&report));
     for technique in ["steep", "pom"] {
@@ -67,7 +69,7 @@ fn error_falls_with_layers_and_pom_beats_steep() {
 
 #[test]
 fn the_reference_against_itself_is_zero() {
-    let ctx = GlContext::headless(None).expect("headless GL context");
+    let ctx = context();
     let o = QualityOptions {
         layers: vec![1024],
         ..opts()
@@ -86,7 +88,7 @@ fn the_reference_against_itself_is_zero() {
 #[test]
 #[ignore]
 fn full_sweep() {
-    let ctx = GlContext::headless(None).expect("headless GL context");
+    let ctx = context();
     let start = std::time::Instant::now();
     let report = quality::run_quality(&ctx, &QualityOptions::default()).expect("sweep runs");
     print!("{}", quality::table(&report));
@@ -101,7 +103,7 @@ fn full_sweep() {
 /// counts it as shadowed.
 #[test]
 fn the_guards_do_not_change_the_look_at_the_scenes_cameras() {
-    let ctx = GlContext::headless(None).expect("headless GL context");
+    let ctx = context();
     for scene in 1..=5u8 {
         for frame in [0u64, 200] {
             let (rmse, share) = quality::guard_effect(&ctx, scene, 64, 64, frame).expect("renders");

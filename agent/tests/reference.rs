@@ -1,5 +1,8 @@
 //! The f64 reference of the parallax and shadow functions on cases with a closed-form answer.
 
+mod common;
+
+use common::context;
 use glam::{DVec2, DVec3};
 use glperf_agent::reference::{
     self, exact, occlusion, parallax, raymarch, simple, soft, steep, ExactSearch, HeightField,
@@ -275,9 +278,8 @@ fn a_light_at_or_below_the_horizon_shadows() {
 /// within the bounds stated and justified at `UvAgreement::within_bounds`.
 #[test]
 fn gpu_texture_coordinates_agree_with_the_reference() {
-    use glperf_agent::gl::context::GlContext;
     use glperf_agent::reference::agreement;
-    let ctx = GlContext::headless(None).expect("headless GL context");
+    let ctx = context();
     let all = agreement::compare_all(&ctx, 128, 128).expect("renders");
     let mut per_scene = std::collections::BTreeMap::new();
     for (deg, a) in &all {

@@ -1,16 +1,15 @@
 //! Every scene renders on the machine at hand (llvmpipe in CI): non-black, finite, deterministic
 //! per frame index, and different from frame to frame.
 
+mod common;
+
+use common::{context, renderer, renderer_with};
 use glperf_agent::gl::GlContext;
 use glperf_agent::scene::{Overrides, SceneRenderer, TargetFormat, REGISTRY};
 use glperf_agent::stability::eval::COLOR_MAX;
 use sha2::{Digest, Sha256};
 
 const SIZE: u32 = 64;
-
-fn context() -> GlContext {
-    GlContext::headless(None).expect("a headless GL context (install libegl-mesa0 libgl1-mesa-dri)")
-}
 
 fn sha(bytes: &[u8]) -> String {
     hex::encode(Sha256::digest(bytes))
@@ -25,23 +24,20 @@ fn mean_luma(px: &[u8]) -> f64 {
         / n as f64
 }
 
+/// Draws `frame`, waits for it and reads the RGBA8 target.
+fn frame_rgba8(r: &mut SceneRenderer, frame: u64) -> Vec<u8> {
+    r.draw(frame);
+    r.finish();
+    r.read_rgba8()
+}
+
 #[test]
 fn every_scene_renders_lit_finite_and_deterministic() {
     let ctx = context();
     for desc in &REGISTRY {
-        let mut r = SceneRenderer::new(
-            &ctx,
-            desc,
-            SIZE,
-            SIZE,
-            TargetFormat::Rgba8,
-            &Overrides::default(),
-        )
-        .unwrap_or_else(|e| panic!("scene {}: {e}", desc.id));
+        let mut r = renderer(&ctx, desc, SIZE, TargetFormat::Rgba8);
         assert!(r.compile_ms() > 0.0);
-        r.draw(10);
-        r.finish();
-        let a = r.read_rgba8();
+        let a = frame_rgba8(&mut r, 10);
         assert_eq!(a.len(), (SIZE * SIZE * 4) as usize);
         let luma = mean_luma(&a);
         assert!(
@@ -60,21 +56,17 @@ fn every_scene_renders_lit_finite_and_deterministic() {
 
         // Same frame index, same pixels (drawn after another frame in between).
         r.draw(11);
-        r.draw(10);
-        r.finish();
         assert_eq!(
             sha(&a),
-            sha(&r.read_rgba8()),
+            sha(&frame_rgba8(&mut r, 10)),
             "scene {} is not deterministic",
             desc.id
         );
 
         // The lights move: another frame gives another image.
-        r.draw(20);
-        r.finish();
         assert_ne!(
             sha(&a),
-            sha(&r.read_rgba8()),
+            sha(&frame_rgba8(&mut r, 20)),
             "scene {}: frames 10 and 20 are equal",
             desc.id
         );
@@ -85,15 +77,7 @@ fn every_scene_renders_lit_finite_and_deterministic() {
 fn float_render_has_no_nan_or_inf() {
     let ctx = context();
     for desc in &REGISTRY {
-        let mut r = SceneRenderer::new(
-            &ctx,
-            desc,
-            SIZE,
-            SIZE,
-            TargetFormat::Rgba32f,
-            &Overrides::default(),
-        )
-        .unwrap_or_else(|e| panic!("scene {}: {e}", desc.id));
+        let mut r = renderer(&ctx, desc, SIZE, TargetFormat::Rgba32f);
         for frame in [0, 33] {
             r.draw(frame);
             r.finish();
@@ -122,18 +106,8 @@ fn scenes_differ_from_each_other() {
     let ctx = context();
     let mut hashes = std::collections::HashSet::new();
     for desc in &REGISTRY {
-        let mut r = SceneRenderer::new(
-            &ctx,
-            desc,
-            SIZE,
-            SIZE,
-            TargetFormat::Rgba8,
-            &Overrides::default(),
-        )
-        .expect("renderer");
-        r.draw(5);
-        r.finish();
-        hashes.insert(sha(&r.read_rgba8()));
+        let mut r = renderer(&ctx, desc, SIZE, TargetFormat::Rgba8);
+        hashes.insert(sha(&frame_rgba8(&mut r, 5)));
     }
     assert_eq!(
         hashes.len(),
@@ -158,18 +132,8 @@ fn dump_pngs() {
     let ctx = context();
     eprintln!("{:?}", ctx.info());
     for desc in &REGISTRY {
-        let mut r = SceneRenderer::new(
-            &ctx,
-            desc,
-            700,
-            700,
-            TargetFormat::Rgba8,
-            &Overrides::default(),
-        )
-        .unwrap();
-        r.draw(frame);
-        r.finish();
-        let img = image::RgbaImage::from_raw(700, 700, r.read_rgba8()).unwrap();
+        let mut r = renderer(&ctx, desc, 700, TargetFormat::Rgba8);
+        let img = image::RgbaImage::from_raw(700, 700, frame_rgba8(&mut r, frame)).unwrap();
         img.save(format!("{dir}/scene{}.png", desc.id)).unwrap();
     }
 }
@@ -182,15 +146,7 @@ fn fps() {
     let ctx = context();
     eprintln!("{}", ctx.info().renderer);
     for desc in &REGISTRY {
-        let mut r = SceneRenderer::new(
-            &ctx,
-            desc,
-            700,
-            700,
-            TargetFormat::Rgba8,
-            &Overrides::default(),
-        )
-        .unwrap();
+        let mut r = renderer(&ctx, desc, 700, TargetFormat::Rgba8);
         for f in 0..3 {
             r.draw(f);
         }
@@ -223,9 +179,7 @@ fn safe_math_looks_the_same_at_normal_angles() {
             };
             let mut r = SceneRenderer::new(&ctx, desc, SIZE, SIZE, TargetFormat::Rgba8, &ov)
                 .unwrap_or_else(|e| panic!("scene {} safe_math {safe_math}: {e}", desc.id));
-            r.draw(7);
-            r.finish();
-            r.read_rgba8()
+            frame_rgba8(&mut r, 7)
         };
         let (safe, raw) = (render(true), render(false));
         let diffs: Vec<u8> = safe.iter().zip(&raw).map(|(a, b)| a.abs_diff(*b)).collect();
@@ -253,15 +207,7 @@ fn safe_math_looks_the_same_at_normal_angles() {
 #[test]
 fn debug_outputs_report_uv_eye_and_iterations() {
     let ctx = context();
-    let plain = SceneRenderer::new(
-        &ctx,
-        &REGISTRY[3],
-        SIZE,
-        SIZE,
-        TargetFormat::Rgba8,
-        &Overrides::default(),
-    )
-    .expect("renderer");
+    let plain = renderer(&ctx, &REGISTRY[3], SIZE, TargetFormat::Rgba8);
     assert!(
         plain.read_debug().is_none(),
         "debug attachments without debug_outputs"
@@ -279,15 +225,7 @@ fn debug_outputs_report_uv_eye_and_iterations() {
         (5, 7.0, 31.0),
         (1, 0.0, 31.0),
     ] {
-        let mut r = SceneRenderer::new(
-            &ctx,
-            &REGISTRY[id - 1],
-            SIZE,
-            SIZE,
-            TargetFormat::Rgba32f,
-            &ov,
-        )
-        .unwrap_or_else(|e| panic!("scene {id}: {e}"));
+        let mut r = renderer_with(&ctx, &REGISTRY[id - 1], SIZE, TargetFormat::Rgba32f, &ov);
         r.draw(4);
         r.finish();
         let (uv, eye) = r.read_debug().expect("debug attachments");
@@ -342,15 +280,7 @@ fn parallax_moves_away_from_the_eye() {
         ..Default::default()
     };
     for id in [3usize, 4] {
-        let mut r = SceneRenderer::new(
-            &ctx,
-            &REGISTRY[id - 1],
-            SIZE,
-            SIZE,
-            TargetFormat::Rgba32f,
-            &ov,
-        )
-        .expect("renderer");
+        let mut r = renderer_with(&ctx, &REGISTRY[id - 1], SIZE, TargetFormat::Rgba32f, &ov);
         r.draw(0);
         r.finish();
         let (uv, eye) = r.read_debug().expect("debug attachments");
@@ -417,15 +347,7 @@ fn context_reports_device_and_gl_strings() {
 fn scene_one_draws_the_thesis_triangle_count() {
     let ctx = context();
     for desc in &REGISTRY {
-        let r = SceneRenderer::new(
-            &ctx,
-            desc,
-            SIZE,
-            SIZE,
-            TargetFormat::Rgba8,
-            &Overrides::default(),
-        )
-        .expect("renderer");
+        let r = renderer(&ctx, desc, SIZE, TargetFormat::Rgba8);
         let extra = if desc.features.extra_geometry {
             22_086
         } else {
@@ -448,15 +370,7 @@ fn draw_does_not_allocate() {
     drop(v);
     let ctx = context();
     for desc in &REGISTRY {
-        let mut r = SceneRenderer::new(
-            &ctx,
-            desc,
-            SIZE,
-            SIZE,
-            TargetFormat::Rgba8,
-            &Overrides::default(),
-        )
-        .expect("renderer");
+        let mut r = renderer(&ctx, desc, SIZE, TargetFormat::Rgba8);
         r.draw(0);
         r.finish();
         let before = glperf_agent::gl::alloc_count::allocations();

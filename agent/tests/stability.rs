@@ -2,7 +2,9 @@
 //! finite and bounded with the guarded shaders, and the check able to fail (the thesis's
 //! unguarded formulas fail some case).
 
-use glperf_agent::gl::context::GlContext;
+mod common;
+
+use common::context;
 use glperf_agent::stability::{self, cases, CheckOptions};
 
 fn small(safe_math: bool) -> CheckOptions {
@@ -17,7 +19,7 @@ fn small(safe_math: bool) -> CheckOptions {
 
 #[test]
 fn every_extreme_case_is_finite_and_bounded_with_the_guards() {
-    let ctx = GlContext::headless(None).expect("headless GL context");
+    let ctx = context();
     let results = stability::run_all(&ctx, &small(true)).expect("check runs");
     print!("{}", stability::table(&results));
     let cases = cases::all(16, 16, false).len();
@@ -47,7 +49,7 @@ fn every_extreme_case_is_finite_and_bounded_with_the_guards() {
 
 #[test]
 fn the_unguarded_thesis_formulas_fail_some_case() {
-    let ctx = GlContext::headless(None).expect("headless GL context");
+    let ctx = context();
     let results = stability::run_all(&ctx, &small(false)).expect("check runs");
     print!("{}", stability::table(&results));
     let failed: Vec<String> = results
@@ -70,7 +72,7 @@ fn the_unguarded_thesis_formulas_fail_some_case() {
 #[test]
 #[ignore]
 fn full_check_with_the_large_target() {
-    let ctx = GlContext::headless(None).expect("headless GL context");
+    let ctx = context();
     let start = std::time::Instant::now();
     let results = stability::run_all(&ctx, &CheckOptions::default()).expect("check runs");
     print!("{}", stability::table(&results));

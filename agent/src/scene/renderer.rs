@@ -115,28 +115,27 @@ pub fn effective_features(desc: &SceneDesc, ov: &Overrides) -> Features {
         f.shadow = s;
     }
     f.layers = match f.parallax {
-        Parallax::Steep | Parallax::Occlusion => ov
-            .layers
-            .unwrap_or(if f.layers == 0 {
-                DEFAULT_STEPS
-            } else {
-                f.layers
-            })
-            .max(1),
+        Parallax::Steep | Parallax::Occlusion => loop_steps(ov.layers, f.layers),
         _ => 0,
     };
     f.shadow_steps = match f.shadow {
-        Shadow::RayMarch => ov
-            .shadow_steps
-            .unwrap_or(if f.shadow_steps == 0 {
-                DEFAULT_STEPS
-            } else {
-                f.shadow_steps
-            })
-            .max(1),
+        Shadow::RayMarch => loop_steps(ov.shadow_steps, f.shadow_steps),
         _ => 0,
     };
     f
+}
+
+/// Step count of a loop that is switched on: the override, else the declared count, else
+/// [`DEFAULT_STEPS`] when the scene declared none (an override switched the technique on); at
+/// least 1.
+fn loop_steps(requested: Option<u32>, declared: u32) -> u32 {
+    requested
+        .unwrap_or(if declared == 0 {
+            DEFAULT_STEPS
+        } else {
+            declared
+        })
+        .max(1)
 }
 
 /// Compiles and links a program from explicit sources (the scene path and tests use it).
@@ -175,15 +174,9 @@ pub struct SceneRenderer<'a> {
     last_frame: Cell<u64>,
 }
 
-fn decode_rgba(png: &[u8], what: &str) -> Result<image::RgbaImage, SceneError> {
+/// Decodes an embedded PNG; `what` names the asset in the error.
+fn decode_png(png: &[u8], what: &str) -> Result<image::DynamicImage, SceneError> {
     image::load_from_memory_with_format(png, image::ImageFormat::Png)
-        .map(|i| i.to_rgba8())
-        .map_err(|e| SceneError::Asset(format!("{what}: {e}")))
-}
-
-fn decode_gray(png: &[u8], what: &str) -> Result<GrayImage, SceneError> {
-    image::load_from_memory_with_format(png, image::ImageFormat::Png)
-        .map(|i| i.to_luma8())
         .map_err(|e| SceneError::Asset(format!("{what}: {e}")))
 }
 
@@ -235,19 +228,13 @@ impl<'a> SceneRenderer<'a> {
         for (unit, kind) in needed.iter().enumerate() {
             let unit = unit as u32;
             let tex = match kind {
-                TextureKind::BaseColor => {
-                    let img = decode_rgba(crate::assets::BASE_COLOR_PNG, "base colour")?;
-                    Texture::new(
-                        gl,
-                        img.width(),
-                        img.height(),
-                        TexelFormat::Rgba8,
-                        Filter::Trilinear,
-                        img.as_raw(),
-                    )
-                }
-                TextureKind::Normal => {
-                    let img = decode_rgba(crate::assets::NORMAL_PNG, "normal map")?;
+                TextureKind::BaseColor | TextureKind::Normal => {
+                    let (png, what) = if *kind == TextureKind::BaseColor {
+                        (crate::assets::BASE_COLOR_PNG, "base colour")
+                    } else {
+                        (crate::assets::NORMAL_PNG, "normal map")
+                    };
+                    let img = decode_png(png, what)?.to_rgba8();
                     Texture::new(
                         gl,
                         img.width(),
@@ -260,7 +247,7 @@ impl<'a> SceneRenderer<'a> {
                 TextureKind::Height => {
                     let img = match &ov.height_map {
                         Some(img) => img.clone(),
-                        None => decode_gray(crate::assets::HEIGHT_PNG, "height map")?,
+                        None => decode_png(crate::assets::HEIGHT_PNG, "height map")?.to_luma8(),
                     };
                     Texture::new(
                         gl,
