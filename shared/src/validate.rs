@@ -220,6 +220,32 @@ impl Validator {
         }
     }
 
+    /// A value with an upper bound only.
+    fn at_most<T: Copy + PartialOrd + std::fmt::Display>(&mut self, field: &str, x: T, max: T) {
+        if x > max {
+            self.push(field, format!("must be at most {max} (is {x})"));
+        }
+    }
+
+    /// A list of `len` `items` that may hold at most `max`. Returns whether it does; callers
+    /// skip the per-item checks of a list that does not.
+    fn list_len(&mut self, field: &str, len: usize, max: usize, items: &str) -> bool {
+        if len > max {
+            self.push(field, format!("has {len} {items}, at most {max} allowed"));
+            false
+        } else {
+            true
+        }
+    }
+
+    /// A count of pixels that cannot exceed the `pixels` of the image it was taken over
+    /// (`of`: "frame", "case").
+    fn pixel_count(&mut self, field: String, count: u64, pixels: u64, of: &str) {
+        if count > pixels {
+            self.push(field, format!("exceeds the {pixels} pixels of the {of}"));
+        }
+    }
+
     fn size(&mut self, field: &str, x: u32) {
         if !(1..=MAX_SIZE).contains(&x) {
             self.push(field, format!("must be in 1..={MAX_SIZE} (is {x})"));
@@ -262,18 +288,8 @@ fn machine(v: &mut Validator, m: &Machine) {
     v.line("machine.os", &m.os, MAX_SHORT_STRING, false);
     v.line("machine.kernel", &m.kernel, MAX_SHORT_STRING, false);
     v.line("machine.cpu", &m.cpu, MAX_SHORT_STRING, false);
-    if m.cpu_cores > MAX_CPU_CORES {
-        v.push(
-            "machine.cpu_cores",
-            format!("must be at most {MAX_CPU_CORES} (is {})", m.cpu_cores),
-        );
-    }
-    if m.memory_mb > MAX_MEMORY_MB {
-        v.push(
-            "machine.memory_mb",
-            format!("must be at most {MAX_MEMORY_MB} (is {})", m.memory_mb),
-        );
-    }
+    v.at_most("machine.cpu_cores", m.cpu_cores, MAX_CPU_CORES);
+    v.at_most("machine.memory_mb", m.memory_mb, MAX_MEMORY_MB);
 }
 
 fn settings(v: &mut Validator, s: &Settings) {
@@ -387,12 +403,12 @@ fn scene_result(v: &mut Validator, p: &str, s: &SceneResult, pixels: u64) {
                 "must be 64 lower-case hex digits",
             );
         }
-        if image.nonfinite_pixels > pixels {
-            v.push(
-                format!("{p}.image.nonfinite_pixels"),
-                format!("exceeds the {pixels} pixels of the frame"),
-            );
-        }
+        v.pixel_count(
+            format!("{p}.image.nonfinite_pixels"),
+            image.nonfinite_pixels,
+            pixels,
+            "frame",
+        );
     }
 }
 
@@ -452,14 +468,7 @@ fn frame_stats(v: &mut Validator, p: &str, f: &FrameStats, ok: bool) {
 }
 
 fn error_vs_time(v: &mut Validator, p: &str, points: &[ErrorPoint]) {
-    if points.len() > MAX_ERROR_POINTS {
-        v.push(
-            p,
-            format!(
-                "has {} points, at most {MAX_ERROR_POINTS} allowed",
-                points.len()
-            ),
-        );
+    if !v.list_len(p, points.len(), MAX_ERROR_POINTS, "points") {
         return;
     }
     let mut prev: Option<&ErrorPoint> = None;
@@ -487,14 +496,7 @@ fn error_vs_time(v: &mut Validator, p: &str, points: &[ErrorPoint]) {
 }
 
 fn check_report(v: &mut Validator, c: &CheckReport) {
-    if c.cases.len() > MAX_REPORT_ITEMS {
-        v.push(
-            "check.cases",
-            format!(
-                "has {} cases, at most {MAX_REPORT_ITEMS} allowed",
-                c.cases.len()
-            ),
-        );
+    if !v.list_len("check.cases", c.cases.len(), MAX_REPORT_ITEMS, "cases") {
         return;
     }
     for (i, case) in c.cases.iter().enumerate() {
@@ -504,28 +506,24 @@ fn check_report(v: &mut Validator, c: &CheckReport) {
         v.size(&format!("{p}.width"), case.width);
         v.size(&format!("{p}.height"), case.height);
         let pixels = u64::from(case.width) * u64::from(case.height);
-        if case.nonfinite_pixels > pixels {
-            v.push(
-                format!("{p}.nonfinite_pixels"),
-                format!("exceeds the {pixels} pixels of the case"),
-            );
-        }
-        if case.out_of_range_pixels > pixels {
-            v.push(
-                format!("{p}.out_of_range_pixels"),
-                format!("exceeds the {pixels} pixels of the case"),
-            );
-        }
+        v.pixel_count(
+            format!("{p}.nonfinite_pixels"),
+            case.nonfinite_pixels,
+            pixels,
+            "case",
+        );
+        v.pixel_count(
+            format!("{p}.out_of_range_pixels"),
+            case.out_of_range_pixels,
+            pixels,
+            "case",
+        );
         v.num(&format!("{p}.max_offset_texels"), case.max_offset_texels);
-        if case.max_iterations > MAX_ITERATIONS {
-            v.push(
-                format!("{p}.max_iterations"),
-                format!(
-                    "must be at most {MAX_ITERATIONS} (is {})",
-                    case.max_iterations
-                ),
-            );
-        }
+        v.at_most(
+            &format!("{p}.max_iterations"),
+            case.max_iterations,
+            MAX_ITERATIONS,
+        );
         if case.passed && case.nonfinite_pixels > 0 {
             v.push(
                 format!("{p}.passed"),
@@ -545,14 +543,7 @@ fn quality_report(v: &mut Validator, q: &QualityReport) {
     v.size("quality.width", q.width);
     v.size("quality.height", q.height);
     v.line("quality.reference", &q.reference, MAX_SHORT_STRING, true);
-    if q.points.len() > MAX_REPORT_ITEMS {
-        v.push(
-            "quality.points",
-            format!(
-                "has {} points, at most {MAX_REPORT_ITEMS} allowed",
-                q.points.len()
-            ),
-        );
+    if !v.list_len("quality.points", q.points.len(), MAX_REPORT_ITEMS, "points") {
         return;
     }
     for (i, pt) in q.points.iter().enumerate() {
