@@ -30,6 +30,9 @@ pub struct GpuRow {
     pub runs: i64,
 }
 
+/// The columns of [`GpuRow`] in `gpus`.
+pub(crate) const GPU_COLUMNS: &str = "id, slug, name, vendor, software, first_seen, runs";
+
 impl GpuRow {
     pub fn as_ref(&self) -> GpuRef {
         GpuRef {
@@ -82,12 +85,10 @@ pub async fn suite_exists(db: &SqlitePool, suite: &str) -> sqlx::Result<bool> {
 }
 
 pub async fn gpu_by_slug(db: &SqlitePool, slug: &str) -> sqlx::Result<Option<GpuRow>> {
-    sqlx::query_as(
-        "SELECT id, slug, name, vendor, software, first_seen, runs FROM gpus WHERE slug = ?1",
-    )
-    .bind(slug)
-    .fetch_optional(db)
-    .await
+    sqlx::query_as(&format!("SELECT {GPU_COLUMNS} FROM gpus WHERE slug = ?1"))
+        .bind(slug)
+        .fetch_optional(db)
+        .await
 }
 
 /// One stored run: its canonical body and where it came from.
@@ -185,10 +186,9 @@ pub async fn scenes_of_runs(db: &SqlitePool, seqs: &[i64]) -> sqlx::Result<Vec<R
 
 /// Up to `limit` GPUs whose slug sorts after `after`.
 pub async fn list_gpus(db: &SqlitePool, after: &str, limit: i64) -> sqlx::Result<Vec<GpuRow>> {
-    sqlx::query_as(
-        "SELECT id, slug, name, vendor, software, first_seen, runs FROM gpus
-         WHERE slug > ?1 ORDER BY slug LIMIT ?2",
-    )
+    sqlx::query_as(&format!(
+        "SELECT {GPU_COLUMNS} FROM gpus WHERE slug > ?1 ORDER BY slug LIMIT ?2"
+    ))
     .bind(after)
     .bind(limit)
     .fetch_all(db)

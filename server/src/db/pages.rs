@@ -5,6 +5,7 @@
 //! number of GPUs, not with the number of runs. Per-GPU and per-run pages read the rows of that
 //! one GPU or run (`runs_gpu_seq`, `scene_results_group`, `runs.id`).
 
+use super::api::GPU_COLUMNS;
 use glperf_shared::Run;
 use sqlx::SqlitePool;
 
@@ -27,32 +28,14 @@ pub async fn suites(db: &SqlitePool) -> sqlx::Result<Vec<Suite>> {
     .await
 }
 
-/// A GPU as the server identified it.
-#[derive(Debug, Clone, sqlx::FromRow)]
-pub struct Gpu {
-    pub id: i64,
-    pub slug: String,
-    pub name: String,
-    pub vendor: String,
-    pub software: bool,
-    pub first_seen: String,
-    pub runs: i64,
-}
-
-pub async fn gpu_by_slug(db: &SqlitePool, slug: &str) -> sqlx::Result<Option<Gpu>> {
-    sqlx::query_as(
-        "SELECT id, slug, name, vendor, software, first_seen, runs FROM gpus WHERE slug = ?",
-    )
-    .bind(slug)
-    .fetch_optional(db)
-    .await
-}
+/// A GPU as the server identified it: the same row as the API reads.
+pub use super::api::{gpu_by_slug, GpuRow as Gpu};
 
 /// Every GPU, by name (for the compare page's chooser).
 pub async fn gpus(db: &SqlitePool) -> sqlx::Result<Vec<Gpu>> {
-    sqlx::query_as(
-        "SELECT id, slug, name, vendor, software, first_seen, runs FROM gpus ORDER BY name, slug",
-    )
+    sqlx::query_as(&format!(
+        "SELECT {GPU_COLUMNS} FROM gpus ORDER BY name, slug"
+    ))
     .fetch_all(db)
     .await
 }
