@@ -71,6 +71,12 @@ fn set<'a>(names: &[&'a str]) -> BTreeSet<&'a str> {
     names.iter().copied().collect()
 }
 
+/// The elements of a JSON array; `what` names it when it is not one.
+fn array<'a>(v: &'a Value, what: &str) -> &'a [Value] {
+    v.as_array()
+        .unwrap_or_else(|| panic!("{what} is not an array"))
+}
+
 const RUN_KEYS: &[&str] = &[
     "schema_version",
     "id",
@@ -152,7 +158,7 @@ fn assert_key_sets(v: &Value, with_reports: bool) {
     assert_eq!(keys(v), run_keys, "run");
     assert_eq!(keys(&v["machine"]), set(MACHINE_KEYS), "machine");
     assert_eq!(keys(&v["settings"]), set(SETTINGS_KEYS), "settings");
-    let scenes = v["scenes"].as_array().expect("scenes array");
+    let scenes = array(&v["scenes"], "scenes");
     for (i, s) in scenes.iter().enumerate() {
         assert_eq!(keys(s), set(SCENE_KEYS), "scenes[{i}]");
         if !s["frame_ms"].is_null() {
@@ -165,9 +171,7 @@ fn assert_key_sets(v: &Value, with_reports: bool) {
         if !s["image"].is_null() {
             assert_eq!(keys(&s["image"]), set(IMAGE_KEYS), "scenes[{i}].image");
         }
-        for (j, p) in s["error_vs_time"]
-            .as_array()
-            .expect("error_vs_time array")
+        for (j, p) in array(&s["error_vs_time"], "error_vs_time")
             .iter()
             .enumerate()
         {
@@ -180,9 +184,7 @@ fn assert_key_sets(v: &Value, with_reports: bool) {
     }
     if with_reports {
         assert_eq!(keys(&v["check"]), set(CHECK_KEYS), "check");
-        for (i, c) in v["check"]["cases"]
-            .as_array()
-            .expect("cases")
+        for (i, c) in array(&v["check"]["cases"], "check.cases")
             .iter()
             .enumerate()
         {
@@ -194,9 +196,7 @@ fn assert_key_sets(v: &Value, with_reports: bool) {
             assert_eq!(keys(c), expected, "check.cases[{i}]");
         }
         assert_eq!(keys(&v["quality"]), set(QUALITY_KEYS), "quality");
-        for (i, p) in v["quality"]["points"]
-            .as_array()
-            .expect("points")
+        for (i, p) in array(&v["quality"]["points"], "quality.points")
             .iter()
             .enumerate()
         {
@@ -217,23 +217,21 @@ fn every_object_has_exactly_the_expected_keys() {
     assert_key_sets(&minimal_value, false);
 
     // The sample exercises both forms of the optional `detail` and of nullable fields.
-    let cases = full_value["check"]["cases"].as_array().expect("cases");
+    let cases = array(&full_value["check"]["cases"], "check.cases");
     assert!(cases.iter().any(|c| c.get("detail").is_some()));
     assert!(cases.iter().any(|c| c.get("detail").is_none()));
-    let scenes = full_value["scenes"].as_array().expect("scenes");
+    let scenes = array(&full_value["scenes"], "scenes");
     assert!(scenes
         .iter()
         .any(|s| s["frame_ms"].is_null() && s["image"].is_null()));
-    let points = full_value["quality"]["points"].as_array().expect("points");
+    let points = array(&full_value["quality"]["points"], "quality.points");
     assert!(points.iter().any(|p| p["layers"].is_null()));
 }
 
 #[test]
 fn enum_spellings_are_fixed() {
     let (full, value) = parse(FULL);
-    let statuses: BTreeSet<&str> = value["scenes"]
-        .as_array()
-        .expect("scenes")
+    let statuses: BTreeSet<&str> = array(&value["scenes"], "scenes")
         .iter()
         .filter_map(|s| s["status"].as_str())
         .collect();
