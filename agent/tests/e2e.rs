@@ -1,8 +1,11 @@
 //! The real binary on whatever EGL device this machine has (llvmpipe in CI): every scene renders,
 //! the JSON it writes is a valid run, and a real server stores exactly that run.
 
+mod common;
+
 use std::process::Command;
 
+use common::server::Server;
 use glperf_shared::{Run, SceneStatus};
 
 fn agent() -> Command {
@@ -93,36 +96,10 @@ fn an_unknown_scene_is_a_clear_fatal_error() {
     assert!(stderr.contains("9 is not in 1..=5"), "{stderr}");
 }
 
-/// A real server on 127.0.0.1:0 (bound before it is spawned) on its own runtime thread.
-fn start_server() -> (String, tokio::sync::oneshot::Sender<()>, tempfile::TempDir) {
-    let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("bind");
-    let url = format!("http://{}", listener.local_addr().expect("addr"));
-    listener.set_nonblocking(true).expect("nonblocking");
-    let dir = tempfile::tempdir().expect("tempdir");
-    let db = format!("sqlite://{}", dir.path().join("runs.db").display());
-    let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
-    std::thread::spawn(move || {
-        let rt = tokio::runtime::Builder::new_multi_thread()
-            .worker_threads(1)
-            .enable_all()
-            .build()
-            .expect("runtime");
-        rt.block_on(async move {
-            let db = glperf_server::open_database(&db).await.expect("database");
-            let listener = tokio::net::TcpListener::from_std(listener).expect("listener");
-            glperf_server::serve(listener, glperf_server::AppState { db }, async {
-                let _ = stopped.await;
-            })
-            .await
-            .expect("serve");
-        });
-    });
-    (url, stop, dir)
-}
-
 #[test]
 fn a_real_server_stores_exactly_the_run_written_to_output() {
-    let (url, stop, _db) = start_server();
+    let server = Server::start();
+    let url = server.url();
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("run.json");
     let spool = dir.path().join("spool");
@@ -155,19 +132,10 @@ fn a_real_server_stores_exactly_the_run_written_to_output() {
     let page = format!("{url}/runs/{}", run.id);
     assert!(stdout.contains(&format!("submitted: {page}")), "{stdout}");
 
-    #[derive(serde::Deserialize)]
-    struct Detail {
-        run: Run,
-    }
-    let stored: Detail = reqwest::blocking::get(format!("{url}/api/v1/runs/{}", run.id))
-        .expect("get")
-        .json()
-        .expect("stored run");
-    assert_eq!(stored.run.body_sha256(), run.body_sha256());
+    assert_eq!(server.stored_run(run.id).body_sha256(), run.body_sha256());
     // Acknowledged, so nothing is left in the spool.
     let left = std::fs::read_dir(&spool).map_or(0, |d| d.count());
     assert_eq!(left, 0);
-    let _ = stop.send(());
 }
 
 #[test]

@@ -1,11 +1,14 @@
 //! Submission against a real `glperf-server` on 127.0.0.1:0 (bound before it is spawned, so no
 //! sleeps), the spool with the server down, and retries against a scripted HTTP peer.
 
+mod common;
+
 use std::io::{BufRead, BufReader, Read, Write};
-use std::net::{SocketAddr, TcpListener, TcpStream};
+use std::net::{TcpListener, TcpStream};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
+use common::server::Server;
 use glperf_agent::submit::{
     submit_run, upload_spool, Spool, SubmitConfig, SubmitError, SubmitOutcome, Submitter,
 };
@@ -13,67 +16,6 @@ use glperf_shared::{
     ErrorPoint, FrameStats, ImageInfo, Machine, Run, SceneResult, SceneStatus, Settings,
     TimingSource, SCHEMA_VERSION,
 };
-
-/// A real server on its own runtime thread, stopped on drop.
-struct Server {
-    addr: SocketAddr,
-    stop: Option<tokio::sync::oneshot::Sender<()>>,
-    thread: Option<JoinHandle<()>>,
-    _db: tempfile::TempDir,
-}
-
-impl Server {
-    fn start() -> Self {
-        let listener = TcpListener::bind("127.0.0.1:0").expect("bind");
-        Self::start_on(listener)
-    }
-
-    fn start_on(listener: TcpListener) -> Self {
-        let addr = listener.local_addr().expect("addr");
-        listener.set_nonblocking(true).expect("nonblocking");
-        let db_dir = tempfile::tempdir().expect("tempdir");
-        let url = format!("sqlite://{}", db_dir.path().join("runs.db").display());
-        let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
-        let thread = std::thread::spawn(move || {
-            let rt = tokio::runtime::Builder::new_multi_thread()
-                .worker_threads(2)
-                .enable_all()
-                .build()
-                .expect("runtime");
-            rt.block_on(async move {
-                let db = glperf_server::open_database(&url).await.expect("database");
-                let listener = tokio::net::TcpListener::from_std(listener).expect("listener");
-                let state = glperf_server::AppState { db };
-                glperf_server::serve(listener, state, async {
-                    let _ = stopped.await;
-                })
-                .await
-                .expect("serve");
-            });
-        });
-        Self {
-            addr,
-            stop: Some(stop),
-            thread: Some(thread),
-            _db: db_dir,
-        }
-    }
-
-    fn url(&self) -> String {
-        format!("http://{}", self.addr)
-    }
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        if let Some(s) = self.stop.take() {
-            let _ = s.send(());
-        }
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
-    }
-}
 
 fn fast(server: &str) -> SubmitConfig {
     SubmitConfig {
@@ -190,15 +132,7 @@ fn round_trip_and_idempotent_retry() {
     assert_eq!(again.status, 200);
 
     // The stored run reads back equal.
-    #[derive(serde::Deserialize)]
-    struct Detail {
-        run: Run,
-    }
-    let detail: Detail = reqwest::blocking::get(format!("{}/api/v1/runs/{}", server.url(), run.id))
-        .expect("get")
-        .json()
-        .expect("a run");
-    let stored = detail.run;
+    let stored = server.stored_run(run.id);
     assert_eq!(stored.id, run.id);
     assert_eq!(stored.scenes.len(), 5);
     assert_eq!(stored.body_sha256(), run.body_sha256());

@@ -1,8 +1,10 @@
-//! What the GL integration tests share: the headless context and scene renderers built from a
-//! registry entry.
+//! What the integration tests share: the headless context and scene renderers built from a
+//! registry entry for the GL tests, and a real server ([`server`]) for the submission tests.
 //!
 //! Each test binary compiles its own copy and uses only part of it.
 #![allow(dead_code)]
+
+pub mod server;
 
 use glperf_agent::gl::GlContext;
 use glperf_agent::scene::{Overrides, SceneDesc, SceneRenderer, TargetFormat};
