@@ -442,15 +442,9 @@ fn frame_stats(v: &mut Validator, p: &str, f: &FrameStats, ok: bool) {
     if !ok || !all_finite {
         return;
     }
-    // Each statistic is reported at the first place the order breaks.
-    let order = [
-        ("min", f.min),
-        ("p1", f.p1),
-        ("median", f.median),
-        ("p99", f.p99),
-        ("max", f.max),
-    ];
-    for pair in order.windows(2) {
+    // The first five of `named` are the order statistics, in order; each is reported at the
+    // first place the order breaks.
+    for pair in named[..5].windows(2) {
         let [(lo_name, lo), (hi_name, hi)] = [pair[0], pair[1]];
         if lo > hi {
             v.push(
