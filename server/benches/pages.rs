@@ -16,6 +16,9 @@
 // never called; keep that build warning-free.
 #![cfg_attr(test, allow(dead_code, unused_imports))]
 
+#[path = "../tests/fixtures/mod.rs"]
+mod fixtures;
+
 use anyhow::{ensure, Context};
 use axum::body::Body;
 use axum::http::{Request, StatusCode};
@@ -24,15 +27,13 @@ use glperf_server::db::gpu_identity;
 use glperf_server::db::ingest::{insert_run, rebuild_summaries};
 use glperf_server::{app, open_database, AppState};
 use glperf_shared::{
-    ErrorPoint, FrameStats, ImageInfo, Machine, Run, SceneResult, SceneStatus, Settings,
-    TimingSource, SCHEMA_VERSION,
+    ErrorPoint, FrameStats, ImageInfo, Machine, Run, SceneResult, SceneStatus, TimingSource,
 };
 use http_body_util::BodyExt;
 use sqlx::SqlitePool;
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 use tower::ServiceExt;
-use uuid::Uuid;
 
 const SUITE_OLD: &str = "bench-suite-old-0000000000000000";
 const SUITE_NEW: &str = "bench-suite-new-1111111111111111";
@@ -77,37 +78,17 @@ fn machine(g: usize) -> Machine {
         ),
     };
     Machine {
-        gl_vendor: vendor.to_owned(),
-        gl_renderer: renderer,
-        gl_version: "4.6 (Core Profile) Mesa 23.2.1".to_owned(),
-        glsl_version: "4.60".to_owned(),
-        context: "egl-device surfaceless, GL 3.3 core".to_owned(),
-        os: "Debian GNU/Linux 12".to_owned(),
-        kernel: "6.1.0-18-amd64".to_owned(),
         cpu: "AMD EPYC 7B13".to_owned(),
-        cpu_cores: 16,
         memory_mb: 65536,
+        ..fixtures::machine(&renderer, vendor)
     }
 }
 
 fn scene(n: u8, fps: f64, status: SceneStatus) -> SceneResult {
     if status != SceneStatus::Ok {
         return SceneResult {
-            scene: n,
-            status,
-            error: Some("0:41(12): error: `height' undeclared".to_owned()),
-            frames: 0,
-            measured_s: 0.0,
-            fps: 0.0,
-            timing_source: TimingSource::GpuTimer,
-            frame_ms: None,
-            ci95_ms: 0.0,
-            rel_ci95: 0.0,
-            effective_samples: 0.0,
-            fps_1pct_low: 0.0,
             compile_ms: 2.0,
-            error_vs_time: Vec::new(),
-            image: None,
+            ..fixtures::failed_scene(n, status, "0:41(12): error: `height' undeclared")
         };
     }
     let ms = 1000.0 / fps;
@@ -230,24 +211,7 @@ fn make_run(
             scene(n, BASE_FPS[usize::from(n) - 1] * scale * noise, status)
         })
         .collect();
-    Run {
-        schema_version: SCHEMA_VERSION,
-        id: Uuid::new_v4(),
-        agent_version: "0.1.0".to_owned(),
-        suite_version: suite.to_owned(),
-        started_at: t,
-        machine: machine(g),
-        settings: Settings {
-            width: 700,
-            height: 700,
-            target_rel_error: 0.01,
-            min_time_s: 1.0,
-            max_time_s: 30.0,
-        },
-        scenes,
-        check: None,
-        quality: None,
-    }
+    fixtures::run(machine(g), suite, scenes, t)
 }
 
 type Groups = BTreeMap<(i64, String, i64), Vec<Cell>>;

@@ -84,12 +84,7 @@ async fn unknown_fields_are_ignored_and_retry_still_matches(pool: SqlitePool) {
     let run = sample_run();
     let mut value = serde_json::to_value(&run).expect("json");
     value["from_a_newer_agent"] = json!({"x": 1});
-    let r = post_raw(
-        &app,
-        Some("application/json"),
-        value.to_string().into_bytes(),
-    )
-    .await;
+    let r = post_value(&app, &value).await;
     assert_eq!(r.status, StatusCode::CREATED, "{}", r.text);
     // The canonical body drops what the server does not know, so the plain run is a retry.
     let r = post_run(&app, &run).await;
@@ -181,41 +176,31 @@ async fn invalid_values_are_422_listing_every_field(pool: SqlitePool) {
     assert_eq!(counts(&pool).await, before);
 
     // Shape errors serde finds: 422 naming the path.
-    let mut value = serde_json::to_value(sample_run()).expect("json");
-    value["scenes"][2]["fps"] = json!("fast");
-    let r = post_raw(
-        &app,
-        Some("application/json"),
-        value.to_string().into_bytes(),
-    )
-    .await;
-    assert_error(&r, StatusCode::UNPROCESSABLE_ENTITY, "invalid");
-    assert_eq!(r.json["error"]["field"], "scenes[2].fps");
-
-    let mut value = serde_json::to_value(sample_run()).expect("json");
-    value["machine"]
-        .as_object_mut()
-        .expect("object")
-        .remove("gl_renderer");
-    let r = post_raw(
-        &app,
-        Some("application/json"),
-        value.to_string().into_bytes(),
-    )
-    .await;
-    assert_error(&r, StatusCode::UNPROCESSABLE_ENTITY, "invalid");
-    assert_eq!(r.json["error"]["field"], "machine.gl_renderer");
-
-    let mut value = serde_json::to_value(sample_run()).expect("json");
-    value["id"] = json!("not-a-uuid");
-    let r = post_raw(
-        &app,
-        Some("application/json"),
-        value.to_string().into_bytes(),
-    )
-    .await;
-    assert_error(&r, StatusCode::UNPROCESSABLE_ENTITY, "invalid");
-    assert_eq!(r.json["error"]["field"], "id");
+    let field = |edit: fn(&mut Value)| {
+        let mut value = serde_json::to_value(sample_run()).expect("json");
+        edit(&mut value);
+        let app = app.clone();
+        async move {
+            let r = post_value(&app, &value).await;
+            assert_error(&r, StatusCode::UNPROCESSABLE_ENTITY, "invalid");
+            r.json["error"]["field"].clone()
+        }
+    };
+    assert_eq!(
+        field(|v| v["scenes"][2]["fps"] = json!("fast")).await,
+        "scenes[2].fps"
+    );
+    assert_eq!(
+        field(|v| {
+            v["machine"]
+                .as_object_mut()
+                .expect("object")
+                .remove("gl_renderer");
+        })
+        .await,
+        "machine.gl_renderer"
+    );
+    assert_eq!(field(|v| v["id"] = json!("not-a-uuid")).await, "id");
 
     let r = post_raw(&app, Some("application/json"), b"[1, 2, 3]".to_vec()).await;
     assert_error(&r, StatusCode::UNPROCESSABLE_ENTITY, "invalid");

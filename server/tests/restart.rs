@@ -4,30 +4,8 @@
 mod api_support;
 
 use api_support::*;
-use glperf_server::{open_database, serve, AppState};
+use glperf_server::open_database;
 use glperf_shared::Run;
-use serde_json::Value;
-
-/// Starts a server on `url`; returns its base URL, the stop trigger and its task.
-async fn start(
-    url: &str,
-) -> (
-    String,
-    tokio::sync::oneshot::Sender<()>,
-    tokio::task::JoinHandle<std::io::Result<()>>,
-    sqlx::SqlitePool,
-) {
-    let db = open_database(url).await.expect("open database");
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
-        .await
-        .expect("bind");
-    let base = format!("http://{}", listener.local_addr().expect("addr"));
-    let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
-    let task = tokio::spawn(serve(listener, AppState { db: db.clone() }, async move {
-        let _ = stopped.await;
-    }));
-    (base, stop, task, db)
-}
 
 #[tokio::test]
 async fn runs_survive_a_restart() {
@@ -44,39 +22,20 @@ async fn runs_survive_a_restart() {
         run_fps(LLVMPIPE, SUITE_A, [0.5, 30.0, 20.0, 19.0, 2.0]),
     ];
 
-    let (base, stop, task, db) = start(&url).await;
+    let db = open_database(&url).await.expect("open database");
+    let server = TcpServer::start(&db).await;
     assert!(path.exists(), "the database file is created");
     for run in &runs {
-        let r = client
-            .post(format!("{base}/api/v1/runs"))
-            .json(run)
-            .send()
-            .await
-            .expect("POST");
-        assert_eq!(r.status(), 201);
+        assert_eq!(server.post_run(&client, run).await.status(), 201);
     }
-    let before: Value = client
-        .get(format!("{base}/api/v1/gpus"))
-        .send()
-        .await
-        .expect("GET")
-        .json()
-        .await
-        .expect("json");
-    stop.send(()).expect("running");
-    task.await.expect("join").expect("clean shutdown");
+    let before = server.get_json(&client, "/api/v1/gpus").await;
+    server.stop().await;
     db.close().await;
 
     // A new server on the same file.
-    let (base, stop, task, db) = start(&url).await;
-    let list: Value = client
-        .get(format!("{base}/api/v1/runs"))
-        .send()
-        .await
-        .expect("GET")
-        .json()
-        .await
-        .expect("json");
+    let db = open_database(&url).await.expect("open database");
+    let server = TcpServer::start(&db).await;
+    let list = server.get_json(&client, "/api/v1/runs").await;
     let ids: Vec<&str> = list["runs"]
         .as_array()
         .expect("runs")
@@ -86,36 +45,17 @@ async fn runs_survive_a_restart() {
     let expected: Vec<String> = runs.iter().rev().map(|r| r.id.to_string()).collect();
     assert_eq!(ids, expected);
     for run in &runs {
-        let detail: Value = client
-            .get(format!("{base}/api/v1/runs/{}", run.id))
-            .send()
-            .await
-            .expect("GET")
-            .json()
-            .await
-            .expect("json");
+        let detail = server
+            .get_json(&client, &format!("/api/v1/runs/{}", run.id))
+            .await;
         let back: Run = serde_json::from_value(detail["run"].clone()).expect("run");
         assert_eq!(&back, run);
         // A retry after the restart is still recognised.
-        let r = client
-            .post(format!("{base}/api/v1/runs"))
-            .json(run)
-            .send()
-            .await
-            .expect("POST");
-        assert_eq!(r.status(), 200);
+        assert_eq!(server.post_run(&client, run).await.status(), 200);
     }
-    let after: Value = client
-        .get(format!("{base}/api/v1/gpus"))
-        .send()
-        .await
-        .expect("GET")
-        .json()
-        .await
-        .expect("json");
+    let after = server.get_json(&client, "/api/v1/gpus").await;
     assert_eq!(after, before, "summaries are unchanged by the restart");
     assert_eq!(counts(&db).await, [3, 15, 10, 2, 1]);
-    stop.send(()).expect("running");
-    task.await.expect("join").expect("clean shutdown");
+    server.stop().await;
     db.close().await;
 }

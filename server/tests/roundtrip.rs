@@ -1,33 +1,20 @@
-//! A real server on `127.0.0.1:0`, driven over TCP with reqwest: bind first, then spawn, so the
-//! address is known and accepting before any request (no sleeps).
+//! A real server on `127.0.0.1:0` ([`TcpServer`]), driven over TCP with reqwest.
 
 mod api_support;
 
 use api_support::*;
-use glperf_server::{serve, AppState};
 use glperf_shared::{Run, PROTOCOL_HEADER, PROTOCOL_VERSION};
 use serde_json::Value;
 use sqlx::SqlitePool;
 
 #[sqlx::test(migrator = "glperf_server::MIGRATOR")]
 async fn submit_and_read_back_over_http(pool: SqlitePool) {
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
-        .await
-        .expect("bind");
-    let base = format!("http://{}", listener.local_addr().expect("addr"));
-    let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
-    let server = tokio::spawn(serve(listener, AppState { db: pool.clone() }, async move {
-        let _ = stopped.await;
-    }));
+    let server = TcpServer::start(&pool).await;
+    let base = &server.base;
 
     let client = reqwest::Client::new();
     let run = sample_run();
-    let r = client
-        .post(format!("{base}/api/v1/runs"))
-        .json(&run)
-        .send()
-        .await
-        .expect("POST");
+    let r = server.post_run(&client, &run).await;
     assert_eq!(r.status(), 201);
     assert_eq!(
         r.headers()[PROTOCOL_HEADER],
@@ -38,13 +25,7 @@ async fn submit_and_read_back_over_http(pool: SqlitePool) {
     assert_eq!(created["url"], format!("/runs/{}", run.id));
 
     // A retry over the wire is idempotent.
-    let r = client
-        .post(format!("{base}/api/v1/runs"))
-        .json(&run)
-        .send()
-        .await
-        .expect("POST");
-    assert_eq!(r.status(), 200);
+    assert_eq!(server.post_run(&client, &run).await.status(), 200);
 
     let r = client
         .get(format!("{base}/api/v1/runs/{}", run.id))
@@ -56,14 +37,7 @@ async fn submit_and_read_back_over_http(pool: SqlitePool) {
     let back: Run = serde_json::from_value(detail["run"].clone()).expect("a run");
     assert_eq!(back, run, "what comes back is exactly what was sent");
 
-    let list: Value = client
-        .get(format!("{base}/api/v1/runs"))
-        .send()
-        .await
-        .expect("GET")
-        .json()
-        .await
-        .expect("json");
+    let list = server.get_json(&client, "/api/v1/runs").await;
     assert_eq!(list["runs"].as_array().expect("runs").len(), 1);
 
     let health = client
@@ -86,6 +60,5 @@ async fn submit_and_read_back_over_http(pool: SqlitePool) {
     assert_eq!(body["error"]["code"], "malformed_json");
     assert_eq!(counts(&pool).await[0], 1);
 
-    stop.send(()).expect("server still running");
-    server.await.expect("join").expect("clean shutdown");
+    server.stop().await;
 }

@@ -1,121 +1,65 @@
 //! Helpers shared by the API, round-trip and restart tests: hand-made runs whose numbers the
-//! tests control exactly, and a one-call way to send a request through the router.
+//! tests control exactly, a one-call way to send a request through the router, and a real
+//! server on a TCP port.
 #![allow(dead_code)]
+
+#[path = "../fixtures/mod.rs"]
+mod fixtures;
 
 use axum::body::Body;
 use axum::http::{header, HeaderMap, Method, Request, StatusCode};
 use axum::Router;
 use chrono::{TimeZone, Utc};
-use glperf_server::{app, AppState};
-use glperf_shared::{ErrorPoint, TimingSource};
-use glperf_shared::{FrameStats, ImageInfo, Machine, Run, SceneResult, SceneStatus, Settings};
+// Not every test that includes this module names both.
+#[allow(unused_imports)]
+pub use fixtures::{GTX480, LLVMPIPE};
+use glperf_server::{app, serve, AppState};
+use glperf_shared::{ErrorPoint, Run, SceneResult, SceneStatus};
 use http_body_util::BodyExt;
+use serde_json::Value;
 use sqlx::SqlitePool;
 use tower::ServiceExt;
-use uuid::Uuid;
 
-pub const GTX480: &str = "NVIDIA GeForce GTX 480/PCIe/SSE2";
-pub const LLVMPIPE: &str = "llvmpipe (LLVM 15.0.6, 256 bits)";
 pub const SUITE_A: &str = "suite-a-0123456789abcdef";
 pub const SUITE_B: &str = "suite-b-fedcba9876543210";
 
-/// A measured scene at `fps`, with frame statistics consistent with it.
+/// A measured scene at `fps`, with frame statistics consistent with it and one error point.
 pub fn ok_scene(scene: u8, fps: f64) -> SceneResult {
-    let ms = 1000.0 / fps;
-    SceneResult {
-        scene,
-        status: SceneStatus::Ok,
-        error: None,
-        frames: (fps * 2.0).ceil() as u64,
-        measured_s: 2.0,
-        fps,
-        timing_source: TimingSource::GpuTimer,
-        frame_ms: Some(FrameStats {
-            mean: ms,
-            median: ms,
-            p1: ms * 0.9,
-            p99: ms * 1.2,
-            min: ms * 0.8,
-            max: ms * 1.5,
-            stddev: ms * 0.05,
-        }),
-        ci95_ms: ms * 0.01,
-        rel_ci95: 0.01,
-        effective_samples: 100.0,
-        fps_1pct_low: 1000.0 / (ms * 1.2),
-        compile_ms: 12.5,
-        error_vs_time: vec![ErrorPoint {
-            t_s: 1.0,
-            frames: fps as u64,
-            mean_ms: ms,
-            rel_ci95: 0.02,
-        }],
-        image: Some(ImageInfo {
-            sha256: "ab".repeat(32),
-            nonfinite_pixels: 0,
-        }),
-    }
+    let error = ErrorPoint {
+        t_s: 1.0,
+        frames: fps as u64,
+        mean_ms: 1000.0 / fps,
+        rel_ci95: 0.02,
+    };
+    fixtures::measured_scene(scene, fps, vec![error])
 }
 
 /// A scene whose program did not compile.
 pub fn failed_scene(scene: u8) -> SceneResult {
-    SceneResult {
+    fixtures::failed_scene(
         scene,
-        status: SceneStatus::CompileFailed,
-        error: Some("0:12(3): error: syntax error".to_owned()),
-        frames: 0,
-        measured_s: 0.0,
-        fps: 0.0,
-        timing_source: TimingSource::GpuTimer,
-        frame_ms: None,
-        ci95_ms: 0.0,
-        rel_ci95: 0.0,
-        effective_samples: 0.0,
-        fps_1pct_low: 0.0,
-        compile_ms: 3.0,
-        error_vs_time: Vec::new(),
-        image: None,
-    }
+        SceneStatus::CompileFailed,
+        "0:12(3): error: syntax error",
+    )
 }
 
 /// A run on `renderer` of `suite` with the given scenes.
 pub fn run_with(renderer: &str, suite: &str, scenes: Vec<SceneResult>) -> Run {
-    Run {
-        schema_version: glperf_shared::SCHEMA_VERSION,
-        id: Uuid::new_v4(),
-        agent_version: "0.1.0".to_owned(),
-        suite_version: suite.to_owned(),
-        started_at: Utc
-            .with_ymd_and_hms(2026, 1, 2, 3, 4, 5)
-            .single()
-            .expect("valid date"),
-        machine: Machine {
-            gl_vendor: if renderer.starts_with("llvmpipe") {
-                "Mesa".to_owned()
-            } else {
-                "NVIDIA Corporation".to_owned()
-            },
-            gl_renderer: renderer.to_owned(),
-            gl_version: "4.6.0 NVIDIA 535.183.01".to_owned(),
-            glsl_version: "4.60 NVIDIA".to_owned(),
-            context: "egl-device surfaceless, GL 3.3 core".to_owned(),
-            os: "Debian GNU/Linux 12".to_owned(),
-            kernel: "6.1.0-18-amd64".to_owned(),
-            cpu: "AMD Ryzen 7 5800X".to_owned(),
-            cpu_cores: 16,
-            memory_mb: 32_768,
-        },
-        settings: Settings {
-            width: 700,
-            height: 700,
-            target_rel_error: 0.01,
-            min_time_s: 2.0,
-            max_time_s: 30.0,
-        },
+    let vendor = if renderer.starts_with("llvmpipe") {
+        "Mesa"
+    } else {
+        "NVIDIA Corporation"
+    };
+    let started_at = Utc
+        .with_ymd_and_hms(2026, 1, 2, 3, 4, 5)
+        .single()
+        .expect("valid date");
+    fixtures::run(
+        fixtures::machine(renderer, vendor),
+        suite,
         scenes,
-        check: None,
-        quality: None,
-    }
+        started_at,
+    )
 }
 
 /// A run with all five scenes, scene `n` at `fps[n - 1]`.
@@ -188,6 +132,16 @@ pub async fn post_raw(router: &Router, content_type: Option<&str>, body: Vec<u8>
     send(router, request.body(Body::from(body)).expect("request")).await
 }
 
+/// POSTs `value` as a JSON run, whatever shape it has.
+pub async fn post_value(router: &Router, value: &Value) -> Reply {
+    post_raw(
+        router,
+        Some("application/json"),
+        value.to_string().into_bytes(),
+    )
+    .await
+}
+
 pub async fn post_run(router: &Router, run: &Run) -> Reply {
     post_raw(
         router,
@@ -195,6 +149,57 @@ pub async fn post_run(router: &Router, run: &Run) -> Reply {
         serde_json::to_vec(run).expect("serialises"),
     )
     .await
+}
+
+/// A server on `127.0.0.1:0` over `db`, bound before it is spawned, so it accepts from the
+/// first request (no sleeps).
+pub struct TcpServer {
+    /// `http://127.0.0.1:PORT`.
+    pub base: String,
+    stop: tokio::sync::oneshot::Sender<()>,
+    task: tokio::task::JoinHandle<std::io::Result<()>>,
+}
+
+impl TcpServer {
+    pub async fn start(db: &SqlitePool) -> TcpServer {
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
+            .await
+            .expect("bind");
+        let base = format!("http://{}", listener.local_addr().expect("addr"));
+        let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+        let task = tokio::spawn(serve(listener, AppState { db: db.clone() }, async move {
+            let _ = stopped.await;
+        }));
+        TcpServer { base, stop, task }
+    }
+
+    /// Shuts the server down gracefully and waits until it has.
+    pub async fn stop(self) {
+        self.stop.send(()).expect("server still running");
+        self.task.await.expect("join").expect("clean shutdown");
+    }
+
+    /// POSTs `run` as JSON to `/api/v1/runs`.
+    pub async fn post_run(&self, client: &reqwest::Client, run: &Run) -> reqwest::Response {
+        client
+            .post(format!("{}/api/v1/runs", self.base))
+            .json(run)
+            .send()
+            .await
+            .expect("POST")
+    }
+
+    /// GETs `path` and parses the body as JSON.
+    pub async fn get_json(&self, client: &reqwest::Client, path: &str) -> Value {
+        client
+            .get(format!("{}{path}", self.base))
+            .send()
+            .await
+            .expect("GET")
+            .json()
+            .await
+            .expect("json")
+    }
 }
 
 /// Rows in runs, scene_results, gpu_scene_summary, gpus, suites.

@@ -3,20 +3,22 @@
 //! same path a POST takes, so the summary tables are what ingest maintains.
 #![allow(dead_code)]
 
+#[path = "../fixtures/mod.rs"]
+mod fixtures;
+
 use chrono::{DateTime, Duration, Utc};
+// Not every test that includes this module names both.
+#[allow(unused_imports)]
+pub use fixtures::{GTX480, LLVMPIPE};
 use glperf_shared::{
-    CheckCase, CheckReport, ErrorPoint, FrameStats, ImageInfo, Machine, QualityPoint,
-    QualityReport, Run, SceneResult, SceneStatus, Settings, TimingSource, SCHEMA_VERSION,
+    CheckCase, CheckReport, ErrorPoint, QualityPoint, QualityReport, Run, SceneResult, SceneStatus,
 };
 use sqlx::SqlitePool;
-use uuid::Uuid;
 
 pub const SUITE_OLD: &str = "suite-2026-old-aaaaaaaaaaaa";
 pub const SUITE_NEW: &str = "suite-2026-new-bbbbbbbbbbbb";
 
-pub const GTX480: &str = "NVIDIA GeForce GTX 480/PCIe/SSE2";
 pub const RX6800: &str = "AMD Radeon RX 6800 (radeonsi, navi21, LLVM 15.0.7, DRM 3.49, 6.1.0)";
-pub const LLVMPIPE: &str = "llvmpipe (LLVM 15.0.6, 256 bits)";
 pub const EVIL: &str = "<script>alert(1)</script>";
 
 /// Median FPS per scene of each GPU in the new suite (each GPU's runs are spread symmetrically
@@ -44,56 +46,13 @@ pub fn error_points(rel_at_1s: f64) -> Vec<ErrorPoint> {
         .collect()
 }
 
+/// Scene `scene` measured at `fps`; its error falls from `0.02 × scene` at 1 s.
 pub fn ok_scene(scene: u8, fps: f64) -> SceneResult {
-    let ms = 1000.0 / fps;
-    SceneResult {
-        scene,
-        status: SceneStatus::Ok,
-        error: None,
-        frames: (fps * 2.0).ceil() as u64,
-        measured_s: 2.0,
-        fps,
-        timing_source: TimingSource::GpuTimer,
-        frame_ms: Some(FrameStats {
-            mean: ms,
-            median: ms,
-            p1: ms * 0.9,
-            p99: ms * 1.3,
-            min: ms * 0.8,
-            max: ms * 1.5,
-            stddev: ms * 0.05,
-        }),
-        ci95_ms: ms * 0.01,
-        rel_ci95: 0.01,
-        effective_samples: 100.0,
-        fps_1pct_low: 1000.0 / (ms * 1.3),
-        compile_ms: 12.5,
-        error_vs_time: error_points(0.02 * f64::from(scene)),
-        image: Some(ImageInfo {
-            sha256: "ab".repeat(32),
-            nonfinite_pixels: 0,
-        }),
-    }
+    fixtures::measured_scene(scene, fps, error_points(0.02 * f64::from(scene)))
 }
 
 pub fn failed_scene(scene: u8, log: &str) -> SceneResult {
-    SceneResult {
-        scene,
-        status: SceneStatus::CompileFailed,
-        error: Some(log.to_owned()),
-        frames: 0,
-        measured_s: 0.0,
-        fps: 0.0,
-        timing_source: TimingSource::CpuFinish,
-        frame_ms: None,
-        ci95_ms: 0.0,
-        rel_ci95: 0.0,
-        effective_samples: 0.0,
-        fps_1pct_low: 0.0,
-        compile_ms: 3.0,
-        error_vs_time: Vec::new(),
-        image: None,
-    }
+    fixtures::failed_scene(scene, SceneStatus::CompileFailed, log)
 }
 
 pub fn run(
@@ -103,35 +62,12 @@ pub fn run(
     scenes: Vec<SceneResult>,
     started_at: DateTime<Utc>,
 ) -> Run {
-    Run {
-        schema_version: SCHEMA_VERSION,
-        id: Uuid::new_v4(),
-        agent_version: "0.1.0".to_owned(),
-        suite_version: suite.to_owned(),
-        started_at,
-        machine: Machine {
-            gl_vendor: vendor.to_owned(),
-            gl_renderer: renderer.to_owned(),
-            gl_version: "4.6 (Core Profile) Mesa 23.2.1".to_owned(),
-            glsl_version: "4.60".to_owned(),
-            context: "egl-device surfaceless, GL 3.3 core".to_owned(),
-            os: "Debian GNU/Linux 12".to_owned(),
-            kernel: "6.1.0-18-amd64".to_owned(),
-            cpu: "AMD Ryzen 7 5800X".to_owned(),
-            cpu_cores: 16,
-            memory_mb: 32768,
-        },
-        settings: Settings {
-            width: 700,
-            height: 700,
-            target_rel_error: 0.01,
-            min_time_s: 1.0,
-            max_time_s: 30.0,
-        },
+    fixtures::run(
+        fixtures::machine(renderer, vendor),
+        suite,
         scenes,
-        check: None,
-        quality: None,
-    }
+        started_at,
+    )
 }
 
 /// Scenes at `base` FPS × `factor`. The error curves differ per GPU (faster GPUs measure more
