@@ -7,7 +7,7 @@ mod common;
 use std::collections::BTreeSet;
 
 use common::{context, renderer, renderer_with};
-use glperf_agent::gl;
+use glperf_agent::gl::{self, program::ProgramError};
 use glperf_agent::scene::renderer::compile_program;
 use glperf_agent::scene::{
     textures_for, Features, Overrides, Parallax, SceneError, SceneRenderer, Shadow, TargetFormat,
@@ -156,7 +156,7 @@ fn broken_shader_gives_a_compile_error_with_the_log() {
     let vs = "#version 330 core\nvoid main() { gl_Position = vec4(0.0); }\n";
     let fs = "#version 330 core\nout vec4 o;\nvoid main() { o = vec4(undeclared_name); }\n";
     match compile_program(&ctx, vs, fs) {
-        Err(SceneError::Compile { stage, log }) => {
+        Err(SceneError::Program(ProgramError::Compile { stage, log })) => {
             assert_eq!(stage, "fragment");
             assert!(!log.trim().is_empty());
         }
@@ -169,10 +169,10 @@ fn broken_shader_gives_a_compile_error_with_the_log() {
         ..Default::default()
     };
     match SceneRenderer::new(&ctx, &REGISTRY[1], SIZE, SIZE, TargetFormat::Rgba8, &ov) {
-        Err(SceneError::Compile {
+        Err(SceneError::Program(ProgramError::Compile {
             stage: "fragment",
             log,
-        }) => assert!(log.contains("forced")),
+        })) => assert!(log.contains("forced")),
         Err(e) => panic!("expected a fragment compile error, got {e}"),
         Ok(_) => panic!("a broken scene shader compiled"),
     }
@@ -180,7 +180,7 @@ fn broken_shader_gives_a_compile_error_with_the_log() {
     let vs = "#version 330 core\nvoid helper() {}\n";
     let fs = "#version 330 core\nout vec4 o;\nvoid main() { o = vec4(1.0); }\n";
     match compile_program(&ctx, vs, fs) {
-        Err(SceneError::Link { log }) => assert!(!log.trim().is_empty()),
+        Err(SceneError::Program(ProgramError::Link { log })) => assert!(!log.trim().is_empty()),
         Err(e) => panic!("expected a link error, got {e}"),
         Ok(_) => panic!("a program without a vertex main() linked"),
     };

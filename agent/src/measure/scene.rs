@@ -76,9 +76,10 @@ impl SceneMeasurement {
 /// The error text of a scene that could not be built: compile and link failures carry the
 /// driver's info log.
 fn classify(e: &SceneError) -> (SceneStatus, String) {
-    let status = match e {
-        SceneError::Compile { .. } | SceneError::Link { .. } => SceneStatus::CompileFailed,
-        _ => SceneStatus::Failed,
+    let status = if e.is_compile_failure() {
+        SceneStatus::CompileFailed
+    } else {
+        SceneStatus::Failed
     };
     (status, truncate_log(e.to_string()))
 }

@@ -29,24 +29,24 @@ pub enum TargetFormat {
 /// Why a scene could not be set up.
 #[derive(Debug, Clone, thiserror::Error)]
 pub enum SceneError {
-    /// A stage failed to compile; `log` is the driver's info log (never empty).
-    #[error("{stage} shader failed to compile: {log}")]
-    Compile { stage: &'static str, log: String },
-    #[error("program failed to link: {log}")]
-    Link { log: String },
+    /// Compiling or linking the program failed; a compile or link error carries the driver's
+    /// info log (never empty).
+    #[error(transparent)]
+    Program(#[from] ProgramError),
     #[error("GL: {0}")]
     Gl(String),
     #[error("asset: {0}")]
     Asset(String),
 }
 
-impl From<ProgramError> for SceneError {
-    fn from(e: ProgramError) -> Self {
-        match e {
-            ProgramError::Compile { stage, log } => SceneError::Compile { stage, log },
-            ProgramError::Link { log } => SceneError::Link { log },
-            ProgramError::Gl(s) => SceneError::Gl(s),
-        }
+impl SceneError {
+    /// A shader stage failed to compile or the program failed to link (what a run reports as
+    /// `compile_failed`), as opposed to a GL or asset failure.
+    pub fn is_compile_failure(&self) -> bool {
+        matches!(
+            self,
+            SceneError::Program(ProgramError::Compile { .. } | ProgramError::Link { .. })
+        )
     }
 }
 
