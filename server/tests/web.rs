@@ -574,7 +574,7 @@ async fn packed_suite_summary_equals_the_plain_rows(db: SqlitePool) {
         for p in &plain {
             let q = packed
                 .iter()
-                .find(|q| q.gpu_id == p.gpu_id && q.scene == p.scene)
+                .find(|q| q.gpu_id == p.gpu_id && q.summary.scene == p.summary.scene)
                 .expect("same cell");
             assert_eq!(
                 (
@@ -582,25 +582,25 @@ async fn packed_suite_summary_equals_the_plain_rows(db: SqlitePool) {
                     &q.name,
                     &q.vendor,
                     q.software,
-                    q.runs,
-                    q.failed_runs
+                    q.summary.runs,
+                    q.summary.failed_runs
                 ),
                 (
                     &p.slug,
                     &p.name,
                     &p.vendor,
                     p.software,
-                    p.runs,
-                    p.failed_runs
+                    p.summary.runs,
+                    p.summary.failed_runs
                 )
             );
-            assert_eq!(q.best_run_id, p.best_run_id);
+            assert_eq!(q.summary.best_run_id, p.summary.best_run_id);
             // SQLite writes JSON numbers with enough digits to read back the same double.
-            assert_eq!(q.median_fps, p.median_fps);
-            assert_eq!(q.q1_fps, p.q1_fps);
-            assert_eq!(q.q3_fps, p.q3_fps);
-            assert_eq!(q.best_fps, p.best_fps);
-            assert_eq!(q.median_frame_ms, p.median_frame_ms);
+            assert_eq!(q.summary.median_fps, p.summary.median_fps);
+            assert_eq!(q.summary.q1_fps, p.summary.q1_fps);
+            assert_eq!(q.summary.q3_fps, p.summary.q3_fps);
+            assert_eq!(q.summary.best_fps, p.summary.best_fps);
+            assert_eq!(q.summary.median_frame_ms, p.summary.median_frame_ms);
         }
     }
 }

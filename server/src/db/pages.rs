@@ -5,7 +5,7 @@
 //! number of GPUs, not with the number of runs. Per-GPU and per-run pages read the rows of that
 //! one GPU or run (`runs_gpu_seq`, `scene_results_group`, `runs.id`).
 
-use super::api::GPU_COLUMNS;
+use super::api::{SceneSummary, GPU_COLUMNS};
 use glperf_shared::Run;
 use sqlx::SqlitePool;
 
@@ -56,17 +56,9 @@ pub struct SummaryRow {
     pub vendor: String,
     pub software: bool,
     pub suite_version: String,
-    pub scene: i64,
-    /// Runs whose result for this scene was `ok`.
-    pub runs: i64,
-    /// Runs whose result for this scene was not `ok` (compile failure or other failure).
-    pub failed_runs: i64,
-    pub median_fps: Option<f64>,
-    pub q1_fps: Option<f64>,
-    pub q3_fps: Option<f64>,
-    pub best_fps: Option<f64>,
-    pub best_run_id: Option<String>,
-    pub median_frame_ms: Option<f64>,
+    /// The cell's aggregate, as the API serves it.
+    #[sqlx(flatten)]
+    pub summary: SceneSummary,
 }
 
 const SUMMARY_COLUMNS: &str = "g.id AS gpu_id, g.slug, g.name, g.vendor, g.software,
@@ -132,15 +124,17 @@ pub async fn suite_summary(db: &SqlitePool, suite: &str) -> sqlx::Result<Vec<Sum
                 vendor: p.3,
                 software: p.4 != 0,
                 suite_version: p.5,
-                scene: p.6,
-                runs: p.7,
-                failed_runs: p.8,
-                median_fps: num(p.9)?,
-                q1_fps: num(p.10)?,
-                q3_fps: num(p.11)?,
-                best_fps: num(p.12)?,
-                best_run_id: p.13,
-                median_frame_ms: num(p.14)?,
+                summary: SceneSummary {
+                    scene: p.6,
+                    runs: p.7,
+                    failed_runs: p.8,
+                    median_fps: num(p.9)?,
+                    q1_fps: num(p.10)?,
+                    q3_fps: num(p.11)?,
+                    best_fps: num(p.12)?,
+                    best_run_id: p.13,
+                    median_frame_ms: num(p.14)?,
+                },
             })
         })
         .collect()

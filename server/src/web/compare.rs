@@ -86,11 +86,11 @@ pub async fn page(State(state): State<AppState>, RawQuery(q): RawQuery) -> Resul
     let cell = |gpu: &Gpu, scene: i64| -> Option<&SummaryRow> {
         summary.iter().find(|r| {
             r.gpu_id == gpu.id
-                && r.scene == scene
+                && r.summary.scene == scene
                 && suite.is_some_and(|s| s.suite_version == r.suite_version)
         })
     };
-    let fps = |gpu: &Gpu, scene: i64| cell(gpu, scene).and_then(|c| c.median_fps);
+    let fps = |gpu: &Gpu, scene: i64| cell(gpu, scene).and_then(|c| c.summary.median_fps);
     let ratio =
         |gpu: &Gpu, scene: i64| match (gpus.first().and_then(|b| fps(b, scene)), fps(gpu, scene)) {
             (Some(base), Some(v)) if base > 0.0 => Some(v / base),
@@ -123,10 +123,10 @@ pub async fn page(State(state): State<AppState>, RawQuery(q): RawQuery) -> Resul
                         .map(|s| s.suite_version.clone())
                         .unwrap_or_default()
                         .into(),
-                    c.map_or(0, |c| c.runs).into(),
-                    c.and_then(|c| c.median_fps).into(),
-                    c.and_then(|c| c.q1_fps).into(),
-                    c.and_then(|c| c.q3_fps).into(),
+                    c.map_or(0, |c| c.summary.runs).into(),
+                    c.and_then(|c| c.summary.median_fps).into(),
+                    c.and_then(|c| c.summary.q1_fps).into(),
+                    c.and_then(|c| c.summary.q3_fps).into(),
                     ratio(g, n).into(),
                 ]);
             }
@@ -180,12 +180,12 @@ pub async fn page(State(state): State<AppState>, RawQuery(q): RawQuery) -> Resul
                             @let c = cell(g, n);
                             td.num data-gpu=(g.slug) {
                                 @match c {
-                                    Some(c) if c.median_fps.is_some() => {
-                                        strong { (num(c.median_fps)) } " FPS"
-                                        br; span.spread { (num(c.q1_fps)) "–" (num(c.q3_fps)) } " " span.n { "n=" (c.runs) }
+                                    Some(c) if c.summary.median_fps.is_some() => {
+                                        strong { (num(c.summary.median_fps)) } " FPS"
+                                        br; span.spread { (num(c.summary.q1_fps)) "–" (num(c.summary.q3_fps)) } " " span.n { "n=" (c.summary.runs) }
                                     }
                                     Some(c) => {
-                                        a.failed href={ "/gpus/" (g.slug) "#failures" } { "failed ×" (c.failed_runs) }
+                                        a.failed href={ "/gpus/" (g.slug) "#failures" } { "failed ×" (c.summary.failed_runs) }
                                     }
                                     None => { "not measured" }
                                 }
@@ -206,7 +206,7 @@ pub async fn page(State(state): State<AppState>, RawQuery(q): RawQuery) -> Resul
         @for n in 1..=5i64 {
             @let bars: Vec<Bar> = gpus.iter().filter_map(|g| {
                 let c = cell(g, n)?;
-                let v = c.median_fps?;
+                let v = c.summary.median_fps?;
                 let mut note = fps_note(v);
                 if let Some(r) = ratio(g, n).filter(|_| g.id != gpus[0].id) {
                     note = format!("{note} ({})", ratio_text(Some(r)));
@@ -216,8 +216,8 @@ pub async fn page(State(state): State<AppState>, RawQuery(q): RawQuery) -> Resul
                     key: g.slug.clone(),
                     href: Some(format!("/gpus/{}", g.slug)),
                     value: v,
-                    low: c.q1_fps,
-                    high: c.q3_fps,
+                    low: c.summary.q1_fps,
+                    high: c.summary.q3_fps,
                     marked: false,
                     note,
                 })

@@ -295,7 +295,7 @@ pub async fn page(
         .into_iter()
         .filter(|r| suite.is_some_and(|s| s.suite_version == r.suite_version))
         .collect();
-    rows.sort_by_key(|r| r.scene);
+    rows.sort_by_key(|r| r.summary.scene);
     if params.format() != Format::Html {
         return Ok(export(&gpu, &rows).response(params.format()));
     }
@@ -361,16 +361,16 @@ pub async fn page(
                 } }
                 tbody {
                     @for r in &rows {
-                        tr data-scene=(r.scene) {
-                            td { a href={ "/scenes/" (r.scene) } { (layout::scene_title(r.scene as u8)) } }
-                            td.num { (r.runs) }
-                            td.num { strong { (num(r.median_fps)) } }
-                            td.num { (num(r.q1_fps)) "–" (num(r.q3_fps)) }
+                        tr data-scene=(r.summary.scene) {
+                            td { a href={ "/scenes/" (r.summary.scene) } { (layout::scene_title(r.summary.scene as u8)) } }
+                            td.num { (r.summary.runs) }
+                            td.num { strong { (num(r.summary.median_fps)) } }
+                            td.num { (num(r.summary.q1_fps)) "–" (num(r.summary.q3_fps)) }
                             td.num {
-                                @if let Some(id) = &r.best_run_id { a href={ "/runs/" (id) } { (num(r.best_fps)) } } @else { "–" }
+                                @if let Some(id) = &r.summary.best_run_id { a href={ "/runs/" (id) } { (num(r.summary.best_fps)) } } @else { "–" }
                             }
-                            td.num { (num(r.median_frame_ms)) }
-                            td.num { @if r.failed_runs > 0 { a.failed href="#failures" { (r.failed_runs) } } @else { "0" } }
+                            td.num { (num(r.summary.median_frame_ms)) }
+                            td.num { @if r.summary.failed_runs > 0 { a.failed href="#failures" { (r.summary.failed_runs) } } @else { "0" } }
                         }
                     }
                 }

@@ -34,12 +34,14 @@ impl GpuLine {
         self.cells
             .iter()
             .flatten()
-            .map(|c| c.runs + c.failed_runs)
+            .map(|c| c.summary.runs + c.summary.failed_runs)
             .max()
             .unwrap_or(0)
     }
     pub fn fps(&self, scene: usize) -> Option<f64> {
-        self.cells[scene].as_ref().and_then(|c| c.median_fps)
+        self.cells[scene]
+            .as_ref()
+            .and_then(|c| c.summary.median_fps)
     }
 }
 
@@ -62,7 +64,7 @@ pub fn group(rows: Vec<SummaryRow>, vendor: Option<&str>, renderer: Option<&str>
             software: r.software,
             cells: Default::default(),
         });
-        if let Some(i) = usize::try_from(r.scene - 1).ok().filter(|i| *i < 5) {
+        if let Some(i) = usize::try_from(r.summary.scene - 1).ok().filter(|i| *i < 5) {
             line.cells[i] = Some(r);
         }
     }
@@ -133,12 +135,12 @@ pub fn export(lines: &[GpuLine], suite: &str) -> Table {
         for c in &l.cells {
             match c {
                 Some(c) => row.extend([
-                    c.median_fps.into(),
-                    c.q1_fps.into(),
-                    c.q3_fps.into(),
-                    c.median_frame_ms.into(),
-                    c.runs.into(),
-                    c.failed_runs.into(),
+                    c.summary.median_fps.into(),
+                    c.summary.q1_fps.into(),
+                    c.summary.q3_fps.into(),
+                    c.summary.median_frame_ms.into(),
+                    c.summary.runs.into(),
+                    c.summary.failed_runs.into(),
                 ]),
                 None => row.extend([
                     Cell::Num(None),
@@ -165,14 +167,14 @@ pub fn scene_chart(lines: &[GpuLine], i: usize, best: Option<f64>, limit: usize)
         .take(limit)
         .filter_map(|l| {
             let c = l.cells[i].as_ref()?;
-            let fps = c.median_fps?;
+            let fps = c.summary.median_fps?;
             Some(Bar {
                 label: l.name.clone(),
                 key: l.slug.clone(),
                 href: Some(format!("/gpus/{}", l.slug)),
                 value: fps,
-                low: c.q1_fps,
-                high: c.q3_fps,
+                low: c.summary.q1_fps,
+                high: c.summary.q3_fps,
                 marked: best == Some(fps),
                 note: fps_note(fps),
             })
@@ -331,24 +333,24 @@ fn export_links_for(params: &Params) -> Markup {
 
 fn cell(c: Option<&SummaryRow>, best: Option<f64>, slug: &str) -> Markup {
     match c {
-        Some(c) if c.median_fps.is_some() => {
-            let fps = c.median_fps.unwrap_or(0.0);
+        Some(c) if c.summary.median_fps.is_some() => {
+            let fps = c.summary.median_fps.unwrap_or(0.0);
             let is_best = best == Some(fps);
             html! {
                 td.num.fastest[is_best] data-value=(fps) title=[is_best.then_some("fastest in this scene")] {
                     strong { (num(Some(fps))) } @if is_best { " ★" }
                     br;
-                    span.spread { (num(c.q1_fps)) "–" (num(c.q3_fps)) }
-                    " " span.n { "n=" (c.runs) }
-                    @if c.failed_runs > 0 {
-                        " " a.failed href={ "/gpus/" (slug) "#failures" } { (c.failed_runs) " failed" }
+                    span.spread { (num(c.summary.q1_fps)) "–" (num(c.summary.q3_fps)) }
+                    " " span.n { "n=" (c.summary.runs) }
+                    @if c.summary.failed_runs > 0 {
+                        " " a.failed href={ "/gpus/" (slug) "#failures" } { (c.summary.failed_runs) " failed" }
                     }
                 }
             }
         }
         Some(c) => html! {
             td.num.failed-cell data-value="" {
-                a.failed href={ "/gpus/" (slug) "#failures" } { "failed ×" (c.failed_runs) }
+                a.failed href={ "/gpus/" (slug) "#failures" } { "failed ×" (c.summary.failed_runs) }
             }
         },
         None => html! { td.num data-value="" { "–" } },

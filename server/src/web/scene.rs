@@ -232,19 +232,22 @@ pub async fn page(
     if params.format() != Format::Html {
         return Ok(export(&rows, n).response(params.format()));
     }
-    let measured: Vec<&SummaryRow> = rows.iter().filter(|r| r.median_fps.is_some()).collect();
-    let best = measured.first().and_then(|r| r.median_fps);
+    let measured: Vec<&SummaryRow> = rows
+        .iter()
+        .filter(|r| r.summary.median_fps.is_some())
+        .collect();
+    let best = measured.first().and_then(|r| r.summary.median_fps);
     let bars: Vec<Bar> = measured
         .iter()
         .map(|r| {
-            let fps = r.median_fps.unwrap_or(0.0);
+            let fps = r.summary.median_fps.unwrap_or(0.0);
             Bar {
                 label: r.name.clone(),
                 key: r.slug.clone(),
                 href: Some(format!("/gpus/{}", r.slug)),
                 value: fps,
-                low: r.q1_fps,
-                high: r.q3_fps,
+                low: r.summary.q1_fps,
+                high: r.summary.q3_fps,
                 marked: Some(fps) == best,
                 note: fps_note(fps),
             }
@@ -255,7 +258,12 @@ pub async fn page(
     let asked = params.all("gpu");
     let mut chosen: Vec<&SummaryRow> = if asked.is_empty() {
         let mut by_runs = measured.clone();
-        by_runs.sort_by(|a, b| b.runs.cmp(&a.runs).then(a.name.cmp(&b.name)));
+        by_runs.sort_by(|a, b| {
+            b.summary
+                .runs
+                .cmp(&a.summary.runs)
+                .then(a.name.cmp(&b.name))
+        });
         by_runs.truncate(ERROR_LINES);
         by_runs
     } else {
@@ -266,9 +274,10 @@ pub async fn page(
             .collect()
     };
     chosen.sort_by(|a, b| {
-        b.median_fps
+        b.summary
+            .median_fps
             .unwrap_or(0.0)
-            .total_cmp(&a.median_fps.unwrap_or(0.0))
+            .total_cmp(&a.summary.median_fps.unwrap_or(0.0))
     });
     let ids: Vec<i64> = chosen.iter().map(|r| r.gpu_id).collect();
     let runs = pages::latest_ok_runs(&state.db, &ids, &suite.suite_version, n).await?;
@@ -330,14 +339,14 @@ pub async fn page(
                         tr data-gpu=(r.slug) {
                             td data-value=(r.name) { a href={ "/gpus/" (r.slug) } { (r.name) } }
                             td data-value=(r.vendor) { (r.vendor) }
-                            td.num data-value=(r.runs) { (r.runs) }
-                            td.num.fastest[r.median_fps.is_some() && r.median_fps == best] data-value=(r.median_fps.unwrap_or(0.0)) { (num(r.median_fps)) }
-                            td.num { (num(r.q1_fps)) "–" (num(r.q3_fps)) }
-                            td.num data-value=(r.best_fps.unwrap_or(0.0)) {
-                                @if let Some(id) = &r.best_run_id { a href={ "/runs/" (id) } { (num(r.best_fps)) } } @else { "–" }
+                            td.num data-value=(r.summary.runs) { (r.summary.runs) }
+                            td.num.fastest[r.summary.median_fps.is_some() && r.summary.median_fps == best] data-value=(r.summary.median_fps.unwrap_or(0.0)) { (num(r.summary.median_fps)) }
+                            td.num { (num(r.summary.q1_fps)) "–" (num(r.summary.q3_fps)) }
+                            td.num data-value=(r.summary.best_fps.unwrap_or(0.0)) {
+                                @if let Some(id) = &r.summary.best_run_id { a href={ "/runs/" (id) } { (num(r.summary.best_fps)) } } @else { "–" }
                             }
-                            td.num data-value=(r.median_frame_ms.unwrap_or(0.0)) { (num(r.median_frame_ms)) }
-                            td.num data-value=(r.failed_runs) { (r.failed_runs) }
+                            td.num data-value=(r.summary.median_frame_ms.unwrap_or(0.0)) { (num(r.summary.median_frame_ms)) }
+                            td.num data-value=(r.summary.failed_runs) { (r.summary.failed_runs) }
                         }
                     }
                 }

@@ -64,15 +64,15 @@ pub const SUMMARY_COLUMNS: [&str; 10] = [
 pub fn summary_cells(r: &SummaryRow) -> [Cell; 10] {
     [
         r.suite_version.as_str().into(),
-        r.scene.into(),
-        r.runs.into(),
-        r.failed_runs.into(),
-        r.median_fps.into(),
-        r.q1_fps.into(),
-        r.q3_fps.into(),
-        r.best_fps.into(),
-        r.best_run_id.clone().unwrap_or_default().into(),
-        r.median_frame_ms.into(),
+        r.summary.scene.into(),
+        r.summary.runs.into(),
+        r.summary.failed_runs.into(),
+        r.summary.median_fps.into(),
+        r.summary.q1_fps.into(),
+        r.summary.q3_fps.into(),
+        r.summary.best_fps.into(),
+        r.summary.best_run_id.clone().unwrap_or_default().into(),
+        r.summary.median_frame_ms.into(),
     ]
 }
 
