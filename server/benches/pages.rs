@@ -23,6 +23,7 @@ use anyhow::{ensure, Context};
 use axum::body::Body;
 use axum::http::{Request, StatusCode};
 use chrono::{DateTime, Duration as TimeDelta, SecondsFormat, TimeZone, Utc};
+use glperf_server::db::api::SceneSummary;
 use glperf_server::db::gpu_identity;
 use glperf_server::db::ingest::{insert_run, rebuild_summaries};
 use glperf_server::{app, open_database, AppState};
@@ -140,24 +141,13 @@ struct Cell {
     median_ms: Option<f64>,
 }
 
-#[derive(Debug, PartialEq, sqlx::FromRow)]
-struct Summary {
-    runs: i64,
-    failed_runs: i64,
-    median_fps: Option<f64>,
-    q1_fps: Option<f64>,
-    q3_fps: Option<f64>,
-    best_fps: Option<f64>,
-    best_run_id: Option<String>,
-    median_frame_ms: Option<f64>,
-}
-
 /// Type-7 quantile of sorted values (as ingest computes it).
 fn quantile(sorted: &[f64], p: f64) -> Option<f64> {
     glperf_server::web::charts::quantile(sorted, p)
 }
 
-fn summarise(cells: &[Cell]) -> Summary {
+/// Scene `scene`'s aggregate over `cells`, computed here rather than by ingest.
+fn summarise(scene: i64, cells: &[Cell]) -> SceneSummary {
     let ok: Vec<&Cell> = cells.iter().filter(|c| c.ok).collect();
     let mut fps: Vec<f64> = ok.iter().map(|c| c.fps).collect();
     fps.sort_by(f64::total_cmp);
@@ -166,7 +156,8 @@ fn summarise(cells: &[Cell]) -> Summary {
     let best = ok
         .iter()
         .max_by(|a, b| a.fps.total_cmp(&b.fps).then(a.seq.cmp(&b.seq)));
-    Summary {
+    SceneSummary {
+        scene,
         runs: ok.len() as i64,
         failed_runs: (cells.len() - ok.len()) as i64,
         median_fps: quantile(&fps, 0.5),
@@ -349,9 +340,9 @@ async fn stored_summary(
     gpu_id: i64,
     suite: &str,
     scene: i64,
-) -> anyhow::Result<Summary> {
+) -> anyhow::Result<SceneSummary> {
     Ok(sqlx::query_as(
-        "SELECT runs, failed_runs, median_fps, q1_fps, q3_fps, best_fps, best_run_id,
+        "SELECT scene, runs, failed_runs, median_fps, q1_fps, q3_fps, best_fps, best_run_id,
                 median_frame_ms
          FROM gpu_scene_summary WHERE gpu_id = ? AND suite_version = ? AND scene = ?",
     )
@@ -362,13 +353,14 @@ async fn stored_summary(
     .await?)
 }
 
-fn close(a: &Summary, b: &Summary) -> bool {
+fn close(a: &SceneSummary, b: &SceneSummary) -> bool {
     let f = |x: Option<f64>, y: Option<f64>| match (x, y) {
         (Some(x), Some(y)) => (x - y).abs() <= 1e-9 * x.abs().max(1.0),
         (None, None) => true,
         _ => false,
     };
-    a.runs == b.runs
+    a.scene == b.scene
+        && a.runs == b.runs
         && a.failed_runs == b.failed_runs
         && f(a.median_fps, b.median_fps)
         && f(a.q1_fps, b.q1_fps)
@@ -405,7 +397,7 @@ async fn check_against_ingest(db: &SqlitePool, mut groups: Groups) -> anyhow::Re
             fps: s.fps,
             median_ms: s.frame_ms.map(|f| f.median),
         });
-        let ours = summarise(cells);
+        let ours = summarise(i64::from(s.scene), cells);
         let theirs = stored_summary(db, gpu_id, &run.suite_version, i64::from(s.scene)).await?;
         ensure!(
             close(&ours, &theirs),
@@ -478,7 +470,7 @@ async fn main() -> anyhow::Result<()> {
     sqlx::query("ANALYZE").execute(&db).await?;
     for ((gpu_id, suite, scene), cells) in &groups {
         let theirs = stored_summary(&db, *gpu_id, suite, *scene).await?;
-        let ours = summarise(cells);
+        let ours = summarise(*scene, cells);
         ensure!(
             close(&ours, &theirs),
             "GPU {gpu_id} scene {scene}: expected {ours:?}, stored {theirs:?}"

@@ -5,6 +5,7 @@
 mod api_support;
 
 use api_support::*;
+use glperf_server::db::api::SceneSummary;
 use glperf_server::db::ingest::{insert_run, rebuild_summaries};
 use sqlx::SqlitePool;
 
@@ -33,22 +34,11 @@ impl Rng {
     }
 }
 
-#[derive(sqlx::FromRow, Debug)]
-struct Summary {
-    runs: i64,
-    failed_runs: i64,
-    median_fps: Option<f64>,
-    q1_fps: Option<f64>,
-    q3_fps: Option<f64>,
-    best_fps: Option<f64>,
-    median_frame_ms: Option<f64>,
-}
-
-async fn summary(pool: &SqlitePool, renderer: &str, scene: i64) -> Summary {
+async fn summary(pool: &SqlitePool, renderer: &str, scene: i64) -> SceneSummary {
     let slug = glperf_shared::gpu::identify("", renderer, "").slug;
     sqlx::query_as(
-        "SELECT s.runs, s.failed_runs, s.median_fps, s.q1_fps, s.q3_fps, s.best_fps,
-                s.median_frame_ms
+        "SELECT s.scene, s.runs, s.failed_runs, s.median_fps, s.q1_fps, s.q3_fps, s.best_fps,
+                s.best_run_id, s.median_frame_ms
          FROM gpu_scene_summary s JOIN gpus g ON g.id = s.gpu_id
          WHERE g.slug = ?1 AND s.suite_version = ?2 AND s.scene = ?3",
     )

@@ -300,14 +300,7 @@ pub async fn run_by_id(db: &SqlitePool, id: &str) -> sqlx::Result<Option<StoredR
 
 /// The newest run of a GPU that carries a `check` report.
 pub async fn latest_checked_run(db: &SqlitePool, gpu_id: i64) -> sqlx::Result<Option<StoredRun>> {
-    let row: Option<StoredRunRow> = sqlx::query_as(&format!(
-        "SELECT {STORED_RUN_COLUMNS} FROM runs r JOIN gpus g ON g.id = r.gpu_id
-         WHERE r.gpu_id = ? AND r.check_passed IS NOT NULL ORDER BY r.seq DESC LIMIT 1"
-    ))
-    .bind(gpu_id)
-    .fetch_optional(db)
-    .await?;
-    row.map(StoredRunRow::parse).transpose()
+    newest_run_where(db, gpu_id, "r.check_passed IS NOT NULL").await
 }
 
 /// The newest run of a GPU that carries a `quality` report. There is no column for it, so this
@@ -316,11 +309,24 @@ pub async fn latest_checked_run(db: &SqlitePool, gpu_id: i64) -> sqlx::Result<Op
 /// never contain the unescaped quotes), so a substring test rules out most runs before the JSON
 /// parse that confirms it.
 pub async fn latest_quality_run(db: &SqlitePool, gpu_id: i64) -> sqlx::Result<Option<StoredRun>> {
+    newest_run_where(
+        db,
+        gpu_id,
+        "instr(r.body, '\"quality\":') > 0 AND json_type(r.body, '$.quality') = 'object'",
+    )
+    .await
+}
+
+/// The newest run of GPU `gpu_id` (index `runs_gpu_seq`, newest first) for which the SQL
+/// `condition` over `runs r` holds.
+async fn newest_run_where(
+    db: &SqlitePool,
+    gpu_id: i64,
+    condition: &str,
+) -> sqlx::Result<Option<StoredRun>> {
     let row: Option<StoredRunRow> = sqlx::query_as(&format!(
         "SELECT {STORED_RUN_COLUMNS} FROM runs r JOIN gpus g ON g.id = r.gpu_id
-         WHERE r.gpu_id = ? AND instr(r.body, '\"quality\":') > 0
-           AND json_type(r.body, '$.quality') = 'object'
-         ORDER BY r.seq DESC LIMIT 1"
+         WHERE r.gpu_id = ? AND {condition} ORDER BY r.seq DESC LIMIT 1"
     ))
     .bind(gpu_id)
     .fetch_optional(db)
