@@ -10,6 +10,8 @@ use serde_json::Value;
 
 const FULL: &str = include_str!("samples/run_v1.json");
 const MINIMAL: &str = include_str!("samples/run_v1_minimal.json");
+/// A real run recorded by `glperf-agent --no-submit --output` on llvmpipe at 700×700.
+const RECORDED: &str = include_str!("samples/recorded_llvmpipe_700x700.json");
 
 fn parse(text: &str) -> (Run, Value) {
     let run: Run = serde_json::from_str(text).expect("sample deserialises into Run");
@@ -19,7 +21,11 @@ fn parse(text: &str) -> (Run, Value) {
 
 #[test]
 fn samples_round_trip_to_the_same_json() {
-    for (name, text) in [("run_v1.json", FULL), ("run_v1_minimal.json", MINIMAL)] {
+    for (name, text) in [
+        ("run_v1.json", FULL),
+        ("run_v1_minimal.json", MINIMAL),
+        ("recorded_llvmpipe_700x700.json", RECORDED),
+    ] {
         let (run, value) = parse(text);
         let back = serde_json::to_value(&run).expect("serialises");
         assert_eq!(back, value, "{name} changes when re-serialised");
@@ -32,7 +38,11 @@ fn samples_round_trip_to_the_same_json() {
 
 #[test]
 fn samples_validate() {
-    for (name, text) in [("run_v1.json", FULL), ("run_v1_minimal.json", MINIMAL)] {
+    for (name, text) in [
+        ("run_v1.json", FULL),
+        ("run_v1_minimal.json", MINIMAL),
+        ("recorded_llvmpipe_700x700.json", RECORDED),
+    ] {
         let (run, _) = parse(text);
         assert_eq!(run.schema_version, SCHEMA_VERSION, "{name}");
         if let Err(e) = validate(&run) {
@@ -262,4 +272,25 @@ fn unknown_fields_are_ignored_for_forward_compatibility() {
     let run: Run = serde_json::from_value(value).expect("still parses");
     let (minimal, _) = parse(MINIMAL);
     assert_eq!(run, minimal);
+}
+
+#[test]
+fn the_recorded_run_is_a_complete_measured_run() {
+    let (run, _) = parse(RECORDED);
+    assert!(run.machine.gl_renderer.starts_with("llvmpipe"));
+    assert_eq!((run.settings.width, run.settings.height), (700, 700));
+    let ids: Vec<u8> = run.scenes.iter().map(|s| s.scene).collect();
+    assert_eq!(ids, [1, 2, 3, 4, 5]);
+    for s in &run.scenes {
+        assert_eq!(s.status, SceneStatus::Ok, "scene {}", s.scene);
+        assert!(
+            s.frames > 0 && !s.error_vs_time.is_empty(),
+            "scene {}",
+            s.scene
+        );
+        // fps is frames over measured wall time, never an average of per-frame FPS.
+        let fps = s.frames as f64 / s.measured_s;
+        assert!((s.fps - fps).abs() <= 1e-9 * fps, "scene {}", s.scene);
+    }
+    assert!(run.check.as_ref().is_some_and(|c| c.passed));
 }
