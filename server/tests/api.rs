@@ -781,3 +781,30 @@ async fn concurrent_submissions_all_land_in_the_summary(pool: SqlitePool) {
     approx(&row["q3_fps"], 18.25);
     approx(&row["best_fps"], 24.0);
 }
+
+#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
+async fn render_sizes_are_never_mixed(pool: SqlitePool) {
+    let app = router(&pool);
+    let r = post_run(&app, &run_fps(GTX480, SUITE_A, [10.0; 5])).await;
+    assert_eq!(r.status, StatusCode::CREATED);
+    let slug = r.json["gpu"]["slug"].as_str().expect("slug").to_owned();
+    let mut small = run_fps(GTX480, SUITE_A, [400.0; 5]);
+    (small.settings.width, small.settings.height) = (200, 200);
+    let small_id = small.id;
+    assert_eq!(post_run(&app, &small).await.status, StatusCode::CREATED);
+
+    // The 700×700 run alone makes the suite's aggregate; the 200×200 run forms its own set.
+    let small_set = format!("{SUITE_A}@200x200");
+    let r = get(&app, &format!("/api/v1/gpus/{slug}/scenes")).await;
+    assert_eq!(r.json["suites"].as_array().expect("suites").len(), 2);
+    let full = scene_of(&r.json, SUITE_A, 2);
+    assert_eq!(full["runs"], 1);
+    approx(&full["median_fps"], 10.0);
+    let reduced = scene_of(&r.json, &small_set, 2);
+    assert_eq!(reduced["runs"], 1);
+    approx(&reduced["median_fps"], 400.0);
+
+    // The stored body keeps the agent's own suite version.
+    let r = get(&app, &format!("/api/v1/runs/{small_id}")).await;
+    assert_eq!(r.json["run"]["suite_version"], SUITE_A);
+}

@@ -22,5 +22,9 @@ pub const PROTOCOL_VERSION: u32 = 1;
 /// Response header that carries [`PROTOCOL_VERSION`].
 pub const PROTOCOL_HEADER: &str = "x-glperf-protocol";
 
+/// The render size the thesis fixed so that results compare (and the agent's default). Runs at
+/// any other size are compared only with runs at that same size.
+pub const REFERENCE_SIZE: (u32, u32) = (700, 700);
+
 /// Largest run body the server accepts, in bytes.
 pub const MAX_BODY_BYTES: usize = 1024 * 1024;

@@ -10,8 +10,9 @@
 use crate::db::gpu_identity;
 use crate::error::Error;
 use chrono::{SecondsFormat, Utc};
-use glperf_shared::{Run, SceneResult, SceneStatus};
+use glperf_shared::{Run, SceneResult, SceneStatus, REFERENCE_SIZE};
 use sqlx::{Sqlite, SqlitePool, Transaction};
+use std::borrow::Cow;
 
 /// What [`insert_run`] did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -33,6 +34,19 @@ static WRITE_LOCK: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
 ///
 /// Idempotent: the same id with the same canonical body gives [`Inserted::Unchanged`] and writes
 /// nothing; the same id with another body is [`Error::Conflict`].
+/// The set of runs a run is compared with: its suite version, plus `@WxH` when it was rendered
+/// at a size other than [`REFERENCE_SIZE`]. Frame rates at different render sizes must never
+/// meet in one median, so the server stores and aggregates runs under this name (the run body
+/// keeps the agent's own `suite_version`).
+pub fn comparison_set(run: &Run) -> Cow<'_, str> {
+    let size = (run.settings.width, run.settings.height);
+    if size == REFERENCE_SIZE {
+        Cow::Borrowed(&run.suite_version)
+    } else {
+        Cow::Owned(format!("{}@{}x{}", run.suite_version, size.0, size.1))
+    }
+}
+
 pub async fn insert_run(pool: &SqlitePool, run: &Run) -> Result<Inserted, Error> {
     let body = run.canonical_json();
     let sha = run.body_sha256();
@@ -60,6 +74,7 @@ pub async fn insert_run(pool: &SqlitePool, run: &Run) -> Result<Inserted, Error>
 
     let now = Utc::now().to_rfc3339_opts(SecondsFormat::Millis, true);
     let gpu = gpu_identity(&run.machine);
+    let suite = comparison_set(run);
 
     let gpu_id: i64 = sqlx::query_scalar(
         "INSERT INTO gpus (slug, name, vendor, software, first_seen, runs)
@@ -84,7 +99,7 @@ pub async fn insert_run(pool: &SqlitePool, run: &Run) -> Result<Inserted, Error>
     )
     .bind(&id)
     .bind(gpu_id)
-    .bind(&run.suite_version)
+    .bind(suite.as_ref())
     .bind(&run.agent_version)
     .bind(run.started_at.to_rfc3339_opts(SecondsFormat::AutoSi, true))
     .bind(&now)
@@ -103,7 +118,7 @@ pub async fn insert_run(pool: &SqlitePool, run: &Run) -> Result<Inserted, Error>
          VALUES (?1, ?2, ?2, 1, ?3)
          ON CONFLICT (suite_version) DO UPDATE SET last_seen = excluded.last_seen, runs = runs + 1",
     )
-    .bind(&run.suite_version)
+    .bind(suite.as_ref())
     .bind(&now)
     .bind(seq)
     .execute(&mut *tx)
@@ -119,7 +134,7 @@ pub async fn insert_run(pool: &SqlitePool, run: &Run) -> Result<Inserted, Error>
         )
         .bind(seq)
         .bind(gpu_id)
-        .bind(&run.suite_version)
+        .bind(suite.as_ref())
         .bind(i64::from(scene.scene))
         .bind(scene.status.as_str())
         .bind(scene.error.as_deref())
@@ -140,7 +155,7 @@ pub async fn insert_run(pool: &SqlitePool, run: &Run) -> Result<Inserted, Error>
     for scene in &run.scenes {
         let group = Group {
             gpu_id,
-            suite: &run.suite_version,
+            suite: suite.as_ref(),
             scene: i64::from(scene.scene),
         };
         update_summary(&mut tx, &group, seq, scene).await?;

@@ -250,8 +250,9 @@ pub async fn page(State(state): State<AppState>, RawQuery(q): RawQuery) -> Resul
     let body = html! {
         h1 { "glperf results" }
         p.lede {
-            "Median frames per second across runs, per GPU and scene, at the agent's render size. "
-            "Only runs of one suite version are compared."
+            "Median frames per second across runs, per GPU and scene, at 700×700 (the thesis's size). "
+            "Only runs of one suite version are compared; runs at another render size form their "
+            "own set, listed in the selector as suite@WxH."
         }
         form.filters method="get" action="/" {
             (layout::suite_select(&suites, &suite.suite_version))

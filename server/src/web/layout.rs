@@ -59,11 +59,16 @@ pub fn pick_suite<'a>(suites: &'a [Suite], asked: Option<&str>) -> Option<&'a Su
         .or_else(|| suites.first())
 }
 
-/// Short form of a suite hash for labels.
-pub fn short_suite(v: &str) -> &str {
-    match v.char_indices().nth(12) {
-        Some((i, _)) => &v[..i],
-        None => v,
+/// Short form of a suite hash for labels; a comparison set's `@WxH` render size is kept.
+pub fn short_suite(v: &str) -> String {
+    let (hash, size) = v.split_once('@').map_or((v, None), |(h, s)| (h, Some(s)));
+    let short = match hash.char_indices().nth(12) {
+        Some((i, _)) => &hash[..i],
+        None => hash,
+    };
+    match size {
+        Some(size) => format!("{short}@{size}"),
+        None => short.to_owned(),
     }
 }
 
