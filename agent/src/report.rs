@@ -257,7 +257,7 @@ impl ProgressSink for SceneProgress {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use glperf_shared::{FrameStats, ImageInfo, Machine, Settings, TimingSource, SCHEMA_VERSION};
+    use glperf_shared::{FrameStats, ImageInfo, TimingSource};
 
     fn scene(n: u8, status: SceneStatus) -> SceneResult {
         let ok = status == SceneStatus::Ok;
@@ -293,38 +293,17 @@ mod tests {
 
     #[test]
     fn table_has_gl_strings_rows_and_failure_logs() {
-        let run = Run {
-            schema_version: SCHEMA_VERSION,
-            id: uuid::Uuid::nil(),
-            agent_version: "0".into(),
-            suite_version: "s".into(),
-            started_at: chrono::Utc::now(),
-            machine: Machine {
-                gl_vendor: "Mesa".into(),
-                gl_renderer: "llvmpipe (LLVM 19.1.1, 256 bits)".into(),
-                gl_version: "4.5 (Core Profile) Mesa 24.2.8".into(),
-                glsl_version: "4.50".into(),
-                context: "egl".into(),
-                os: "Linux".into(),
-                kernel: "6".into(),
-                cpu: "x".into(),
-                cpu_cores: 2,
-                memory_mb: 1,
-            },
-            settings: Settings {
-                width: 700,
-                height: 700,
-                target_rel_error: 0.01,
-                min_time_s: 2.0,
-                max_time_s: 15.0,
-            },
-            scenes: vec![
-                scene(1, SceneStatus::Ok),
-                scene(2, SceneStatus::CompileFailed),
-            ],
-            check: None,
-            quality: None,
-        };
+        let mut run = glperf_shared::fixture::RunBuilder::new()
+            .gpu(
+                "Mesa",
+                "llvmpipe (LLVM 19.1.1, 256 bits)",
+                "4.5 (Core Profile) Mesa 24.2.8",
+            )
+            .build();
+        run.scenes = vec![
+            scene(1, SceneStatus::Ok),
+            scene(2, SceneStatus::CompileFailed),
+        ];
         let t = table(&run, &|n| format!("tech{n}"));
         assert!(
             t.contains("GL renderer: llvmpipe (LLVM 19.1.1, 256 bits)"),

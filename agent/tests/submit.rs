@@ -12,10 +12,8 @@ use common::server::Server;
 use glperf_agent::submit::{
     submit_run, upload_spool, Spool, SubmitConfig, SubmitError, SubmitOutcome, Submitter,
 };
-use glperf_shared::{
-    ErrorPoint, FrameStats, ImageInfo, Machine, Run, SceneResult, SceneStatus, Settings,
-    TimingSource, SCHEMA_VERSION,
-};
+use glperf_shared::fixture::RunBuilder;
+use glperf_shared::Run;
 
 fn fast(server: &str) -> SubmitConfig {
     SubmitConfig {
@@ -26,90 +24,16 @@ fn fast(server: &str) -> SubmitConfig {
     }
 }
 
-fn scene(n: u8, mean_ms: f64) -> SceneResult {
-    let frames = (2.0 * 1000.0 / mean_ms) as u64;
-    let measured_s = frames as f64 * mean_ms / 1000.0;
-    let p99 = mean_ms * 1.2;
-    let ci = mean_ms * 0.004;
-    SceneResult {
-        scene: n,
-        status: SceneStatus::Ok,
-        error: None,
-        frames,
-        measured_s,
-        fps: frames as f64 / measured_s,
-        timing_source: TimingSource::CpuFinish,
-        frame_ms: Some(FrameStats {
-            mean: mean_ms,
-            median: mean_ms * 0.98,
-            p1: mean_ms * 0.9,
-            p99,
-            min: mean_ms * 0.85,
-            max: mean_ms * 1.5,
-            stddev: mean_ms * 0.05,
-        }),
-        ci95_ms: ci,
-        rel_ci95: ci / mean_ms,
-        effective_samples: frames as f64 / 3.0,
-        fps_1pct_low: 1000.0 / p99,
-        compile_ms: 40.0,
-        error_vs_time: vec![
-            ErrorPoint {
-                t_s: 0.25,
-                frames: frames / 8,
-                mean_ms,
-                rel_ci95: 0.02,
-            },
-            ErrorPoint {
-                t_s: measured_s,
-                frames,
-                mean_ms,
-                rel_ci95: ci / mean_ms,
-            },
-        ],
-        image: Some(ImageInfo {
-            sha256: "ab".repeat(32),
-            nonfinite_pixels: 0,
-        }),
-    }
-}
-
+/// A realistic, valid run of all five scenes with a fresh id each call.
 fn sample_run() -> Run {
-    Run {
-        schema_version: SCHEMA_VERSION,
-        id: uuid::Uuid::new_v4(),
-        agent_version: env!("CARGO_PKG_VERSION").to_owned(),
-        suite_version: "cd".repeat(32),
-        started_at: chrono::Utc::now(),
-        machine: Machine {
-            gl_vendor: "Mesa".into(),
-            gl_renderer: "llvmpipe (LLVM 19.1.1, 256 bits)".into(),
-            gl_version: "4.5 (Core Profile) Mesa 24.2.8-1ubuntu1~24.04.1".into(),
-            glsl_version: "4.50".into(),
-            context: "egl-device surfaceless, GL 3.3 core, device 0: llvmpipe (software)".into(),
-            os: "Ubuntu 24.04.1 LTS".into(),
-            kernel: "6.8.0-51-generic".into(),
-            cpu: "AMD EPYC 7B13".into(),
-            cpu_cores: 2,
-            memory_mb: 24105,
-        },
-        settings: Settings {
-            width: 700,
-            height: 700,
-            target_rel_error: 0.01,
-            min_time_s: 2.0,
-            max_time_s: 15.0,
-        },
-        scenes: vec![
-            scene(1, 400.0),
-            scene(2, 12.0),
-            scene(3, 30.0),
-            scene(4, 33.0),
-            scene(5, 90.0),
-        ],
-        check: None,
-        quality: None,
-    }
+    RunBuilder::new()
+        .gpu(
+            "Mesa",
+            "llvmpipe (LLVM 19.1.1, 256 bits)",
+            "4.5 (Core Profile) Mesa 24.2.8",
+        )
+        .seed(rand::random())
+        .build()
 }
 
 fn body(run: &Run) -> Vec<u8> {
