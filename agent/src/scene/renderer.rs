@@ -331,6 +331,12 @@ impl<'a> SceneRenderer<'a> {
         self.features
     }
 
+    /// Makes this renderer's GL state current again (target, program, textures, buffers) after
+    /// another renderer drew on the same context. The measurement interleaves scenes in rounds
+    /// and calls this once at the start of each stretch, never per frame. Today `draw` binds
+    /// everything itself, so this has nothing left to do.
+    pub fn bind_state(&mut self) {}
+
     /// Renders frame `frame`; lights, camera and object rotation depend on `frame` only.
     /// No allocation and no I/O.
     pub fn draw(&mut self, frame: u64) {
