@@ -11,7 +11,7 @@ use glperf_agent::gl::context::{list_devices, GlContext};
 use glperf_agent::measure::{
     self, MeasureOptions, DEFAULT_MAX_TIME_S, DEFAULT_MIN_TIME_S, DEFAULT_TARGET_REL_ERROR,
 };
-use glperf_agent::report::{self, SceneProgress};
+use glperf_agent::report::{self, RunProgressBar};
 use glperf_agent::scene::Overrides;
 use glperf_agent::submit::{self, Spool, SubmitConfig, SubmitOutcome, Submitter, DEFAULT_SERVER};
 use glperf_agent::{quality, scene, stability, sysinfo};
@@ -65,11 +65,13 @@ pub struct RunArgs {
     /// Render size, width x height in pixels.
     #[arg(long, value_name = "WxH", default_value = "700x700", value_parser = parse_size)]
     pub size: (u32, u32),
-    /// Stop a scene once the 95% CI of its mean frame time is within this fraction of the mean.
+    /// Stop a scene once the 95% CI of its mean frame time (drift included) is within this
+    /// fraction of the mean, after at least 5 interleaved rounds.
     #[arg(long, value_name = "REL", default_value_t = DEFAULT_TARGET_REL_ERROR,
           value_parser = parse_target, allow_negative_numbers = true)]
     pub target_error: f64,
-    /// Measure each scene at least this long, seconds (after a warm-up of 1-3 s that is not counted).
+    /// Measure each scene at least this long, seconds (after a warm-up of 1-3 s that is not
+    /// counted); lowered to --max-time when that is shorter.
     #[arg(long, value_name = "S", default_value_t = DEFAULT_MIN_TIME_S, value_parser = parse_seconds, allow_negative_numbers = true)]
     pub min_time: f64,
     /// Measure each scene at most this long, seconds; a scene that hits it reports the error it
@@ -160,15 +162,6 @@ impl Cli {
                 Cli::command().error(ErrorKind::InvalidValue, "--max-time must be greater than 0")
             );
         }
-        if self.command.is_none() && r.min_time > r.max_time {
-            return Err(Cli::command().error(
-                ErrorKind::ArgumentConflict,
-                format!(
-                    "--min-time ({}) must not exceed --max-time ({})",
-                    r.min_time, r.max_time
-                ),
-            ));
-        }
         Ok(())
     }
 }
@@ -254,21 +247,23 @@ fn run_benchmark(args: &RunArgs) -> anyhow::Result<ExitCode> {
         min_time_s: args.min_time,
         max_time_s: args.max_time,
         ..MeasureOptions::default()
-    };
-    let mut results = Vec::with_capacity(scenes.len());
+    }
+    .normalized();
+    let mut jobs = Vec::with_capacity(scenes.len());
     for &id in &scenes {
         let desc = scene::scene(id).with_context(|| format!("scene {id} is not in the suite"))?;
-        let label = format!("scene {id} {}", desc.technique);
-        let progress = SceneProgress::start(&label, opts.max_time_s, args.quiet);
         let overrides = Overrides {
             force_compile_error: args.force_compile_error.contains(&id),
             ..Overrides::default()
         };
-        let m =
-            measure::measure_scene_with(&ctx, desc, width, height, &opts, &overrides, &progress);
-        progress.finish();
-        results.push(m.result);
+        jobs.push(measure::SceneJob { desc, overrides });
     }
+    let progress = RunProgressBar::start(args.quiet);
+    let results: Vec<_> = measure::measure_scenes(&ctx, &jobs, width, height, &opts, &progress)
+        .into_iter()
+        .map(|m| m.result)
+        .collect();
+    progress.finish();
 
     let check = if args.no_check {
         None
@@ -319,8 +314,8 @@ fn run_benchmark(args: &RunArgs) -> anyhow::Result<ExitCode> {
             width,
             height,
             target_rel_error: args.target_error,
-            min_time_s: args.min_time,
-            max_time_s: args.max_time,
+            min_time_s: opts.min_time_s,
+            max_time_s: opts.max_time_s,
         },
         scenes: results,
         check,
@@ -404,12 +399,10 @@ mod tests {
         assert_eq!(cli.run.size, (700, 700));
         assert_eq!(cli.run.target_error, 0.01);
         assert!(cli.validate().is_ok());
+        // --max-time below --min-time lowers the minimum (MeasureOptions::normalized).
         let cli = Cli::try_parse_from(["glperf-agent", "--min-time", "5", "--max-time", "1"])
             .expect("parses");
-        let e = cli.validate().expect_err("min > max");
-        assert!(e
-            .to_string()
-            .contains("--min-time (5) must not exceed --max-time (1)"));
+        assert!(cli.validate().is_ok());
         assert!(Cli::try_parse_from(["glperf-agent", "--scenes", "7"]).is_err());
         Cli::command().debug_assert();
     }

@@ -3,13 +3,12 @@
 
 use std::fmt::Write as _;
 use std::io::IsTerminal;
-use std::sync::Arc;
 use std::time::Duration;
 
 use glperf_shared::{Run, SceneResult, SceneStatus};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use crate::measure::{ProgressSink, ProgressState};
+use crate::measure::{ProgressSink, RunProgress};
 
 /// Lines of a driver's compile log shown under the table (the JSON has all of it).
 const LOG_LINES: usize = 6;
@@ -48,9 +47,10 @@ pub fn table(run: &Run, technique_of: &dyn Fn(u8) -> String) -> String {
         "±",
         "frames",
         "seconds",
+        "bound",
         "status",
     ];
-    let mut rows: Vec<[String; 9]> = Vec::with_capacity(run.scenes.len());
+    let mut rows: Vec<[String; 10]> = Vec::with_capacity(run.scenes.len());
     for s in &run.scenes {
         rows.push(row(s, &technique_of(s.scene)));
     }
@@ -61,7 +61,9 @@ pub fn table(run: &Run, technique_of: &dyn Fn(u8) -> String) -> String {
         }
     }
     // Text columns left-aligned, numbers right-aligned.
-    let left = [true, true, false, false, false, false, false, false, true];
+    let left = [
+        true, true, false, false, false, false, false, false, true, true,
+    ];
     let line = |cells: &[String]| {
         let mut l = String::new();
         for (i, cell) in cells.iter().enumerate() {
@@ -87,6 +89,13 @@ pub fn table(run: &Run, technique_of: &dyn Fn(u8) -> String) -> String {
     let _ = writeln!(out, "{}", "-".repeat(total));
     for r in &rows {
         let _ = writeln!(out, "{}", line(r));
+    }
+    let notes = measurement_notes(run);
+    if !notes.is_empty() {
+        out.push('\n');
+        for n in notes {
+            let _ = writeln!(out, "{n}");
+        }
     }
 
     if let Some(check) = &run.check {
@@ -131,7 +140,7 @@ pub fn table(run: &Run, technique_of: &dyn Fn(u8) -> String) -> String {
     out
 }
 
-fn row(s: &SceneResult, technique: &str) -> [String; 9] {
+fn row(s: &SceneResult, technique: &str) -> [String; 10] {
     let dash = || "–".to_owned();
     let ok = s.status == SceneStatus::Ok;
     let fm = s.frame_ms.filter(|_| ok);
@@ -152,6 +161,10 @@ fn row(s: &SceneResult, technique: &str) -> [String; 9] {
         } else {
             dash()
         },
+        s.diagnostics
+            .bound
+            .filter(|_| ok)
+            .map_or_else(dash, |b| b.as_str().to_owned()),
         s.status.as_str().to_owned(),
     ]
 }
@@ -176,67 +189,30 @@ pub fn fmt_num(x: f64) -> String {
     format!("{x:.decimals$}")
 }
 
-/// Progress display of one scene: a bar over `max_time`, elapsed time and the current ± error.
-/// Hidden when stderr is not a terminal or with `--quiet`. Drawing happens on indicatif's
-/// ticker thread; the frame loop only stores atomics (see [`ProgressSink`]).
-pub struct SceneProgress {
+/// Progress display of a run: one bar over the run's time budget (it shrinks as scenes reach
+/// their target) and, per scene, its current ± error, a tick once done. Hidden when stderr is
+/// not a terminal or with `--quiet`. Updated between stretches, drawn on indicatif's ticker.
+pub struct RunProgressBar {
     bar: ProgressBar,
-    state: Arc<ProgressState>,
-    max_time_s: f64,
 }
 
-impl SceneProgress {
-    pub fn start(label: &str, max_time_s: f64, quiet: bool) -> Self {
+impl RunProgressBar {
+    pub fn start(quiet: bool) -> Self {
         let visible = !quiet && std::io::stderr().is_terminal();
-        let state = Arc::new(ProgressState::new());
         let bar = if visible {
             ProgressBar::with_draw_target(Some(1000), ProgressDrawTarget::stderr())
         } else {
             ProgressBar::hidden()
         };
-        let st = Arc::clone(&state);
-        let st2 = Arc::clone(&state);
-        let st3 = Arc::clone(&state);
-        let style = ProgressStyle::with_template(
-            "{prefix:<26} [{bar:30}] {secs} s  {err}  {frames} frames",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar())
-        .progress_chars("=> ")
-        .with_key(
-            "secs",
-            move |_: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
-                let _ = write!(w, "{:5.1}", st.elapsed_s());
-            },
-        )
-        .with_key(
-            "err",
-            move |_: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
-                let rel = st2.rel_ci95();
-                if st2.frames() == 0 {
-                    let _ = write!(w, "warm-up");
-                } else if rel.is_finite() {
-                    let _ = write!(w, "±{:.2}%", rel * 100.0);
-                } else {
-                    let _ = write!(w, "±  …  ");
-                }
-            },
-        )
-        .with_key(
-            "frames",
-            move |_: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
-                let _ = write!(w, "{}", st3.frames());
-            },
-        );
+        let style = ProgressStyle::with_template("measuring [{bar:30}] {elapsed:>4}  {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> ");
         bar.set_style(style);
-        bar.set_prefix(label.to_owned());
+        bar.set_message("warm-up");
         if visible {
-            bar.enable_steady_tick(Duration::from_millis(100));
+            bar.enable_steady_tick(Duration::from_millis(200));
         }
-        Self {
-            bar,
-            state,
-            max_time_s,
-        }
+        Self { bar }
     }
 
     /// Clears the bar (the table follows).
@@ -245,13 +221,62 @@ impl SceneProgress {
     }
 }
 
-impl ProgressSink for SceneProgress {
-    fn update(&self, elapsed_s: f64, frames: u64, rel_ci95: f64) {
-        self.state.update(elapsed_s, frames, rel_ci95);
-        let frac = (elapsed_s / self.max_time_s.max(1e-9)).clamp(0.0, 1.0);
-        // The bar's position is the fraction of max_time, in thousandths.
-        self.bar.set_position((frac * 1000.0) as u64);
+/// The bar's message: round and each scene's current error.
+pub fn progress_message(p: &RunProgress) -> String {
+    let mut msg = format!("round {}", p.round);
+    for s in &p.scenes {
+        let err = if s.rel_ci95.is_finite() {
+            format!("±{:.1}%", s.rel_ci95 * 100.0)
+        } else {
+            "±…".to_owned()
+        };
+        let _ = write!(
+            msg,
+            "  {}:{}{}",
+            s.scene,
+            err,
+            if s.done { "✓" } else { "" }
+        );
     }
+    msg
+}
+
+impl ProgressSink for RunProgressBar {
+    fn update(&self, p: &RunProgress) {
+        let frac = (p.measured_s / p.budget_s.max(1e-9)).clamp(0.0, 1.0);
+        self.bar.set_position((frac * 1000.0) as u64);
+        self.bar.set_message(progress_message(p));
+    }
+}
+
+/// Lines under the table about how each scene was measured: a busy machine, drift across the
+/// run, a clock that was dropped or a CPU-bound scene.
+pub fn measurement_notes(run: &Run) -> Vec<String> {
+    let mut notes = Vec::new();
+    for s in run.scenes.iter().filter(|s| s.status == SceneStatus::Ok) {
+        let d = &s.diagnostics;
+        if let Some(load) = d.load.as_ref().filter(|l| l.busy) {
+            notes.push(format!(
+                "warning: the machine was busy while scene {} was measured (other processes \
+                 used {:.0}% of the CPUs, the hypervisor stole {:.0}%): its error is larger \
+                 and a rerun on a quiet machine may differ",
+                s.scene,
+                load.other_busy_frac.unwrap_or(0.0) * 100.0,
+                load.steal_frac.unwrap_or(0.0) * 100.0
+            ));
+        }
+        if d.stationary == Some(false) {
+            notes.push(format!(
+                "scene {}: frame times drifted by {:+.1}% across the run; the ± includes it",
+                s.scene,
+                d.drift_rel.unwrap_or(0.0) * 100.0
+            ));
+        }
+        if let Some(note) = d.clocks.as_ref().and_then(|c| c.note.as_ref()) {
+            notes.push(format!("scene {}: {note}", s.scene));
+        }
+    }
+    notes
 }
 
 #[cfg(test)]
@@ -288,6 +313,7 @@ mod tests {
                 sha256: "00".into(),
                 nonfinite_pixels: 0,
             }),
+            diagnostics: Default::default(),
         }
     }
 

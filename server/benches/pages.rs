@@ -128,6 +128,7 @@ fn scene(n: u8, fps: f64, status: SceneStatus) -> SceneResult {
             sha256: "c0ffee".repeat(10) + "abcd",
             nonfinite_pixels: 0,
         }),
+        diagnostics: Default::default(),
     }
 }
 

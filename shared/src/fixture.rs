@@ -431,6 +431,7 @@ fn ok_scene(
             sha256: hex::encode(sha),
             nonfinite_pixels: 0,
         }),
+        diagnostics: Default::default(),
     }
 }
 
@@ -469,6 +470,7 @@ fn failed_scene(
         },
         error_vs_time: Vec::new(),
         image: None,
+        diagnostics: Default::default(),
     }
 }
 

@@ -149,7 +149,8 @@ pub struct SceneResult {
     pub fps: f64,
     pub timing_source: TimingSource,
     pub frame_ms: Option<FrameStats>,
-    /// Half-width of the 95% confidence interval of the mean frame time, ms (batch means).
+    /// Half-width of the 95% confidence interval of the mean frame time, ms: from the spread
+    /// of the interleaved rounds and the batch means within them, widened for drift.
     pub ci95_ms: f64,
     /// `ci95_ms / frame_ms.mean`.
     pub rel_ci95: f64,
@@ -161,6 +162,100 @@ pub struct SceneResult {
     pub compile_ms: f64,
     pub error_vs_time: Vec<ErrorPoint>,
     pub image: Option<ImageInfo>,
+    /// How the measurement went: rounds, drift, clocks, bound, machine load. Empty (and absent
+    /// from the JSON) in runs of agents that did not record it.
+    #[serde(flatten)]
+    pub diagnostics: SceneDiagnostics,
+}
+
+/// The fields of a scene result that describe the measurement itself rather than the frames.
+/// Flattened into the scene object: the JSON names are `bound`, `rounds`, `drift_rel`,
+/// `stationary`, `clocks`, `load`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct SceneDiagnostics {
+    /// What limited the frame rate, where it could be told: `gpu` when the GPU (or a software
+    /// rasteriser) took the frame time, `cpu` when submitting the frame did.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bound: Option<Bound>,
+    /// Interleaved rounds this scene was measured in (each a stretch of frames between the
+    /// other scenes' stretches); the CI rests on the spread between them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rounds: Option<u32>,
+    /// Linear trend of the round means across the run, as a fraction of the mean
+    /// (+0.10: frames got 10% slower from the first round to the last).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub drift_rel: Option<f64>,
+    /// False when the round means show a trend or a step beyond their noise; the CI was then
+    /// widened to cover it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stationary: Option<bool>,
+    /// Both clocks' totals over the timed part, so a reader can check the headline clock.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clocks: Option<ClockTotals>,
+    /// What else used the machine while this scene was measured.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub load: Option<LoadInfo>,
+}
+
+impl SceneDiagnostics {
+    /// True when the machine was busy while the scene was measured.
+    pub fn busy(&self) -> bool {
+        self.load.as_ref().is_some_and(|l| l.busy)
+    }
+}
+
+/// What limited a scene's frame rate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(rename_all = "snake_case")]
+pub enum Bound {
+    Gpu,
+    Cpu,
+}
+
+impl Bound {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Bound::Gpu => "gpu",
+            Bound::Cpu => "cpu",
+        }
+    }
+}
+
+/// Totals of the clocks over a scene's timed frames.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct ClockTotals {
+    /// Wall time of the timed stretches, seconds.
+    pub wall_s: f64,
+    /// Σ GPU timer results over the frames timed with the GPU timer, seconds; null when the
+    /// timer was not used.
+    pub gpu_s: Option<f64>,
+    /// CPU time spent issuing the frames' GL commands, seconds.
+    pub submit_s: f64,
+    /// Why the headline clock is what it is, when the GPU timer was available but not used
+    /// (e.g. it disagreed with the wall clock).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub note: Option<String>,
+}
+
+/// The machine's own noise over a scene's timed stretches (Linux `/proc`; null where unreadable).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct LoadInfo {
+    /// Fraction of all CPUs' time stolen by the hypervisor.
+    pub steal_frac: Option<f64>,
+    /// Fraction of all CPUs' time used by other processes than the agent.
+    pub other_busy_frac: Option<f64>,
+    /// Highest 1-minute load average seen.
+    pub loadavg_1m: Option<f64>,
+    /// Lowest and highest CPU clock seen, MHz.
+    pub cpu_mhz_min: Option<f64>,
+    pub cpu_mhz_max: Option<f64>,
+    /// True when other processes or the hypervisor took enough of the machine to move the
+    /// result (see the agent's thresholds); the table and the run page warn.
+    pub busy: bool,
 }
 
 /// Result of the numerical-stability check (`glperf-agent check`).
@@ -220,6 +315,11 @@ pub struct QualityPoint {
 }
 
 impl Run {
+    /// True when some scene was measured while the machine was busy.
+    pub fn busy(&self) -> bool {
+        self.scenes.iter().any(|s| s.diagnostics.busy())
+    }
+
     /// Canonical JSON of the run (what the server stores and hashes for idempotency).
     pub fn canonical_json(&self) -> String {
         serde_json::to_string(self).expect("a Run always serialises")

@@ -24,8 +24,8 @@ use chrono::{DateTime, TimeZone, Utc};
 use serde::{Deserialize, Serialize};
 
 use crate::run::{
-    CheckReport, ErrorPoint, FrameStats, Machine, QualityReport, Run, SceneResult, SceneStatus,
-    Settings, SCHEMA_VERSION,
+    CheckReport, ErrorPoint, FrameStats, Machine, QualityReport, Run, SceneDiagnostics,
+    SceneResult, SceneStatus, Settings, SCHEMA_VERSION,
 };
 
 /// Longest GL vendor/renderer/version/GLSL string, in characters.
@@ -38,6 +38,10 @@ pub const MAX_SUITE_VERSION: usize = 128;
 pub const MAX_ERROR_LOG_BYTES: usize = 16 * 1024;
 /// Most points in one scene's `error_vs_time`.
 pub const MAX_ERROR_POINTS: usize = 64;
+/// Largest |drift_rel| a scene may report (frames 100× slower at the end than at the start).
+pub const MAX_DRIFT_REL: f64 = 100.0;
+/// Longest note about the clocks, in characters.
+pub const MAX_NOTE: usize = 512;
 /// Most cases in a check report, or points in a quality report.
 pub const MAX_REPORT_ITEMS: usize = 4096;
 /// Longest plausible frame, ms: a minute per frame is a hung GPU, not a measurement.
@@ -395,6 +399,7 @@ fn scene_result(v: &mut Validator, p: &str, s: &SceneResult, pixels: u64) {
         frame_stats(v, &format!("{p}.frame_ms"), stats, ok);
     }
     error_vs_time(v, &format!("{p}.error_vs_time"), &s.error_vs_time);
+    diagnostics(v, p, &s.diagnostics);
     if let Some(image) = &s.image {
         let sha = &image.sha256;
         if sha.len() != 64 || !sha.bytes().all(|b| matches!(b, b'0'..=b'9' | b'a'..=b'f')) {
@@ -409,6 +414,52 @@ fn scene_result(v: &mut Validator, p: &str, s: &SceneResult, pixels: u64) {
             pixels,
             "frame",
         );
+    }
+}
+
+/// The measurement's own description: counts and fractions in range, clock totals finite.
+fn diagnostics(v: &mut Validator, p: &str, d: &SceneDiagnostics) {
+    if d.rounds == Some(0) {
+        v.push(format!("{p}.rounds"), "must be at least 1 when present");
+    }
+    if let Some(x) = d.drift_rel {
+        v.range(
+            &format!("{p}.drift_rel"),
+            x,
+            -MAX_DRIFT_REL,
+            MAX_DRIFT_REL,
+            false,
+        );
+    }
+    if let Some(c) = &d.clocks {
+        v.num(&format!("{p}.clocks.wall_s"), c.wall_s);
+        v.num(&format!("{p}.clocks.submit_s"), c.submit_s);
+        if let Some(g) = c.gpu_s {
+            v.num(&format!("{p}.clocks.gpu_s"), g);
+        }
+        if let Some(n) = &c.note {
+            v.line(&format!("{p}.clocks.note"), n, MAX_NOTE, false);
+        }
+    }
+    if let Some(l) = &d.load {
+        let q = format!("{p}.load");
+        for (name, x) in [
+            ("steal_frac", l.steal_frac),
+            ("other_busy_frac", l.other_busy_frac),
+        ] {
+            if let Some(x) = x {
+                v.range(&format!("{q}.{name}"), x, 0.0, 1.0, false);
+            }
+        }
+        for (name, x) in [
+            ("loadavg_1m", l.loadavg_1m),
+            ("cpu_mhz_min", l.cpu_mhz_min),
+            ("cpu_mhz_max", l.cpu_mhz_max),
+        ] {
+            if let Some(x) = x {
+                v.num(&format!("{q}.{name}"), x);
+            }
+        }
     }
 }
 

@@ -7,8 +7,11 @@
 use std::time::Instant;
 
 use glperf_agent::gl::context::GlContext;
-use glperf_agent::measure::{self, timed_loop, FrameSource, MeasureOptions, NoProgress};
-use glperf_agent::report::SceneProgress;
+use glperf_agent::measure::load::NoLoad;
+use glperf_agent::measure::{
+    self, measure_rounds, FrameSource, MeasureOptions, NoProgress, SceneJob, Slot, WallClock,
+};
+use glperf_agent::report::RunProgressBar;
 use glperf_agent::scene;
 
 /// A frame source that does nothing: the loop's cost per frame with no GL work at all.
@@ -42,40 +45,63 @@ fn main() -> anyhow::Result<()> {
         max_time_s: 1.0,
         ..MeasureOptions::default()
     };
-    let bare = timed_loop(&mut Nothing, None, 0, 1e7, &opts, &NoProgress);
+    let mut nothing = Nothing;
+    let mut slots = [Slot {
+        scene: 1,
+        source: &mut nothing,
+        timer: None,
+        first_frame: 0,
+        expected_fps: 1e7,
+    }];
+    let bare = measure_rounds(
+        &mut slots,
+        &WallClock::new(),
+        &mut NoLoad,
+        &opts,
+        &NoProgress,
+    );
+    let bare = &bare[0];
     let per_frame_ns = (bare.wall_s - bare.inside_gl_s) / bare.frames as f64 * 1e9;
     println!(
-        "bare loop: {} frames in {:.2} s, {:.0} ns of bookkeeping per frame, {} checks",
-        bare.frames, bare.wall_s, per_frame_ns, bare.checks
+        "bare loop: {} frames in {:.2} s over {} rounds, {:.0} ns of bookkeeping per frame",
+        bare.frames,
+        bare.wall_s,
+        bare.rounds.len(),
+        per_frame_ns
     );
 
-    // 2. A default run of every scene.
+    // 2. A default run of every scene, interleaved.
     let ctx = GlContext::headless(None)?;
     let info = ctx.info();
     println!("renderer: {} | {}", info.renderer, info.version);
     println!("size {w}x{h}, defaults: {:?}", MeasureOptions::default());
     println!(
-        "{:>5} {:>9} {:>9} {:>8} {:>8} {:>7} {:>9} {:>11} {:>10} {:>11}",
+        "{:>5} {:>9} {:>9} {:>8} {:>8} {:>7} {:>7} {:>11} {:>10} {:>11}",
         "scene",
         "fps",
         "±%",
         "reached",
         "frames",
+        "rounds",
         "timed_s",
-        "total_s",
         "harness_%",
         "harness_us",
         "source"
     );
     let suite_start = Instant::now();
+    let jobs: Vec<SceneJob> = scene::REGISTRY
+        .iter()
+        .map(|desc| SceneJob {
+            desc,
+            overrides: Default::default(),
+        })
+        .collect();
+    // The agent's own progress sink, its bar hidden (no terminal): its updates are part of
+    // the measured bookkeeping.
+    let progress = RunProgressBar::start(true);
+    let ms = measure::measure_scenes(&ctx, &jobs, w, h, &MeasureOptions::default(), &progress);
     let mut all_reached = true;
-    for desc in scene::REGISTRY.iter() {
-        let t = Instant::now();
-        // The agent's own progress sink, its bar hidden (no terminal): its updates are part of
-        // the measured bookkeeping.
-        let progress = SceneProgress::start("bench", MeasureOptions::default().max_time_s, true);
-        let m = measure::measure_scene(&ctx, desc, w, h, &MeasureOptions::default(), &progress);
-        let total = t.elapsed().as_secs_f64();
+    for m in &ms {
         let r = &m.result;
         all_reached &= m.reached_target;
         let per_frame_us = if r.frames > 0 {
@@ -84,14 +110,14 @@ fn main() -> anyhow::Result<()> {
             f64::NAN
         };
         println!(
-            "{:>5} {:>9.2} {:>9.3} {:>8} {:>8} {:>7.2} {:>9.2} {:>11.4} {:>10.2} {:>11}",
+            "{:>5} {:>9.2} {:>9.3} {:>8} {:>8} {:>7} {:>7.2} {:>11.4} {:>10.2} {:>11}",
             r.scene,
             r.fps,
             r.rel_ci95 * 100.0,
             m.reached_target,
             r.frames,
+            m.rounds,
             r.measured_s,
-            total,
             m.harness_fraction() * 100.0,
             per_frame_us,
             r.timing_source.as_str()
@@ -101,7 +127,7 @@ fn main() -> anyhow::Result<()> {
         }
     }
     println!(
-        "default five-scene run: {:.1} s (measurement only, no check), ±1% reached in all: {}",
+        "default five-scene run: {:.1} s (measurement only, no check), target reached in all: {}",
         suite_start.elapsed().as_secs_f64(),
         all_reached
     );

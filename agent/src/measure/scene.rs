@@ -1,15 +1,25 @@
-//! Measuring one scene: renderer, warm-up and clock choice, timed loop, statistics, final frame.
+//! Measuring the scenes of a run: renderers, warm-up and clock choice per scene, the
+//! interleaved rounds, statistics, the image at a fixed frame.
 
 use sha2::{Digest, Sha256};
 
-use glperf_shared::{ImageInfo, SceneResult, SceneStatus, TimingSource};
+use glperf_shared::{
+    ClockTotals, ImageInfo, SceneDiagnostics, SceneResult, SceneStatus, TimingSource,
+};
 
-use super::{stats, timed_loop, warm_up, FrameSource, FrameTimer, MeasureOptions, ProgressSink};
+use super::load::ProcLoad;
+use super::rounds::{measure_rounds, SceneTiming, Slot};
+use super::{
+    stats, warm_up, FrameSource, FrameTimer, MeasureOptions, ProgressSink, WallClock, WarmUp,
+};
 use crate::gl::context::GlContext;
 use crate::gl::timer::{TimerRing, DEFAULT_RING};
 use crate::scene::{Overrides, SceneDesc, SceneError, SceneRenderer, TargetFormat};
 
 impl FrameSource for SceneRenderer<'_> {
+    fn bind(&mut self) {
+        SceneRenderer::bind_state(self);
+    }
     fn draw(&mut self, frame: u64) {
         SceneRenderer::draw(self, frame);
     }
@@ -31,6 +41,11 @@ pub struct SceneMeasurement {
     pub wall_s: f64,
     pub inside_gl_s: f64,
     pub reached_target: bool,
+    /// Rounds the scene was measured in.
+    pub rounds: usize,
+    /// Relative half-width of the within-run batch means alone (the estimator before rounds),
+    /// for the reproducibility benchmark's comparison.
+    pub within_rel: f64,
 }
 
 impl SceneMeasurement {
@@ -52,6 +67,7 @@ impl SceneMeasurement {
                 compile_ms,
                 error_vs_time: Vec::new(),
                 image: None,
+                diagnostics: Default::default(),
             },
             warmup_frames: 0,
             warmup_s: 0.0,
@@ -59,6 +75,8 @@ impl SceneMeasurement {
             wall_s: 0.0,
             inside_gl_s: 0.0,
             reached_target: false,
+            rounds: 0,
+            within_rel: f64::NAN,
         }
     }
 
@@ -100,112 +118,166 @@ fn truncate_log(mut log: String) -> String {
     log
 }
 
-/// Measures one scene at `width`×`height`. Never fails: a scene that cannot be built or
-/// measured is reported with status `compile_failed` or `failed` and the reason, so the other
-/// scenes still run.
-pub fn measure_scene(
-    ctx: &GlContext,
-    desc: &'static SceneDesc,
-    width: u32,
-    height: u32,
-    opts: &MeasureOptions,
-    progress: &dyn ProgressSink,
-) -> SceneMeasurement {
-    measure_scene_with(
-        ctx,
-        desc,
-        width,
-        height,
-        opts,
-        &Overrides::default(),
-        progress,
-    )
+/// The frame whose image is hashed and checked for NaN/Inf: a fixed index, so that two runs on
+/// the same driver give the same `image.sha256` however long each scene ran.
+pub const IMAGE_FRAME: u64 = 0;
+
+/// A scene to measure: its declaration and the changes tests make to it.
+pub struct SceneJob {
+    pub desc: &'static SceneDesc,
+    pub overrides: Overrides,
 }
 
-/// [`measure_scene`] with the scene changed by `overrides` (tests use
-/// `force_compile_error` to walk the compile-failure path on any driver).
-pub fn measure_scene_with(
+/// Measures `jobs` at `width`×`height` in interleaved rounds (see [`super::rounds`]). Never
+/// fails: a scene that cannot be built or measured is reported with status `compile_failed`
+/// or `failed` and the reason, and the other scenes still run.
+pub fn measure_scenes(
     ctx: &GlContext,
-    desc: &'static SceneDesc,
+    jobs: &[SceneJob],
     width: u32,
     height: u32,
     opts: &MeasureOptions,
-    overrides: &Overrides,
     progress: &dyn ProgressSink,
-) -> SceneMeasurement {
-    let id = desc.id;
-    let mut renderer =
-        match SceneRenderer::new(ctx, desc, width, height, TargetFormat::Rgba8, overrides) {
-            Ok(r) => r,
+) -> Vec<SceneMeasurement> {
+    let opts = opts.clone().normalized();
+    let clock = WallClock::new();
+    let mut out: Vec<Option<SceneMeasurement>> = Vec::with_capacity(jobs.len());
+    // Built scenes: (index into jobs, renderer, timer ring, warm-up).
+    let mut built = Vec::with_capacity(jobs.len());
+    for (k, job) in jobs.iter().enumerate() {
+        let id = job.desc.id;
+        match SceneRenderer::new(
+            ctx,
+            job.desc,
+            width,
+            height,
+            TargetFormat::Rgba8,
+            &job.overrides,
+        ) {
+            Ok(r) => {
+                out.push(None);
+                built.push((k, r));
+            }
             Err(e) => {
                 let (status, error) = classify(&e);
                 tracing::warn!(scene = id, "scene not built: {error}");
-                return SceneMeasurement::without_frames(id, status, error, 0.0);
+                out.push(Some(SceneMeasurement::without_frames(
+                    id, status, error, 0.0,
+                )));
+            }
+        }
+    }
+
+    let mut rings: Vec<Option<TimerRing<'_>>> = Vec::with_capacity(built.len());
+    let mut warms = Vec::with_capacity(built.len());
+    for (k, renderer) in &mut built {
+        let id = jobs[*k].desc.id;
+        let mut ring = match TimerRing::new(ctx.gl(), DEFAULT_RING) {
+            Ok(r) => Some(r),
+            Err(e) => {
+                tracing::info!(
+                    scene = id,
+                    "no GPU timer queries ({e}); timing with glFinish"
+                );
+                None
             }
         };
-    let compile_ms = renderer.compile_ms();
+        let warm = warm_up(
+            renderer,
+            ring.as_mut().map(|r| r as &mut dyn FrameTimer),
+            &clock,
+            &opts,
+        );
+        tracing::debug!(
+            scene = id,
+            frames = warm.frames,
+            seconds = warm.wall_s,
+            gpu_cpu_ratio = warm.gpu_cpu_ratio,
+            "warm-up done, trying {}",
+            warm.timing_source.as_str()
+        );
+        rings.push(ring);
+        warms.push(warm);
+    }
 
-    let mut ring = match TimerRing::new(ctx.gl(), DEFAULT_RING) {
-        Ok(r) => Some(r),
-        Err(e) => {
-            tracing::info!(
-                scene = id,
-                "no GPU timer queries ({e}); timing with glFinish"
-            );
-            None
-        }
+    let timings = {
+        let mut slots: Vec<Slot<'_>> = built
+            .iter_mut()
+            .zip(rings.iter_mut())
+            .zip(&warms)
+            .map(|(((k, renderer), ring), warm)| Slot {
+                scene: jobs[*k].desc.id,
+                source: renderer as &mut dyn FrameSource,
+                timer: match warm.timing_source {
+                    TimingSource::GpuTimer => ring.as_mut().map(|r| r as &mut dyn FrameTimer),
+                    TimingSource::CpuFinish => None,
+                },
+                first_frame: warm.next_frame,
+                expected_fps: warm.frames as f64 / warm.wall_s.max(1e-9),
+            })
+            .collect();
+        measure_rounds(&mut slots, &clock, &mut ProcLoad, &opts, progress)
     };
-    let warm = warm_up(
-        &mut renderer,
-        ring.as_mut().map(|r| r as &mut dyn FrameTimer),
-        opts,
-    );
-    tracing::debug!(
-        scene = id,
-        frames = warm.frames,
-        seconds = warm.wall_s,
-        gpu_cpu_ratio = warm.gpu_cpu_ratio,
-        "warm-up done, timing with {}",
-        warm.timing_source.as_str()
-    );
-    let timer = match warm.timing_source {
-        TimingSource::GpuTimer => ring.as_mut().map(|r| r as &mut dyn FrameTimer),
-        TimingSource::CpuFinish => None,
-    };
-    let expected_fps = warm.frames as f64 / warm.wall_s.max(1e-9);
-    let run = timed_loop(
-        &mut renderer,
-        timer,
-        warm.next_frame,
-        expected_fps,
-        opts,
-        progress,
-    );
-    drop(ring);
+    drop(rings);
 
+    for (((k, mut renderer), warm), timing) in built.into_iter().zip(warms).zip(timings) {
+        let job = &jobs[k];
+        let compile_ms = renderer.compile_ms();
+        out[k] = Some(finish_scene(
+            ctx,
+            job,
+            &mut renderer,
+            width,
+            height,
+            &warm,
+            timing,
+            compile_ms,
+        ));
+    }
+    out.into_iter().flatten().collect()
+}
+
+/// Turns a scene's timing into its result: statistics, the clocks, the image at
+/// [`IMAGE_FRAME`] and its NaN/Inf count.
+#[allow(clippy::too_many_arguments)]
+fn finish_scene(
+    ctx: &GlContext,
+    job: &SceneJob,
+    renderer: &mut SceneRenderer<'_>,
+    width: u32,
+    height: u32,
+    warm: &WarmUp,
+    t: SceneTiming,
+    compile_ms: f64,
+) -> SceneMeasurement {
+    let id = job.desc.id;
     let mut m = SceneMeasurement {
         warmup_frames: warm.frames,
         warmup_s: warm.wall_s,
         gpu_cpu_ratio: warm.gpu_cpu_ratio,
-        wall_s: run.wall_s,
-        inside_gl_s: run.inside_gl_s,
-        reached_target: run.reached_target,
+        wall_s: t.wall_s,
+        inside_gl_s: t.inside_gl_s,
+        reached_target: t.reached_target,
+        rounds: t.rounds.len(),
         ..SceneMeasurement::without_frames(id, SceneStatus::Ok, String::new(), compile_ms)
     };
-    let Some(summary) = stats::summarize(&run.samples_ms) else {
+    let summary = stats::summarize(&t.samples_ms);
+    let (Some(summary), true) = (summary, t.wall_s > 0.0) else {
         m.result.status = SceneStatus::Failed;
         m.result.error = Some(format!(
             "only {} frames in {:.1} s: too few for statistics",
-            run.frames, run.wall_s
+            t.frames, t.wall_s
         ));
         return m;
     };
 
-    // The final frame: the RGBA8 target still holds it after the loop's last finish.
+    renderer.bind_state();
+    renderer.draw(IMAGE_FRAME);
+    renderer.finish();
     let pixels = renderer.read_rgba8();
     let sha256 = hex::encode(Sha256::digest(&pixels));
-    drop(renderer);
-    let nonfinite = match count_nonfinite(ctx, desc, width, height, overrides, run.last_frame) {
+    let nonfinite = match count_nonfinite(ctx, job.desc, width, height, &job.overrides, IMAGE_FRAME)
+    {
         Ok(n) => n,
         Err(e) => {
             m.result.status = SceneStatus::Failed;
@@ -220,24 +292,47 @@ pub fn measure_scene_with(
         // Measured, but the image is broken: the numbers stay, the scene counts as failed.
         r.status = SceneStatus::Failed;
         r.error = Some(format!(
-            "{nonfinite} pixels of the final frame (index {}) are NaN or infinite",
-            run.last_frame
+            "{nonfinite} pixels of frame {IMAGE_FRAME} are NaN or infinite"
         ));
     }
-    r.frames = run.frames;
-    r.measured_s = run.wall_s;
-    r.fps = run.frames as f64 / run.wall_s;
-    r.timing_source = warm.timing_source;
+    // One round only (a frame longer than --max-time): the batch means are all there is.
+    let (half, rel, eff) = match &t.estimate {
+        Some(e) => (e.half_width, e.rel, e.effective_samples),
+        None => (
+            summary.ci.half_width,
+            summary.ci.rel,
+            summary.ci.effective_samples,
+        ),
+    };
+    m.within_rel = t.estimate.map_or(summary.ci.rel, |e| e.within_rel);
+    let r = &mut m.result;
+    r.frames = t.frames;
+    r.measured_s = t.wall_s;
+    r.fps = t.frames as f64 / t.wall_s;
+    r.timing_source = t.verdict.timing_source;
     r.frame_ms = Some(summary.frame_ms);
-    r.ci95_ms = summary.ci.half_width;
-    r.rel_ci95 = summary.ci.rel;
-    r.effective_samples = summary.ci.effective_samples;
+    r.ci95_ms = half;
+    r.rel_ci95 = rel;
+    r.effective_samples = eff;
     r.fps_1pct_low = summary.fps_1pct_low;
-    r.error_vs_time = run.error_vs_time;
+    r.error_vs_time = t.error_vs_time;
     r.image = Some(ImageInfo {
         sha256,
         nonfinite_pixels: nonfinite,
     });
+    r.diagnostics = SceneDiagnostics {
+        bound: t.verdict.bound,
+        rounds: Some(t.rounds.len() as u32),
+        drift_rel: t.estimate.map(|e| e.drift_rel),
+        stationary: t.estimate.map(|e| e.stationary),
+        clocks: Some(ClockTotals {
+            wall_s: t.wall_s,
+            gpu_s: t.gpu_s,
+            submit_s: t.submit_s,
+            note: t.verdict.note,
+        }),
+        load: t.load,
+    };
     m
 }
 

@@ -136,21 +136,39 @@ pub fn t_975(dof: u64) -> f64 {
     match dof {
         0 => f64::INFINITY,
         1..=30 => TABLE[dof as usize - 1],
-        _ => {
-            let z = 1.959_963_984_540_054_f64;
-            let v = dof as f64;
-            let z2 = z * z;
-            let z3 = z2 * z;
-            let z5 = z3 * z2;
-            let z7 = z5 * z2;
-            let z9 = z7 * z2;
-            z + (z3 + z) / (4.0 * v)
-                + (5.0 * z5 + 16.0 * z3 + 3.0 * z) / (96.0 * v * v)
-                + (3.0 * z7 + 19.0 * z5 + 17.0 * z3 - 15.0 * z) / (384.0 * v * v * v)
-                + (79.0 * z9 + 776.0 * z7 + 1482.0 * z5 - 1920.0 * z3 - 945.0 * z)
-                    / (92160.0 * v * v * v * v)
-        }
+        _ => cornish_fisher(1.959_963_984_540_054, dof as f64),
     }
+}
+
+/// Two-sided 99% quantile of Student's t distribution, `t(0.995, dof)`: the significance
+/// threshold of the drift tests. Table values for 1–30 degrees of freedom, beyond them the
+/// same Cornish–Fisher expansion as [`t_975`] around z = 2.5758.
+pub fn t_995(dof: u64) -> f64 {
+    const TABLE: [f64; 30] = [
+        63.657, 9.925, 5.841, 4.604, 4.032, 3.707, 3.499, 3.355, 3.250, 3.169, 3.106, 3.055, 3.012,
+        2.977, 2.947, 2.921, 2.898, 2.878, 2.861, 2.845, 2.831, 2.819, 2.807, 2.797, 2.787, 2.779,
+        2.771, 2.763, 2.756, 2.750,
+    ];
+    match dof {
+        0 => f64::INFINITY,
+        1..=30 => TABLE[dof as usize - 1],
+        _ => cornish_fisher(2.575_829_303_548_901, dof as f64),
+    }
+}
+
+/// Student's t quantile for `v` degrees of freedom from the normal quantile `z` (accurate to
+/// about 1e-4 for v > 30).
+fn cornish_fisher(z: f64, v: f64) -> f64 {
+    let z2 = z * z;
+    let z3 = z2 * z;
+    let z5 = z3 * z2;
+    let z7 = z5 * z2;
+    let z9 = z7 * z2;
+    z + (z3 + z) / (4.0 * v)
+        + (5.0 * z5 + 16.0 * z3 + 3.0 * z) / (96.0 * v * v)
+        + (3.0 * z7 + 19.0 * z5 + 17.0 * z3 - 15.0 * z) / (384.0 * v * v * v)
+        + (79.0 * z9 + 776.0 * z7 + 1482.0 * z5 - 1920.0 * z3 - 945.0 * z)
+            / (92160.0 * v * v * v * v)
 }
 
 /// A 95% confidence interval of the mean of a correlated series.
@@ -179,11 +197,17 @@ pub const MIN_CI_SAMPLES: usize = 4;
 ///
 /// O(N), no allocation: it runs at the stopping-rule checks of the frame loop.
 pub fn batch_means_ci(samples: &[f64]) -> Option<MeanCi> {
+    let batches = (samples.len() as f64).sqrt().floor() as usize;
+    batch_means_ci_with(samples, batches)
+}
+
+/// [`batch_means_ci`] with a chosen number of batches (at least 2, at most N / 2).
+pub fn batch_means_ci_with(samples: &[f64], batches: usize) -> Option<MeanCi> {
     let n = samples.len();
     if n < MIN_CI_SAMPLES {
         return None;
     }
-    let batches = ((n as f64).sqrt().floor() as usize).max(2);
+    let batches = batches.clamp(2, n / 2);
     let batch_size = n / batches;
     let skip = n - batches * batch_size;
     let all = Welford::of(samples);
@@ -295,7 +319,11 @@ mod tests {
         // Monotone decreasing across the table/expansion seam.
         for dof in 1..200 {
             assert!(t_975(dof + 1) < t_975(dof), "dof {dof}");
+            assert!(t_995(dof + 1) < t_995(dof), "dof {dof}");
+            assert!(t_995(dof) > t_975(dof), "dof {dof}");
         }
+        assert!((t_995(60) - 2.6603).abs() < 2e-3);
+        assert!((t_995(120) - 2.6174).abs() < 2e-3);
     }
 
     #[test]

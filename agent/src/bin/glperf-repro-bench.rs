@@ -1,0 +1,192 @@
+//! Do the error bars hold when the run is repeated? K runs back to back on this machine; per
+//! scene the K means, their spread, the median reported ±, the **coverage** (fraction of runs
+//! whose 95% interval contains the median of the other runs) and the **calibration ratio**
+//! (median reported half-width ÷ 1.96 × the between-run SD: 1 is exact, below 1 the bars are
+//! too narrow, far above 1 they are honest only by being wide). For comparison the same
+//! figures for the within-run batch means alone (the estimator before rounds).
+//!
+//! `cargo run --release -p glperf-agent --bin glperf-repro-bench -- --runs 8 --size 256x256 --scenes 2,3,4`
+
+use std::time::Instant;
+
+use anyhow::Context as _;
+use clap::Parser;
+use glperf_agent::gl::context::GlContext;
+use glperf_agent::measure::stats::quantile_sorted;
+use glperf_agent::measure::{self, MeasureOptions, NoProgress, SceneJob};
+use glperf_agent::scene;
+
+#[derive(Debug, Parser)]
+#[command(name = "glperf-repro-bench")]
+struct Args {
+    /// Runs back to back.
+    #[arg(long, default_value_t = 8)]
+    runs: usize,
+    /// Render size, WxH.
+    #[arg(long, default_value = "256x256")]
+    size: String,
+    /// Scenes, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "2,3,4")]
+    scenes: Vec<u8>,
+    /// Per-scene time cap, seconds (default: the agent's).
+    #[arg(long)]
+    max_time: Option<f64>,
+    /// Target relative error (default: the agent's).
+    #[arg(long)]
+    target_error: Option<f64>,
+}
+
+/// One run's figures for one scene: mean frame time, reported half-width, batch-means
+/// half-width, whether it was stationary, rounds.
+#[derive(Debug, Clone, Copy)]
+struct Obs {
+    mean: f64,
+    half: f64,
+    within_half: f64,
+    stationary: bool,
+    rounds: u32,
+    busy: bool,
+}
+
+fn median(xs: &[f64]) -> f64 {
+    let mut v = xs.to_vec();
+    v.sort_by(f64::total_cmp);
+    quantile_sorted(&v, 0.5)
+}
+
+fn sd(xs: &[f64]) -> f64 {
+    let m = xs.iter().sum::<f64>() / xs.len() as f64;
+    (xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (xs.len() - 1).max(1) as f64).sqrt()
+}
+
+/// Fraction of runs whose interval (`half` of each) holds the median of the other runs.
+fn coverage(obs: &[Obs], half: impl Fn(&Obs) -> f64) -> f64 {
+    let hits = (0..obs.len())
+        .filter(|&i| {
+            let others: Vec<f64> = obs
+                .iter()
+                .enumerate()
+                .filter(|&(j, _)| j != i)
+                .map(|(_, o)| o.mean)
+                .collect();
+            (obs[i].mean - median(&others)).abs() <= half(&obs[i])
+        })
+        .count();
+    hits as f64 / obs.len() as f64
+}
+
+fn main() -> anyhow::Result<()> {
+    let args = Args::parse();
+    anyhow::ensure!(args.runs >= 3, "--runs must be at least 3");
+    let (w, h) = args
+        .size
+        .split_once('x')
+        .and_then(|(w, h)| Some((w.parse::<u32>().ok()?, h.parse::<u32>().ok()?)))
+        .ok_or_else(|| anyhow::anyhow!("--size must be WxH, got {}", args.size))?;
+    let mut opts = MeasureOptions::default();
+    if let Some(m) = args.max_time {
+        opts.max_time_s = m;
+    }
+    if let Some(t) = args.target_error {
+        opts.target_rel_error = t;
+    }
+    let opts = opts.normalized();
+    let jobs: Vec<SceneJob> = args
+        .scenes
+        .iter()
+        .map(|&id| {
+            Ok(SceneJob {
+                desc: scene::scene(id).with_context(|| format!("no scene {id}"))?,
+                overrides: Default::default(),
+            })
+        })
+        .collect::<anyhow::Result<_>>()?;
+
+    let ctx = GlContext::headless(None)?;
+    let info = ctx.info();
+    println!("renderer: {} | {}", info.renderer, info.version);
+    println!(
+        "{} runs back to back, {w}x{h}, scenes {:?}, target ±{}%, {}–{} s per scene",
+        args.runs,
+        args.scenes,
+        opts.target_rel_error * 100.0,
+        opts.min_time_s,
+        opts.max_time_s
+    );
+    let start = Instant::now();
+    let mut obs: Vec<Vec<Obs>> = vec![Vec::new(); jobs.len()];
+    for run in 0..args.runs {
+        let t = Instant::now();
+        let ms = measure::measure_scenes(&ctx, &jobs, w, h, &opts, &NoProgress);
+        let mut line = format!("run {:>2}: {:>5.1} s", run + 1, t.elapsed().as_secs_f64());
+        for (k, m) in ms.iter().enumerate() {
+            let r = &m.result;
+            let mean = r.frame_ms.map_or(f64::NAN, |f| f.mean);
+            let within = r.frame_ms.map(|_| m.within_rel * mean).unwrap_or(f64::NAN);
+            let o = Obs {
+                mean,
+                half: r.ci95_ms,
+                within_half: within,
+                stationary: r.diagnostics.stationary.unwrap_or(true),
+                rounds: r.diagnostics.rounds.unwrap_or(0),
+                busy: r.diagnostics.busy(),
+            };
+            line.push_str(&format!(
+                "  s{} {:.3} ms ±{:.2}%{}{}",
+                r.scene,
+                mean,
+                r.rel_ci95 * 100.0,
+                if o.stationary { "" } else { " drift" },
+                if o.busy { " busy" } else { "" }
+            ));
+            obs[k].push(o);
+        }
+        println!("{line}");
+    }
+    println!("total {:.1} s\n", start.elapsed().as_secs_f64());
+
+    println!(
+        "{:>5} {:>9} {:>9} {:>9} {:>7} {:>10} {:>9} {:>8} {:>10} {:>9} {:>11} {:>7}",
+        "scene",
+        "min ms",
+        "median",
+        "max ms",
+        "CV %",
+        "median ±%",
+        "coverage",
+        "calib",
+        "bm ±%",
+        "bm cover",
+        "bm calib",
+        "rounds"
+    );
+    for (k, o) in obs.iter().enumerate() {
+        let means: Vec<f64> = o.iter().map(|x| x.mean).collect();
+        let med = median(&means);
+        let spread = sd(&means);
+        let halves: Vec<f64> = o.iter().map(|x| x.half).collect();
+        let within: Vec<f64> = o.iter().map(|x| x.within_half).collect();
+        let rounds: Vec<f64> = o.iter().map(|x| f64::from(x.rounds)).collect();
+        let min = means.iter().copied().fold(f64::INFINITY, f64::min);
+        let max = means.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        println!(
+            "{:>5} {:>9.3} {:>9.3} {:>9.3} {:>7.2} {:>10.2} {:>8.0}% {:>8.2} {:>10.2} {:>8.0}% {:>11.2} {:>7.0}",
+            args.scenes[k],
+            min,
+            med,
+            max,
+            spread / med * 100.0,
+            median(&halves) / med * 100.0,
+            coverage(o, |x| x.half) * 100.0,
+            median(&halves) / (1.96 * spread),
+            median(&within) / med * 100.0,
+            coverage(o, |x| x.within_half) * 100.0,
+            median(&within) / (1.96 * spread),
+            median(&rounds)
+        );
+    }
+    println!(
+        "\ngoal: coverage >= 85% for every scene, calibration 0.7-2.0; bm = batch means alone"
+    );
+    Ok(())
+}

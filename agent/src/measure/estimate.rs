@@ -1,0 +1,295 @@
+//! The error estimate of a scene measured in interleaved rounds.
+//!
+//! Batch means (see [`super::stats`]) are honest for the correlated frames of a *stationary*
+//! process. A shared machine, and a real GPU that warms up, boosts and throttles, drifts on the
+//! time scale of seconds to minutes, and that drift is what a user meets when comparing two runs.
+//! So every scene is measured in rounds spread over the whole run (the scenes take turns), and
+//! the interval is built from two estimates of the variance of the mean:
+//!
+//! - **between rounds**: the spread of the round means (a ratio estimator, because stretches
+//!   hold different numbers of frames), Student t with R − 1 degrees of freedom. It sees the
+//!   variation at the time scale of the whole run, but with few rounds it is itself uncertain;
+//! - **within**: batch means over the scene's frames in order (½⌊√N⌋ batches), many degrees
+//!   of freedom, blind to drift slower than a batch.
+//!
+//! The reported half-width is the larger of the two intervals (each with its own t quantile).
+//! Non-stationarity is tested on the round means (a linear trend, a step, or more spread
+//! between rounds than the frames within them explain); when found, the scene is marked
+//! `stationary: false` and the interval is widened to at least half the drift seen across the
+//! run, because a rerun minutes later meets a machine somewhere along that drift.
+
+use super::stats::{batch_means_ci_with, t_975, t_995};
+
+/// One stretch of a scene: the frames it drew in one round.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RoundTotal {
+    pub frames: u64,
+    /// Σ of the headline frame times of the stretch, ms.
+    pub total_ms: f64,
+    /// Middle of the stretch, seconds since the run started.
+    pub t_mid_s: f64,
+}
+
+/// The interval of a scene's mean frame time and what it rests on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    /// Σ frame time / Σ frames, ms (the same frames `fps` counts).
+    pub mean: f64,
+    /// Half-width of the 95% interval, ms.
+    pub half_width: f64,
+    /// `half_width / mean`.
+    pub rel: f64,
+    pub rounds: usize,
+    /// Frames / (variance of the mean as reported ÷ naive variance of the mean), in [1, N].
+    pub effective_samples: f64,
+    /// Linear trend of the round means from the first round to the last, relative to the mean.
+    pub drift_rel: f64,
+    pub stationary: bool,
+    /// The between-round and within (batch-means) half-widths, relative; the larger is `rel`
+    /// unless drift widened it further.
+    pub between_rel: f64,
+    pub within_rel: f64,
+}
+
+/// Fewest rounds for an interval (one degree of freedom between them).
+pub const MIN_ROUNDS_FOR_CI: usize = 2;
+
+/// The interval of the mean from a scene's rounds and its frames in order (`samples_ms`, the
+/// rounds' frames concatenated). `None` with fewer than [`MIN_ROUNDS_FOR_CI`] rounds or too
+/// few frames for batch means.
+pub fn estimate(rounds: &[RoundTotal], samples_ms: &[f64]) -> Option<Estimate> {
+    let r = rounds.len();
+    if r < MIN_ROUNDS_FOR_CI {
+        return None;
+    }
+    let frames: u64 = rounds.iter().map(|x| x.frames).sum();
+    let total: f64 = rounds.iter().map(|x| x.total_ms).sum();
+    if frames == 0 || total <= 0.0 {
+        return None;
+    }
+    let n = frames as f64;
+    let mean = total / n;
+    let rf = r as f64;
+    let n_bar = n / rf;
+
+    // Ratio estimator of the variance of Σt/Σn over clusters (the rounds).
+    let ss: f64 = rounds
+        .iter()
+        .map(|x| {
+            let e = x.total_ms - mean * x.frames as f64;
+            e * e
+        })
+        .sum();
+    let var_between = ss / (rf * (rf - 1.0) * n_bar * n_bar);
+    let half_between = t_975(r as u64 - 1) * var_between.sqrt();
+
+    // Half as many batches as the classic ⌊√N⌋, each twice as long: frames of a scene are
+    // correlated over tens of frames (lights move smoothly with the frame index), and short
+    // batches then understate the variance.
+    let within = batch_means_ci_with(samples_ms, (samples_ms.len() as f64).sqrt() as usize / 2);
+    let half_within = within.map_or(0.0, |c| c.half_width);
+    let var_within = within.map_or(0.0, |c| {
+        let t = t_975(c.batches as u64 - 1);
+        (c.half_width / t).powi(2)
+    });
+
+    let (drift_rel, trend_significant) = trend(rounds, mean);
+    let spread_significant = within.is_some_and(|c| {
+        excess_spread(var_between, var_within, r - 1, c.batches.saturating_sub(1))
+    });
+    let step_significant = step(rounds);
+    let stationary = !(trend_significant || spread_significant || step_significant);
+
+    let mut half = half_between.max(half_within);
+    if !stationary {
+        half = half.max(0.5 * drift_rel.abs() * mean);
+    }
+    let naive_var = naive_variance_of_mean(samples_ms);
+    let reported_var = (half / t_975(r as u64 - 1)).powi(2);
+    let effective_samples = if reported_var > 0.0 && naive_var.is_finite() {
+        (n * naive_var / reported_var).clamp(1.0, n)
+    } else {
+        n
+    };
+    Some(Estimate {
+        mean,
+        half_width: half,
+        rel: half / mean,
+        rounds: r,
+        effective_samples,
+        drift_rel,
+        stationary,
+        between_rel: half_between / mean,
+        within_rel: half_within / mean,
+    })
+}
+
+fn naive_variance_of_mean(samples: &[f64]) -> f64 {
+    let w = super::stats::Welford::of(samples);
+    if samples.len() < 2 {
+        f64::NAN
+    } else {
+        w.variance() / samples.len() as f64
+    }
+}
+
+/// Least-squares line through the round means against time: the change it predicts from the
+/// first round to the last relative to `mean`, and whether its slope is significant at 1%.
+fn trend(rounds: &[RoundTotal], mean: f64) -> (f64, bool) {
+    let r = rounds.len();
+    if r < 3 {
+        return (0.0, false);
+    }
+    let ys: Vec<(f64, f64)> = rounds
+        .iter()
+        .filter(|x| x.frames > 0)
+        .map(|x| (x.t_mid_s, x.total_ms / x.frames as f64))
+        .collect();
+    let k = ys.len() as f64;
+    let tx = ys.iter().map(|p| p.0).sum::<f64>() / k;
+    let ty = ys.iter().map(|p| p.1).sum::<f64>() / k;
+    let sxx: f64 = ys.iter().map(|p| (p.0 - tx).powi(2)).sum();
+    if sxx <= 0.0 {
+        return (0.0, false);
+    }
+    let sxy: f64 = ys.iter().map(|p| (p.0 - tx) * (p.1 - ty)).sum();
+    let slope = sxy / sxx;
+    let span = ys.last().map_or(0.0, |l| l.0) - ys.first().map_or(0.0, |f| f.0);
+    let drift_rel = slope * span / mean;
+    if ys.len() < 4 {
+        return (drift_rel, false);
+    }
+    let resid: f64 = ys
+        .iter()
+        .map(|p| (p.1 - ty - slope * (p.0 - tx)).powi(2))
+        .sum();
+    let s2 = resid / (k - 2.0);
+    let se = (s2 / sxx).sqrt();
+    let significant = if se > 0.0 {
+        (slope / se).abs() > t_995(ys.len() as u64 - 2)
+    } else {
+        slope != 0.0
+    };
+    (drift_rel, significant)
+}
+
+/// A step between the first and the second half of the rounds beyond their noise (Welch's t
+/// at 1%). A trend test alone misses a step in the middle only if it is small; a step near
+/// either end it misses more often, and the halves catch the middle best, where a step moves
+/// the mean most.
+fn step(rounds: &[RoundTotal]) -> bool {
+    let means: Vec<f64> = rounds
+        .iter()
+        .filter(|x| x.frames > 0)
+        .map(|x| x.total_ms / x.frames as f64)
+        .collect();
+    if means.len() < 6 {
+        return false;
+    }
+    let (a, b) = means.split_at(means.len() / 2);
+    let stat = |xs: &[f64]| {
+        let m = xs.iter().sum::<f64>() / xs.len() as f64;
+        let v = xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (xs.len() - 1) as f64;
+        (m, v / xs.len() as f64)
+    };
+    let (ma, va) = stat(a);
+    let (mb, vb) = stat(b);
+    let se = (va + vb).sqrt();
+    if se <= 0.0 {
+        return ma != mb;
+    }
+    // Welch–Satterthwaite degrees of freedom.
+    let dof = (va + vb).powi(2)
+        / (va * va / (a.len() - 1) as f64 + vb * vb / (b.len() - 1) as f64).max(1e-300);
+    ((ma - mb) / se).abs() > t_995(dof.floor().max(1.0) as u64)
+}
+
+/// True when the round means spread more than the frames within the rounds explain: the ratio
+/// of the two variance estimates of the mean beyond its 99% point (an F test; the within
+/// estimate has many degrees of freedom, so (R − 1)·F is close to χ²(R − 1), whose quantile
+/// comes from the Wilson–Hilferty approximation).
+fn excess_spread(var_between: f64, var_within: f64, dof_between: usize, dof_within: usize) -> bool {
+    if dof_between == 0 || dof_within < 4 || var_within <= 0.0 {
+        return false;
+    }
+    let k = dof_between as f64;
+    let z = 2.326_347_874; // 99%
+    let a = 2.0 / (9.0 * k);
+    let chi2 = k * (1.0 - a + z * a.sqrt()).powi(3);
+    // The within estimate's own uncertainty widens the critical value (F with finite dof).
+    let widen = 1.0 + 2.0 * z * (2.0 / dof_within as f64).sqrt() / 2.0;
+    var_between / var_within > chi2 / k * widen
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rounds_of(means: &[f64], frames: u64) -> (Vec<RoundTotal>, Vec<f64>) {
+        let mut rounds = Vec::new();
+        let mut samples = Vec::new();
+        for (i, &m) in means.iter().enumerate() {
+            rounds.push(RoundTotal {
+                frames,
+                total_ms: m * frames as f64,
+                t_mid_s: i as f64,
+            });
+            // A little deterministic wobble within the round.
+            for k in 0..frames {
+                samples.push(m + 0.001 * ((k % 5) as f64 - 2.0));
+            }
+        }
+        (rounds, samples)
+    }
+
+    #[test]
+    fn the_mean_is_total_time_over_frames() {
+        let rounds = [
+            RoundTotal {
+                frames: 10,
+                total_ms: 100.0,
+                t_mid_s: 0.0,
+            },
+            RoundTotal {
+                frames: 30,
+                total_ms: 330.0,
+                t_mid_s: 1.0,
+            },
+        ];
+        let samples = [10.0; 40];
+        let e = estimate(&rounds, &samples).expect("two rounds");
+        assert!((e.mean - 430.0 / 40.0).abs() < 1e-12);
+        assert!(estimate(&rounds[..1], &samples).is_none());
+    }
+
+    #[test]
+    fn a_trend_is_found_measured_and_widens_the_interval() {
+        let means: Vec<f64> = (0..10).map(|i| 10.0 * (1.0 + 0.01 * i as f64)).collect();
+        let (rounds, samples) = rounds_of(&means, 50);
+        let e = estimate(&rounds, &samples).expect("rounds");
+        assert!(!e.stationary);
+        assert!((e.drift_rel - 0.09 / 1.045).abs() < 1e-3, "{}", e.drift_rel);
+        assert!(e.rel >= 0.5 * e.drift_rel.abs() - 1e-12, "{e:?}");
+    }
+
+    #[test]
+    fn a_step_is_not_stationary() {
+        let means = [
+            10.0, 10.01, 9.99, 10.0, 10.02, 11.0, 11.01, 10.99, 11.0, 11.02,
+        ];
+        let (rounds, samples) = rounds_of(&means, 50);
+        let e = estimate(&rounds, &samples).expect("rounds");
+        assert!(!e.stationary, "{e:?}");
+    }
+
+    #[test]
+    fn flat_rounds_are_stationary() {
+        let means = [
+            10.0, 10.01, 9.99, 10.0, 10.02, 9.98, 10.01, 9.99, 10.0, 10.0,
+        ];
+        let (rounds, samples) = rounds_of(&means, 50);
+        let e = estimate(&rounds, &samples).expect("rounds");
+        assert!(e.drift_rel.abs() < 0.005, "{e:?}");
+        assert!(e.rel < 0.01, "{e:?}");
+    }
+}

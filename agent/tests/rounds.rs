@@ -1,0 +1,351 @@
+//! The interleaved-rounds measurement on a simulated GPU in simulated time: drift, steps,
+//! correlated noise, wrong timers and CPU-bound scenes, over hundreds of seeds with a known
+//! true answer.
+
+use glperf_agent::measure::load::NoLoad;
+use glperf_agent::measure::sim::{SimGpu, SimScene, SimTimer};
+use glperf_agent::measure::stats::batch_means_ci;
+use glperf_agent::measure::{
+    measure_rounds, Clock, FrameSource, MeasureOptions, NoProgress, SceneTiming, Slot,
+};
+use glperf_shared::{Bound, TimingSource};
+use rand::rngs::StdRng;
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+
+/// Base GPU cost of the three simulated scenes, ms.
+const BASE_MS: [f64; 3] = [2.0, 3.0, 5.0];
+/// Per-scene time cap of the simulated runs, seconds.
+const MAX_TIME_S: f64 = 3.0;
+/// Length of the whole simulated run: every scene runs to its cap.
+const RUN_S: f64 = MAX_TIME_S * BASE_MS.len() as f64;
+
+fn opts() -> MeasureOptions {
+    MeasureOptions {
+        target_rel_error: 1e-9, // never reached: every scene runs to the cap
+        min_time_s: 0.5,
+        max_time_s: MAX_TIME_S,
+        min_rounds: 5,
+        planned_rounds: 30,
+        ..MeasureOptions::default()
+    }
+}
+
+/// Machine speed over the run: a factor on every frame's cost at run time `t`.
+#[derive(Clone, Copy)]
+enum Drift {
+    None,
+    /// +10% from the start of the run to its end.
+    Linear,
+    /// +10% from the middle of the run on.
+    Step,
+}
+
+impl Drift {
+    fn at(self, t: f64) -> f64 {
+        match self {
+            Drift::None => 1.0,
+            Drift::Linear => 1.0 + 0.10 * (t / RUN_S).clamp(0.0, 1.0),
+            Drift::Step => {
+                if t < RUN_S / 2.0 {
+                    1.0
+                } else {
+                    1.1
+                }
+            }
+        }
+    }
+
+    /// The long-run mean frame time over the run as a factor of the base cost: frames per
+    /// second averaged over the run, inverted (what a user gets from frames / seconds).
+    fn long_run_factor(self) -> f64 {
+        let n = 100_000;
+        let rate: f64 = (0..n)
+            .map(|i| 1.0 / self.at((i as f64 + 0.5) / n as f64 * RUN_S))
+            .sum::<f64>()
+            / n as f64;
+        1.0 / rate
+    }
+}
+
+/// GPU cost of a frame: base × drift × (1 + AR(1) noise), φ = 0.9, 4% marginal spread.
+fn gpu_cost(base: f64, drift: Drift, seed: u64) -> Box<dyn FnMut(f64, u64) -> f64> {
+    let mut rng = StdRng::seed_from_u64(seed);
+    let phi: f64 = 0.9;
+    let sd = 0.04 * (1.0 - phi * phi).sqrt();
+    let normal = Normal::new(0.0, sd).expect("valid");
+    let mut e = 0.0f64;
+    Box::new(move |t, _| {
+        e = phi * e + normal.sample(&mut rng);
+        base * drift.at(t) * (1.0 + e)
+    })
+}
+
+fn scenes(gpu: &SimGpu, drift: Drift, seed: u64) -> Vec<SimScene> {
+    BASE_MS
+        .iter()
+        .enumerate()
+        .map(|(k, &b)| {
+            SimScene::new(
+                gpu,
+                Box::new(|_, _| 0.02),
+                gpu_cost(b, drift, seed * 16 + k as u64),
+            )
+        })
+        .collect()
+}
+
+fn interleaved(
+    gpu: &SimGpu,
+    scenes: &mut [SimScene],
+    timers: &mut [Option<SimTimer>],
+    o: &MeasureOptions,
+) -> Vec<SceneTiming> {
+    let mut slots: Vec<Slot<'_>> = scenes
+        .iter_mut()
+        .zip(timers.iter_mut())
+        .enumerate()
+        .map(|(k, (s, t))| Slot {
+            scene: k as u8 + 1,
+            source: s as &mut dyn FrameSource,
+            timer: t
+                .as_mut()
+                .map(|t| t as &mut dyn glperf_agent::measure::FrameTimer),
+            first_frame: 100,
+            expected_fps: 300.0,
+        })
+        .collect();
+    measure_rounds(&mut slots, &gpu.clock(), &mut NoLoad, o, &NoProgress)
+}
+
+/// The design before rounds: each scene in one block, one after the other, frames timed around
+/// finish, batch means. Returns (mean, half-width) per scene.
+fn sequential(gpu: &SimGpu, scenes: &mut [SimScene]) -> Vec<(f64, f64)> {
+    let clock = gpu.clock();
+    scenes
+        .iter_mut()
+        .map(|s| {
+            let start = clock.now_s();
+            let mut xs = Vec::new();
+            let mut frame = 100;
+            while clock.now_s() - start < MAX_TIME_S {
+                let t0 = clock.now_s();
+                s.draw(frame);
+                s.finish();
+                xs.push((clock.now_s() - t0) * 1e3);
+                frame += 1;
+            }
+            let ci = batch_means_ci(&xs).expect("frames");
+            (ci.mean, ci.half_width)
+        })
+        .collect()
+}
+
+struct Coverage {
+    new: f64,
+    old: f64,
+    /// Median of the new half-width over the old one.
+    width_ratio: f64,
+}
+
+fn coverage(drift: Drift, seeds: u64) -> Coverage {
+    let truth = drift.long_run_factor();
+    let (mut new_hits, mut old_hits, mut n) = (0u32, 0u32, 0u32);
+    let mut ratios = Vec::new();
+    for seed in 0..seeds {
+        let gpu = SimGpu::new();
+        let mut s = scenes(&gpu, drift, seed);
+        let mut timers: Vec<Option<SimTimer>> = vec![None, None, None];
+        let new = interleaved(&gpu, &mut s, &mut timers, &opts());
+
+        let gpu = SimGpu::new();
+        let mut s = scenes(&gpu, drift, seed);
+        let old = sequential(&gpu, &mut s);
+
+        for (k, (nt, (om, oh))) in new.iter().zip(&old).enumerate() {
+            // A finished frame also holds its 0.02 ms of submission.
+            let want = BASE_MS[k] * truth + 0.02;
+            let e = nt.estimate.expect("an estimate");
+            n += 1;
+            new_hits += u32::from((e.mean - want).abs() <= e.half_width);
+            old_hits += u32::from((om - want).abs() <= *oh);
+            ratios.push(e.half_width / oh);
+        }
+    }
+    ratios.sort_by(f64::total_cmp);
+    eprintln!(
+        "coverage of the long-run mean over {seeds} seeds x 3 scenes: rounds {:.1}%, one block \
+         + batch means {:.1}%, median width ratio {:.2}",
+        f64::from(new_hits) / f64::from(n) * 100.0,
+        f64::from(old_hits) / f64::from(n) * 100.0,
+        ratios[ratios.len() / 2]
+    );
+    Coverage {
+        new: f64::from(new_hits) / f64::from(n),
+        old: f64::from(old_hits) / f64::from(n),
+        width_ratio: ratios[ratios.len() / 2],
+    }
+}
+
+#[test]
+fn a_slow_drift_is_covered_by_rounds_and_missed_by_one_block_per_scene() {
+    let c = coverage(Drift::Linear, 300);
+    assert!(c.old < 0.8, "old design covered {:.1}%", c.old * 100.0);
+    assert!(c.new >= 0.9, "rounds covered {:.1}%", c.new * 100.0);
+}
+
+#[test]
+fn a_step_change_is_covered_by_rounds_and_missed_by_one_block_per_scene() {
+    let c = coverage(Drift::Step, 300);
+    assert!(c.old < 0.8, "old design covered {:.1}%", c.old * 100.0);
+    assert!(c.new >= 0.9, "rounds covered {:.1}%", c.new * 100.0);
+}
+
+#[test]
+fn a_stationary_source_keeps_its_coverage_and_a_ci_not_much_wider_than_before() {
+    let c = coverage(Drift::None, 300);
+    assert!(c.new >= 0.9, "rounds covered {:.1}%", c.new * 100.0);
+    assert!(c.old >= 0.85, "batch means covered {:.1}%", c.old * 100.0);
+    assert!(
+        c.width_ratio <= 1.5,
+        "median CI width {:.2}× the batch-means one",
+        c.width_ratio
+    );
+}
+
+#[test]
+fn drift_is_reported_and_marks_the_scene_non_stationary() {
+    let gpu = SimGpu::new();
+    let mut s = scenes(&gpu, Drift::Linear, 7);
+    let mut timers: Vec<Option<SimTimer>> = vec![None, None, None];
+    let t = interleaved(&gpu, &mut s, &mut timers, &opts());
+    for st in &t {
+        let e = st.estimate.expect("estimate");
+        assert!(!e.stationary, "scene {}: {e:?}", st.scene);
+        // Each scene saw most of the run's +10%.
+        assert!(e.drift_rel > 0.06 && e.drift_rel < 0.14, "{e:?}");
+    }
+    let gpu = SimGpu::new();
+    let mut s = scenes(&gpu, Drift::None, 7);
+    let t = interleaved(&gpu, &mut s, &mut timers, &opts());
+    assert!(t
+        .iter()
+        .all(|st| st.estimate.expect("e").drift_rel.abs() < 0.05));
+}
+
+#[test]
+fn rounds_interleave_every_scene_and_frames_continue_across_stretches() {
+    let gpu = SimGpu::new();
+    let mut s = scenes(&gpu, Drift::None, 1);
+    let mut timers: Vec<Option<SimTimer>> = vec![None, None, None];
+    let t = interleaved(&gpu, &mut s, &mut timers, &opts());
+    for (st, sim) in t.iter().zip(&s) {
+        assert!(st.rounds.len() >= 20, "{} rounds", st.rounds.len());
+        assert_eq!(sim.binds as usize, st.rounds.len(), "one bind per stretch");
+        assert_eq!(sim.drawn.len() as u64, st.frames);
+        for (k, f) in sim.drawn.iter().enumerate() {
+            assert_eq!(*f, 100 + k as u64);
+        }
+        // Stretches of all scenes alternate: rounds' times interleave.
+        assert!((st.wall_s - MAX_TIME_S).abs() < 0.05, "{}", st.wall_s);
+    }
+    let mids: Vec<f64> = t.iter().map(|st| st.rounds[1].t_mid_s).collect();
+    assert!(mids
+        .iter()
+        .all(|&m| m < 2.0 * RUN_S / t[0].rounds.len() as f64 + 0.5));
+}
+
+#[test]
+fn error_vs_time_uses_the_reported_estimator_and_ends_at_it() {
+    let gpu = SimGpu::new();
+    let mut s = scenes(&gpu, Drift::None, 2);
+    let mut timers: Vec<Option<SimTimer>> = vec![None, None, None];
+    let t = interleaved(&gpu, &mut s, &mut timers, &opts());
+    for st in &t {
+        let e = st.estimate.expect("estimate");
+        let last = st.error_vs_time.last().expect("points");
+        assert_eq!(last.rel_ci95, e.rel);
+        assert_eq!(last.frames, st.frames);
+        assert!((last.t_s - st.wall_s).abs() < 1e-9);
+        for w in st.error_vs_time.windows(2) {
+            assert!(w[1].t_s > w[0].t_s && w[1].frames > w[0].frames);
+        }
+        // The error falls with run time.
+        assert!(st.error_vs_time[0].rel_ci95 > last.rel_ci95);
+    }
+}
+
+#[test]
+fn the_target_stops_a_scene_only_after_min_rounds_and_min_time() {
+    let gpu = SimGpu::new();
+    let mut s = vec![SimScene::constant(&gpu, 0.01, 1.0)];
+    let o = MeasureOptions {
+        target_rel_error: 0.05,
+        ..opts()
+    };
+    let t = interleaved(&gpu, &mut s, &mut [None], &o);
+    assert!(t[0].reached_target);
+    assert_eq!(t[0].rounds.len(), o.min_rounds);
+    assert!(
+        t[0].wall_s >= o.min_time_s && t[0].wall_s < 1.0,
+        "{}",
+        t[0].wall_s
+    );
+}
+
+fn mean_vs_wall(t: &SceneTiming) -> f64 {
+    let mean = t.samples_ms.iter().sum::<f64>() / t.samples_ms.len() as f64;
+    mean / (t.wall_s * 1e3 / t.frames as f64)
+}
+
+#[test]
+fn a_sound_gpu_timer_is_the_headline_and_agrees_with_the_wall_clock() {
+    let gpu = SimGpu::new();
+    let mut s = vec![SimScene::constant(&gpu, 0.05, 2.0)];
+    let mut timers = vec![Some(gpu.timer(1.0))];
+    let t = interleaved(&gpu, &mut s, &mut timers, &opts());
+    assert_eq!(t[0].verdict.timing_source, TimingSource::GpuTimer);
+    assert_eq!(t[0].verdict.bound, Some(Bound::Gpu));
+    assert!((mean_vs_wall(&t[0]) - 1.0).abs() < 0.05);
+}
+
+#[test]
+fn a_timer_reporting_60_percent_is_dropped_mid_run_and_says_why() {
+    let gpu = SimGpu::new();
+    let mut s = vec![SimScene::constant(&gpu, 0.05, 2.0)];
+    // Right for the first second, then 60% of the true time.
+    let mut timers = vec![Some(gpu.timer_with(|t| if t < 1.0 { 1.0 } else { 0.6 }))];
+    let full = MeasureOptions {
+        min_time_s: MAX_TIME_S,
+        ..opts()
+    };
+    let t = interleaved(&gpu, &mut s, &mut timers, &full);
+    assert_eq!(t[0].verdict.timing_source, TimingSource::CpuFinish);
+    let note = t[0].verdict.note.clone().expect("a reason");
+    assert!(note.contains("GPU timer dropped"), "{note}");
+    assert!((mean_vs_wall(&t[0]) - 1.0).abs() < 0.05);
+    // From the start a 60% timer never becomes the headline either.
+    let gpu = SimGpu::new();
+    let mut s = vec![SimScene::constant(&gpu, 0.05, 2.0)];
+    let mut timers = vec![Some(gpu.timer(0.6))];
+    let t = interleaved(&gpu, &mut s, &mut timers, &opts());
+    assert_eq!(t[0].verdict.timing_source, TimingSource::CpuFinish);
+    assert!((mean_vs_wall(&t[0]) - 1.0).abs() < 0.05);
+}
+
+#[test]
+fn a_cpu_bound_scene_says_cpu_and_reports_wall_clock_frames() {
+    let gpu = SimGpu::new();
+    // Submitting takes 1 ms, the GPU 0.3 ms: the timer is right but the CPU is the limit.
+    let mut s = vec![SimScene::constant(&gpu, 1.0, 0.3)];
+    let mut timers = vec![Some(gpu.timer(1.0))];
+    let t = interleaved(&gpu, &mut s, &mut timers, &opts());
+    assert_eq!(t[0].verdict.bound, Some(Bound::Cpu));
+    assert_eq!(t[0].verdict.timing_source, TimingSource::CpuFinish);
+    assert!((mean_vs_wall(&t[0]) - 1.0).abs() < 0.05);
+    // Without a timer the submission share tells the same.
+    let gpu = SimGpu::new();
+    let mut s = vec![SimScene::constant(&gpu, 1.0, 0.3)];
+    let t = interleaved(&gpu, &mut s, &mut [None], &opts());
+    assert_eq!(t[0].verdict.bound, Some(Bound::Cpu));
+}
