@@ -253,18 +253,28 @@ impl ProgressSink for RunProgressBar {
 /// run, a clock that was dropped or a CPU-bound scene.
 pub fn measurement_notes(run: &Run) -> Vec<String> {
     let mut notes = Vec::new();
-    for s in run.scenes.iter().filter(|s| s.status == SceneStatus::Ok) {
+    let ok = || run.scenes.iter().filter(|s| s.status == SceneStatus::Ok);
+    let busy: Vec<&SceneResult> = ok().filter(|s| s.diagnostics.busy()).collect();
+    if !busy.is_empty() {
+        let most = |f: fn(&glperf_shared::LoadInfo) -> Option<f64>| {
+            busy.iter()
+                .filter_map(|s| s.diagnostics.load.as_ref().and_then(f))
+                .fold(0.0f64, f64::max)
+        };
+        let ids: Vec<String> = busy.iter().map(|s| s.scene.to_string()).collect();
+        notes.push(format!(
+            "warning: the machine was busy while scene{} {} {} measured (other processes used \
+             up to {:.0}% of the CPUs, the hypervisor stole up to {:.0}%): the errors include \
+             that noise, and a rerun on a quiet machine may well be faster",
+            if ids.len() == 1 { "" } else { "s" },
+            ids.join(", "),
+            if ids.len() == 1 { "was" } else { "were" },
+            most(|l| l.other_busy_frac) * 100.0,
+            most(|l| l.steal_frac) * 100.0
+        ));
+    }
+    for s in ok() {
         let d = &s.diagnostics;
-        if let Some(load) = d.load.as_ref().filter(|l| l.busy) {
-            notes.push(format!(
-                "warning: the machine was busy while scene {} was measured (other processes \
-                 used {:.0}% of the CPUs, the hypervisor stole {:.0}%): its error is larger \
-                 and a rerun on a quiet machine may differ",
-                s.scene,
-                load.other_busy_frac.unwrap_or(0.0) * 100.0,
-                load.steal_frac.unwrap_or(0.0) * 100.0
-            ));
-        }
         if d.stationary == Some(false) {
             notes.push(format!(
                 "scene {}: frame times drifted by {:+.1}% across the run; the ± includes it",
@@ -354,6 +364,37 @@ mod tests {
             .expect("row of scene 2");
         assert!(row2.ends_with("compile_failed"), "{row2:?}");
         assert!(t.contains("scene 2 compile_failed:\n    0:12(3): error: `foo' undeclared"));
+    }
+
+    #[test]
+    fn busy_drifting_and_dropped_clock_scenes_are_explained_under_the_table() {
+        let mut run = glperf_shared::fixture::RunBuilder::new().build();
+        let mut a = scene(1, SceneStatus::Ok);
+        a.diagnostics.load = Some(glperf_shared::LoadInfo {
+            steal_frac: Some(0.01),
+            other_busy_frac: Some(0.6),
+            loadavg_1m: Some(3.0),
+            cpu_mhz_min: None,
+            cpu_mhz_max: None,
+            busy: true,
+        });
+        a.diagnostics.stationary = Some(false);
+        a.diagnostics.drift_rel = Some(0.081);
+        let mut b = scene(2, SceneStatus::Ok);
+        b.diagnostics.clocks = Some(glperf_shared::ClockTotals {
+            wall_s: 1.0,
+            gpu_s: Some(0.6),
+            submit_s: 0.01,
+            note: Some("GPU timer dropped: ratio 0.60".into()),
+        });
+        run.scenes = vec![a, b];
+        let t = table(&run, &|n| format!("tech{n}"));
+        assert!(t.contains("busy while scene 1 was measured"), "{t}");
+        assert!(t.contains("up to 60% of the CPUs"), "{t}");
+        assert!(t.contains("scene 1: frame times drifted by +8.1%"), "{t}");
+        assert!(t.contains("scene 2: GPU timer dropped: ratio 0.60"), "{t}");
+        run.scenes.truncate(0);
+        assert!(!table(&run, &|n| format!("tech{n}")).contains("warning"));
     }
 
     #[test]

@@ -14,6 +14,57 @@ fn agent() -> Command {
     c
 }
 
+/// Whatever clock was chosen, the headline mean frame time is the wall clock's within 5%, and
+/// the run records both clocks, the rounds and the bound.
+fn clock_agrees_with_fps(s: &glperf_shared::SceneResult) {
+    let f = s.frame_ms.expect("frame stats");
+    let wall_ms = 1000.0 / s.fps;
+    assert!(
+        (f.mean / wall_ms - 1.0).abs() <= 0.05,
+        "scene {}: mean {} ms against 1000/fps {} ms ({})",
+        s.scene,
+        f.mean,
+        wall_ms,
+        s.timing_source.as_str()
+    );
+    let d = &s.diagnostics;
+    assert!(d.rounds.is_some_and(|r| r >= 2), "scene {}: {d:?}", s.scene);
+    let clocks = d.clocks.as_ref().expect("clock totals");
+    assert!((clocks.wall_s - s.measured_s).abs() < 1e-9);
+    assert!(d.bound.is_some(), "scene {}: no bound", s.scene);
+    assert!(d.stationary.is_some() && d.drift_rel.is_some());
+}
+
+#[test]
+fn at_128_pixels_the_headline_clock_matches_the_wall_clock_and_max_time_lowers_min_time() {
+    // llvmpipe's timer looks right in the warm-up at this size and is wrong by 20-40% in the
+    // timed part: the loop must notice and fall back to the wall clock.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("run.json");
+    let status = agent()
+        .args(["--size", "128x128", "--max-time", "1", "--no-check"])
+        .args(["--no-submit", "--quiet", "--output"])
+        .arg(&out)
+        .output()
+        .expect("the agent runs");
+    let stderr = String::from_utf8_lossy(&status.stderr);
+    assert_eq!(status.status.code(), Some(0), "stderr:\n{stderr}");
+    let run: Run =
+        serde_json::from_str(&std::fs::read_to_string(&out).expect("output")).expect("a run");
+    // --max-time 1 below the default --min-time 2: the minimum was lowered, not refused.
+    assert_eq!(run.settings.min_time_s, 1.0);
+    for s in &run.scenes {
+        assert_eq!(
+            s.status,
+            SceneStatus::Ok,
+            "scene {}: {:?}",
+            s.scene,
+            s.error
+        );
+        clock_agrees_with_fps(s);
+    }
+}
+
 #[test]
 fn every_scene_measures_at_a_small_size_and_the_json_validates() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -68,6 +119,7 @@ fn every_scene_measures_at_a_small_size_and_the_json_validates() {
         let image = s.image.as_ref().expect("image");
         assert_eq!(image.sha256.len(), 64);
         assert_eq!(image.nonfinite_pixels, 0, "scene {}", s.scene);
+        clock_agrees_with_fps(s);
     }
     // The quick stability check is part of a default run.
     let check = run.check.as_ref().expect("the run carries the quick check");

@@ -752,6 +752,45 @@ mod tests {
 
     #[test]
     fn an_ok_scene_needs_frames_stats_fps_and_image() {
+        rejects(
+            |r| ok_scene(r).diagnostics.drift_rel = Some(f64::NAN),
+            &["scenes[0].drift_rel"],
+        );
+        rejects(
+            |r| ok_scene(r).diagnostics.rounds = Some(0),
+            &["scenes[0].rounds"],
+        );
+        rejects(
+            |r| {
+                ok_scene(r).diagnostics.load = Some(crate::run::LoadInfo {
+                    steal_frac: Some(1.5),
+                    other_busy_frac: Some(-0.1),
+                    loadavg_1m: None,
+                    cpu_mhz_min: None,
+                    cpu_mhz_max: None,
+                    busy: false,
+                })
+            },
+            &[
+                "scenes[0].load.steal_frac",
+                "scenes[0].load.other_busy_frac",
+            ],
+        );
+        rejects(
+            |r| {
+                ok_scene(r).diagnostics.clocks = Some(crate::run::ClockTotals {
+                    wall_s: -1.0,
+                    gpu_s: Some(f64::INFINITY),
+                    submit_s: 0.0,
+                    note: Some("x".repeat(MAX_NOTE + 1)),
+                })
+            },
+            &[
+                "scenes[0].clocks.wall_s",
+                "scenes[0].clocks.gpu_s",
+                "scenes[0].clocks.note",
+            ],
+        );
         rejects(|r| ok_scene(r).frames = 0, &["scenes[0].frames"]);
         rejects(|r| ok_scene(r).fps = 0.0, &["scenes[0].fps"]);
         rejects(|r| ok_scene(r).measured_s = 0.0, &["scenes[0].measured_s"]);
