@@ -19,7 +19,8 @@ fn opts() -> QualityOptions {
         // the sweep starts lower to see it fall.
         layers: vec![1, 2, 4, 8, 16, 30],
         reference_layers: 1024,
-        timed_frames: 1,
+        // A short cost measurement: every point is timed, with an interval.
+        time_budget_s: 2.0,
         shadows: false,
         ..QualityOptions::default()
     }
@@ -64,7 +65,16 @@ fn error_falls_with_layers_and_pom_beats_steep() {
     for p in &report.points {
         assert!(p.rmse.is_finite() && p.psnr_db.is_finite() && (-1.0..=1.0).contains(&p.ssim));
         assert!(p.gpu_ms > 0.0, "{p:?}");
+        assert!(p.gpu_ms_ci95.is_some_and(|c| c >= 0.0 && c.is_finite()), "{p:?}");
+        assert!(p.on_front.is_some(), "{p:?}");
     }
+    // The cheapest point and the best one are always on the front.
+    let best = report
+        .points
+        .iter()
+        .min_by(|a, b| a.rmse.total_cmp(&b.rmse))
+        .expect("points");
+    assert_eq!(best.on_front, Some(true), "{best:?}");
 }
 
 #[test]

@@ -518,6 +518,8 @@ fn quality_report(rng: &mut StdRng, profile: &[f64; 5]) -> QualityReport {
             psnr_db: -20.0 * rmse.log10(),
             ssim: (1.0 - 2.5 * rmse).clamp(0.0, 1.0),
             gpu_ms,
+            gpu_ms_ci95: None,
+            on_front: None,
         });
     };
     let noise = rng.gen_range(0.9..1.1);

@@ -6,6 +6,7 @@
 //! - [`gpu`]: canonical GPU name, slug, vendor and driver version from the GL strings.
 
 pub mod gpu;
+pub mod quality;
 pub mod run;
 pub mod validate;
 

@@ -310,8 +310,16 @@ pub struct QualityPoint {
     pub rmse: f64,
     pub psnr_db: f64,
     pub ssim: f64,
-    /// GPU time per frame, ms, measured as in the benchmark.
+    /// GPU time per frame, ms, measured as in the benchmark (interleaved rounds, clock
+    /// verified, drift-aware error).
     pub gpu_ms: f64,
+    /// Half-width of the 95% interval of `gpu_ms`, ms.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gpu_ms_ci95: Option<f64>,
+    /// On the Pareto front computed on the intervals: no other point has a lower image error
+    /// and is faster beyond both intervals ([`crate::quality::interval_front`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub on_front: Option<bool>,
 }
 
 impl Run {

@@ -612,6 +612,9 @@ fn quality_report(v: &mut Validator, q: &QualityReport) {
         v.num(&format!("{p}.psnr_db"), pt.psnr_db);
         v.range(&format!("{p}.ssim"), pt.ssim, -1.0, 1.0, false);
         v.num(&format!("{p}.gpu_ms"), pt.gpu_ms);
+        if let Some(ci) = pt.gpu_ms_ci95 {
+            v.num(&format!("{p}.gpu_ms_ci95"), ci);
+        }
     }
 }
 

@@ -21,9 +21,14 @@
 //!   ([`metrics`]), on the frames rendered into a float target (channels in `[0, 1]`, as the
 //!   shaders clamp): an 8-bit target would round away every error below half a level (RMSE
 //!   ≈ 0.002), where POM already is at a few layers, and the sweep could not rank those points.
-//! - Cost: the median of single-frame wall times around `glFinish` on the RGBA8 target the
-//!   benchmark measures, after one warm-up frame (on llvmpipe, where rendering is synchronous, this is the GPU time;
-//!   the benchmark uses timer queries where the driver has them).
+//! - Cost: measured exactly as the benchmark measures its scenes ([`crate::measure`]): every
+//!   point's RGBA8 renderer is warmed up, then all points are timed in interleaved rounds
+//!   (so that a noisy moment of the shared machine spreads over all of them instead of
+//!   favouring whichever ran while it was quiet), with the clock verified against the wall
+//!   clock and a 95% interval that covers drift. [`QualityOptions::time_budget_s`] is split
+//!   evenly between the points.
+//! - The Pareto front is computed on those intervals ([`glperf_shared::quality`]): a point
+//!   leaves it only when another is better in image error and faster beyond both intervals.
 
 pub mod metrics;
 
@@ -36,6 +41,7 @@ use anyhow::Context as _;
 use glperf_shared::{QualityPoint, QualityReport};
 
 use crate::gl::context::GlContext;
+use crate::measure::{self, MeasureOptions, NoProgress, ProgressSink, SceneJob};
 use crate::scene::{self, Overrides, Parallax, SceneRenderer, Shadow, TargetFormat};
 use metrics::Rgb;
 
@@ -58,8 +64,9 @@ pub struct QualityOptions {
     pub reference_shadow_steps: u32,
     /// Frame indices (camera and lights) the error is averaged over.
     pub frames: Vec<u64>,
-    /// Frames timed per point (after one warm-up frame); the point's time is their median.
-    pub timed_frames: u32,
+    /// Seconds of timed frames for all points together (split evenly between them); 0 skips
+    /// the timing (costs are then 0 with no interval).
+    pub time_budget_s: f64,
     /// Include the shadow points (scenes 1 and 5).
     pub shadows: bool,
 }
@@ -73,16 +80,15 @@ impl Default for QualityOptions {
             reference_layers: 2048,
             reference_shadow_steps: 256,
             frames: vec![0],
-            timed_frames: 9,
+            time_budget_s: 30.0,
             shadows: true,
         }
     }
 }
 
-/// One configuration's frames, and its time per frame.
+/// One configuration's frames.
 struct Rendered {
     images: Vec<Rgb>,
-    ms: f64,
 }
 
 fn render(
@@ -90,7 +96,6 @@ fn render(
     scene_id: u8,
     ov: &Overrides,
     opts: &QualityOptions,
-    timed: bool,
 ) -> anyhow::Result<Rendered> {
     let desc = scene::scene(scene_id).with_context(|| format!("no scene {scene_id}"))?;
     let (w, h) = (opts.width, opts.height);
@@ -102,28 +107,47 @@ fn render(
         r.finish();
         images.push(Rgb::from_rgba32f(w, h, &r.read_rgba32f())?);
     }
-    drop(r);
-    let mut ms = 0.0;
-    if timed && opts.timed_frames > 0 {
-        let mut r = SceneRenderer::new(ctx, desc, w, h, TargetFormat::Rgba8, ov)
-            .with_context(|| format!("scene {scene_id}"))?;
-        let frame = opts.frames.first().copied().unwrap_or(0);
-        r.draw(frame);
-        r.finish();
-        // The median of single frames, each timed around its glFinish: one frame stalled by
-        // another process on a shared CPU moves a mean, not the median.
-        let mut times: Vec<f64> = (0..opts.timed_frames)
-            .map(|_| {
-                let start = Instant::now();
-                r.draw(frame);
-                r.finish();
-                start.elapsed().as_secs_f64() * 1e3
-            })
-            .collect();
-        times.sort_by(f64::total_cmp);
-        ms = times[times.len() / 2];
+    Ok(Rendered { images })
+}
+
+/// Times every point's configuration in interleaved rounds, as the benchmark times scenes:
+/// (mean ms, 95% half-width ms) per job.
+fn measure_costs(
+    ctx: &GlContext,
+    jobs: &[SceneJob],
+    opts: &QualityOptions,
+    progress: &dyn ProgressSink,
+) -> anyhow::Result<Vec<(f64, f64)>> {
+    if jobs.is_empty() || opts.time_budget_s <= 0.0 {
+        return Ok(vec![(0.0, 0.0); jobs.len()]);
     }
-    Ok(Rendered { images, ms })
+    let per_point = opts.time_budget_s / jobs.len() as f64;
+    let m = MeasureOptions {
+        // Every point runs to its share of the budget: equal time, comparable intervals.
+        target_rel_error: 1e-9,
+        min_time_s: per_point,
+        max_time_s: per_point,
+        min_rounds: 5,
+        planned_rounds: 10,
+        warmup_min_s: 0.1,
+        warmup_min_frames: 3,
+        warmup_max_s: 0.5,
+    };
+    let results = measure::measure_scenes(ctx, jobs, opts.width, opts.height, &m, progress);
+    results
+        .iter()
+        .map(|r| {
+            let res = &r.result;
+            let f = res.frame_ms.with_context(|| {
+                format!(
+                    "timing scene {} for the quality sweep failed: {}",
+                    res.scene,
+                    res.error.as_deref().unwrap_or("no frames")
+                )
+            })?;
+            Ok((f.mean, res.ci95_ms))
+        })
+        .collect()
 }
 
 /// RMSE, PSNR and SSIM of `test` against `reference`, averaged over the frames (PSNR from the
@@ -154,36 +178,58 @@ fn point(
         rmse,
         psnr_db,
         ssim,
-        gpu_ms: test.ms,
+        gpu_ms: 0.0,
+        gpu_ms_ci95: None,
+        on_front: None,
     })
 }
 
 /// The sweep of [`QualityOptions`].
 pub fn run_quality(ctx: &GlContext, opts: &QualityOptions) -> anyhow::Result<QualityReport> {
+    run_quality_with(ctx, opts, &NoProgress)
+}
+
+/// [`run_quality`] reporting the cost measurement's rounds to `progress`.
+pub fn run_quality_with(
+    ctx: &GlContext,
+    opts: &QualityOptions,
+    progress: &dyn ProgressSink,
+) -> anyhow::Result<QualityReport> {
     anyhow::ensure!(!opts.frames.is_empty(), "no frames to compare");
     let mut points = Vec::new();
+    // The configuration each point's cost is measured with, in the order of `points`.
+    let mut jobs: Vec<SceneJob> = Vec::new();
     let sc = PARALLAX_SCENE;
     let with = |parallax: Parallax, layers: Option<u32>| Overrides {
         parallax: Some(parallax),
         layers,
         ..Overrides::default()
     };
+    let job = |scene_id: u8, overrides: Overrides| -> anyhow::Result<SceneJob> {
+        Ok(SceneJob {
+            desc: scene::scene(scene_id).with_context(|| format!("no scene {scene_id}"))?,
+            overrides,
+        })
+    };
     let reference = render(
         ctx,
         sc,
         &with(Parallax::Occlusion, Some(opts.reference_layers)),
         opts,
-        false,
     )?;
-    let bump = render(ctx, sc, &with(Parallax::None, None), opts, true)?;
-    points.push(point(sc, "bump", None, &bump, &reference)?);
-    let simple = render(ctx, sc, &with(Parallax::Simple, None), opts, true)?;
-    points.push(point(sc, "simple", None, &simple, &reference)?);
+    let mut configs: Vec<(u8, &str, Option<u32>, Overrides)> = vec![
+        (sc, "bump", None, with(Parallax::None, None)),
+        (sc, "simple", None, with(Parallax::Simple, None)),
+    ];
     for (name, technique) in [("steep", Parallax::Steep), ("pom", Parallax::Occlusion)] {
         for &n in &opts.layers {
-            let r = render(ctx, sc, &with(technique, Some(n)), opts, true)?;
-            points.push(point(sc, name, Some(n), &r, &reference)?);
+            configs.push((sc, name, Some(n), with(technique, Some(n))));
         }
+    }
+    for (scene_id, name, layers, ov) in configs {
+        let r = render(ctx, scene_id, &ov, opts)?;
+        points.push(point(scene_id, name, layers, &r, &reference)?);
+        jobs.push(job(scene_id, ov)?);
     }
     if opts.shadows {
         let march = |steps: u32| Overrides {
@@ -191,14 +237,25 @@ pub fn run_quality(ctx: &GlContext, opts: &QualityOptions) -> anyhow::Result<Qua
             shadow_steps: Some(steps),
             ..Overrides::default()
         };
-        let reference_1 = render(ctx, 1, &march(opts.reference_shadow_steps), opts, false)?;
+        let reference_1 = render(ctx, 1, &march(opts.reference_shadow_steps), opts)?;
         for &n in &opts.layers {
-            let r = render(ctx, 1, &march(n), opts, true)?;
+            let r = render(ctx, 1, &march(n), opts)?;
             points.push(point(1, "shadow_raymarch", Some(n), &r, &reference_1)?);
+            jobs.push(job(1, march(n))?);
         }
-        let reference_5 = render(ctx, 5, &march(opts.reference_shadow_steps), opts, false)?;
-        let soft = render(ctx, 5, &Overrides::default(), opts, true)?;
+        let reference_5 = render(ctx, 5, &march(opts.reference_shadow_steps), opts)?;
+        let soft = render(ctx, 5, &Overrides::default(), opts)?;
         points.push(point(5, "shadow_soft", None, &soft, &reference_5)?);
+        jobs.push(job(5, Overrides::default())?);
+    }
+    let costs = measure_costs(ctx, &jobs, opts, progress)?;
+    for (p, (ms, ci)) in points.iter_mut().zip(costs) {
+        p.gpu_ms = ms;
+        p.gpu_ms_ci95 = (opts.time_budget_s > 0.0).then_some(ci);
+    }
+    let front = glperf_shared::quality::interval_front(&points);
+    for (p, on) in points.iter_mut().zip(front) {
+        p.on_front = Some(on);
     }
     Ok(QualityReport {
         width: opts.width,
@@ -268,7 +325,7 @@ pub fn thesis_claim(report: &QualityReport) -> Option<bool> {
 /// The report as a text table.
 pub fn table(report: &QualityReport) -> String {
     let mut s = format!(
-        "{}x{}, reference: {}\n{:>2} {:<16} {:>6} {:>9} {:>8} {:>7} {:>9}\n",
+        "{}x{}, reference: {}\n{:>2} {:<16} {:>6} {:>9} {:>8} {:>7} {:>9} {:>8} {:>6}\n",
         report.width,
         report.height,
         report.reference,
@@ -278,20 +335,28 @@ pub fn table(report: &QualityReport) -> String {
         "rmse",
         "psnr dB",
         "ssim",
-        "ms/frame"
+        "ms/frame",
+        "± ms",
+        "front"
     );
     for p in &report.points {
         s.push_str(&format!(
-            "{:>2} {:<16} {:>6} {:>9.5} {:>8.2} {:>7.4} {:>9.3}\n",
+            "{:>2} {:<16} {:>6} {:>9.5} {:>8.2} {:>7.4} {:>9.3} {:>8} {:>6}\n",
             p.scene,
             p.technique,
             p.layers.map_or("-".to_owned(), |n| n.to_string()),
             p.rmse,
             p.psnr_db,
             p.ssim,
-            p.gpu_ms
+            p.gpu_ms,
+            p.gpu_ms_ci95.map_or("-".to_owned(), |c| format!("{c:.3}")),
+            match p.on_front {
+                Some(true) => "*",
+                _ => "",
+            }
         ));
     }
+    s.push_str("front (*): no other point has a lower RMSE and is faster beyond both intervals\n");
     s.push_str(match thesis_claim(report) {
         Some(true) => "thesis claim (POM@15 better than steep@30): confirmed\n",
         Some(false) => "thesis claim (POM@15 better than steep@30): refuted\n",
@@ -327,6 +392,10 @@ pub struct QualityArgs {
     /// Leave out the shadow points.
     #[arg(long)]
     pub no_shadows: bool,
+    /// Seconds of timed frames for all points together (split evenly, measured in interleaved
+    /// rounds); more gives narrower cost intervals.
+    #[arg(long, value_name = "S", default_value_t = 30.0)]
+    pub time_budget: f64,
     /// Write the report as JSON to FILE.
     #[arg(long, value_name = "FILE")]
     pub output: Option<PathBuf>,
@@ -347,11 +416,24 @@ pub fn run_quality_command(args: &QualityArgs) -> anyhow::Result<ExitCode> {
         reference_shadow_steps: args.reference_shadow_steps,
         frames: args.frames.clone(),
         shadows: !args.no_shadows,
-        ..QualityOptions::default()
+        time_budget_s: args.time_budget,
     };
+    anyhow::ensure!(
+        opts.time_budget_s.is_finite() && (0.0..=3600.0).contains(&opts.time_budget_s),
+        "--time-budget must be 0 to 3600 seconds, got {}",
+        opts.time_budget_s
+    );
     println!("{} / {}", info.renderer, info.version);
     let start = Instant::now();
-    let report = run_quality(&ctx, &opts)?;
+    eprintln!(
+        "rendering {} configurations and their references, then timing them for {:.0} s ...",
+        opts.layers.len() * if opts.shadows { 3 } else { 2 } + 2 + usize::from(opts.shadows),
+        opts.time_budget_s
+    );
+    let progress = crate::report::RunProgressBar::start(false);
+    let report = run_quality_with(&ctx, &opts, &progress);
+    progress.finish();
+    let report = report?;
     let mut out = std::io::stdout().lock();
     write!(out, "{}", table(&report))?;
     writeln!(
@@ -379,6 +461,8 @@ mod tests {
             psnr_db: metrics::psnr_db(rmse),
             ssim,
             gpu_ms: 1.0,
+            gpu_ms_ci95: None,
+            on_front: None,
         }
     }
 

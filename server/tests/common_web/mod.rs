@@ -118,6 +118,8 @@ pub fn quality_report() -> QualityReport {
         psnr_db: -20.0 * rmse.log10(),
         ssim: 1.0 - rmse,
         gpu_ms,
+        gpu_ms_ci95: None,
+        on_front: None,
     };
     QualityReport {
         width: 256,
