@@ -256,7 +256,10 @@ fn run_benchmark(args: &RunArgs) -> anyhow::Result<ExitCode> {
             force_compile_error: args.force_compile_error.contains(&id),
             ..Overrides::default()
         };
-        jobs.push(measure::SceneJob { desc, overrides });
+        jobs.push(measure::SceneJob {
+            overrides,
+            ..measure::SceneJob::new(desc)
+        });
     }
     let progress = RunProgressBar::start(args.quiet);
     let results: Vec<_> = measure::measure_scenes(&ctx, &jobs, width, height, &opts, &progress)

@@ -65,7 +65,10 @@ fn error_falls_with_layers_and_pom_beats_steep() {
     for p in &report.points {
         assert!(p.rmse.is_finite() && p.psnr_db.is_finite() && (-1.0..=1.0).contains(&p.ssim));
         assert!(p.gpu_ms > 0.0, "{p:?}");
-        assert!(p.gpu_ms_ci95.is_some_and(|c| c >= 0.0 && c.is_finite()), "{p:?}");
+        assert!(
+            p.gpu_ms_ci95.is_some_and(|c| c >= 0.0 && c.is_finite()),
+            "{p:?}"
+        );
         assert!(p.on_front.is_some(), "{p:?}");
     }
     // The cheapest point and the best one are always on the front.

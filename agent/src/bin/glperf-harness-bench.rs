@@ -89,13 +89,7 @@ fn main() -> anyhow::Result<()> {
         "source"
     );
     let suite_start = Instant::now();
-    let jobs: Vec<SceneJob> = scene::REGISTRY
-        .iter()
-        .map(|desc| SceneJob {
-            desc,
-            overrides: Default::default(),
-        })
-        .collect();
+    let jobs: Vec<SceneJob> = scene::REGISTRY.iter().map(SceneJob::new).collect();
     // The agent's own progress sink, its bar hidden (no terminal): its updates are part of
     // the measured bookkeeping.
     let progress = RunProgressBar::start(true);

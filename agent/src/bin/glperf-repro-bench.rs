@@ -95,10 +95,9 @@ fn main() -> anyhow::Result<()> {
         .scenes
         .iter()
         .map(|&id| {
-            Ok(SceneJob {
-                desc: scene::scene(id).with_context(|| format!("no scene {id}"))?,
-                overrides: Default::default(),
-            })
+            Ok(SceneJob::new(
+                scene::scene(id).with_context(|| format!("no scene {id}"))?,
+            ))
         })
         .collect::<anyhow::Result<_>>()?;
 

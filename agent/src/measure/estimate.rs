@@ -15,8 +15,8 @@
 //! The reported half-width is the larger of the two intervals (each with its own t quantile).
 //! Non-stationarity is tested on the round means (a linear trend, a step, or more spread
 //! between rounds than the frames within them explain); when found, the scene is marked
-//! `stationary: false` and the interval is widened to at least half the drift seen across the
-//! run, because a rerun minutes later meets a machine somewhere along that drift.
+//! `stationary: false`, and a significant trend widens the interval to at least half the
+//! drift seen across the run, because a rerun minutes later meets a machine somewhere along it.
 
 use super::stats::{batch_means_ci_with, t_975, t_995};
 
@@ -101,7 +101,10 @@ pub fn estimate(rounds: &[RoundTotal], samples_ms: &[f64]) -> Option<Estimate> {
     let stationary = !(trend_significant || spread_significant || step_significant);
 
     let mut half = half_between.max(half_within);
-    if !stationary {
+    if trend_significant {
+        // A real trend: a rerun meets the machine somewhere along it. (A step or excess spread
+        // without a trend is already in the between-round spread; a trend fitted to noise is
+        // not widened on.)
         half = half.max(0.5 * drift_rel.abs() * mean);
     }
     let naive_var = naive_variance_of_mean(samples_ms);

@@ -126,6 +126,20 @@ pub const IMAGE_FRAME: u64 = 0;
 pub struct SceneJob {
     pub desc: &'static SceneDesc,
     pub overrides: Overrides,
+    /// Hash the frame at [`IMAGE_FRAME`] and count its NaN/Inf pixels (the benchmark does; the
+    /// quality sweep, which compares its own float frames, need not).
+    pub image: bool,
+}
+
+impl SceneJob {
+    /// The scene as declared, with its image checked.
+    pub fn new(desc: &'static SceneDesc) -> Self {
+        Self {
+            desc,
+            overrides: Overrides::default(),
+            image: true,
+        }
+    }
 }
 
 /// Measures `jobs` at `width`×`height` in interleaved rounds (see [`super::rounds`]). Never
@@ -271,21 +285,23 @@ fn finish_scene(
         return m;
     };
 
-    renderer.bind_state();
-    renderer.draw(IMAGE_FRAME);
-    renderer.finish();
-    let pixels = renderer.read_rgba8();
-    let sha256 = hex::encode(Sha256::digest(&pixels));
-    let nonfinite = match count_nonfinite(ctx, job.desc, width, height, &job.overrides, IMAGE_FRAME)
-    {
-        Ok(n) => n,
-        Err(e) => {
-            m.result.status = SceneStatus::Failed;
-            m.result.error = Some(format!("rendering the float check frame failed: {e}"));
-            return m;
+    let image = if job.image {
+        renderer.bind_state();
+        renderer.draw(IMAGE_FRAME);
+        renderer.finish();
+        let sha256 = hex::encode(Sha256::digest(renderer.read_rgba8()));
+        match count_nonfinite(ctx, job.desc, width, height, &job.overrides, IMAGE_FRAME) {
+            Ok(n) => Some((sha256, n)),
+            Err(e) => {
+                m.result.status = SceneStatus::Failed;
+                m.result.error = Some(format!("rendering the float check frame failed: {e}"));
+                return m;
+            }
         }
+    } else {
+        None
     };
-
+    let nonfinite = image.as_ref().map_or(0, |(_, n)| *n);
     let r = &mut m.result;
     r.error = None;
     if nonfinite > 0 {
@@ -316,9 +332,9 @@ fn finish_scene(
     r.effective_samples = eff;
     r.fps_1pct_low = summary.fps_1pct_low;
     r.error_vs_time = t.error_vs_time;
-    r.image = Some(ImageInfo {
+    r.image = image.map(|(sha256, nonfinite_pixels)| ImageInfo {
         sha256,
-        nonfinite_pixels: nonfinite,
+        nonfinite_pixels,
     });
     r.diagnostics = SceneDiagnostics {
         bound: t.verdict.bound,

@@ -80,7 +80,7 @@ impl Default for QualityOptions {
             reference_layers: 2048,
             reference_shadow_steps: 256,
             frames: vec![0],
-            time_budget_s: 30.0,
+            time_budget_s: 25.0,
             shadows: true,
         }
     }
@@ -131,7 +131,7 @@ fn measure_costs(
         planned_rounds: 10,
         warmup_min_s: 0.1,
         warmup_min_frames: 3,
-        warmup_max_s: 0.5,
+        warmup_max_s: 0.3,
     };
     let results = measure::measure_scenes(ctx, jobs, opts.width, opts.height, &m, progress);
     results
@@ -209,6 +209,7 @@ pub fn run_quality_with(
         Ok(SceneJob {
             desc: scene::scene(scene_id).with_context(|| format!("no scene {scene_id}"))?,
             overrides,
+            image: false,
         })
     };
     let reference = render(
@@ -394,7 +395,7 @@ pub struct QualityArgs {
     pub no_shadows: bool,
     /// Seconds of timed frames for all points together (split evenly, measured in interleaved
     /// rounds); more gives narrower cost intervals.
-    #[arg(long, value_name = "S", default_value_t = 30.0)]
+    #[arg(long, value_name = "S", default_value_t = 25.0)]
     pub time_budget: f64,
     /// Write the report as JSON to FILE.
     #[arg(long, value_name = "FILE")]
