@@ -32,7 +32,7 @@ fn opts() -> MeasureOptions {
 }
 
 /// Machine speed over the run: a factor on every frame's cost at run time `t`.
-#[derive(Clone, Copy)]
+#[derive(Debug, Clone, Copy)]
 enum Drift {
     None,
     /// +10% from the start of the run to its end.
@@ -174,7 +174,7 @@ fn coverage(drift: Drift, seeds: u64) -> Coverage {
     }
     ratios.sort_by(f64::total_cmp);
     eprintln!(
-        "coverage of the long-run mean over {seeds} seeds x 3 scenes: rounds {:.1}%, one block \
+        "{drift:?}: coverage of the long-run mean over {seeds} seeds x 3 scenes: rounds {:.1}%, one block \
          + batch means {:.1}%, median width ratio {:.2}",
         f64::from(new_hits) / f64::from(n) * 100.0,
         f64::from(old_hits) / f64::from(n) * 100.0,
