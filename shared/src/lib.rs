@@ -5,6 +5,7 @@
 //! - [`validate`]: every check the server applies before storing a run.
 //! - [`gpu`]: canonical GPU name, slug, vendor and driver version from the GL strings.
 
+pub mod audit;
 pub mod gpu;
 pub mod quality;
 pub mod run;
