@@ -52,6 +52,9 @@ pub struct RunArgs {
     /// Server to submit the run to.
     #[arg(long, env = "GLPERF_SERVER", default_value = DEFAULT_SERVER, value_name = "URL")]
     pub server: String,
+    /// Submit token, for servers that only take runs from token holders.
+    #[arg(long, env = "GLPERF_TOKEN", value_name = "TOKEN", hide_env_values = true)]
+    pub token: Option<String>,
     /// Measure and report, but do not submit.
     #[arg(long)]
     pub no_submit: bool,
@@ -108,6 +111,9 @@ pub struct UploadArgs {
     /// Server to send the spooled runs to.
     #[arg(long, env = "GLPERF_SERVER", default_value = DEFAULT_SERVER, value_name = "URL")]
     pub server: String,
+    /// Submit token, for servers that only take runs from token holders.
+    #[arg(long, env = "GLPERF_TOKEN", value_name = "TOKEN", hide_env_values = true)]
+    pub token: Option<String>,
     /// Spool folder [default: $XDG_DATA_HOME/glperf/spool or ~/.local/share/glperf/spool].
     #[arg(long, env = "GLPERF_SPOOL_DIR", value_name = "DIR")]
     pub spool_dir: Option<PathBuf>,
@@ -189,7 +195,8 @@ fn spool_of(dir: Option<&PathBuf>) -> Spool {
 
 fn upload(args: &UploadArgs) -> anyhow::Result<ExitCode> {
     let spool = spool_of(args.spool_dir.as_ref());
-    let submitter = Submitter::new(SubmitConfig::new(&args.server))?;
+    let config = SubmitConfig::new(&args.server).with_token(args.token.as_deref());
+    let submitter = Submitter::new(config)?;
     let s = submit::upload_spool(&submitter, &spool)?;
     for url in &s.urls {
         println!("sent: {url}");
@@ -349,7 +356,8 @@ fn run_benchmark(args: &RunArgs) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::from(scene_code));
     }
     let spool = spool_of(args.spool_dir.as_ref());
-    let submitter = Submitter::new(SubmitConfig::new(&args.server))?;
+    let config = SubmitConfig::new(&args.server).with_token(args.token.as_deref());
+    let submitter = Submitter::new(config)?;
     match submit::submit_run(&submitter, &spool, run.id, &body)? {
         SubmitOutcome::Sent(accepted) => {
             println!("submitted: {}", accepted.url);

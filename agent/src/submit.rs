@@ -35,6 +35,18 @@ pub struct SubmitConfig {
     pub first_delay: Duration,
     /// Timeout of one request, connect included.
     pub timeout: Duration,
+    /// Bearer token for servers that only take runs from token holders.
+    pub token: Option<Token>,
+}
+
+/// A submit token. Its `Debug` never shows it, so it cannot end up in a log.
+#[derive(Clone, PartialEq, Eq)]
+pub struct Token(pub String);
+
+impl std::fmt::Debug for Token {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Token(***)")
+    }
 }
 
 impl SubmitConfig {
@@ -46,7 +58,14 @@ impl SubmitConfig {
             attempts: 5,
             first_delay: Duration::from_secs(1),
             timeout: Duration::from_secs(30),
+            token: None,
         }
+    }
+
+    /// The same, sending `token` (when given) as `Authorization: Bearer`.
+    pub fn with_token(mut self, token: Option<&str>) -> Self {
+        self.token = token.map(|t| Token(t.to_owned()));
+        self
     }
 }
 
@@ -118,12 +137,14 @@ impl Submitter {
             if attempt > 1 {
                 std::thread::sleep(backoff(self.config.first_delay, attempt - 1));
             }
-            let sent = self
+            let mut request = self
                 .client
                 .post(&endpoint)
-                .header(reqwest::header::CONTENT_TYPE, "application/json")
-                .body(body.to_vec())
-                .send();
+                .header(reqwest::header::CONTENT_TYPE, "application/json");
+            if let Some(Token(token)) = &self.config.token {
+                request = request.bearer_auth(token);
+            }
+            let sent = request.body(body.to_vec()).send();
             match sent {
                 Err(e) => {
                     last = describe_transport_error(&e);

@@ -1,16 +1,22 @@
-//! Ingest benchmark: the real server on a temporary SQLite file, driven over HTTP by 1 and 32
-//! concurrent clients, next to the raw rate of single-run `insert_run` transactions called in
-//! the same process (the ceiling the server can approach: every run is one fsynced commit).
+//! Ingest benchmark, in one run: the raw rate of SQLite itself (one transaction per run, the
+//! run row and its five scene rows, the same canonical body, synchronous=FULL: the ceiling a
+//! server can approach when every run is its own fsynced commit), `insert_run` called directly,
+//! and the real server over HTTP driven by 1 and 32 concurrent clients on SQLite (group commit)
+//! and, when a PostgreSQL server is named, on PostgreSQL.
 //!
 //! `cargo bench -p glperf-server --bench ingest` (`GLPERF_BENCH_RUNS` runs per level, default
-//! 2000). Fails (exit 1) on any error answer or if the stored row count differs from what was
-//! acknowledged.
+//! 2000; `GLPERF_BENCH_POSTGRES=postgres://...`, else `GLPERF_TEST_POSTGRES`, for the
+//! PostgreSQL rows: a database is created for the bench and dropped after). Fails (exit 1) on
+//! any error answer, or if the stored row count differs from what was acknowledged, or if the
+//! summaries differ from a rebuild from scratch.
 
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, ensure, Context};
 use glperf_server::db::ingest::{insert_run, rebuild_summaries, Inserted};
-use glperf_server::{open_database, serve, AppState};
+use glperf_server::db::Store;
+use glperf_server::limits::Limits;
+use glperf_server::{open_database, serve_with, with_pool, AppState, Options};
 use glperf_shared::fixture::realistic_runs;
 use glperf_shared::Run;
 
@@ -58,10 +64,35 @@ fn percentile(values: &[Duration], p: f64) -> Duration {
     sorted[rank - 1]
 }
 
-async fn stored_runs(db: &sqlx::SqlitePool) -> anyhow::Result<i64> {
-    Ok(sqlx::query_scalar("SELECT COUNT(*) FROM runs")
-        .fetch_one(db)
-        .await?)
+async fn stored_runs(db: &Store) -> anyhow::Result<i64> {
+    Ok(
+        with_pool!(db, p => sqlx::query_scalar("SELECT COUNT(*) FROM runs").fetch_one(p).await)?,
+    )
+}
+
+/// Every summary row, in key order, as text (so two snapshots compare exactly).
+async fn summaries(db: &Store) -> anyhow::Result<Vec<String>> {
+    let rows: Vec<(i64, String, i64, i64, i64, Option<f64>, Option<f64>, Option<f64>, Option<f64>, Option<String>, Option<f64>)> =
+        with_pool!(db, p => sqlx::query_as(
+            "SELECT gpu_id, suite_version, scene, runs, failed_runs, median_fps, q1_fps, q3_fps,
+                    best_fps, best_run_id, median_frame_ms
+             FROM gpu_scene_summary ORDER BY gpu_id, suite_version, scene",
+        )
+        .fetch_all(p)
+        .await)?;
+    Ok(rows.into_iter().map(|r| format!("{r:?}")).collect())
+}
+
+/// The incremental summaries must equal a rebuild from scratch.
+async fn check_summaries(db: &Store) -> anyhow::Result<()> {
+    let incremental = summaries(db).await?;
+    rebuild_summaries(db).await?;
+    let rebuilt = summaries(db).await?;
+    ensure!(
+        incremental == rebuilt,
+        "incremental summaries differ from a rebuild"
+    );
+    Ok(())
 }
 
 /// POSTs `runs` to `base` from `clients` concurrent tasks, each with its own connection pool.
@@ -116,7 +147,7 @@ async fn big_group(url: &str, group: usize, runs: &[Run]) -> anyhow::Result<Leve
     let first = runs.first().context("no runs")?;
     insert_run(&db, first).await?;
     let start = Instant::now();
-    let mut tx = db.begin().await?;
+    let mut tx = db.as_sqlite().context("SQLite")?.begin().await?;
     sqlx::query(
         "WITH RECURSIVE n(i) AS (SELECT 1 UNION ALL SELECT i + 1 FROM n WHERE i < ?1)
          INSERT INTO runs (id, gpu_id, suite_version, agent_version, started_at, received_at,
@@ -165,7 +196,7 @@ async fn big_group(url: &str, group: usize, runs: &[Run]) -> anyhow::Result<Leve
     let in_summary: i64 =
         sqlx::query_scalar("SELECT MAX(runs) FROM gpu_scene_summary WHERE suite_version = ?1")
             .bind(&first.suite_version)
-            .fetch_one(&db)
+            .fetch_one(db.as_sqlite().context("SQLite")?)
             .await?;
     ensure!(
         in_summary >= (group + same.len()) as i64 * 9 / 10,
@@ -184,37 +215,122 @@ async fn big_group(url: &str, group: usize, runs: &[Run]) -> anyhow::Result<Leve
     })
 }
 
-#[tokio::main]
-async fn main() -> anyhow::Result<()> {
-    let per_level: usize = std::env::var("GLPERF_BENCH_RUNS")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(2000);
-    let levels = [1usize, 32];
-    let total = per_level * (levels.len() + 1);
-    let mut runs = realistic_runs(total, 2012).into_iter();
+/// The raw rate: one transaction per run with the run row and its five scene rows (no
+/// summaries, no HTTP), straight through sqlx on a fresh SQLite file with glperf's settings.
+async fn raw_sqlite(url: &str, runs: &[Run]) -> anyhow::Result<Level> {
+    let db = open_database(url).await?;
+    let pool = db.as_sqlite().context("SQLite")?.clone();
+    let gpu_id: i64 = sqlx::query_scalar(
+        "INSERT INTO gpus (slug, name, vendor, software, first_seen) VALUES ('raw', 'raw', 'raw', 0, '')
+         RETURNING id",
+    )
+    .fetch_one(&pool)
+    .await?;
+    let start = Instant::now();
+    for run in runs {
+        let mut tx = pool.begin_with("BEGIN IMMEDIATE").await?;
+        let seq: i64 = sqlx::query_scalar(
+            "INSERT INTO runs (id, gpu_id, suite_version, agent_version, started_at, received_at,
+                               gl_vendor, gl_renderer, gl_version, body_sha256, body)
+             VALUES ($1, $2, $3, $4, $5, $5, $6, $7, $8, $9, $10) RETURNING seq",
+        )
+        .bind(run.id.to_string())
+        .bind(gpu_id)
+        .bind(&run.suite_version)
+        .bind(&run.agent_version)
+        .bind(run.started_at.to_rfc3339())
+        .bind(&run.machine.gl_vendor)
+        .bind(&run.machine.gl_renderer)
+        .bind(&run.machine.gl_version)
+        .bind(run.body_sha256())
+        .bind(run.canonical_json())
+        .fetch_one(&mut *tx)
+        .await?;
+        for scene in &run.scenes {
+            sqlx::query(
+                "INSERT INTO scene_results (run_seq, gpu_id, suite_version, scene, status, frames,
+                                            fps, ci95_ms, rel_ci95, timing_source)
+                 VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10)",
+            )
+            .bind(seq)
+            .bind(gpu_id)
+            .bind(&run.suite_version)
+            .bind(i64::from(scene.scene))
+            .bind(scene.status.as_str())
+            .bind(scene.frames as i64)
+            .bind(scene.fps)
+            .bind(scene.ci95_ms)
+            .bind(scene.rel_ci95)
+            .bind(scene.timing_source.as_str())
+            .execute(&mut *tx)
+            .await?;
+        }
+        tx.commit().await?;
+    }
+    let elapsed = start.elapsed();
+    ensure!(stored_runs(&db).await? == runs.len() as i64, "raw insert lost runs");
+    db.close().await;
+    Ok(Level {
+        label: "raw SQLite, 1 tx per run, sequential".to_owned(),
+        runs: runs.len(),
+        elapsed,
+        latencies: Vec::new(),
+    })
+}
 
-    let dir = tempfile::tempdir()?;
-    let url = format!("sqlite://{}", dir.path().join("ingest.db").display());
-    let db = open_database(&url).await?;
+/// `insert_run` called directly, one run after another (on SQLite: batches of one).
+async fn direct(db: &Store, engine: &str, runs: &[Run]) -> anyhow::Result<Level> {
+    let start = Instant::now();
+    for run in runs {
+        ensure!(
+            insert_run(db, run).await? == Inserted::Created,
+            "duplicate id in fixtures"
+        );
+    }
+    Ok(Level {
+        label: format!("{engine}: insert_run, direct, sequential"),
+        runs: runs.len(),
+        elapsed: start.elapsed(),
+        latencies: Vec::new(),
+    })
+}
+
+/// The server over HTTP on `db`, at each client count; checks every acknowledged run is stored
+/// and the summaries equal a rebuild.
+async fn over_http(
+    db: &Store,
+    engine: &str,
+    levels: &[usize],
+    runs: &mut impl Iterator<Item = Run>,
+    per_level: usize,
+) -> anyhow::Result<Vec<Level>> {
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await?;
     let base = format!("http://{}", listener.local_addr()?);
     let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
-    let server = tokio::spawn(serve(listener, AppState { db: db.clone() }, async move {
-        let _ = stopped.await;
-    }));
-
-    println!(
-        "ingest benchmark: {per_level} runs per level, SQLite WAL, synchronous=FULL, file {}",
-        dir.path().display()
-    );
+    // The bench's clients all come from 127.0.0.1: no per-client rate limit.
+    let options = Options {
+        limits: Limits {
+            post_rate: 0.0,
+            ..Limits::default()
+        },
+        ..Options::default()
+    };
+    let server = tokio::spawn(serve_with(
+        listener,
+        AppState { db: db.clone() },
+        options,
+        async move {
+            let _ = stopped.await;
+        },
+    ));
     let mut results = Vec::new();
-    let mut acknowledged = 0i64;
-    for clients in levels {
+    let mut acknowledged = stored_runs(db).await?;
+    for &clients in levels {
         let batch: Vec<Run> = runs.by_ref().take(per_level).collect();
-        let level = drive(&base, clients, batch).await?;
+        let mut level = drive(&base, clients, batch).await?;
+        level.label = format!("{engine}: {}", level.label);
         acknowledged += level.runs as i64;
-        let stored = stored_runs(&db).await?;
+        let stored = stored_runs(db).await?;
         ensure!(
             stored == acknowledged,
             "{stored} runs stored, {acknowledged} acknowledged"
@@ -224,43 +340,109 @@ async fn main() -> anyhow::Result<()> {
     }
     stop.send(()).ok();
     server.await??;
-    db.close().await;
+    check_summaries(db).await?;
+    Ok(results)
+}
 
-    // The raw rate: one insert_run transaction after another, no HTTP, on a fresh file.
-    let url = format!("sqlite://{}", dir.path().join("raw.db").display());
+/// A database of its own on the PostgreSQL server at `url`, and how to drop it.
+async fn postgres_database(url: &str) -> anyhow::Result<(String, sqlx::PgPool, String)> {
+    let admin = sqlx::PgPool::connect(url).await?;
+    let name = format!("glperf_bench_{}", std::process::id());
+    sqlx::query(&format!("DROP DATABASE IF EXISTS {name}"))
+        .execute(&admin)
+        .await?;
+    sqlx::query(&format!("CREATE DATABASE {name}"))
+        .execute(&admin)
+        .await?;
+    let base = url.rsplit_once('/').map_or(url, |(b, _)| b);
+    Ok((format!("{base}/{name}"), admin, name))
+}
+
+#[tokio::main]
+async fn main() -> anyhow::Result<()> {
+    let per_level: usize = std::env::var("GLPERF_BENCH_RUNS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(2000);
+    let postgres = std::env::var("GLPERF_BENCH_POSTGRES")
+        .or_else(|_| std::env::var("GLPERF_TEST_POSTGRES"))
+        .ok()
+        .filter(|u| !u.is_empty());
+    let levels = [1usize, 32];
+    let engines = if postgres.is_some() { 2 } else { 1 };
+    let total = per_level * (engines * (levels.len() + 1) + 1);
+    let mut runs = realistic_runs(total, 2012).into_iter();
+
+    let dir = tempfile::tempdir()?;
+    println!(
+        "ingest benchmark: {per_level} runs per level; SQLite WAL, synchronous=FULL, files in {}{}",
+        dir.path().display(),
+        if postgres.is_some() { "; PostgreSQL as named" } else { "; no PostgreSQL named (GLPERF_BENCH_POSTGRES)" }
+    );
+    let mut table = Vec::new();
+
+    let batch: Vec<Run> = runs.by_ref().take(per_level).collect();
+    let raw_url = format!("sqlite://{}", dir.path().join("raw.db").display());
+    let raw = raw_sqlite(&raw_url, &batch).await?;
+    raw.print();
+    let raw_rate = raw.runs as f64 / raw.elapsed.as_secs_f64();
+    table.push(raw);
+
+    let url = format!("sqlite://{}", dir.path().join("ingest.db").display());
     let db = open_database(&url).await?;
     let batch: Vec<Run> = runs.by_ref().take(per_level).collect();
-    let start = Instant::now();
-    for run in &batch {
-        ensure!(
-            insert_run(&db, run).await? == Inserted::Created,
-            "duplicate id in fixtures"
+    let level = direct(&db, "SQLite", &batch).await?;
+    level.print();
+    table.push(level);
+    table.extend(over_http(&db, "SQLite", &levels, &mut runs, per_level).await?);
+    db.close().await;
+
+    if let Some(url) = &postgres {
+        let (db_url, admin, name) = postgres_database(url).await?;
+        let db = open_database(&db_url).await?;
+        let batch: Vec<Run> = runs.by_ref().take(per_level).collect();
+        let level = direct(&db, "PostgreSQL", &batch).await?;
+        level.print();
+        table.push(level);
+        table.extend(over_http(&db, "PostgreSQL", &levels, &mut runs, per_level).await?);
+        db.close().await;
+        sqlx::query(&format!("DROP DATABASE {name} WITH (FORCE)"))
+            .execute(&admin)
+            .await?;
+    }
+
+    println!();
+    println!("| what | runs | runs/s | × raw | p50 ms | p99 ms |");
+    println!("|---|---:|---:|---:|---:|---:|");
+    for l in &table {
+        let rate = l.runs as f64 / l.elapsed.as_secs_f64();
+        let (p50, p99) = if l.latencies.is_empty() {
+            ("–".to_owned(), "–".to_owned())
+        } else {
+            (
+                format!("{:.2}", ms(percentile(&l.latencies, 0.50))),
+                format!("{:.2}", ms(percentile(&l.latencies, 0.99))),
+            )
+        };
+        println!(
+            "| {} | {} | {:.0} | {:.2} | {p50} | {p99} |",
+            l.label,
+            l.runs,
+            rate,
+            rate / raw_rate
         );
     }
-    let raw = Level {
-        label: "insert_run, direct, sequential".to_owned(),
-        runs: batch.len(),
-        elapsed: start.elapsed(),
-        latencies: Vec::new(),
-    };
-    ensure!(
-        stored_runs(&db).await? == batch.len() as i64,
-        "raw insert lost runs"
-    );
-    raw.print();
-    db.close().await;
+    println!();
 
     let group: usize = std::env::var("GLPERF_BENCH_GROUP")
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(100_000);
-    let url = format!("sqlite://{}", dir.path().join("group.db").display());
-    big_group(&url, group, &batch).await?.print();
+    if group > 0 {
+        let url = format!("sqlite://{}", dir.path().join("group.db").display());
+        big_group(&url, group, &batch).await?.print();
+    }
 
-    println!(
-        "ok: no errors; every acknowledged run stored ({} over HTTP, {} direct)",
-        acknowledged,
-        batch.len()
-    );
+    println!("ok: 0 errors; every acknowledged run stored; summaries equal a rebuild");
     Ok(())
 }

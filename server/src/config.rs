@@ -1,22 +1,98 @@
 //! Command-line flags, each with an environment fallback (SPEC: `GLPERF_LISTEN`, `DATABASE_URL`).
 
-use clap::{Parser, ValueEnum};
+use crate::auth::Secret;
+use crate::limits::Limits;
+use clap::{Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+use std::time::Duration;
 
 #[derive(Debug, Clone, Parser)]
 #[command(name = "glperf-server", version, about)]
 pub struct Config {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+
     /// Address to listen on.
     #[arg(long, env = "GLPERF_LISTEN", default_value = "127.0.0.1:8080")]
     pub listen: String,
 
-    /// SQLite database URL; the file is created and migrated at start-up.
-    #[arg(long, env = "DATABASE_URL", default_value = "sqlite://glperf.db")]
+    /// Database URL: `sqlite://FILE` (created and migrated at start-up) or
+    /// `postgres://USER:PASSWORD@HOST:PORT/DB` (migrated at start-up; several servers may share
+    /// one).
+    #[arg(long, env = "DATABASE_URL", default_value = "sqlite://glperf.db", global = true)]
     pub database: String,
+
+    /// A token that may submit runs (`Authorization: Bearer TOKEN`); repeat the flag, or
+    /// separate tokens by commas in the variable. When none is given anyone may submit.
+    #[arg(long = "submit-token", env = "GLPERF_SUBMIT_TOKENS", value_delimiter = ',',
+          hide_env_values = true)]
+    pub submit_tokens: Vec<Secret>,
+
+    /// The token that may delete runs (`DELETE /api/v1/runs/{id}`). Without it nobody can.
+    #[arg(long, env = "GLPERF_ADMIN_TOKEN", hide_env_values = true)]
+    pub admin_token: Option<Secret>,
+
+    /// Seconds a request may take, body upload included, before it is answered 503.
+    #[arg(long, env = "GLPERF_REQUEST_TIMEOUT", default_value_t = 30.0)]
+    pub request_timeout: f64,
+
+    /// Seconds a connection may take to send a request head (or sit idle between requests).
+    #[arg(long, env = "GLPERF_HEADER_TIMEOUT", default_value_t = 10.0)]
+    pub header_timeout: f64,
+
+    /// Requests handled at once; more are answered 503 at once.
+    #[arg(long, env = "GLPERF_MAX_IN_FLIGHT", default_value_t = 512)]
+    pub max_in_flight: usize,
+
+    /// Sustained POSTs per second per client address (0: no limit); beyond it 429.
+    #[arg(long, env = "GLPERF_POST_RATE", default_value_t = 50.0)]
+    pub post_rate: f64,
+
+    /// POSTs a client may send in a burst before `--post-rate` applies.
+    #[arg(long, env = "GLPERF_POST_BURST", default_value_t = 500.0)]
+    pub post_burst: f64,
 
     /// Log format: `text` for people, `json` (one object per line) for log collectors. The
     /// level comes from `RUST_LOG` (default `info`).
     #[arg(long, env = "GLPERF_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
     pub log_format: LogFormat,
+}
+
+#[derive(Debug, Clone, Subcommand)]
+pub enum Command {
+    /// Serve (what runs without a command).
+    Serve,
+    /// Write a consistent copy of the live SQLite database (`--database`) to FILE, which must
+    /// not exist; the copy opens as a glperf database. For PostgreSQL use `pg_dump`.
+    Backup { file: PathBuf },
+}
+
+impl Config {
+    /// The limits the flags ask for.
+    pub fn limits(&self) -> anyhow::Result<Limits> {
+        let seconds = |v: f64, flag: &str| {
+            Duration::try_from_secs_f64(v)
+                .ok()
+                .filter(|d| !d.is_zero())
+                .ok_or_else(|| anyhow::anyhow!("{flag} must be a positive number of seconds"))
+        };
+        anyhow::ensure!(
+            self.post_rate.is_finite() && self.post_rate >= 0.0,
+            "--post-rate must be 0 or more"
+        );
+        anyhow::ensure!(
+            self.post_burst.is_finite() && self.post_burst >= 1.0,
+            "--post-burst must be 1 or more"
+        );
+        anyhow::ensure!(self.max_in_flight >= 1, "--max-in-flight must be 1 or more");
+        Ok(Limits {
+            request_timeout: seconds(self.request_timeout, "--request-timeout")?,
+            header_read_timeout: seconds(self.header_timeout, "--header-timeout")?,
+            max_in_flight: self.max_in_flight,
+            post_rate: self.post_rate,
+            post_burst: self.post_burst,
+        })
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -45,5 +121,33 @@ mod tests {
         assert_eq!(c.database, "sqlite:///var/lib/glperf/runs.db");
         assert_eq!(c.log_format, LogFormat::Json);
         assert!(Config::try_parse_from(["glperf-server", "--log-format", "xml"]).is_err());
+    }
+
+    #[test]
+    fn tokens_limits_and_backup_parse() {
+        let c = Config::try_parse_from([
+            "glperf-server",
+            "--submit-token",
+            "aaaaaaaaaaaaaaaa1,bbbbbbbbbbbbbbbb2",
+            "--submit-token",
+            "cccccccccccccccc3",
+            "--admin-token",
+            "dddddddddddddddd4",
+            "--post-rate",
+            "0",
+        ])
+        .expect("parses");
+        assert_eq!(c.submit_tokens.len(), 3);
+        assert!(c.admin_token.is_some());
+        assert!(!format!("{c:?}").contains("aaaaaaaaaaaaaaaa1"));
+        assert_eq!(c.limits().expect("limits").post_rate, 0.0);
+        assert!(Config::try_parse_from(["glperf-server", "--submit-token", "short"]).is_err());
+        let bad = Config::try_parse_from(["glperf-server", "--request-timeout", "0"]).expect("parses");
+        assert!(bad.limits().is_err());
+
+        let b = Config::try_parse_from(["glperf-server", "backup", "/tmp/copy.db", "--database", "sqlite://x.db"])
+            .expect("parses");
+        assert!(matches!(b.command, Some(Command::Backup { ref file }) if file.ends_with("copy.db")));
+        assert_eq!(b.database, "sqlite://x.db");
     }
 }

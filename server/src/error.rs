@@ -45,6 +45,18 @@ pub enum Error {
     #[error("{0}")]
     Conflict(String),
 
+    /// No valid token where one is required: 401.
+    #[error("{0}")]
+    Unauthorized(String),
+
+    /// A valid token that does not allow this (a submit token on an admin endpoint): 403.
+    #[error("{0}")]
+    Forbidden(String),
+
+    /// The database cannot take the request now (down, overloaded, writer stopped): 503.
+    #[error("{0}")]
+    Unavailable(String),
+
     #[error("database error: {0}")]
     Sqlx(#[from] sqlx::Error),
 
@@ -61,17 +73,22 @@ impl Error {
         }])
     }
 
-    /// The database is overloaded, locked by another process past the busy timeout, or shut
-    /// down: worth a retry (503), not a server bug.
+    /// The database is overloaded, locked by another process past the busy timeout, shut
+    /// down or unreachable: worth a retry (503), not a server bug.
     pub fn is_busy(&self) -> bool {
         match self {
-            Error::Sqlx(sqlx::Error::PoolTimedOut | sqlx::Error::PoolClosed) => true,
-            // SQLITE_BUSY (5) and SQLITE_LOCKED (6), extended codes included.
-            Error::Sqlx(sqlx::Error::Database(e)) => e
-                .code()
-                .and_then(|c| c.parse::<i32>().ok())
-                .is_some_and(|c| matches!(c & 0xff, 5 | 6)),
+            Error::Unavailable(_) => true,
+            Error::Sqlx(e) => sqlx_is_busy(e),
             _ => false,
+        }
+    }
+
+    /// The error to answer each run of a group commit that could not be committed.
+    pub fn batch_failed(e: &sqlx::Error) -> Error {
+        if sqlx_is_busy(e) {
+            Error::Unavailable(format!("group commit: {e}"))
+        } else {
+            Error::Anyhow(anyhow::anyhow!("group commit failed: {e}"))
         }
     }
 
@@ -83,6 +100,9 @@ impl Error {
             Error::Invalid(_) => StatusCode::UNPROCESSABLE_ENTITY,
             Error::NotFound(_) => StatusCode::NOT_FOUND,
             Error::Conflict(_) => StatusCode::CONFLICT,
+            Error::Unauthorized(_) => StatusCode::UNAUTHORIZED,
+            Error::Forbidden(_) => StatusCode::FORBIDDEN,
+            Error::Unavailable(_) => StatusCode::SERVICE_UNAVAILABLE,
             e if e.is_busy() => StatusCode::SERVICE_UNAVAILABLE,
             Error::Sqlx(_) | Error::Anyhow(_) => StatusCode::INTERNAL_SERVER_ERROR,
         }
@@ -97,9 +117,39 @@ impl Error {
             Error::Invalid(_) => "invalid",
             Error::NotFound(_) => "not_found",
             Error::Conflict(_) => "conflict",
+            Error::Unauthorized(_) => "unauthorized",
+            Error::Forbidden(_) => "forbidden",
+            Error::Unavailable(_) => "unavailable",
             e if e.is_busy() => "unavailable",
             Error::Sqlx(_) | Error::Anyhow(_) => "internal",
         }
+    }
+}
+
+/// Whether a database error is the database being unavailable rather than a bug: the pool has
+/// no connection to give (database down or overloaded), the connection broke, SQLite's
+/// `SQLITE_BUSY`/`SQLITE_LOCKED`, or PostgreSQL shutting down, refusing connections, out of
+/// connections or aborting a transaction that lost a race (SQLSTATE classes 08, 57P, 53, 40).
+pub fn sqlx_is_busy(e: &sqlx::Error) -> bool {
+    match e {
+        sqlx::Error::PoolTimedOut
+        | sqlx::Error::PoolClosed
+        | sqlx::Error::Io(_)
+        | sqlx::Error::Tls(_)
+        | sqlx::Error::WorkerCrashed => true,
+        sqlx::Error::Database(d) => {
+            let Some(code) = d.code() else { return false };
+            if d.try_downcast_ref::<sqlx::sqlite::SqliteError>().is_some() {
+                // SQLITE_BUSY (5) and SQLITE_LOCKED (6), extended codes included.
+                code.parse::<i32>().is_ok_and(|c| matches!(c & 0xff, 5 | 6))
+            } else {
+                code.starts_with("08")
+                    || code.starts_with("57P")
+                    || code.starts_with("53")
+                    || code.starts_with("40")
+            }
+        }
+        _ => false,
     }
 }
 
@@ -156,6 +206,14 @@ impl IntoResponse for Error {
             body.error.field = fields.first().map(|f| f.field.clone());
             body.error.fields = fields;
         }
-        (status, Json(body)).into_response()
+        let mut response = (status, Json(body)).into_response();
+        if status == StatusCode::SERVICE_UNAVAILABLE {
+            // The agent retries after this many seconds.
+            response.headers_mut().insert(
+                axum::http::header::RETRY_AFTER,
+                axum::http::HeaderValue::from_static("1"),
+            );
+        }
+        response
     }
 }

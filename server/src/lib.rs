@@ -4,47 +4,79 @@
 //! - [`web`]: server-rendered HTML pages and SVG charts.
 //! - [`db`]: everything that touches the database: ingest and the queries pages and API use.
 //! - [`error`]: the one error type, and how it becomes a JSON response.
+//! - [`auth`], [`limits`]: tokens, and what keeps one client from taking the server.
 
 pub mod api;
+pub mod auth;
 pub mod config;
 pub mod db;
 pub mod error;
+pub mod limits;
 pub mod web;
 
 use std::future::Future;
-use std::str::FromStr;
-use std::time::Duration;
+use std::net::SocketAddr;
+use std::sync::Arc;
 
-use anyhow::Context;
-use axum::http::{HeaderName, HeaderValue, StatusCode};
+use axum::body::Body;
+use axum::extract::ConnectInfo;
+use axum::http::{HeaderName, HeaderValue, Request, StatusCode};
+use axum::middleware::from_fn_with_state;
 use axum::response::{IntoResponse, Response};
-use axum::{Json, Router};
+use axum::{Extension, Json, Router};
+use hyper_util::rt::{TokioIo, TokioTimer};
+use tower::ServiceExt;
 use error::ErrorBody;
 use glperf_shared::{PROTOCOL_HEADER, PROTOCOL_VERSION};
-use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
 use tower_http::catch_panic::CatchPanicLayer;
 use tower_http::set_header::SetResponseHeaderLayer;
 use tower_http::trace::{DefaultMakeSpan, DefaultOnResponse, TraceLayer};
 use tracing::Level;
 
-/// Schema migrations, applied at start-up.
-pub static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("../migrations");
+pub use db::open_database;
+pub use db::sqlite::MIGRATOR;
 
 /// State shared by every handler.
 #[derive(Clone)]
 pub struct AppState {
-    pub db: sqlx::SqlitePool,
+    pub db: db::Store,
+}
+
+/// How a server is run beyond its database: tokens and limits.
+#[derive(Debug, Clone, Default)]
+pub struct Options {
+    pub tokens: auth::Tokens,
+    pub limits: limits::Limits,
+}
+
+/// The whole application with default [`Options`] (no tokens, default limits).
+pub fn app(state: AppState) -> Router {
+    app_with(state, &Options::default())
 }
 
 /// The whole application: API and pages, every response stamped with the protocol version so
 /// an agent built for another version can say so instead of failing to parse a body.
-pub fn app(state: AppState) -> Router {
+pub fn app_with(state: AppState, options: &Options) -> Router {
+    let limits = &options.limits;
     Router::new()
         .merge(api::router())
         .merge(web::router())
         // Unknown `/api/...` paths answer JSON (api::router); every other unknown path an HTML page.
         .fallback(web::not_found)
         .with_state(state)
+        .layer(from_fn_with_state(
+            limits::PostRate::new(limits.post_rate, limits.post_burst),
+            limits::limit_post_rate,
+        ))
+        .layer(from_fn_with_state(
+            limits.request_timeout,
+            limits::limit_time,
+        ))
+        .layer(from_fn_with_state(
+            limits::InFlight::new(limits.max_in_flight),
+            limits::limit_in_flight,
+        ))
+        .layer(Extension(Arc::new(options.tokens.clone())))
         // A bug in a handler answers a JSON 500 (with the protocol header) instead of
         // dropping the connection.
         .layer(CatchPanicLayer::custom(panic_response))
@@ -75,40 +107,74 @@ fn panic_response(panic: Box<dyn std::any::Any + Send + 'static>) -> Response {
         .into_response()
 }
 
-/// Opens (creating if missing) and migrates the SQLite database at `url`.
-///
-/// WAL lets pages read while a run is written; `synchronous = FULL` makes every commit reach
-/// the disk before it returns, so a 2xx answer to a POST means the run survives a power cut.
-pub async fn open_database(url: &str) -> anyhow::Result<sqlx::SqlitePool> {
-    let options = SqliteConnectOptions::from_str(url)
-        .with_context(|| format!("bad database URL {url:?}"))?
-        .create_if_missing(true)
-        .journal_mode(SqliteJournalMode::Wal)
-        .synchronous(SqliteSynchronous::Full)
-        .foreign_keys(true)
-        .busy_timeout(Duration::from_secs(10));
-    let pool = SqlitePoolOptions::new()
-        .max_connections(8)
-        .acquire_timeout(Duration::from_secs(10))
-        .connect_with(options)
-        .await
-        .with_context(|| format!("cannot open database {url}"))?;
-    MIGRATOR
-        .run(&pool)
-        .await
-        .with_context(|| format!("cannot migrate database {url}"))?;
-    Ok(pool)
-}
-
-/// Serves the application on an already bound listener until `shutdown` completes, then lets
-/// in-flight requests finish. Binding first (tests bind `127.0.0.1:0`) means a caller knows the
-/// address and that it accepts connections before this is even spawned: no sleeps, no races.
+/// Serves the application with default [`Options`]; see [`serve_with`].
 pub async fn serve(
     listener: tokio::net::TcpListener,
     state: AppState,
     shutdown: impl Future<Output = ()> + Send + 'static,
 ) -> std::io::Result<()> {
-    axum::serve(listener, app(state))
-        .with_graceful_shutdown(shutdown)
-        .await
+    serve_with(listener, state, Options::default(), shutdown).await
+}
+
+/// Serves the application on an already bound listener until `shutdown` completes, then lets
+/// in-flight requests finish. Binding first (tests bind `127.0.0.1:0`) means a caller knows the
+/// address and that it accepts connections before this is even spawned: no sleeps, no races.
+///
+/// HTTP/1.1 with a header-read timeout: a connection that has not sent a whole request head
+/// within [`limits::Limits::header_read_timeout`] (slowloris, or an idle keep-alive) is closed.
+/// Each request carries its peer address (`ConnectInfo<SocketAddr>`) for the rate limit.
+pub async fn serve_with(
+    listener: tokio::net::TcpListener,
+    state: AppState,
+    options: Options,
+    shutdown: impl Future<Output = ()> + Send + 'static,
+) -> std::io::Result<()> {
+    let router = app_with(state, &options);
+    let header_timeout = options.limits.header_read_timeout;
+    // Connections hold a receiver each: `closed()` on the sender resolves when all are gone.
+    let (stop_tx, stop_rx) = tokio::sync::watch::channel(());
+    let mut shutdown = std::pin::pin!(shutdown);
+    loop {
+        let (stream, peer) = tokio::select! {
+            accepted = listener.accept() => match accepted {
+                Ok(accepted) => accepted,
+                Err(e) => {
+                    // Out of file descriptors and the like: wait instead of spinning.
+                    tracing::warn!(error = %e, "accept failed");
+                    tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+                    continue;
+                }
+            },
+            () = &mut shutdown => break,
+        };
+        let _ = stream.set_nodelay(true);
+        let service = router
+            .clone()
+            .map_request(move |mut request: Request<hyper::body::Incoming>| {
+                request.extensions_mut().insert(ConnectInfo::<SocketAddr>(peer));
+                request.map(Body::new)
+            });
+        let service = hyper_util::service::TowerToHyperService::new(service);
+        let mut stop = stop_rx.clone();
+        tokio::spawn(async move {
+            let connection = hyper::server::conn::http1::Builder::new()
+                .timer(TokioTimer::new())
+                .header_read_timeout(header_timeout)
+                .serve_connection(TokioIo::new(stream), service)
+                .with_upgrades();
+            let mut connection = std::pin::pin!(connection);
+            tokio::select! {
+                _ = connection.as_mut() => {}
+                _ = stop.changed() => {
+                    connection.as_mut().graceful_shutdown();
+                    let _ = connection.await;
+                }
+            }
+        });
+    }
+    drop(stop_rx);
+    // Tell every connection to finish its request in flight and close, then wait for them.
+    let _ = stop_tx.send(());
+    stop_tx.closed().await;
+    Ok(())
 }

@@ -1,9 +1,11 @@
-//! `glperf-server [--listen ADDR] [--database URL]`: see [`glperf_server::config::Config`].
+//! `glperf-server [--listen ADDR] [--database URL] ...` and `glperf-server backup FILE`: see
+//! [`glperf_server::config::Config`].
 
 use anyhow::Context;
 use clap::Parser;
-use glperf_server::config::{Config, LogFormat};
-use glperf_server::{open_database, serve, AppState};
+use glperf_server::config::{Command, Config, LogFormat};
+use glperf_server::db::postgres::redact;
+use glperf_server::{auth, open_database, serve_with, AppState, Options};
 use std::io::IsTerminal;
 use tracing_subscriber::EnvFilter;
 
@@ -17,14 +19,36 @@ async fn main() -> anyhow::Result<()> {
         LogFormat::Text => logs.with_ansi(std::io::stdout().is_terminal()).init(),
     }
 
+    if let Some(Command::Backup { file }) = &config.command {
+        let db = open_database(&config.database).await?;
+        let result = glperf_server::db::backup::backup(&db, file).await;
+        db.close().await;
+        result?;
+        tracing::info!(file = %file.display(), "backup written");
+        return Ok(());
+    }
+
+    let options = Options {
+        tokens: auth::Tokens {
+            submit: config.submit_tokens.clone(),
+            admin: config.admin_token.clone(),
+        },
+        limits: config.limits()?,
+    };
     let db = open_database(&config.database).await?;
     let listener = tokio::net::TcpListener::bind(&config.listen)
         .await
         .with_context(|| format!("cannot listen on {}", config.listen))?;
-    tracing::info!(addr = %listener.local_addr()?, database = %config.database, "listening");
+    tracing::info!(
+        addr = %listener.local_addr()?,
+        database = %redact(&config.database),
+        submit_tokens = options.tokens.submit.len(),
+        admin_token = options.tokens.admin.is_some(),
+        "listening"
+    );
 
-    serve(listener, AppState { db: db.clone() }, shutdown_signal()).await?;
-    // Closing the pool checkpoints the WAL into the main file.
+    serve_with(listener, AppState { db: db.clone() }, options, shutdown_signal()).await?;
+    // Closing the pool checkpoints SQLite's WAL into the main file.
     db.close().await;
     tracing::info!("stopped");
     Ok(())

@@ -1,6 +1,7 @@
 //! HTTP tests of the REST API against the real router, a fresh SQLite database per test.
 //! Every bad-input case checks the status, the JSON error body and that no table changed.
 
+mod engines;
 mod api_support;
 
 use api_support::*;
@@ -9,7 +10,7 @@ use axum::http::{Method, Request, StatusCode};
 use glperf_server::db::ingest::{insert_run, Inserted};
 use glperf_shared::{PROTOCOL_HEADER, PROTOCOL_VERSION};
 use serde_json::{json, Value};
-use sqlx::SqlitePool;
+use glperf_server::db::{Engine, Store};
 use std::collections::HashSet;
 
 fn assert_error(reply: &Reply, status: StatusCode, code: &str) {
@@ -28,8 +29,8 @@ fn assert_error(reply: &Reply, status: StatusCode, code: &str) {
     );
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn create_retry_and_conflict(pool: SqlitePool) {
+both_engines!(create_retry_and_conflict);
+async fn create_retry_and_conflict(pool: Store) {
     let app = router(&pool);
     let run = sample_run();
 
@@ -78,8 +79,8 @@ async fn create_retry_and_conflict(pool: SqlitePool) {
     assert_eq!(r.json["gpu"]["software"], false);
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn unknown_fields_are_ignored_and_retry_still_matches(pool: SqlitePool) {
+both_engines!(unknown_fields_are_ignored_and_retry_still_matches);
+async fn unknown_fields_are_ignored_and_retry_still_matches(pool: Store) {
     let app = router(&pool);
     let run = sample_run();
     let mut value = serde_json::to_value(&run).expect("json");
@@ -92,8 +93,8 @@ async fn unknown_fields_are_ignored_and_retry_still_matches(pool: SqlitePool) {
     assert_eq!(counts(&pool).await[0], 1);
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn malformed_json_is_400(pool: SqlitePool) {
+both_engines!(malformed_json_is_400);
+async fn malformed_json_is_400(pool: Store) {
     let app = router(&pool);
     post_run(&app, &sample_run()).await;
     let before = counts(&pool).await;
@@ -111,8 +112,8 @@ async fn malformed_json_is_400(pool: SqlitePool) {
     }
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn too_large_is_413(pool: SqlitePool) {
+both_engines!(too_large_is_413);
+async fn too_large_is_413(pool: Store) {
     let app = router(&pool);
     let before = counts(&pool).await;
     // A 2 MiB body that is valid JSON from start to end.
@@ -126,8 +127,8 @@ async fn too_large_is_413(pool: SqlitePool) {
     assert_eq!(r.status, StatusCode::CREATED);
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn wrong_content_type_is_415(pool: SqlitePool) {
+both_engines!(wrong_content_type_is_415);
+async fn wrong_content_type_is_415(pool: Store) {
     let app = router(&pool);
     let before = counts(&pool).await;
     let body = serde_json::to_vec(&sample_run()).expect("json");
@@ -146,8 +147,8 @@ async fn wrong_content_type_is_415(pool: SqlitePool) {
     assert_eq!(counts(&pool).await, before);
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn invalid_values_are_422_listing_every_field(pool: SqlitePool) {
+both_engines!(invalid_values_are_422_listing_every_field);
+async fn invalid_values_are_422_listing_every_field(pool: Store) {
     let app = router(&pool);
     post_run(&app, &sample_run()).await;
     let before = counts(&pool).await;
@@ -208,8 +209,8 @@ async fn invalid_values_are_422_listing_every_field(pool: SqlitePool) {
     assert_eq!(counts(&pool).await, before);
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn unknown_things_are_404(pool: SqlitePool) {
+both_engines!(unknown_things_are_404);
+async fn unknown_things_are_404(pool: Store) {
     let app = router(&pool);
     let r = post_run(&app, &sample_run()).await;
     let slug = r.json["gpu"]["slug"].as_str().expect("slug").to_owned();
@@ -239,8 +240,8 @@ async fn unknown_things_are_404(pool: SqlitePool) {
     assert_eq!(counts(&pool).await, before);
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn wrong_method_is_json_405(pool: SqlitePool) {
+both_engines!(wrong_method_is_json_405);
+async fn wrong_method_is_json_405(pool: Store) {
     let app = router(&pool);
     let r = send(
         &app,
@@ -255,7 +256,7 @@ async fn wrong_method_is_json_405(pool: SqlitePool) {
 }
 
 /// Seeds `n` runs directly (one transaction each, as the API does), alternating two GPUs.
-async fn seed(pool: &SqlitePool, n: usize) -> Vec<glperf_shared::Run> {
+async fn seed(pool: &Store, n: usize) -> Vec<glperf_shared::Run> {
     let mut runs = Vec::new();
     for i in 0..n {
         let renderer = if i % 3 == 0 { LLVMPIPE } else { GTX480 };
@@ -298,8 +299,8 @@ async fn walk(app: &axum::Router, first: &str) -> (Vec<String>, usize) {
     (ids, pages)
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn runs_paginate_without_gaps_or_duplicates(pool: SqlitePool) {
+both_engines!(runs_paginate_without_gaps_or_duplicates);
+async fn runs_paginate_without_gaps_or_duplicates(pool: Store) {
     let runs = seed(&pool, 120).await;
     let app = router(&pool);
 
@@ -338,8 +339,8 @@ async fn runs_paginate_without_gaps_or_duplicates(pool: SqlitePool) {
     assert_eq!(ids, llvmpipe);
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn bad_limits_and_cursors_are_422(pool: SqlitePool) {
+both_engines!(bad_limits_and_cursors_are_422);
+async fn bad_limits_and_cursors_are_422(pool: Store) {
     seed(&pool, 3).await;
     let app = router(&pool);
     let before = counts(&pool).await;
@@ -370,8 +371,8 @@ async fn bad_limits_and_cursors_are_422(pool: SqlitePool) {
     assert_eq!(counts(&pool).await, before);
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn gpus_list_paginates_and_summarises(pool: SqlitePool) {
+both_engines!(gpus_list_paginates_and_summarises);
+async fn gpus_list_paginates_and_summarises(pool: Store) {
     let renderers = [
         "NVIDIA GeForce GTX 480/PCIe/SSE2",
         "AMD Radeon HD 6750",
@@ -421,8 +422,8 @@ async fn gpus_list_paginates_and_summarises(pool: SqlitePool) {
     );
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn empty_database_answers_empty_lists(pool: SqlitePool) {
+both_engines!(empty_database_answers_empty_lists);
+async fn empty_database_answers_empty_lists(pool: Store) {
     let app = router(&pool);
     let r = get(&app, "/api/v1/runs").await;
     assert_eq!(r.status, StatusCode::OK);
@@ -464,8 +465,8 @@ fn approx(v: &Value, expected: f64) {
     );
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn aggregates_match_hand_computed_quantiles(pool: SqlitePool) {
+both_engines!(aggregates_match_hand_computed_quantiles);
+async fn aggregates_match_hand_computed_quantiles(pool: Store) {
     // Scene 1 FPS over five runs, inserted out of order: 30, 100, 10, 40, 20.
     // Sorted 10 20 30 40 100: median 30; type-7 quartiles at ranks 1 and 3: q1 20, q3 40.
     // Scene 2 over four of them: 4, 1, 3, 2 -> sorted 1 2 3 4: median 2.5,
@@ -527,8 +528,8 @@ async fn aggregates_match_hand_computed_quantiles(pool: SqlitePool) {
     approx(&r.json["gpus"][0]["scenes"][0]["median_fps"], 30.0);
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn suite_versions_are_never_mixed(pool: SqlitePool) {
+both_engines!(suite_versions_are_never_mixed);
+async fn suite_versions_are_never_mixed(pool: Store) {
     let app = router(&pool);
     for fps in [10.0, 12.0] {
         let r = post_run(&app, &run_fps(GTX480, SUITE_A, [fps; 5])).await;
@@ -589,8 +590,8 @@ async fn suite_versions_are_never_mixed(pool: SqlitePool) {
     );
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn every_response_carries_the_protocol_header(pool: SqlitePool) {
+both_engines!(every_response_carries_the_protocol_header);
+async fn every_response_carries_the_protocol_header(pool: Store) {
     let app = router(&pool);
     let run = sample_run();
     let mut requests = vec![
@@ -643,8 +644,8 @@ async fn every_response_carries_the_protocol_header(pool: SqlitePool) {
     }
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn openapi_document_lists_every_endpoint(pool: SqlitePool) {
+both_engines!(openapi_document_lists_every_endpoint);
+async fn openapi_document_lists_every_endpoint(pool: Store) {
     let app = router(&pool);
     let r = get(&app, "/api/openapi.json").await;
     assert_eq!(r.status, StatusCode::OK);
@@ -679,8 +680,8 @@ async fn openapi_document_lists_every_endpoint(pool: SqlitePool) {
     }
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn healthz_checks_the_database(pool: SqlitePool) {
+both_engines!(healthz_checks_the_database);
+async fn healthz_checks_the_database(pool: Store) {
     let app = router(&pool);
     let r = get(&app, "/healthz").await;
     assert_eq!(r.status, StatusCode::OK);
@@ -690,17 +691,29 @@ async fn healthz_checks_the_database(pool: SqlitePool) {
     assert_error(&r, StatusCode::SERVICE_UNAVAILABLE, "unavailable");
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn a_failure_mid_ingest_leaves_nothing(pool: SqlitePool) {
+both_engines!(a_failure_mid_ingest_leaves_nothing);
+async fn a_failure_mid_ingest_leaves_nothing(pool: Store) {
     // Make the summary of scene 5 fail after the run, the GPU, the suite and the scene results
     // (and four summaries) have been written in the transaction.
-    sqlx::query(
-        "CREATE TRIGGER fail_scene_5 BEFORE INSERT ON gpu_scene_summary WHEN NEW.scene = 5
-         BEGIN SELECT RAISE(ABORT, 'injected failure'); END",
-    )
-    .execute(&pool)
-    .await
-    .expect("trigger");
+    let (create, drop): (&[&str], &[&str]) = match pool.engine() {
+        Engine::Sqlite => (
+            &["CREATE TRIGGER fail_scene_5 BEFORE INSERT ON gpu_scene_summary WHEN NEW.scene = 5
+               BEGIN SELECT RAISE(ABORT, 'injected failure'); END"],
+            &["DROP TRIGGER fail_scene_5"],
+        ),
+        Engine::Postgres => (
+            &[
+                "CREATE FUNCTION fail_scene_5() RETURNS trigger LANGUAGE plpgsql AS
+                 $$ BEGIN RAISE EXCEPTION 'injected failure'; END $$",
+                "CREATE TRIGGER fail_scene_5 BEFORE INSERT ON gpu_scene_summary
+                 FOR EACH ROW WHEN (NEW.scene = 5) EXECUTE FUNCTION fail_scene_5()",
+            ],
+            &["DROP TRIGGER fail_scene_5 ON gpu_scene_summary"],
+        ),
+    };
+    for sql in create {
+        glperf_server::with_pool!(&pool, p => sqlx::query(sql).execute(p).await.map(|_| ())).expect("trigger");
+    }
     let run = sample_run();
     let err = insert_run(&pool, &run)
         .await
@@ -719,10 +732,9 @@ async fn a_failure_mid_ingest_leaves_nothing(pool: SqlitePool) {
     );
     assert_eq!(counts(&pool).await, [0, 0, 0, 0, 0]);
 
-    sqlx::query("DROP TRIGGER fail_scene_5")
-        .execute(&pool)
-        .await
-        .expect("drop");
+    for sql in drop {
+        glperf_server::with_pool!(&pool, p => sqlx::query(sql).execute(p).await.map(|_| ())).expect("drop");
+    }
     let r = post_run(&app, &run).await;
     assert_eq!(
         r.status,
@@ -733,8 +745,8 @@ async fn a_failure_mid_ingest_leaves_nothing(pool: SqlitePool) {
     assert_eq!(counts(&pool).await, [1, 5, 5, 1, 1]);
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn concurrent_retries_store_one_run(pool: SqlitePool) {
+both_engines!(concurrent_retries_store_one_run);
+async fn concurrent_retries_store_one_run(pool: Store) {
     let app = router(&pool);
     let run = sample_run();
     let mut tasks = Vec::new();
@@ -757,8 +769,8 @@ async fn concurrent_retries_store_one_run(pool: SqlitePool) {
     assert_eq!(counts(&pool).await, [1, 5, 5, 1, 1]);
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn concurrent_submissions_all_land_in_the_summary(pool: SqlitePool) {
+both_engines!(concurrent_submissions_all_land_in_the_summary);
+async fn concurrent_submissions_all_land_in_the_summary(pool: Store) {
     let app = router(&pool);
     let mut tasks = Vec::new();
     for i in 0..24 {
@@ -782,8 +794,8 @@ async fn concurrent_submissions_all_land_in_the_summary(pool: SqlitePool) {
     approx(&row["best_fps"], 24.0);
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn render_sizes_are_never_mixed(pool: SqlitePool) {
+both_engines!(render_sizes_are_never_mixed);
+async fn render_sizes_are_never_mixed(pool: Store) {
     let app = router(&pool);
     let r = post_run(&app, &run_fps(GTX480, SUITE_A, [10.0; 5])).await;
     assert_eq!(r.status, StatusCode::CREATED);

@@ -2,12 +2,13 @@
 //! computation over all values, through groups large enough to leave the OFFSET path, with ties,
 //! failed scenes and interleaved groups.
 
+mod engines;
 mod api_support;
 
 use api_support::*;
 use glperf_server::db::api::SceneSummary;
 use glperf_server::db::ingest::{insert_run, rebuild_summaries};
-use sqlx::SqlitePool;
+use glperf_server::db::Store;
 
 /// Type-7 quantile of sorted values.
 fn quantile(sorted: &[f64], p: f64) -> f64 {
@@ -34,19 +35,19 @@ impl Rng {
     }
 }
 
-async fn summary(pool: &SqlitePool, renderer: &str, scene: i64) -> SceneSummary {
+async fn summary(pool: &Store, renderer: &str, scene: i64) -> SceneSummary {
     let slug = glperf_shared::gpu::identify("", renderer, "").slug;
-    sqlx::query_as(
+    glperf_server::with_pool!(pool, p => sqlx::query_as(
         "SELECT s.scene, s.runs, s.failed_runs, s.median_fps, s.q1_fps, s.q3_fps, s.best_fps,
                 s.best_run_id, s.median_frame_ms
          FROM gpu_scene_summary s JOIN gpus g ON g.id = s.gpu_id
-         WHERE g.slug = ?1 AND s.suite_version = ?2 AND s.scene = ?3",
+         WHERE g.slug = $1 AND s.suite_version = $2 AND s.scene = $3",
     )
     .bind(slug)
     .bind(SUITE_A)
     .bind(scene)
-    .fetch_one(pool)
-    .await
+    .fetch_one(p)
+    .await)
     .expect("summary row")
 }
 
@@ -58,8 +59,8 @@ fn close(got: Option<f64>, expected: f64, what: &str, n: usize) {
     );
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn incremental_quantiles_match_brute_force(pool: SqlitePool) {
+both_engines!(incremental_quantiles_match_brute_force);
+async fn incremental_quantiles_match_brute_force(pool: Store) {
     let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
     // Two GPUs interleaved, so each group's anchors see other groups' rows around them.
     let gpus = [GTX480, LLVMPIPE];

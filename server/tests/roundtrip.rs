@@ -1,14 +1,15 @@
 //! A real server on `127.0.0.1:0` ([`TcpServer`]), driven over TCP with reqwest.
 
+mod engines;
 mod api_support;
 
 use api_support::*;
 use glperf_shared::{Run, PROTOCOL_HEADER, PROTOCOL_VERSION};
 use serde_json::Value;
-use sqlx::SqlitePool;
+use glperf_server::db::Store;
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn submit_and_read_back_over_http(pool: SqlitePool) {
+both_engines!(submit_and_read_back_over_http);
+async fn submit_and_read_back_over_http(pool: Store) {
     let server = TcpServer::start(&pool).await;
     let base = &server.base;
 

@@ -1,5 +1,6 @@
 //! The HTML pages on the real router, each test on its own seeded SQLite database.
 
+mod engines;
 mod common_web;
 
 use axum::body::Body;
@@ -7,10 +8,11 @@ use axum::http::{header, HeaderMap, Request, StatusCode};
 use common_web::*;
 use glperf_server::{app, AppState};
 use http_body_util::BodyExt;
-use sqlx::SqlitePool;
+use glperf_server::db::Store;
+use glperf_server::with_pool;
 use tower::ServiceExt;
 
-async fn get(db: &SqlitePool, uri: &str) -> (StatusCode, HeaderMap, String) {
+async fn get(db: &Store, uri: &str) -> (StatusCode, HeaderMap, String) {
     let res = app(AppState { db: db.clone() })
         .oneshot(Request::get(uri).body(Body::empty()).expect("request"))
         .await
@@ -25,7 +27,7 @@ async fn get(db: &SqlitePool, uri: &str) -> (StatusCode, HeaderMap, String) {
     )
 }
 
-async fn page(db: &SqlitePool, uri: &str) -> String {
+async fn page(db: &Store, uri: &str) -> String {
     let (status, headers, body) = get(db, uri).await;
     assert_eq!(status, StatusCode::OK, "{uri}: {body}");
     assert!(
@@ -75,8 +77,8 @@ fn rows(html: &str) -> usize {
     html.matches("<tr data-gpu=").count()
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn index_has_one_row_and_one_bar_per_gpu_with_the_stored_medians(db: SqlitePool) {
+both_engines!(index_has_one_row_and_one_bar_per_gpu_with_the_stored_medians);
+async fn index_has_one_row_and_one_bar_per_gpu_with_the_stored_medians(db: Store) {
     seed(&db).await;
     let gtx = slug_of(&db, GTX480).await;
     let rx = slug_of(&db, RX6800).await;
@@ -113,8 +115,8 @@ async fn index_has_one_row_and_one_bar_per_gpu_with_the_stored_medians(db: Sqlit
     assert_eq!(html.matches("class=\"num fastest\"").count(), 5);
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn only_one_suite_is_compared_and_the_newest_is_the_default(db: SqlitePool) {
+both_engines!(only_one_suite_is_compared_and_the_newest_is_the_default);
+async fn only_one_suite_is_compared_and_the_newest_is_the_default(db: Store) {
     seed(&db).await;
     let gtx = slug_of(&db, GTX480).await;
     let html = page(&db, "/").await;
@@ -131,8 +133,8 @@ async fn only_one_suite_is_compared_and_the_newest_is_the_default(db: SqlitePool
     assert_eq!(rows(&page(&db, "/?suite=nope").await), 4);
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn filters_by_vendor_and_renderer_kind(db: SqlitePool) {
+both_engines!(filters_by_vendor_and_renderer_kind);
+async fn filters_by_vendor_and_renderer_kind(db: Store) {
     seed(&db).await;
     let llvm = slug_of(&db, LLVMPIPE).await;
     let soft = page(&db, "/?renderer=software").await;
@@ -148,8 +150,8 @@ async fn filters_by_vendor_and_renderer_kind(db: SqlitePool) {
     assert!(none.contains("No GPU matches these filters"));
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn sorting_links_order_the_table_without_javascript(db: SqlitePool) {
+both_engines!(sorting_links_order_the_table_without_javascript);
+async fn sorting_links_order_the_table_without_javascript(db: Store) {
     seed(&db).await;
     let rx = slug_of(&db, RX6800).await;
     let llvm = slug_of(&db, LLVMPIPE).await;
@@ -174,8 +176,8 @@ async fn sorting_links_order_the_table_without_javascript(db: SqlitePool) {
     );
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn submitted_strings_are_shown_as_text(db: SqlitePool) {
+both_engines!(submitted_strings_are_shown_as_text);
+async fn submitted_strings_are_shown_as_text(db: Store) {
     let seeded = seed(&db).await;
     let evil = slug_of(&db, EVIL).await;
     let pages = [
@@ -200,8 +202,8 @@ async fn submitted_strings_are_shown_as_text(db: SqlitePool) {
     assert!(failed.contains("unexpected '&lt;' in"));
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn unknown_gpu_run_and_scene_are_html_404s(db: SqlitePool) {
+both_engines!(unknown_gpu_run_and_scene_are_html_404s);
+async fn unknown_gpu_run_and_scene_are_html_404s(db: Store) {
     seed(&db).await;
     for uri in [
         "/gpus/no-such-gpu",
@@ -229,8 +231,8 @@ async fn unknown_gpu_run_and_scene_are_html_404s(db: SqlitePool) {
     }
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn scene_page_shows_what_it_uses_and_the_error_against_time(db: SqlitePool) {
+both_engines!(scene_page_shows_what_it_uses_and_the_error_against_time);
+async fn scene_page_shows_what_it_uses_and_the_error_against_time(db: Store) {
     seed(&db).await;
     let gtx = slug_of(&db, GTX480).await;
     let html = page(&db, "/scenes/3").await;
@@ -258,8 +260,8 @@ async fn scene_page_shows_what_it_uses_and_the_error_against_time(db: SqlitePool
     );
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn gpu_page_shows_strings_spread_history_failures_check_and_quality(db: SqlitePool) {
+both_engines!(gpu_page_shows_strings_spread_history_failures_check_and_quality);
+async fn gpu_page_shows_strings_spread_history_failures_check_and_quality(db: Store) {
     seed(&db).await;
     let gtx = slug_of(&db, GTX480).await;
     let html = page(&db, &format!("/gpus/{gtx}")).await;
@@ -298,8 +300,8 @@ async fn gpu_page_shows_strings_spread_history_failures_check_and_quality(db: Sq
     assert!(rx.contains("Every scene of every run compiled and ran."));
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn run_page_shows_everything_of_one_run(db: SqlitePool) {
+both_engines!(run_page_shows_everything_of_one_run);
+async fn run_page_shows_everything_of_one_run(db: Store) {
     let seeded = seed(&db).await;
     let html = page(&db, &format!("/runs/{}", seeded.rx_run.id)).await;
     assert!(html.contains(RX6800.split(' ').next().unwrap()));
@@ -326,8 +328,8 @@ async fn run_page_shows_everything_of_one_run(db: SqlitePool) {
     );
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn compare_puts_gpus_side_by_side_with_ratios(db: SqlitePool) {
+both_engines!(compare_puts_gpus_side_by_side_with_ratios);
+async fn compare_puts_gpus_side_by_side_with_ratios(db: Store) {
     seed(&db).await;
     let gtx = slug_of(&db, GTX480).await;
     let rx = slug_of(&db, RX6800).await;
@@ -350,8 +352,8 @@ async fn compare_puts_gpus_side_by_side_with_ratios(db: SqlitePool) {
     assert_eq!(status, StatusCode::NOT_FOUND);
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn thesis_page_reproduces_the_2012_table_and_charts_apart_from_live_data(db: SqlitePool) {
+both_engines!(thesis_page_reproduces_the_2012_table_and_charts_apart_from_live_data);
+async fn thesis_page_reproduces_the_2012_table_and_charts_apart_from_live_data(db: Store) {
     seed(&db).await;
     let html = page(&db, "/reference/thesis-2012").await;
     assert!(html.contains("Measured in 2012 by the original application, FPS only."));
@@ -373,8 +375,8 @@ async fn thesis_page_reproduces_the_2012_table_and_charts_apart_from_live_data(d
     assert!(!html.contains("error bars") || html.contains("no error bars"));
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn exports_parse_and_match_the_tables(db: SqlitePool) {
+both_engines!(exports_parse_and_match_the_tables);
+async fn exports_parse_and_match_the_tables(db: Store) {
     let seeded = seed(&db).await;
     let gtx = slug_of(&db, GTX480).await;
     let rx = slug_of(&db, RX6800).await;
@@ -443,8 +445,8 @@ async fn exports_parse_and_match_the_tables(db: SqlitePool) {
     assert!(html.contains("href=\"/?format=json\""));
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn empty_server_says_how_to_submit(db: SqlitePool) {
+both_engines!(empty_server_says_how_to_submit);
+async fn empty_server_says_how_to_submit(db: Store) {
     let html = page(&db, "/").await;
     assert!(html.contains("No results yet"));
     assert!(html.contains("glperf-agent --server http://HOST:PORT"));
@@ -457,8 +459,8 @@ async fn empty_server_says_how_to_submit(db: SqlitePool) {
     assert!(page(&db, "/compare").await.contains("No results yet"));
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn static_files_are_served_with_their_types(db: SqlitePool) {
+both_engines!(static_files_are_served_with_their_types);
+async fn static_files_are_served_with_their_types(db: Store) {
     for (uri, ty) in [
         ("/static/app.css", "text/css"),
         ("/static/app.js", "text/javascript"),
@@ -484,32 +486,35 @@ async fn static_files_are_served_with_their_types(db: SqlitePool) {
     );
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn every_page_renders_for_realistic_fixture_runs(db: SqlitePool) {
+both_engines!(every_page_renders_for_realistic_fixture_runs);
+async fn every_page_renders_for_realistic_fixture_runs(db: Store) {
     let runs = glperf_shared::fixture::realistic_runs(200, 7);
     for r in &runs {
         insert(&db, r).await;
     }
-    let newest: String =
-        sqlx::query_scalar("SELECT suite_version FROM suites ORDER BY first_run_seq DESC LIMIT 1")
-            .fetch_one(&db)
-            .await
-            .unwrap();
+    let newest: String = with_pool!(&db, p => sqlx::query_scalar(
+        "SELECT suite_version FROM suites ORDER BY first_run_seq DESC LIMIT 1"
+    )
+    .fetch_one(p)
+    .await)
+    .unwrap();
     let count = |sql: &'static str, scene: Option<i64>| {
         let db = db.clone();
         let newest = newest.clone();
         async move {
-            let q = sqlx::query_scalar::<_, i64>(sql).bind(newest);
-            let q = match scene {
-                Some(s) => q.bind(s),
-                None => q,
-            };
-            q.fetch_one(&db).await.unwrap() as usize
+            with_pool!(&db, p => {
+                let q = sqlx::query_scalar::<_, i64>(sql).bind(newest);
+                let q = match scene {
+                    Some(s) => q.bind(s),
+                    None => q,
+                };
+                q.fetch_one(p).await.unwrap() as usize
+            })
         }
     };
     let html = page(&db, "/").await;
     let gpus = count(
-        "SELECT COUNT(DISTINCT gpu_id) FROM gpu_scene_summary WHERE suite_version = ?",
+        "SELECT COUNT(DISTINCT gpu_id) FROM gpu_scene_summary WHERE suite_version = $1",
         None,
     )
     .await;
@@ -517,7 +522,7 @@ async fn every_page_renders_for_realistic_fixture_runs(db: SqlitePool) {
     assert_eq!(rows(&html), gpus);
     for n in 1..=5 {
         let expected = count(
-            "SELECT COUNT(*) FROM gpu_scene_summary WHERE suite_version = ? AND scene = ?
+            "SELECT COUNT(*) FROM gpu_scene_summary WHERE suite_version = $1 AND scene = $2
                AND median_fps IS NOT NULL",
             Some(n),
         )
@@ -530,10 +535,9 @@ async fn every_page_renders_for_realistic_fixture_runs(db: SqlitePool) {
         );
     }
     // Every GPU page and a sample of run pages render.
-    let slugs: Vec<String> = sqlx::query_scalar("SELECT slug FROM gpus")
-        .fetch_all(&db)
-        .await
-        .unwrap();
+    let slugs: Vec<String> =
+        with_pool!(&db, p => sqlx::query_scalar("SELECT slug FROM gpus").fetch_all(p).await)
+            .unwrap();
     for s in &slugs {
         page(&db, &format!("/gpus/{s}")).await;
     }
@@ -557,8 +561,8 @@ async fn every_page_renders_for_realistic_fixture_runs(db: SqlitePool) {
     page(&db, &compare).await;
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn packed_suite_summary_equals_the_plain_rows(db: SqlitePool) {
+both_engines!(packed_suite_summary_equals_the_plain_rows);
+async fn packed_suite_summary_equals_the_plain_rows(db: Store) {
     use glperf_server::db::pages::{scene_summary, suite_summary};
     for r in &glperf_shared::fixture::realistic_runs(120, 3) {
         insert(&db, r).await;
@@ -605,8 +609,8 @@ async fn packed_suite_summary_equals_the_plain_rows(db: SqlitePool) {
     }
 }
 
-#[sqlx::test(migrator = "glperf_server::MIGRATOR")]
-async fn scene_page_draws_one_technique_across_gpus(db: SqlitePool) {
+both_engines!(scene_page_draws_one_technique_across_gpus);
+async fn scene_page_draws_one_technique_across_gpus(db: Store) {
     seed(&db).await;
     let rx = slug_of(&db, RX6800).await;
     let html = page(&db, "/scenes/4").await;

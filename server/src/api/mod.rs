@@ -6,6 +6,7 @@
 //! extractors reject with it ([`extract`]), unknown `/api/` paths get a JSON 404, and
 //! [`json_errors`] rewrites what axum itself answers (405, ...) into the same shape.
 
+pub mod constraints;
 pub mod extract;
 pub mod gpus;
 pub mod health;
@@ -21,6 +22,7 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::{any, get};
 use axum::{Json, Router};
 use glperf_shared::{MAX_BODY_BYTES, PROTOCOL_VERSION};
+use utoipa::openapi::security::{HttpAuthScheme, HttpBuilder, SecurityScheme};
 use utoipa::OpenApi;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
@@ -50,14 +52,37 @@ fn parts() -> (Router<AppState>, utoipa::openapi::OpenApi) {
         "{} (protocol {PROTOCOL_VERSION})",
         env!("CARGO_PKG_VERSION")
     );
-    OpenApiRouter::with_openapi(doc)
+    let (router, mut doc) = OpenApiRouter::with_openapi(doc)
         .routes(routes!(runs::create, runs::list))
-        .routes(routes!(runs::get_one))
+        .routes(routes!(runs::get_one, runs::delete))
         .routes(routes!(gpus::list))
         .routes(routes!(gpus::scenes))
         .routes(routes!(scenes::results))
         .routes(routes!(health::healthz))
-        .split_for_parts()
+        .split_for_parts();
+    if let Err(e) = constraints::apply(&mut doc) {
+        // A test fails on this; a release never gets here.
+        tracing::error!(error = %e, "the OpenAPI document lacks validation constraints");
+    }
+    let components = doc.components.get_or_insert_with(Default::default);
+    components.add_security_scheme(
+        "bearer",
+        SecurityScheme::Http(HttpBuilder::new().scheme(HttpAuthScheme::Bearer).build()),
+    );
+    (router, doc)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn every_constraint_finds_its_field() {
+        let (_, mut doc) = utoipa_axum::router::OpenApiRouter::<crate::AppState>::with_openapi(
+            <super::ApiDoc as utoipa::OpenApi>::openapi(),
+        )
+        .routes(utoipa_axum::routes!(super::runs::create))
+        .split_for_parts();
+        assert_eq!(super::constraints::apply(&mut doc), Ok(()));
+    }
 }
 
 /// The OpenAPI document, as served at `/api/openapi.json`.

@@ -2,7 +2,8 @@
 
 use super::extract::{parse_limit, ApiJson, ApiQuery};
 use crate::db::api::{self as q, GpuRef};
-use crate::db::ingest::{insert_run, Inserted};
+use crate::auth::{Admin, MaySubmit};
+use crate::db::ingest::{delete_run, insert_run, Inserted};
 use crate::error::{Error, ErrorBody, FieldProblem, Result};
 use crate::AppState;
 use axum::extract::{Path, State};
@@ -54,44 +55,109 @@ fn validate_run(run: &Run) -> Result<()> {
 #[utoipa::path(
     post, path = "/api/v1/runs", tag = "runs",
     request_body(content = Run, content_type = "application/json"),
+    security((), ("bearer" = [])),
     responses(
         (status = 201, description = "Stored", body = Submitted),
         (status = 200, description = "Already stored with the same body", body = Submitted),
         (status = 400, description = "Malformed JSON", body = ErrorBody),
+        (status = 401, description = "The server takes runs only with a submit token", body = ErrorBody),
         (status = 409, description = "Same id, different body", body = ErrorBody),
         (status = 413, description = "Body over 1 MiB", body = ErrorBody),
         (status = 415, description = "Not JSON", body = ErrorBody),
         (status = 422, description = "Invalid values; every field listed", body = ErrorBody),
+        (status = 429, description = "Too many submissions from this address; see Retry-After", body = ErrorBody),
+        (status = 503, description = "Database unavailable or server overloaded; see Retry-After", body = ErrorBody),
     )
 )]
 pub async fn create(
     State(state): State<AppState>,
+    _may: MaySubmit,
     ApiJson(run): ApiJson<Run>,
 ) -> Result<(StatusCode, Json<Submitted>)> {
     validate_run(&run)?;
     let outcome = insert_run(&state.db, &run).await?;
-    let stored = q::run_by_id(&state.db, &run.id.to_string())
-        .await?
-        .ok_or_else(|| anyhow::anyhow!("run {} vanished after insert", run.id))?;
-    let status = match outcome {
+    let (status, gpu) = match outcome {
         Inserted::Created => {
-            tracing::info!(run = %run.id, gpu = %stored.slug, "run stored");
-            StatusCode::CREATED
+            // Stored under the identity of this very machine description.
+            let gpu = crate::db::gpu_identity(&run.machine);
+            tracing::info!(run = %run.id, gpu = %gpu.slug, "run stored");
+            let gpu = SubmittedGpu {
+                slug: gpu.slug,
+                name: gpu.name,
+            };
+            (StatusCode::CREATED, gpu)
         }
-        Inserted::Unchanged => StatusCode::OK,
+        Inserted::Unchanged => {
+            // Stored earlier, perhaps by a version with other identity rules: as stored.
+            let stored = q::run_by_id(&state.db, &run.id.to_string())
+                .await?
+                .ok_or_else(|| anyhow::anyhow!("run {} vanished after insert", run.id))?;
+            let gpu = SubmittedGpu {
+                slug: stored.slug,
+                name: stored.name,
+            };
+            (StatusCode::OK, gpu)
+        }
     };
     Ok((
         status,
         Json(Submitted {
             id: run.id,
             url: format!("/runs/{}", run.id),
-            gpu: SubmittedGpu {
-                slug: stored.slug,
-                name: stored.name,
-            },
+            gpu,
             created: outcome == Inserted::Created,
         }),
     ))
+}
+
+/// Answer to a deleted run.
+#[derive(Debug, Serialize, Deserialize, ToSchema)]
+pub struct DeletedRun {
+    pub id: Uuid,
+    /// Slug of the GPU it was stored under.
+    pub gpu: String,
+    /// Summary groups (GPU × scene) recomputed without it.
+    pub groups_recomputed: usize,
+}
+
+/// Delete a run (moderation; needs the admin token).
+///
+/// The run, its scene results and its share of every summary are removed: every page, export
+/// and aggregate is afterwards as if it had never been submitted. Each deletion is logged.
+#[utoipa::path(
+    delete, path = "/api/v1/runs/{id}", tag = "runs",
+    params(("id" = String, Path, description = "Run id (UUID)")),
+    security(("bearer" = [])),
+    responses(
+        (status = 200, description = "Deleted", body = DeletedRun),
+        (status = 401, description = "No token, or an unknown one", body = ErrorBody),
+        (status = 403, description = "Not the admin token", body = ErrorBody),
+        (status = 404, description = "No such run", body = ErrorBody),
+    )
+)]
+pub async fn delete(
+    State(state): State<AppState>,
+    _admin: Admin,
+    Path(id): Path<String>,
+) -> Result<Json<DeletedRun>> {
+    let not_found = || Error::NotFound(format!("no run with id {id:?}"));
+    let uuid = Uuid::parse_str(&id).map_err(|_| not_found())?;
+    let deleted = delete_run(&state.db, &uuid.to_string())
+        .await?
+        .ok_or_else(not_found)?;
+    tracing::warn!(
+        target: "glperf_server::audit",
+        run = %uuid,
+        gpu = %deleted.gpu_slug,
+        suite = %deleted.suite,
+        groups = deleted.groups,
+        "run deleted by the admin token"
+    );
+    Ok(Json(DeletedRun {
+        id: uuid,
+        gpu: deleted.gpu_slug,
+        groups_recomputed: deleted.groups,
+    }))
 }
 
 /// A stored run, as submitted (canonical form), with the GPU the server identified.

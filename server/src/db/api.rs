@@ -3,7 +3,8 @@
 //! `gpu_scene_summary` only, never from scanning runs.
 
 use serde::{Deserialize, Serialize};
-use sqlx::SqlitePool;
+use super::Store;
+use crate::with_pool;
 use utoipa::ToSchema;
 
 /// A GPU as the server identified it from `gl_renderer`.
@@ -70,25 +71,25 @@ const SUMMARY_COLUMNS: &str = "scene, runs, failed_runs, median_fps, q1_fps, q3_
                                best_run_id, median_frame_ms";
 
 /// The newest suite version: the one whose first run arrived last.
-pub async fn newest_suite(db: &SqlitePool) -> sqlx::Result<Option<String>> {
-    sqlx::query_scalar("SELECT suite_version FROM suites ORDER BY first_run_seq DESC LIMIT 1")
-        .fetch_optional(db)
-        .await
+pub async fn newest_suite(db: &Store) -> sqlx::Result<Option<String>> {
+    with_pool!(db, pool => sqlx::query_scalar("SELECT suite_version FROM suites ORDER BY first_run_seq DESC LIMIT 1")
+        .fetch_optional(pool)
+        .await)
 }
 
-pub async fn suite_exists(db: &SqlitePool, suite: &str) -> sqlx::Result<bool> {
-    let n: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM suites WHERE suite_version = ?1")
+pub async fn suite_exists(db: &Store, suite: &str) -> sqlx::Result<bool> {
+    let n: i64 = with_pool!(db, pool => sqlx::query_scalar("SELECT COUNT(*) FROM suites WHERE suite_version = $1")
         .bind(suite)
-        .fetch_one(db)
-        .await?;
+        .fetch_one(pool)
+        .await)?;
     Ok(n > 0)
 }
 
-pub async fn gpu_by_slug(db: &SqlitePool, slug: &str) -> sqlx::Result<Option<GpuRow>> {
-    sqlx::query_as(&format!("SELECT {GPU_COLUMNS} FROM gpus WHERE slug = ?1"))
+pub async fn gpu_by_slug(db: &Store, slug: &str) -> sqlx::Result<Option<GpuRow>> {
+    with_pool!(db, pool => sqlx::query_as(&format!("SELECT {GPU_COLUMNS} FROM gpus WHERE slug = $1"))
         .bind(slug)
-        .fetch_optional(db)
-        .await
+        .fetch_optional(pool)
+        .await)
 }
 
 /// One stored run: its canonical body and where it came from.
@@ -103,14 +104,14 @@ pub struct StoredRun {
     pub software: bool,
 }
 
-pub async fn run_by_id(db: &SqlitePool, id: &str) -> sqlx::Result<Option<StoredRun>> {
-    sqlx::query_as(
+pub async fn run_by_id(db: &Store, id: &str) -> sqlx::Result<Option<StoredRun>> {
+    with_pool!(db, pool => sqlx::query_as(
         "SELECT r.seq, r.received_at, r.body, g.slug, g.name, g.vendor, g.software
-         FROM runs r JOIN gpus g ON g.id = r.gpu_id WHERE r.id = ?1",
+         FROM runs r JOIN gpus g ON g.id = r.gpu_id WHERE r.id = $1",
     )
     .bind(id)
-    .fetch_optional(db)
-    .await
+    .fetch_optional(pool)
+    .await)
 }
 
 /// A run in a list, without its body.
@@ -139,7 +140,7 @@ pub struct RunSceneRow {
 
 /// Up to `limit` runs older than `before` (newest first), of one GPU or all.
 pub async fn list_runs(
-    db: &SqlitePool,
+    db: &Store,
     gpu_id: Option<i64>,
     before: i64,
     limit: i64,
@@ -147,52 +148,54 @@ pub async fn list_runs(
     const COLUMNS: &str = "SELECT r.seq, r.id, r.suite_version, r.agent_version, r.started_at,
                 r.received_at, g.slug, g.name, g.vendor, g.software
          FROM runs r JOIN gpus g ON g.id = r.gpu_id";
-    // Two statements rather than `(?1 IS NULL OR r.gpu_id = ?1)`, which would keep SQLite from
+    // Two statements rather than `($1 IS NULL OR r.gpu_id = $1)`, which would keep SQLite from
     // using `runs_gpu_seq`.
     match gpu_id {
         Some(gpu_id) => {
-            sqlx::query_as(&format!(
-                "{COLUMNS} WHERE r.gpu_id = ?1 AND r.seq < ?2 ORDER BY r.seq DESC LIMIT ?3"
+            with_pool!(db, pool => sqlx::query_as(&format!(
+                "{COLUMNS} WHERE r.gpu_id = $1 AND r.seq < $2 ORDER BY r.seq DESC LIMIT $3"
             ))
             .bind(gpu_id)
             .bind(before)
             .bind(limit)
-            .fetch_all(db)
-            .await
+            .fetch_all(pool)
+            .await)
         }
         None => {
-            sqlx::query_as(&format!(
-                "{COLUMNS} WHERE r.seq < ?1 ORDER BY r.seq DESC LIMIT ?2"
+            with_pool!(db, pool => sqlx::query_as(&format!(
+                "{COLUMNS} WHERE r.seq < $1 ORDER BY r.seq DESC LIMIT $2"
             ))
             .bind(before)
             .bind(limit)
-            .fetch_all(db)
-            .await
+            .fetch_all(pool)
+            .await)
         }
     }
 }
 
 /// Scene results of the runs with the given sequence numbers.
-pub async fn scenes_of_runs(db: &SqlitePool, seqs: &[i64]) -> sqlx::Result<Vec<RunSceneRow>> {
+pub async fn scenes_of_runs(db: &Store, seqs: &[i64]) -> sqlx::Result<Vec<RunSceneRow>> {
     let ids = serde_json::Value::from(seqs.to_vec()).to_string();
-    sqlx::query_as(
+    let sql = format!(
         "SELECT run_seq, scene, status, fps FROM scene_results
-         WHERE run_seq IN (SELECT value FROM json_each(?1)) ORDER BY run_seq, scene",
-    )
+         WHERE run_seq {} ORDER BY run_seq, scene",
+        db.in_ids("$1")
+    );
+    with_pool!(db, pool => sqlx::query_as(&sql)
     .bind(ids)
-    .fetch_all(db)
-    .await
+    .fetch_all(pool)
+    .await)
 }
 
 /// Up to `limit` GPUs whose slug sorts after `after`.
-pub async fn list_gpus(db: &SqlitePool, after: &str, limit: i64) -> sqlx::Result<Vec<GpuRow>> {
-    sqlx::query_as(&format!(
-        "SELECT {GPU_COLUMNS} FROM gpus WHERE slug > ?1 ORDER BY slug LIMIT ?2"
+pub async fn list_gpus(db: &Store, after: &str, limit: i64) -> sqlx::Result<Vec<GpuRow>> {
+    with_pool!(db, pool => sqlx::query_as(&format!(
+        "SELECT {GPU_COLUMNS} FROM gpus WHERE slug > $1 ORDER BY slug LIMIT $2"
     ))
     .bind(after)
     .bind(limit)
-    .fetch_all(db)
-    .await
+    .fetch_all(pool)
+    .await)
 }
 
 /// A summary row with the GPU it belongs to.
@@ -205,20 +208,22 @@ pub struct GpuSummaryRow {
 
 /// Summaries of one suite for the given GPUs.
 pub async fn summaries_for_gpus(
-    db: &SqlitePool,
+    db: &Store,
     suite: &str,
     gpu_ids: &[i64],
 ) -> sqlx::Result<Vec<GpuSummaryRow>> {
     let ids = serde_json::Value::from(gpu_ids.to_vec()).to_string();
-    sqlx::query_as(&format!(
+    let sql = format!(
         "SELECT gpu_id, {SUMMARY_COLUMNS} FROM gpu_scene_summary
-         WHERE suite_version = ?1 AND gpu_id IN (SELECT value FROM json_each(?2))
-         ORDER BY gpu_id, scene"
-    ))
+         WHERE suite_version = $1 AND gpu_id {}
+         ORDER BY gpu_id, scene",
+        db.in_ids("$2")
+    );
+    with_pool!(db, pool => sqlx::query_as(&sql)
     .bind(suite)
     .bind(ids)
-    .fetch_all(db)
-    .await
+    .fetch_all(pool)
+    .await)
 }
 
 /// A summary row with its suite version.
@@ -232,21 +237,21 @@ pub struct SuiteSummaryRow {
 
 /// Every summary of one GPU, newest suite first.
 pub async fn summaries_of_gpu(
-    db: &SqlitePool,
+    db: &Store,
     gpu_id: i64,
     suite: Option<&str>,
 ) -> sqlx::Result<Vec<SuiteSummaryRow>> {
-    sqlx::query_as(
+    with_pool!(db, pool => sqlx::query_as(
         "SELECT s.suite_version, u.first_run_seq, s.scene, s.runs, s.failed_runs, s.median_fps,
                 s.q1_fps, s.q3_fps, s.best_fps, s.best_run_id, s.median_frame_ms
          FROM gpu_scene_summary s JOIN suites u ON u.suite_version = s.suite_version
-         WHERE s.gpu_id = ?1 AND (?2 IS NULL OR s.suite_version = ?2)
+         WHERE s.gpu_id = $1 AND ($2 IS NULL OR s.suite_version = $2)
          ORDER BY u.first_run_seq DESC, s.scene",
     )
     .bind(gpu_id)
     .bind(suite)
-    .fetch_all(db)
-    .await
+    .fetch_all(pool)
+    .await)
 }
 
 /// A summary row with the GPU's identity, for a scene across GPUs.
@@ -261,31 +266,31 @@ pub struct SceneGpuRow {
 /// One row per GPU for scene `scene` of suite `suite`, fastest (median FPS) first; GPUs where
 /// the scene never ran go last.
 pub async fn scene_results(
-    db: &SqlitePool,
+    db: &Store,
     suite: &str,
     scene: i64,
 ) -> sqlx::Result<Vec<SceneGpuRow>> {
-    sqlx::query_as(
+    with_pool!(db, pool => sqlx::query_as(
         "SELECT g.slug, g.name, g.vendor, g.software, s.scene, s.runs, s.failed_runs,
                 s.median_fps, s.q1_fps, s.q3_fps, s.best_fps, s.best_run_id, s.median_frame_ms
          FROM gpu_scene_summary s JOIN gpus g ON g.id = s.gpu_id
-         WHERE s.suite_version = ?1 AND s.scene = ?2
+         WHERE s.suite_version = $1 AND s.scene = $2
          ORDER BY s.median_fps IS NULL, s.median_fps DESC, g.slug",
     )
     .bind(suite)
     .bind(scene)
-    .fetch_all(db)
-    .await
+    .fetch_all(pool)
+    .await)
 }
 
 /// Row counts of the tables a run writes to, for tests that check nothing changed.
-pub async fn row_counts(db: &SqlitePool) -> sqlx::Result<[i64; 5]> {
-    let (a, b, c, d, e): (i64, i64, i64, i64, i64) = sqlx::query_as(
+pub async fn row_counts(db: &Store) -> sqlx::Result<[i64; 5]> {
+    let (a, b, c, d, e): (i64, i64, i64, i64, i64) = with_pool!(db, pool => sqlx::query_as(
         "SELECT (SELECT COUNT(*) FROM runs), (SELECT COUNT(*) FROM scene_results),
                 (SELECT COUNT(*) FROM gpu_scene_summary), (SELECT COUNT(*) FROM gpus),
                 (SELECT COUNT(*) FROM suites)",
     )
-    .fetch_one(db)
-    .await?;
+    .fetch_one(pool)
+    .await)?;
     Ok([a, b, c, d, e])
 }

@@ -1,18 +1,29 @@
 //! Where a run is stored: [`insert_run`] writes the run, its scene results and the summaries
-//! they change in one SQLite transaction, so a run lands whole or not at all, and the pages read
-//! only the summary tables however many runs there are.
+//! they change in one transaction, so a run lands whole or not at all, and the pages read only
+//! the summary tables however many runs there are.
 //!
 //! Summaries are exact (median and quartiles of the runs' FPS, type-7 interpolation) and kept up
 //! to date at a cost that does not grow with the group: each quantile remembers which result sat
 //! at its rank, and one new value moves it by at most one place, found by an index seek
-//! ([`quantile`]). [`rebuild_summaries`] recomputes everything from scratch for repairs.
+//! ([`quantile`](engine)). [`rebuild_summaries`] recomputes everything from scratch for repairs;
+//! [`delete_run`] removes a run and recomputes the groups it was in.
+//!
+//! The statements are the same on both engines; how writers are kept apart differs:
+//! - SQLite has one writer at a time. Submitted runs queue for a single writer task that
+//!   commits whatever has queued in one transaction (group commit, [`CommitQueue`]), each run in
+//!   its own savepoint, and answers each run only once that commit is on disk.
+//! - PostgreSQL runs each submission in its own transaction, so several server processes can
+//!   share one database. The upserts of `gpus` and `suites` lock those rows until commit, and
+//!   each summary group is updated under a transaction-scoped advisory lock on the group
+//!   (`pg_advisory_xact_lock`), taken in scene order, so two processes never update one summary
+//!   from the same old row.
 
-use crate::db::gpu_identity;
+use crate::db::{gpu_identity, Store};
 use crate::error::Error;
-use chrono::{SecondsFormat, Utc};
-use glperf_shared::{Run, SceneResult, SceneStatus, REFERENCE_SIZE};
-use sqlx::{Sqlite, SqlitePool, Transaction};
+use glperf_shared::{Run, REFERENCE_SIZE};
+use sqlx::Acquire;
 use std::borrow::Cow;
+use std::sync::Arc;
 
 /// What [`insert_run`] did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -23,17 +34,17 @@ pub enum Inserted {
     Unchanged,
 }
 
-/// Serialises writers inside this process. SQLite allows one writer at a time anyway; queueing
-/// on an async mutex is fair and costs nothing, where contending writers would each sleep in
-/// SQLite's busy handler (1, 2, 5, 10 ... 100 ms steps) and inflate tail latency.
-/// `BEGIN IMMEDIATE` and the busy timeout still cover another process on the same file.
-static WRITE_LOCK: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
+/// A run [`delete_run`] removed, for the audit log.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Deleted {
+    pub seq: i64,
+    pub gpu_slug: String,
+    /// The comparison set it was in (see [`comparison_set`]).
+    pub suite: String,
+    /// Summary groups recomputed.
+    pub groups: usize,
+}
 
-/// Stores `run` (already validated) with its scene results, and updates the summary rows of
-/// every (GPU, suite version, scene) group it touches, in one transaction.
-///
-/// Idempotent: the same id with the same canonical body gives [`Inserted::Unchanged`] and writes
-/// nothing; the same id with another body is [`Error::Conflict`].
 /// The set of runs a run is compared with: its suite version, plus `@WxH` when it was rendered
 /// at a size other than [`REFERENCE_SIZE`]. Frame rates at different render sizes must never
 /// meet in one median, so the server stores and aggregates runs under this name (the run body
@@ -47,122 +58,203 @@ pub fn comparison_set(run: &Run) -> Cow<'_, str> {
     }
 }
 
-pub async fn insert_run(pool: &SqlitePool, run: &Run) -> Result<Inserted, Error> {
-    let body = run.canonical_json();
-    let sha = run.body_sha256();
-    let id = run.id.to_string();
+/// Stores `run` (already validated) with its scene results, and updates the summary rows of
+/// every (GPU, suite version, scene) group it touches, in one transaction. Returns once that
+/// transaction is committed (durable).
+///
+/// Idempotent: the same id with the same canonical body gives [`Inserted::Unchanged`] and writes
+/// nothing; the same id with another body is [`Error::Conflict`].
+pub async fn insert_run(store: &Store, run: &Run) -> Result<Inserted, Error> {
+    match store {
+        Store::Sqlite(s) => s.commits.submit(run.clone()).await,
+        Store::Postgres(pool) => insert_postgres(pool, run).await,
+    }
+}
 
-    let _guard = WRITE_LOCK.lock().await;
-    // IMMEDIATE takes the write lock up front: a deferred transaction that reads and then
-    // writes can fail with SQLITE_BUSY_SNAPSHOT instead of waiting.
-    let mut tx = pool.begin_with("BEGIN IMMEDIATE").await?;
+/// How many times a PostgreSQL transaction is tried again after losing a race that the
+/// database resolved by aborting it (the same id inserted by another process at once, a
+/// deadlock, a serialisation failure).
+const PG_ATTEMPTS: usize = 5;
 
-    let existing: Option<String> = sqlx::query_scalar("SELECT body_sha256 FROM runs WHERE id = ?1")
-        .bind(&id)
-        .fetch_optional(&mut *tx)
-        .await?;
-    if let Some(existing) = existing {
-        // Dropping `tx` rolls back the (empty) transaction.
-        return if existing == sha {
-            Ok(Inserted::Unchanged)
-        } else {
-            Err(Error::Conflict(format!(
-                "run {id} is already stored with a different body"
-            )))
-        };
+/// SQLSTATEs after which the whole transaction can simply run again.
+fn pg_retryable(e: &Error) -> bool {
+    match e {
+        Error::Sqlx(sqlx::Error::Database(d)) => {
+            matches!(d.code().as_deref(), Some("23505" | "40001" | "40P01"))
+        }
+        _ => false,
+    }
+}
+
+async fn insert_postgres(pool: &sqlx::PgPool, run: &Run) -> Result<Inserted, Error> {
+    let mut attempt = 0;
+    loop {
+        attempt += 1;
+        let mut tx = pool.begin().await?;
+        match postgres::insert_in(&mut tx, run).await {
+            Ok(Inserted::Created) => match tx.commit().await {
+                Ok(()) => return Ok(Inserted::Created),
+                Err(e) => {
+                    let e = Error::from(e);
+                    if attempt >= PG_ATTEMPTS || !pg_retryable(&e) {
+                        return Err(e);
+                    }
+                }
+            },
+            // Nothing was written; dropping `tx` rolls back.
+            Ok(Inserted::Unchanged) => return Ok(Inserted::Unchanged),
+            Err(e) if attempt < PG_ATTEMPTS && pg_retryable(&e) => {}
+            Err(e) => return Err(e),
+        }
+    }
+}
+
+/// Removes run `id` (hyphenated lower-case UUID) and everything derived from it: its scene
+/// results, its place in every summary (the groups it was in are recomputed from the remaining
+/// results, as [`rebuild_summaries`] would), the run counts of its GPU and suite, and the GPU or
+/// suite row when it was their only run. `None` when no such run is stored.
+pub async fn delete_run(store: &Store, id: &str) -> Result<Option<Deleted>, Error> {
+    match store {
+        Store::Sqlite(s) => {
+            let _guard = s.write_lock.lock().await;
+            let mut tx = s.pool.begin_with("BEGIN IMMEDIATE").await?;
+            let deleted = sqlite::delete_in(&mut tx, id).await?;
+            tx.commit().await?;
+            Ok(deleted)
+        }
+        Store::Postgres(pool) => {
+            let mut attempt = 0;
+            loop {
+                attempt += 1;
+                let mut tx = pool.begin().await?;
+                let result = postgres::delete_in(&mut tx, id).await;
+                let result = match result {
+                    Ok(d) => tx.commit().await.map(|()| d).map_err(Error::from),
+                    Err(e) => Err(e),
+                };
+                match result {
+                    Err(e) if attempt < PG_ATTEMPTS && pg_retryable(&e) => {}
+                    other => return other,
+                }
+            }
+        }
+    }
+}
+
+/// Recomputes every summary row from `scene_results` by OFFSET walks, O(group size) each: for
+/// repairs after rows were changed by hand (or bulk-loaded), and to check the incremental
+/// summaries; never on the ingest path. Returns the number of groups.
+pub async fn rebuild_summaries(store: &Store) -> Result<usize, Error> {
+    match store {
+        Store::Sqlite(s) => {
+            let _guard = s.write_lock.lock().await;
+            let mut tx = s.pool.begin_with("BEGIN IMMEDIATE").await?;
+            let n = sqlite::rebuild_all(&mut tx).await?;
+            tx.commit().await?;
+            Ok(n)
+        }
+        Store::Postgres(pool) => {
+            let mut tx = pool.begin().await?;
+            let n = postgres::rebuild_all(&mut tx).await?;
+            tx.commit().await?;
+            Ok(n)
+        }
+    }
+}
+
+/// Runs one submission waits for, at most, in one SQLite group commit. Large enough that 32
+/// clients go in one commit, small enough that one batch never holds the write lock for long.
+pub const MAX_BATCH: usize = 64;
+
+/// A run waiting for the group commit, and where its outcome goes.
+struct Job {
+    run: Run,
+    answer: tokio::sync::oneshot::Sender<Result<Inserted, Error>>,
+}
+
+/// The queue of SQLite's group commit. Every submission is sent to one writer task, which
+/// takes whatever has queued (up to [`MAX_BATCH`]) into one `BEGIN IMMEDIATE` transaction,
+/// stores each run in its own savepoint (a run that fails, e.g. a conflict, is rolled back alone
+/// and answered with its error), commits once, and only then answers every run of the batch: a
+/// 2xx still means the run is on disk, while 32 waiting clients cost one fsync instead of 32.
+#[derive(Clone)]
+pub struct CommitQueue {
+    tx: tokio::sync::mpsc::Sender<Job>,
+}
+
+impl CommitQueue {
+    /// Starts the writer task on the current Tokio runtime. It ends when every clone of the
+    /// queue is dropped.
+    pub(crate) fn start(
+        pool: sqlx::SqlitePool,
+        write_lock: Arc<tokio::sync::Mutex<()>>,
+    ) -> CommitQueue {
+        // Bounded: under overload, submitters wait here (and time out at the request timeout)
+        // instead of growing memory without limit.
+        let (tx, mut rx) = tokio::sync::mpsc::channel::<Job>(4 * MAX_BATCH);
+        tokio::spawn(async move {
+            let mut batch = Vec::with_capacity(MAX_BATCH);
+            while rx.recv_many(&mut batch, MAX_BATCH).await > 0 {
+                let _guard = write_lock.lock().await;
+                commit_batch(&pool, std::mem::take(&mut batch)).await;
+            }
+        });
+        CommitQueue { tx }
     }
 
-    let now = Utc::now().to_rfc3339_opts(SecondsFormat::Millis, true);
-    let gpu = gpu_identity(&run.machine);
-    let suite = comparison_set(run);
-
-    let gpu_id: i64 = sqlx::query_scalar(
-        "INSERT INTO gpus (slug, name, vendor, software, first_seen, runs)
-         VALUES (?1, ?2, ?3, ?4, ?5, 1)
-         ON CONFLICT (slug) DO UPDATE SET runs = runs + 1
-         RETURNING id",
-    )
-    .bind(&gpu.slug)
-    .bind(&gpu.name)
-    .bind(&gpu.vendor)
-    .bind(gpu.software)
-    .bind(&now)
-    .fetch_one(&mut *tx)
-    .await?;
-
-    let seq: i64 = sqlx::query_scalar(
-        "INSERT INTO runs (id, gpu_id, suite_version, agent_version, started_at, received_at,
-                           gl_vendor, gl_renderer, gl_version, driver_version, check_passed,
-                           body_sha256, body)
-         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13)
-         RETURNING seq",
-    )
-    .bind(&id)
-    .bind(gpu_id)
-    .bind(suite.as_ref())
-    .bind(&run.agent_version)
-    .bind(run.started_at.to_rfc3339_opts(SecondsFormat::AutoSi, true))
-    .bind(&now)
-    .bind(&run.machine.gl_vendor)
-    .bind(&run.machine.gl_renderer)
-    .bind(&run.machine.gl_version)
-    .bind(gpu.driver_version.as_deref())
-    .bind(run.check.as_ref().map(|c| c.passed))
-    .bind(&sha)
-    .bind(&body)
-    .fetch_one(&mut *tx)
-    .await?;
-
-    sqlx::query(
-        "INSERT INTO suites (suite_version, first_seen, last_seen, runs, first_run_seq)
-         VALUES (?1, ?2, ?2, 1, ?3)
-         ON CONFLICT (suite_version) DO UPDATE SET last_seen = excluded.last_seen, runs = runs + 1",
-    )
-    .bind(suite.as_ref())
-    .bind(&now)
-    .bind(seq)
-    .execute(&mut *tx)
-    .await?;
-
-    for scene in &run.scenes {
-        let stats = scene.frame_ms.as_ref();
-        sqlx::query(
-            "INSERT INTO scene_results (run_seq, gpu_id, suite_version, scene, status, error,
-                                        frames, fps, mean_ms, median_ms, p1_ms, p99_ms,
-                                        ci95_ms, rel_ci95, timing_source)
-             VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15)",
-        )
-        .bind(seq)
-        .bind(gpu_id)
-        .bind(suite.as_ref())
-        .bind(i64::from(scene.scene))
-        .bind(scene.status.as_str())
-        .bind(scene.error.as_deref())
-        .bind(i64::try_from(scene.frames).unwrap_or(i64::MAX))
-        .bind(scene.fps)
-        .bind(stats.map(|s| s.mean))
-        .bind(stats.map(|s| s.median))
-        .bind(stats.map(|s| s.p1))
-        .bind(stats.map(|s| s.p99))
-        .bind(scene.ci95_ms)
-        .bind(scene.rel_ci95)
-        .bind(scene.timing_source.as_str())
-        .execute(&mut *tx)
-        .await?;
+    async fn submit(&self, run: Run) -> Result<Inserted, Error> {
+        let (answer, outcome) = tokio::sync::oneshot::channel();
+        self.tx
+            .send(Job { run, answer })
+            .await
+            .map_err(|_| Error::Unavailable("the database writer has stopped".to_owned()))?;
+        outcome
+            .await
+            .map_err(|_| Error::Unavailable("the database writer has stopped".to_owned()))?
     }
+}
 
-    // Each scene appears at most once (validation, and the primary key of scene_results).
-    for scene in &run.scenes {
-        let group = Group {
-            gpu_id,
-            suite: suite.as_ref(),
-            scene: i64::from(scene.scene),
-        };
-        update_summary(&mut tx, &group, seq, scene).await?;
+/// One group commit; see [`CommitQueue`].
+async fn commit_batch(pool: &sqlx::SqlitePool, batch: Vec<Job>) {
+    let mut tx = match pool.begin_with("BEGIN IMMEDIATE").await {
+        Ok(tx) => tx,
+        Err(e) => return fail_all(batch, &e),
+    };
+    let mut outcomes = Vec::with_capacity(batch.len());
+    for job in &batch {
+        let outcome = async {
+            let mut savepoint = tx.begin().await?;
+            match sqlite::insert_in(&mut savepoint, &job.run).await {
+                Ok(inserted) => {
+                    savepoint.commit().await?;
+                    Ok(inserted)
+                }
+                Err(e) => {
+                    savepoint.rollback().await?;
+                    Err(e)
+                }
+            }
+        }
+        .await;
+        outcomes.push(outcome);
     }
+    if let Err(e) = tx.commit().await {
+        return fail_all(batch, &e);
+    }
+    for (job, outcome) in batch.into_iter().zip(outcomes) {
+        // A submitter that gave up (its request timed out) no longer listens; its run is
+        // stored all the same, and a retry will be answered 200.
+        let _ = job.answer.send(outcome);
+    }
+}
 
-    tx.commit().await?;
-    Ok(Inserted::Created)
+/// Answers every run of a batch whose transaction could not be opened or committed: nothing of
+/// it was stored.
+fn fail_all(batch: Vec<Job>, e: &sqlx::Error) {
+    tracing::error!(error = %e, runs = batch.len(), "group commit failed");
+    for job in batch {
+        let _ = job.answer.send(Err(Error::batch_failed(e)));
+    }
 }
 
 /// One summary group: a GPU's results of one scene in one suite version.
@@ -193,14 +285,14 @@ impl Col {
         match self {
             Col::Fps => {
                 "SELECT fps, run_seq FROM scene_results
-                 WHERE gpu_id = ?1 AND suite_version = ?2 AND scene = ?3 AND status = 'ok'
-                 ORDER BY fps, run_seq LIMIT 1 OFFSET ?4"
+                 WHERE gpu_id = $1 AND suite_version = $2 AND scene = $3 AND status = 'ok'
+                 ORDER BY fps, run_seq LIMIT 1 OFFSET $4"
             }
             Col::FrameMs => {
                 "SELECT median_ms, run_seq FROM scene_results
-                 WHERE gpu_id = ?1 AND suite_version = ?2 AND scene = ?3 AND status = 'ok'
+                 WHERE gpu_id = $1 AND suite_version = $2 AND scene = $3 AND status = 'ok'
                    AND median_ms IS NOT NULL
-                 ORDER BY median_ms, run_seq LIMIT 1 OFFSET ?4"
+                 ORDER BY median_ms, run_seq LIMIT 1 OFFSET $4"
             }
         }
     }
@@ -210,26 +302,26 @@ impl Col {
         match (self, after) {
             (Col::Fps, true) => {
                 "SELECT fps, run_seq FROM scene_results
-                 WHERE gpu_id = ?1 AND suite_version = ?2 AND scene = ?3 AND status = 'ok'
-                   AND (fps, run_seq) > (?4, ?5)
+                 WHERE gpu_id = $1 AND suite_version = $2 AND scene = $3 AND status = 'ok'
+                   AND (fps, run_seq) > ($4, $5)
                  ORDER BY fps, run_seq LIMIT 1"
             }
             (Col::Fps, false) => {
                 "SELECT fps, run_seq FROM scene_results
-                 WHERE gpu_id = ?1 AND suite_version = ?2 AND scene = ?3 AND status = 'ok'
-                   AND (fps, run_seq) < (?4, ?5)
+                 WHERE gpu_id = $1 AND suite_version = $2 AND scene = $3 AND status = 'ok'
+                   AND (fps, run_seq) < ($4, $5)
                  ORDER BY fps DESC, run_seq DESC LIMIT 1"
             }
             (Col::FrameMs, true) => {
                 "SELECT median_ms, run_seq FROM scene_results
-                 WHERE gpu_id = ?1 AND suite_version = ?2 AND scene = ?3 AND status = 'ok'
-                   AND median_ms IS NOT NULL AND (median_ms, run_seq) > (?4, ?5)
+                 WHERE gpu_id = $1 AND suite_version = $2 AND scene = $3 AND status = 'ok'
+                   AND median_ms IS NOT NULL AND (median_ms, run_seq) > ($4, $5)
                  ORDER BY median_ms, run_seq LIMIT 1"
             }
             (Col::FrameMs, false) => {
                 "SELECT median_ms, run_seq FROM scene_results
-                 WHERE gpu_id = ?1 AND suite_version = ?2 AND scene = ?3 AND status = 'ok'
-                   AND median_ms IS NOT NULL AND (median_ms, run_seq) < (?4, ?5)
+                 WHERE gpu_id = $1 AND suite_version = $2 AND scene = $3 AND status = 'ok'
+                   AND median_ms IS NOT NULL AND (median_ms, run_seq) < ($4, $5)
                  ORDER BY median_ms DESC, run_seq DESC LIMIT 1"
             }
         }
@@ -240,51 +332,14 @@ impl Col {
         match self {
             Col::Fps => {
                 "SELECT fps FROM scene_results
-                 WHERE run_seq = ?1 AND scene = ?2 AND status = 'ok'"
+                 WHERE run_seq = $1 AND scene = $2 AND status = 'ok'"
             }
             Col::FrameMs => {
                 "SELECT median_ms FROM scene_results
-                 WHERE run_seq = ?1 AND scene = ?2 AND status = 'ok' AND median_ms IS NOT NULL"
+                 WHERE run_seq = $1 AND scene = $2 AND status = 'ok' AND median_ms IS NOT NULL"
             }
         }
     }
-}
-
-type Tx = Transaction<'static, Sqlite>;
-
-async fn nth(tx: &mut Tx, col: Col, g: &Group<'_>, rank: i64) -> Result<Option<Key>, Error> {
-    Ok(sqlx::query_as(col.nth_sql())
-        .bind(g.gpu_id)
-        .bind(g.suite)
-        .bind(g.scene)
-        .bind(rank)
-        .fetch_optional(&mut **tx)
-        .await?)
-}
-
-async fn neighbour(
-    tx: &mut Tx,
-    col: Col,
-    g: &Group<'_>,
-    key: Key,
-    after: bool,
-) -> Result<Option<Key>, Error> {
-    Ok(sqlx::query_as(col.neighbour_sql(after))
-        .bind(g.gpu_id)
-        .bind(g.suite)
-        .bind(g.scene)
-        .bind(key.0)
-        .bind(key.1)
-        .fetch_optional(&mut **tx)
-        .await?)
-}
-
-async fn value_of(tx: &mut Tx, col: Col, g: &Group<'_>, seq: i64) -> Result<Option<f64>, Error> {
-    Ok(sqlx::query_scalar(col.value_sql())
-        .bind(seq)
-        .bind(g.scene)
-        .fetch_optional(&mut **tx)
-        .await?)
 }
 
 /// Below this many values a quantile is found by OFFSET (cheap, and it re-anchors from scratch);
@@ -299,113 +354,6 @@ fn quantile_position(n: i64, p: f64) -> (i64, f64) {
     (lo as i64, h - lo)
 }
 
-/// Quantile `p` of the group's `n` values (the new one included), and the key at its lower
-/// rank to anchor the next update. `previous` is the anchor for the `n - 1` values before this
-/// ingest and `added` the key just added; without them the rank is found by OFFSET.
-///
-/// Moving the anchor: adding one value below the anchor shifts the anchor up one rank, so the
-/// value now at the old rank is the anchor's predecessor; a value above leaves it in place. The
-/// rank itself, floor((n - 1) p), grows by 0 or 1 with n: then step to the successor.
-async fn quantile(
-    tx: &mut Tx,
-    col: Col,
-    g: &Group<'_>,
-    n: i64,
-    p: f64,
-    previous: Option<i64>,
-    added: Key,
-) -> Result<Option<(f64, i64)>, Error> {
-    if n == 0 {
-        return Ok(None);
-    }
-    let (lo, frac) = quantile_position(n, p);
-    let mut at = None;
-    // Incremental once the previous n - 1 values reach INCREMENTAL_FROM.
-    if let Some(anchor_seq) = previous.filter(|_| n > INCREMENTAL_FROM) {
-        if let Some(anchor_value) = value_of(tx, col, g, anchor_seq).await? {
-            let anchor = (anchor_value, anchor_seq);
-            let (old_lo, _) = quantile_position(n - 1, p);
-            let mut cur = if key_less(added, anchor) {
-                neighbour(tx, col, g, anchor, false).await?
-            } else {
-                Some(anchor)
-            };
-            if lo == old_lo + 1 {
-                if let Some(c) = cur {
-                    cur = neighbour(tx, col, g, c, true).await?;
-                }
-            }
-            at = cur;
-        }
-    }
-    let at = match at {
-        Some(at) => Some(at),
-        None => nth(tx, col, g, lo).await?,
-    };
-    let Some(at) = at else {
-        return Ok(None);
-    };
-    let value = if frac > 0.0 {
-        match neighbour(tx, col, g, at, true).await? {
-            Some(next) => at.0 + frac * (next.0 - at.0),
-            None => at.0,
-        }
-    } else {
-        at.0
-    };
-    Ok(Some((value, at.1)))
-}
-
-/// Recomputes every summary row from `scene_results` by OFFSET walks, O(group size) each: for
-/// repairs after rows were changed by hand (or bulk-loaded), never on the ingest path. Returns
-/// the number of groups.
-pub async fn rebuild_summaries(pool: &SqlitePool) -> Result<usize, Error> {
-    let _guard = WRITE_LOCK.lock().await;
-    let mut tx = pool.begin_with("BEGIN IMMEDIATE").await?;
-    sqlx::query("DELETE FROM gpu_scene_summary")
-        .execute(&mut *tx)
-        .await?;
-    let groups: Vec<(i64, String, i64)> =
-        sqlx::query_as("SELECT DISTINCT gpu_id, suite_version, scene FROM scene_results")
-            .fetch_all(&mut *tx)
-            .await?;
-    for (gpu_id, suite, scene) in &groups {
-        let g = Group {
-            gpu_id: *gpu_id,
-            suite,
-            scene: *scene,
-        };
-        let (runs, failed_runs, frame_ms_runs): (i64, i64, i64) = sqlx::query_as(
-            "SELECT COALESCE(SUM(status = 'ok'), 0), COALESCE(SUM(status <> 'ok'), 0),
-                    COALESCE(SUM(status = 'ok' AND median_ms IS NOT NULL), 0)
-             FROM scene_results WHERE gpu_id = ?1 AND suite_version = ?2 AND scene = ?3",
-        )
-        .bind(g.gpu_id)
-        .bind(g.suite)
-        .bind(g.scene)
-        .fetch_one(&mut *tx)
-        .await?;
-        // No anchors: every quantile is found by OFFSET. `added` is irrelevant then.
-        let none = (0.0, 0);
-        let q1 = quantile(&mut tx, Col::Fps, &g, runs, 0.25, None, none).await?;
-        let med = quantile(&mut tx, Col::Fps, &g, runs, 0.5, None, none).await?;
-        let q3 = quantile(&mut tx, Col::Fps, &g, runs, 0.75, None, none).await?;
-        let ms = quantile(&mut tx, Col::FrameMs, &g, frame_ms_runs, 0.5, None, none).await?;
-        let row = Summary {
-            runs,
-            failed_runs,
-            frame_ms_runs,
-            q1,
-            median: med,
-            q3,
-            frame_ms: ms,
-        };
-        write_summary(&mut tx, &g, &row).await?;
-    }
-    tx.commit().await?;
-    Ok(groups.len())
-}
-
 /// A summary row to write: quantiles as (value, anchor run_seq).
 struct Summary {
     runs: i64,
@@ -415,59 +363,6 @@ struct Summary {
     median: Option<(f64, i64)>,
     q3: Option<(f64, i64)>,
     frame_ms: Option<(f64, i64)>,
-}
-
-/// Writes a group's summary row; the best run is read here, one seek at the top of
-/// `scene_results_group`.
-async fn write_summary(tx: &mut Tx, g: &Group<'_>, row: &Summary) -> Result<(), Error> {
-    // Ties on FPS go to the newest run (the index is ordered by fps, then run_seq).
-    let best: Option<(f64, String)> = sqlx::query_as(
-        "SELECT s.fps, r.id FROM scene_results s JOIN runs r ON r.seq = s.run_seq
-         WHERE s.gpu_id = ?1 AND s.suite_version = ?2 AND s.scene = ?3 AND s.status = 'ok'
-         ORDER BY s.fps DESC, s.run_seq DESC LIMIT 1",
-    )
-    .bind(g.gpu_id)
-    .bind(g.suite)
-    .bind(g.scene)
-    .fetch_optional(&mut **tx)
-    .await?;
-    let (best_fps, best_run_id) = best.map_or((None, None), |(f, id)| (Some(f), Some(id)));
-    let value = |q: Option<(f64, i64)>| q.map(|q| q.0);
-    let anchor = |q: Option<(f64, i64)>| q.map(|q| q.1);
-    sqlx::query(
-        "INSERT INTO gpu_scene_summary (gpu_id, suite_version, scene, runs, failed_runs,
-                                        median_fps, q1_fps, q3_fps, best_fps, best_run_id,
-                                        median_frame_ms, frame_ms_runs, q1_seq, median_seq,
-                                        q3_seq, frame_ms_seq)
-         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16)
-         ON CONFLICT (gpu_id, suite_version, scene) DO UPDATE SET
-             runs = excluded.runs, failed_runs = excluded.failed_runs,
-             median_fps = excluded.median_fps, q1_fps = excluded.q1_fps,
-             q3_fps = excluded.q3_fps, best_fps = excluded.best_fps,
-             best_run_id = excluded.best_run_id, median_frame_ms = excluded.median_frame_ms,
-             frame_ms_runs = excluded.frame_ms_runs, q1_seq = excluded.q1_seq,
-             median_seq = excluded.median_seq, q3_seq = excluded.q3_seq,
-             frame_ms_seq = excluded.frame_ms_seq",
-    )
-    .bind(g.gpu_id)
-    .bind(g.suite)
-    .bind(g.scene)
-    .bind(row.runs)
-    .bind(row.failed_runs)
-    .bind(value(row.median))
-    .bind(value(row.q1))
-    .bind(value(row.q3))
-    .bind(best_fps)
-    .bind(best_run_id)
-    .bind(value(row.frame_ms))
-    .bind(row.frame_ms_runs)
-    .bind(anchor(row.q1))
-    .bind(anchor(row.median))
-    .bind(anchor(row.q3))
-    .bind(anchor(row.frame_ms))
-    .execute(&mut **tx)
-    .await?;
-    Ok(())
 }
 
 /// The summary row as it was before this ingest.
@@ -486,64 +381,544 @@ struct Previous {
     median_frame_ms: Option<f64>,
 }
 
-/// Brings the summary row of one (GPU, suite version, scene) group up to date with the scene
-/// result of run `seq` (already inserted). Counts are carried forward; quantiles move from their
-/// previous anchors with a handful of index seeks (see [`quantile`]), so the cost does not grow
-/// with the group; the best run is one seek at the end of `scene_results_group`.
-async fn update_summary(
-    tx: &mut Tx,
-    g: &Group<'_>,
-    seq: i64,
-    scene: &SceneResult,
-) -> Result<(), Error> {
-    let prev: Previous = sqlx::query_as(
-        "SELECT runs, failed_runs, frame_ms_runs, q1_seq, median_seq, q3_seq, frame_ms_seq,
-                median_fps, q1_fps, q3_fps, median_frame_ms
-         FROM gpu_scene_summary WHERE gpu_id = ?1 AND suite_version = ?2 AND scene = ?3",
-    )
-    .bind(g.gpu_id)
-    .bind(g.suite)
-    .bind(g.scene)
-    .fetch_optional(&mut **tx)
-    .await?
-    .unwrap_or_default();
+/// The ingest, delete and rebuild code of one engine, written once: `$db` is the sqlx database
+/// type, `$advisory` whether writers of other processes must be kept out of a summary group by
+/// an advisory lock (PostgreSQL) or are already kept out by the engine's single writer (SQLite).
+macro_rules! engine {
+    ($db:ty, $advisory:expr) => {
+        use super::*;
+        use chrono::{SecondsFormat, Utc};
+        use glperf_shared::{SceneResult, SceneStatus};
 
-    let ok = scene.status == SceneStatus::Ok;
-    let runs = prev.runs + i64::from(ok);
-    let failed_runs = prev.failed_runs + i64::from(!ok);
+        type Tx<'t> = sqlx::Transaction<'t, $db>;
 
-    // A failed scene leaves the quantiles where they were.
-    let kept = |value: Option<f64>, seq: Option<i64>| value.zip(seq);
-    let mut row = Summary {
-        runs,
-        failed_runs,
-        frame_ms_runs: prev.frame_ms_runs,
-        q1: kept(prev.q1_fps, prev.q1_seq),
-        median: kept(prev.median_fps, prev.median_seq),
-        q3: kept(prev.q3_fps, prev.q3_seq),
-        frame_ms: kept(prev.median_frame_ms, prev.frame_ms_seq),
-    };
-    if ok {
-        let added = (scene.fps, seq);
-        row.q1 = quantile(tx, Col::Fps, g, runs, 0.25, prev.q1_seq, added).await?;
-        row.median = quantile(tx, Col::Fps, g, runs, 0.5, prev.median_seq, added).await?;
-        row.q3 = quantile(tx, Col::Fps, g, runs, 0.75, prev.q3_seq, added).await?;
-        if let Some(stats) = &scene.frame_ms {
-            row.frame_ms_runs += 1;
-            let added = (stats.median, seq);
-            row.frame_ms = quantile(
-                tx,
-                Col::FrameMs,
-                g,
-                row.frame_ms_runs,
-                0.5,
-                prev.frame_ms_seq,
-                added,
-            )
-            .await?;
+        /// Keeps other processes' writers out of group `g` until this transaction ends.
+        async fn lock_group(tx: &mut Tx<'_>, g: &Group<'_>) -> Result<(), Error> {
+            if $advisory {
+                sqlx::query(
+                    "SELECT pg_advisory_xact_lock(
+                         hashtextextended($1::text || ':' || $2 || ':' || $3::text, 0))",
+                )
+                .bind(g.gpu_id)
+                .bind(g.suite)
+                .bind(g.scene)
+                .execute(&mut **tx)
+                .await?;
+            }
+            Ok(())
         }
-    }
-    write_summary(tx, g, &row).await
+
+        /// Keeps a whole-table rebuild and the group updates of ingest and delete apart: they
+        /// take the table's ROW EXCLUSIVE lock, the rebuild SHARE ROW EXCLUSIVE, which conflict.
+        async fn lock_summaries(tx: &mut Tx<'_>, whole_table: bool) -> Result<(), Error> {
+            if $advisory {
+                let sql = if whole_table {
+                    "LOCK TABLE gpu_scene_summary IN SHARE ROW EXCLUSIVE MODE"
+                } else {
+                    "LOCK TABLE gpu_scene_summary IN ROW EXCLUSIVE MODE"
+                };
+                sqlx::query(sql).execute(&mut **tx).await?;
+            }
+            Ok(())
+        }
+
+        /// [`insert_run`] inside an open transaction: writes nothing when the run is already
+        /// stored.
+        pub(super) async fn insert_in(tx: &mut Tx<'_>, run: &Run) -> Result<Inserted, Error> {
+            let body = run.canonical_json();
+            let sha = run.body_sha256();
+            let id = run.id.to_string();
+
+            let existing: Option<String> =
+                sqlx::query_scalar("SELECT body_sha256 FROM runs WHERE id = $1")
+                    .bind(&id)
+                    .fetch_optional(&mut **tx)
+                    .await?;
+            if let Some(existing) = existing {
+                return if existing == sha {
+                    Ok(Inserted::Unchanged)
+                } else {
+                    Err(Error::Conflict(format!(
+                        "run {id} is already stored with a different body"
+                    )))
+                };
+            }
+
+            let now = Utc::now().to_rfc3339_opts(SecondsFormat::Millis, true);
+            let gpu = gpu_identity(&run.machine);
+            let suite = comparison_set(run);
+
+            let gpu_id: i64 = sqlx::query_scalar(
+                "INSERT INTO gpus (slug, name, vendor, software, first_seen, runs)
+                 VALUES ($1, $2, $3, $4, $5, 1)
+                 ON CONFLICT (slug) DO UPDATE SET runs = gpus.runs + 1
+                 RETURNING id",
+            )
+            .bind(&gpu.slug)
+            .bind(&gpu.name)
+            .bind(&gpu.vendor)
+            .bind(gpu.software)
+            .bind(&now)
+            .fetch_one(&mut **tx)
+            .await?;
+
+            let seq: i64 = sqlx::query_scalar(
+                "INSERT INTO runs (id, gpu_id, suite_version, agent_version, started_at,
+                                   received_at, gl_vendor, gl_renderer, gl_version,
+                                   driver_version, check_passed, body_sha256, body)
+                 VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13)
+                 RETURNING seq",
+            )
+            .bind(&id)
+            .bind(gpu_id)
+            .bind(suite.as_ref())
+            .bind(&run.agent_version)
+            .bind(run.started_at.to_rfc3339_opts(SecondsFormat::AutoSi, true))
+            .bind(&now)
+            .bind(&run.machine.gl_vendor)
+            .bind(&run.machine.gl_renderer)
+            .bind(&run.machine.gl_version)
+            .bind(gpu.driver_version.as_deref())
+            .bind(run.check.as_ref().map(|c| c.passed))
+            .bind(&sha)
+            .bind(&body)
+            .fetch_one(&mut **tx)
+            .await?;
+
+            sqlx::query(
+                "INSERT INTO suites (suite_version, first_seen, last_seen, runs, first_run_seq)
+                 VALUES ($1, $2, $2, 1, $3)
+                 ON CONFLICT (suite_version) DO UPDATE
+                 SET last_seen = excluded.last_seen, runs = suites.runs + 1",
+            )
+            .bind(suite.as_ref())
+            .bind(&now)
+            .bind(seq)
+            .execute(&mut **tx)
+            .await?;
+
+            for scene in &run.scenes {
+                let stats = scene.frame_ms.as_ref();
+                sqlx::query(
+                    "INSERT INTO scene_results (run_seq, gpu_id, suite_version, scene, status,
+                                                error, frames, fps, mean_ms, median_ms, p1_ms,
+                                                p99_ms, ci95_ms, rel_ci95, timing_source)
+                     VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15)",
+                )
+                .bind(seq)
+                .bind(gpu_id)
+                .bind(suite.as_ref())
+                .bind(i64::from(scene.scene))
+                .bind(scene.status.as_str())
+                .bind(scene.error.as_deref())
+                .bind(i64::try_from(scene.frames).unwrap_or(i64::MAX))
+                .bind(scene.fps)
+                .bind(stats.map(|s| s.mean))
+                .bind(stats.map(|s| s.median))
+                .bind(stats.map(|s| s.p1))
+                .bind(stats.map(|s| s.p99))
+                .bind(scene.ci95_ms)
+                .bind(scene.rel_ci95)
+                .bind(scene.timing_source.as_str())
+                .execute(&mut **tx)
+                .await?;
+            }
+
+            // Each scene appears at most once (validation, and the primary key of
+            // scene_results); groups are locked in scene order, the same order everywhere.
+            let mut scenes: Vec<&SceneResult> = run.scenes.iter().collect();
+            scenes.sort_by_key(|s| s.scene);
+            lock_summaries(tx, false).await?;
+            for scene in scenes {
+                let group = Group {
+                    gpu_id,
+                    suite: suite.as_ref(),
+                    scene: i64::from(scene.scene),
+                };
+                lock_group(tx, &group).await?;
+                update_summary(tx, &group, seq, scene).await?;
+            }
+            Ok(Inserted::Created)
+        }
+
+        async fn nth(tx: &mut Tx<'_>, col: Col, g: &Group<'_>, rank: i64) -> Result<Option<Key>, Error> {
+            Ok(sqlx::query_as(col.nth_sql())
+                .bind(g.gpu_id)
+                .bind(g.suite)
+                .bind(g.scene)
+                .bind(rank)
+                .fetch_optional(&mut **tx)
+                .await?)
+        }
+
+        async fn neighbour(
+            tx: &mut Tx<'_>,
+            col: Col,
+            g: &Group<'_>,
+            key: Key,
+            after: bool,
+        ) -> Result<Option<Key>, Error> {
+            Ok(sqlx::query_as(col.neighbour_sql(after))
+                .bind(g.gpu_id)
+                .bind(g.suite)
+                .bind(g.scene)
+                .bind(key.0)
+                .bind(key.1)
+                .fetch_optional(&mut **tx)
+                .await?)
+        }
+
+        async fn value_of(
+            tx: &mut Tx<'_>,
+            col: Col,
+            g: &Group<'_>,
+            seq: i64,
+        ) -> Result<Option<f64>, Error> {
+            Ok(sqlx::query_scalar(col.value_sql())
+                .bind(seq)
+                .bind(g.scene)
+                .fetch_optional(&mut **tx)
+                .await?)
+        }
+
+        /// Quantile `p` of the group's `n` values (the new one included), and the key at its
+        /// lower rank to anchor the next update. `previous` is the anchor for the `n - 1` values
+        /// before this ingest and `added` the key just added; without them the rank is found by
+        /// OFFSET.
+        ///
+        /// Moving the anchor: adding one value below the anchor shifts the anchor up one rank,
+        /// so the value now at the old rank is the anchor's predecessor; a value above leaves it
+        /// in place. The rank itself, floor((n - 1) p), grows by 0 or 1 with n: then step to
+        /// the successor.
+        #[allow(clippy::too_many_arguments)]
+        async fn quantile(
+            tx: &mut Tx<'_>,
+            col: Col,
+            g: &Group<'_>,
+            n: i64,
+            p: f64,
+            previous: Option<i64>,
+            added: Key,
+        ) -> Result<Option<(f64, i64)>, Error> {
+            if n == 0 {
+                return Ok(None);
+            }
+            let (lo, frac) = quantile_position(n, p);
+            let mut at = None;
+            // Incremental once the previous n - 1 values reach INCREMENTAL_FROM.
+            if let Some(anchor_seq) = previous.filter(|_| n > INCREMENTAL_FROM) {
+                if let Some(anchor_value) = value_of(tx, col, g, anchor_seq).await? {
+                    let anchor = (anchor_value, anchor_seq);
+                    let (old_lo, _) = quantile_position(n - 1, p);
+                    let mut cur = if key_less(added, anchor) {
+                        neighbour(tx, col, g, anchor, false).await?
+                    } else {
+                        Some(anchor)
+                    };
+                    if lo == old_lo + 1 {
+                        if let Some(c) = cur {
+                            cur = neighbour(tx, col, g, c, true).await?;
+                        }
+                    }
+                    at = cur;
+                }
+            }
+            let at = match at {
+                Some(at) => Some(at),
+                None => nth(tx, col, g, lo).await?,
+            };
+            let Some(at) = at else {
+                return Ok(None);
+            };
+            let value = if frac > 0.0 {
+                match neighbour(tx, col, g, at, true).await? {
+                    Some(next) => at.0 + frac * (next.0 - at.0),
+                    None => at.0,
+                }
+            } else {
+                at.0
+            };
+            Ok(Some((value, at.1)))
+        }
+
+        /// Recomputes group `g`'s summary row from its results by OFFSET walks, or deletes the
+        /// row when the group has no results left.
+        async fn rebuild_group(tx: &mut Tx<'_>, g: &Group<'_>) -> Result<(), Error> {
+            let (runs, failed_runs, frame_ms_runs): (i64, i64, i64) = sqlx::query_as(
+                "SELECT COUNT(CASE WHEN status = 'ok' THEN 1 END),
+                        COUNT(CASE WHEN status <> 'ok' THEN 1 END),
+                        COUNT(CASE WHEN status = 'ok' AND median_ms IS NOT NULL THEN 1 END)
+                 FROM scene_results WHERE gpu_id = $1 AND suite_version = $2 AND scene = $3",
+            )
+            .bind(g.gpu_id)
+            .bind(g.suite)
+            .bind(g.scene)
+            .fetch_one(&mut **tx)
+            .await?;
+            if runs + failed_runs == 0 {
+                sqlx::query(
+                    "DELETE FROM gpu_scene_summary
+                     WHERE gpu_id = $1 AND suite_version = $2 AND scene = $3",
+                )
+                .bind(g.gpu_id)
+                .bind(g.suite)
+                .bind(g.scene)
+                .execute(&mut **tx)
+                .await?;
+                return Ok(());
+            }
+            // No anchors: every quantile is found by OFFSET. `added` is irrelevant then.
+            let none = (0.0, 0);
+            let q1 = quantile(tx, Col::Fps, g, runs, 0.25, None, none).await?;
+            let median = quantile(tx, Col::Fps, g, runs, 0.5, None, none).await?;
+            let q3 = quantile(tx, Col::Fps, g, runs, 0.75, None, none).await?;
+            let frame_ms = quantile(tx, Col::FrameMs, g, frame_ms_runs, 0.5, None, none).await?;
+            let row = Summary {
+                runs,
+                failed_runs,
+                frame_ms_runs,
+                q1,
+                median,
+                q3,
+                frame_ms,
+            };
+            write_summary(tx, g, &row).await
+        }
+
+        /// [`rebuild_summaries`] inside an open transaction.
+        pub(super) async fn rebuild_all(tx: &mut Tx<'_>) -> Result<usize, Error> {
+            lock_summaries(tx, true).await?;
+            sqlx::query("DELETE FROM gpu_scene_summary")
+                .execute(&mut **tx)
+                .await?;
+            let groups: Vec<(i64, String, i64)> = sqlx::query_as(
+                "SELECT DISTINCT gpu_id, suite_version, scene FROM scene_results
+                 ORDER BY gpu_id, suite_version, scene",
+            )
+            .fetch_all(&mut **tx)
+            .await?;
+            for (gpu_id, suite, scene) in &groups {
+                let g = Group {
+                    gpu_id: *gpu_id,
+                    suite,
+                    scene: *scene,
+                };
+                rebuild_group(tx, &g).await?;
+            }
+            Ok(groups.len())
+        }
+
+        /// [`delete_run`] inside an open transaction. Row locks are taken in the order ingest
+        /// takes them (GPU, suite, summary groups by scene), so the two never deadlock.
+        pub(super) async fn delete_in(tx: &mut Tx<'_>, id: &str) -> Result<Option<Deleted>, Error> {
+            let found: Option<(i64, i64, String, String)> = sqlx::query_as(
+                "SELECT r.seq, r.gpu_id, r.suite_version, g.slug
+                 FROM runs r JOIN gpus g ON g.id = r.gpu_id WHERE r.id = $1",
+            )
+            .bind(id)
+            .fetch_optional(&mut **tx)
+            .await?;
+            let Some((seq, gpu_id, suite, gpu_slug)) = found else {
+                return Ok(None);
+            };
+            sqlx::query("UPDATE gpus SET runs = runs - 1 WHERE id = $1")
+                .bind(gpu_id)
+                .execute(&mut **tx)
+                .await?;
+            sqlx::query("UPDATE suites SET runs = runs - 1 WHERE suite_version = $1")
+                .bind(&suite)
+                .execute(&mut **tx)
+                .await?;
+            let scenes: Vec<i64> = sqlx::query_scalar(
+                "SELECT scene FROM scene_results WHERE run_seq = $1 ORDER BY scene",
+            )
+            .bind(seq)
+            .fetch_all(&mut **tx)
+            .await?;
+            sqlx::query("DELETE FROM scene_results WHERE run_seq = $1")
+                .bind(seq)
+                .execute(&mut **tx)
+                .await?;
+            sqlx::query("DELETE FROM runs WHERE seq = $1")
+                .bind(seq)
+                .execute(&mut **tx)
+                .await?;
+            lock_summaries(tx, false).await?;
+            for scene in &scenes {
+                let g = Group {
+                    gpu_id,
+                    suite: &suite,
+                    scene: *scene,
+                };
+                lock_group(tx, &g).await?;
+                rebuild_group(tx, &g).await?;
+            }
+
+            // The suite and GPU rows as if the run had never arrived: gone when it was their
+            // only run, else first and last seen from the runs that remain.
+            sqlx::query("DELETE FROM suites WHERE suite_version = $1 AND runs <= 0")
+                .bind(&suite)
+                .execute(&mut **tx)
+                .await?;
+            sqlx::query(
+                "UPDATE suites SET
+                     first_run_seq = (SELECT MIN(seq) FROM runs WHERE suite_version = $1),
+                     first_seen = (SELECT received_at FROM runs WHERE seq =
+                                   (SELECT MIN(seq) FROM runs WHERE suite_version = $1)),
+                     last_seen = (SELECT received_at FROM runs WHERE seq =
+                                  (SELECT MAX(seq) FROM runs WHERE suite_version = $1))
+                 WHERE suite_version = $1",
+            )
+            .bind(&suite)
+            .execute(&mut **tx)
+            .await?;
+            sqlx::query("DELETE FROM gpus WHERE id = $1 AND runs <= 0")
+                .bind(gpu_id)
+                .execute(&mut **tx)
+                .await?;
+            sqlx::query(
+                "UPDATE gpus SET first_seen = (SELECT received_at FROM runs WHERE seq =
+                                               (SELECT MIN(seq) FROM runs WHERE gpu_id = $1))
+                 WHERE id = $1",
+            )
+            .bind(gpu_id)
+            .execute(&mut **tx)
+            .await?;
+            Ok(Some(Deleted {
+                seq,
+                gpu_slug,
+                suite,
+                groups: scenes.len(),
+            }))
+        }
+
+        /// Writes a group's summary row; the best run is read here, one seek at the top of
+        /// `scene_results_group`.
+        async fn write_summary(tx: &mut Tx<'_>, g: &Group<'_>, row: &Summary) -> Result<(), Error> {
+            // Ties on FPS go to the newest run (the index is ordered by fps, then run_seq).
+            let best: Option<(f64, String)> = sqlx::query_as(
+                "SELECT s.fps, r.id FROM scene_results s JOIN runs r ON r.seq = s.run_seq
+                 WHERE s.gpu_id = $1 AND s.suite_version = $2 AND s.scene = $3
+                   AND s.status = 'ok'
+                 ORDER BY s.fps DESC, s.run_seq DESC LIMIT 1",
+            )
+            .bind(g.gpu_id)
+            .bind(g.suite)
+            .bind(g.scene)
+            .fetch_optional(&mut **tx)
+            .await?;
+            let (best_fps, best_run_id) =
+                best.map_or((None, None), |(f, id)| (Some(f), Some(id)));
+            let value = |q: Option<(f64, i64)>| q.map(|q| q.0);
+            let anchor = |q: Option<(f64, i64)>| q.map(|q| q.1);
+            sqlx::query(
+                "INSERT INTO gpu_scene_summary (gpu_id, suite_version, scene, runs, failed_runs,
+                                                median_fps, q1_fps, q3_fps, best_fps,
+                                                best_run_id, median_frame_ms, frame_ms_runs,
+                                                q1_seq, median_seq, q3_seq, frame_ms_seq)
+                 VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16)
+                 ON CONFLICT (gpu_id, suite_version, scene) DO UPDATE SET
+                     runs = excluded.runs, failed_runs = excluded.failed_runs,
+                     median_fps = excluded.median_fps, q1_fps = excluded.q1_fps,
+                     q3_fps = excluded.q3_fps, best_fps = excluded.best_fps,
+                     best_run_id = excluded.best_run_id,
+                     median_frame_ms = excluded.median_frame_ms,
+                     frame_ms_runs = excluded.frame_ms_runs, q1_seq = excluded.q1_seq,
+                     median_seq = excluded.median_seq, q3_seq = excluded.q3_seq,
+                     frame_ms_seq = excluded.frame_ms_seq",
+            )
+            .bind(g.gpu_id)
+            .bind(g.suite)
+            .bind(g.scene)
+            .bind(row.runs)
+            .bind(row.failed_runs)
+            .bind(value(row.median))
+            .bind(value(row.q1))
+            .bind(value(row.q3))
+            .bind(best_fps)
+            .bind(best_run_id)
+            .bind(value(row.frame_ms))
+            .bind(row.frame_ms_runs)
+            .bind(anchor(row.q1))
+            .bind(anchor(row.median))
+            .bind(anchor(row.q3))
+            .bind(anchor(row.frame_ms))
+            .execute(&mut **tx)
+            .await?;
+            Ok(())
+        }
+
+        /// Brings the summary row of one (GPU, suite version, scene) group up to date with the
+        /// scene result of run `seq` (already inserted). Counts are carried forward; quantiles
+        /// move from their previous anchors with a handful of index seeks (see [`quantile`]),
+        /// so the cost does not grow with the group; the best run is one seek at the end of
+        /// `scene_results_group`.
+        async fn update_summary(
+            tx: &mut Tx<'_>,
+            g: &Group<'_>,
+            seq: i64,
+            scene: &SceneResult,
+        ) -> Result<(), Error> {
+            let prev: Previous = sqlx::query_as(
+                "SELECT runs, failed_runs, frame_ms_runs, q1_seq, median_seq, q3_seq,
+                        frame_ms_seq, median_fps, q1_fps, q3_fps, median_frame_ms
+                 FROM gpu_scene_summary WHERE gpu_id = $1 AND suite_version = $2 AND scene = $3",
+            )
+            .bind(g.gpu_id)
+            .bind(g.suite)
+            .bind(g.scene)
+            .fetch_optional(&mut **tx)
+            .await?
+            .unwrap_or_default();
+
+            let ok = scene.status == SceneStatus::Ok;
+            let runs = prev.runs + i64::from(ok);
+            let failed_runs = prev.failed_runs + i64::from(!ok);
+
+            // A failed scene leaves the quantiles where they were.
+            let kept = |value: Option<f64>, seq: Option<i64>| value.zip(seq);
+            let mut row = Summary {
+                runs,
+                failed_runs,
+                frame_ms_runs: prev.frame_ms_runs,
+                q1: kept(prev.q1_fps, prev.q1_seq),
+                median: kept(prev.median_fps, prev.median_seq),
+                q3: kept(prev.q3_fps, prev.q3_seq),
+                frame_ms: kept(prev.median_frame_ms, prev.frame_ms_seq),
+            };
+            if ok {
+                let added = (scene.fps, seq);
+                row.q1 = quantile(tx, Col::Fps, g, runs, 0.25, prev.q1_seq, added).await?;
+                row.median = quantile(tx, Col::Fps, g, runs, 0.5, prev.median_seq, added).await?;
+                row.q3 = quantile(tx, Col::Fps, g, runs, 0.75, prev.q3_seq, added).await?;
+                if let Some(stats) = &scene.frame_ms {
+                    row.frame_ms_runs += 1;
+                    let added = (stats.median, seq);
+                    row.frame_ms = quantile(
+                        tx,
+                        Col::FrameMs,
+                        g,
+                        row.frame_ms_runs,
+                        0.5,
+                        prev.frame_ms_seq,
+                        added,
+                    )
+                    .await?;
+                }
+            }
+            write_summary(tx, g, &row).await
+        }
+    };
+}
+
+/// The SQLite instance of [`engine`].
+mod sqlite {
+    engine!(sqlx::Sqlite, false);
+}
+
+/// The PostgreSQL instance of [`engine`].
+mod postgres {
+    engine!(sqlx::Postgres, true);
 }
 
 #[cfg(test)]

@@ -1,9 +1,18 @@
 //! Database access: ingest of runs ([`ingest`]), the read queries behind the API ([`api`]) and
-//! behind the pages ([`pages`]).
+//! behind the pages ([`pages`]), all through one [`Store`] whatever the engine.
+//!
+//! Two engines: SQLite, embedded, the default ([`sqlite`]), and PostgreSQL for sites that
+//! several server processes share ([`postgres`]). Each has its own pool type, migrations
+//! (`migrations/sqlite`, `migrations/postgres`) and, where their SQL differs, its own statement;
+//! most statements are written once in the dialect both accept (`$1` placeholders, standard
+//! functions) and run by [`with_pool!`] on whichever pool the store holds.
 
 pub mod api;
+pub mod backup;
 pub mod ingest;
 pub mod pages;
+pub mod postgres;
+pub mod sqlite;
 
 use glperf_shared::Machine;
 
@@ -17,4 +26,108 @@ pub fn gpu_identity(machine: &Machine) -> GpuIdentity {
         &machine.gl_renderer,
         &machine.gl_version,
     )
+}
+
+/// Which database engine a [`Store`] talks to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Engine {
+    Sqlite,
+    Postgres,
+}
+
+impl Engine {
+    /// The engine a database URL names: `postgres://` or `postgresql://` is PostgreSQL,
+    /// anything else (`sqlite://FILE`, `sqlite::memory:`) SQLite.
+    pub fn of_url(url: &str) -> Engine {
+        if url.starts_with("postgres://") || url.starts_with("postgresql://") {
+            Engine::Postgres
+        } else {
+            Engine::Sqlite
+        }
+    }
+}
+
+/// The database the server stores runs in: a connection pool of one engine, plus what that
+/// engine needs beside it (SQLite's group-commit writer). Cheap to clone.
+#[derive(Clone)]
+pub enum Store {
+    Sqlite(sqlite::SqliteStore),
+    Postgres(sqlx::PgPool),
+}
+
+/// Runs the same sqlx code on whichever pool `store` holds, binding the pool (a `&Pool<DB>`) to
+/// `$pool`. For statements both engines accept as written; where they differ, match on the
+/// store instead.
+#[macro_export]
+macro_rules! with_pool {
+    ($store:expr, $pool:ident => $body:expr) => {
+        match $store {
+            $crate::db::Store::Sqlite(s) => {
+                let $pool = &s.pool;
+                $body
+            }
+            $crate::db::Store::Postgres(p) => {
+                let $pool = p;
+                $body
+            }
+        }
+    };
+}
+
+impl Store {
+    pub fn engine(&self) -> Engine {
+        match self {
+            Store::Sqlite(_) => Engine::Sqlite,
+            Store::Postgres(_) => Engine::Postgres,
+        }
+    }
+
+    /// Closes the pool: waits for connections in use to come back, then closes them all (on
+    /// SQLite this checkpoints the WAL into the main file).
+    pub async fn close(&self) {
+        with_pool!(self, pool => pool.close().await)
+    }
+
+    /// One round trip to the database, for `/healthz`.
+    pub async fn ping(&self) -> sqlx::Result<()> {
+        with_pool!(self, pool => sqlx::query_scalar::<_, i32>("SELECT 1").fetch_one(pool).await)
+            .map(|_| ())
+    }
+
+    /// SQL for "`col` is one of the ids of the JSON array of integers bound at `param`", as
+    /// `col {in_ids}`: one bound value however many ids, so the statement text is the same for
+    /// every list length.
+    pub(crate) fn in_ids(&self, param: &str) -> String {
+        match self {
+            Store::Sqlite(_) => format!("IN (SELECT value FROM json_each({param}))"),
+            Store::Postgres(_) => {
+                format!("IN (SELECT jsonb_array_elements_text({param}::jsonb)::bigint)")
+            }
+        }
+    }
+
+    /// The SQLite pool, when this store is SQLite.
+    pub fn as_sqlite(&self) -> Option<&sqlx::SqlitePool> {
+        match self {
+            Store::Sqlite(s) => Some(&s.pool),
+            Store::Postgres(_) => None,
+        }
+    }
+
+    /// The PostgreSQL pool, when this store is PostgreSQL.
+    pub fn as_postgres(&self) -> Option<&sqlx::PgPool> {
+        match self {
+            Store::Sqlite(_) => None,
+            Store::Postgres(p) => Some(p),
+        }
+    }
+}
+
+/// Opens (creating a missing SQLite file) and migrates the database at `url`: PostgreSQL for
+/// `postgres://…`, SQLite otherwise.
+pub async fn open_database(url: &str) -> anyhow::Result<Store> {
+    match Engine::of_url(url) {
+        Engine::Sqlite => Ok(Store::Sqlite(sqlite::open(url).await?)),
+        Engine::Postgres => Ok(Store::Postgres(postgres::open(url).await?)),
+    }
 }

@@ -7,7 +7,8 @@
 
 use super::api::{SceneSummary, GPU_COLUMNS};
 use glperf_shared::Run;
-use sqlx::SqlitePool;
+use super::Store;
+use crate::with_pool;
 
 /// One suite version (hash of shaders and scene parameters) and how many runs it has.
 #[derive(Debug, Clone, sqlx::FromRow)]
@@ -19,32 +20,32 @@ pub struct Suite {
 }
 
 /// Every suite version, newest first (the order of the suite selector; the first is the default).
-pub async fn suites(db: &SqlitePool) -> sqlx::Result<Vec<Suite>> {
-    sqlx::query_as(
+pub async fn suites(db: &Store) -> sqlx::Result<Vec<Suite>> {
+    with_pool!(db, pool => sqlx::query_as(
         "SELECT suite_version, first_seen, last_seen, runs FROM suites
          ORDER BY first_run_seq DESC",
     )
-    .fetch_all(db)
-    .await
+    .fetch_all(pool)
+    .await)
 }
 
 /// A GPU as the server identified it: the same row as the API reads.
 pub use super::api::{gpu_by_slug, GpuRow as Gpu};
 
 /// Every GPU, by name (for the compare page's chooser).
-pub async fn gpus(db: &SqlitePool) -> sqlx::Result<Vec<Gpu>> {
-    sqlx::query_as(&format!(
+pub async fn gpus(db: &Store) -> sqlx::Result<Vec<Gpu>> {
+    with_pool!(db, pool => sqlx::query_as(&format!(
         "SELECT {GPU_COLUMNS} FROM gpus ORDER BY name, slug"
     ))
-    .fetch_all(db)
-    .await
+    .fetch_all(pool)
+    .await)
 }
 
 /// Distinct vendors (for the vendor filter).
-pub async fn vendors(db: &SqlitePool) -> sqlx::Result<Vec<String>> {
-    sqlx::query_scalar("SELECT DISTINCT vendor FROM gpus ORDER BY vendor")
-        .fetch_all(db)
-        .await
+pub async fn vendors(db: &Store) -> sqlx::Result<Vec<String>> {
+    with_pool!(db, pool => sqlx::query_scalar("SELECT DISTINCT vendor FROM gpus ORDER BY vendor")
+        .fetch_all(pool)
+        .await)
 }
 
 /// One (GPU, scene) cell of the results table, from `gpu_scene_summary`, with its GPU.
@@ -70,7 +71,20 @@ const SUMMARY_COLUMNS: &str = "g.id AS gpu_id, g.slug, g.name, g.vendor, g.softw
 /// This is the one query whose size grows with the number of GPUs times scenes (5,000 rows for
 /// 1,000 GPUs), and sqlx's SQLite driver costs a few microseconds per row. So SQLite packs the
 /// rows into one JSON array and serde unpacks it: about three times faster at that size.
-pub async fn suite_summary(db: &SqlitePool, suite: &str) -> sqlx::Result<Vec<SummaryRow>> {
+pub async fn suite_summary(db: &Store, suite: &str) -> sqlx::Result<Vec<SummaryRow>> {
+    let pool = match db {
+        Store::Sqlite(s) => &s.pool,
+        // PostgreSQL's driver decodes rows cheaply enough: the plain rows.
+        Store::Postgres(pool) => {
+            return sqlx::query_as(&format!(
+                "SELECT {SUMMARY_COLUMNS} FROM gpu_scene_summary s JOIN gpus g ON g.id = s.gpu_id
+                 WHERE s.suite_version = $1"
+            ))
+            .bind(suite)
+            .fetch_all(pool)
+            .await
+        }
+    };
     // JSON numbers from SQLite carry 15 significant digits; `%!.17g` text (SQLite caps `%g` at 16
     // digits without the `!`) reads back the same
     // double, so the packed rows equal the plain ones exactly.
@@ -81,7 +95,7 @@ pub async fn suite_summary(db: &SqlitePool, suite: &str) -> sqlx::Result<Vec<Sum
                     s.suite_version, s.scene, s.runs, s.failed_runs, {}, {}, {}, {},
                     s.best_run_id, {}))
          FROM gpu_scene_summary s JOIN gpus g ON g.id = s.gpu_id
-         WHERE s.suite_version = ?",
+         WHERE s.suite_version = $1",
         exact("s.median_fps"),
         exact("s.q1_fps"),
         exact("s.q3_fps"),
@@ -89,7 +103,7 @@ pub async fn suite_summary(db: &SqlitePool, suite: &str) -> sqlx::Result<Vec<Sum
         exact("s.median_frame_ms"),
     ))
     .bind(suite)
-    .fetch_one(db)
+    .fetch_one(pool)
     .await?;
     type Packed = (
         i64,
@@ -142,31 +156,33 @@ pub async fn suite_summary(db: &SqlitePool, suite: &str) -> sqlx::Result<Vec<Sum
 
 /// The summary cells of one scene in one suite version, fastest first.
 pub async fn scene_summary(
-    db: &SqlitePool,
+    db: &Store,
     suite: &str,
     scene: u8,
 ) -> sqlx::Result<Vec<SummaryRow>> {
-    sqlx::query_as(&format!(
+    with_pool!(db, pool => sqlx::query_as(&format!(
         "SELECT {SUMMARY_COLUMNS} FROM gpu_scene_summary s JOIN gpus g ON g.id = s.gpu_id
-         WHERE s.suite_version = ? AND s.scene = ?
+         WHERE s.suite_version = $1 AND s.scene = $2
          ORDER BY s.median_fps DESC"
     ))
     .bind(suite)
     .bind(i64::from(scene))
-    .fetch_all(db)
-    .await
+    .fetch_all(pool)
+    .await)
 }
 
 /// Every summary cell of the given GPUs, all suite versions (primary-key prefix lookups).
-pub async fn gpus_summary(db: &SqlitePool, gpu_ids: &[i64]) -> sqlx::Result<Vec<SummaryRow>> {
+pub async fn gpus_summary(db: &Store, gpu_ids: &[i64]) -> sqlx::Result<Vec<SummaryRow>> {
     let ids = serde_json::to_string(gpu_ids).unwrap_or_else(|_| "[]".to_owned());
-    sqlx::query_as(&format!(
+    let sql = format!(
         "SELECT {SUMMARY_COLUMNS} FROM gpu_scene_summary s JOIN gpus g ON g.id = s.gpu_id
-         WHERE s.gpu_id IN (SELECT value FROM json_each(?))"
-    ))
+         WHERE s.gpu_id {}",
+        db.in_ids("$1")
+    );
+    with_pool!(db, pool => sqlx::query_as(&sql)
     .bind(ids)
-    .fetch_all(db)
-    .await
+    .fetch_all(pool)
+    .await)
 }
 
 /// One combination of raw GL strings seen for a GPU.
@@ -181,17 +197,17 @@ pub struct RendererSeen {
     pub last: String,
 }
 
-pub async fn renderers_seen(db: &SqlitePool, gpu_id: i64) -> sqlx::Result<Vec<RendererSeen>> {
-    sqlx::query_as(
+pub async fn renderers_seen(db: &Store, gpu_id: i64) -> sqlx::Result<Vec<RendererSeen>> {
+    with_pool!(db, pool => sqlx::query_as(
         "SELECT gl_vendor, gl_renderer, gl_version, driver_version, COUNT(*) AS runs,
                 MIN(started_at) AS first, MAX(started_at) AS last
-         FROM runs WHERE gpu_id = ?
+         FROM runs WHERE gpu_id = $1
          GROUP BY gl_vendor, gl_renderer, gl_version, driver_version
          ORDER BY last DESC",
     )
     .bind(gpu_id)
-    .fetch_all(db)
-    .await
+    .fetch_all(pool)
+    .await)
 }
 
 /// One scene result of one run, with the run's identity (GPU page history, percentiles,
@@ -221,38 +237,38 @@ const RESULT_COLUMNS: &str = "r.id AS run_id, r.seq AS run_seq, r.started_at, sr
 
 /// The newest `limit` scene results of a GPU in one suite version (index `scene_results_group`).
 pub async fn gpu_results(
-    db: &SqlitePool,
+    db: &Store,
     gpu_id: i64,
     suite: &str,
     limit: i64,
 ) -> sqlx::Result<Vec<ResultRow>> {
-    sqlx::query_as(&format!(
+    with_pool!(db, pool => sqlx::query_as(&format!(
         "SELECT {RESULT_COLUMNS} FROM scene_results sr JOIN runs r ON r.seq = sr.run_seq
-         WHERE sr.gpu_id = ? AND sr.suite_version = ?
-         ORDER BY sr.run_seq DESC, sr.scene LIMIT ?"
+         WHERE sr.gpu_id = $1 AND sr.suite_version = $2
+         ORDER BY sr.run_seq DESC, sr.scene LIMIT $3"
     ))
     .bind(gpu_id)
     .bind(suite)
     .bind(limit)
-    .fetch_all(db)
-    .await
+    .fetch_all(pool)
+    .await)
 }
 
 /// The newest `limit` scene results of a GPU that were not `ok`, any suite version.
 pub async fn gpu_failures(
-    db: &SqlitePool,
+    db: &Store,
     gpu_id: i64,
     limit: i64,
 ) -> sqlx::Result<Vec<ResultRow>> {
-    sqlx::query_as(&format!(
+    with_pool!(db, pool => sqlx::query_as(&format!(
         "SELECT {RESULT_COLUMNS} FROM scene_results sr JOIN runs r ON r.seq = sr.run_seq
-         WHERE sr.gpu_id = ? AND sr.status <> 'ok'
-         ORDER BY sr.run_seq DESC, sr.scene LIMIT ?"
+         WHERE sr.gpu_id = $1 AND sr.status <> 'ok'
+         ORDER BY sr.run_seq DESC, sr.scene LIMIT $2"
     ))
     .bind(gpu_id)
     .bind(limit)
-    .fetch_all(db)
-    .await
+    .fetch_all(pool)
+    .await)
 }
 
 /// A run as stored, with its GPU.
@@ -288,18 +304,18 @@ impl StoredRunRow {
 const STORED_RUN_COLUMNS: &str = "r.body, r.received_at, r.driver_version, g.id, g.slug, g.name,
     g.vendor, g.software, g.first_seen, g.runs";
 
-pub async fn run_by_id(db: &SqlitePool, id: &str) -> sqlx::Result<Option<StoredRun>> {
-    let row: Option<StoredRunRow> = sqlx::query_as(&format!(
-        "SELECT {STORED_RUN_COLUMNS} FROM runs r JOIN gpus g ON g.id = r.gpu_id WHERE r.id = ?"
+pub async fn run_by_id(db: &Store, id: &str) -> sqlx::Result<Option<StoredRun>> {
+    let row: Option<StoredRunRow> = with_pool!(db, pool => sqlx::query_as(&format!(
+        "SELECT {STORED_RUN_COLUMNS} FROM runs r JOIN gpus g ON g.id = r.gpu_id WHERE r.id = $1"
     ))
     .bind(id)
-    .fetch_optional(db)
-    .await?;
+    .fetch_optional(pool)
+    .await)?;
     row.map(StoredRunRow::parse).transpose()
 }
 
 /// The newest run of a GPU that carries a `check` report.
-pub async fn latest_checked_run(db: &SqlitePool, gpu_id: i64) -> sqlx::Result<Option<StoredRun>> {
+pub async fn latest_checked_run(db: &Store, gpu_id: i64) -> sqlx::Result<Option<StoredRun>> {
     newest_run_where(db, gpu_id, "r.check_passed IS NOT NULL").await
 }
 
@@ -308,60 +324,66 @@ pub async fn latest_checked_run(db: &SqlitePool, gpu_id: i64) -> sqlx::Result<Op
 /// canonical body has the key `"quality":` only when a report is present (an escaped string can
 /// never contain the unescaped quotes), so a substring test rules out most runs before the JSON
 /// parse that confirms it.
-pub async fn latest_quality_run(db: &SqlitePool, gpu_id: i64) -> sqlx::Result<Option<StoredRun>> {
-    newest_run_where(
-        db,
-        gpu_id,
-        "instr(r.body, '\"quality\":') > 0 AND json_type(r.body, '$.quality') = 'object'",
-    )
-    .await
+pub async fn latest_quality_run(db: &Store, gpu_id: i64) -> sqlx::Result<Option<StoredRun>> {
+    let condition = match db {
+        Store::Sqlite(_) => {
+            "instr(r.body, '\"quality\":') > 0 AND json_type(r.body, '$.quality') = 'object'"
+        }
+        Store::Postgres(_) => {
+            "strpos(r.body, '\"quality\":') > 0
+             AND json_typeof(r.body::json -> 'quality') = 'object'"
+        }
+    };
+    newest_run_where(db, gpu_id, condition).await
 }
 
 /// The newest run of GPU `gpu_id` (index `runs_gpu_seq`, newest first) for which the SQL
 /// `condition` over `runs r` holds.
 async fn newest_run_where(
-    db: &SqlitePool,
+    db: &Store,
     gpu_id: i64,
     condition: &str,
 ) -> sqlx::Result<Option<StoredRun>> {
-    let row: Option<StoredRunRow> = sqlx::query_as(&format!(
+    let row: Option<StoredRunRow> = with_pool!(db, pool => sqlx::query_as(&format!(
         "SELECT {STORED_RUN_COLUMNS} FROM runs r JOIN gpus g ON g.id = r.gpu_id
-         WHERE r.gpu_id = ? AND {condition} ORDER BY r.seq DESC LIMIT 1"
+         WHERE r.gpu_id = $1 AND {condition} ORDER BY r.seq DESC LIMIT 1"
     ))
     .bind(gpu_id)
-    .fetch_optional(db)
-    .await?;
+    .fetch_optional(pool)
+    .await)?;
     row.map(StoredRunRow::parse).transpose()
 }
 
 /// For each of the given GPUs, its newest run in which `scene` of `suite` was measured.
 pub async fn latest_ok_runs(
-    db: &SqlitePool,
+    db: &Store,
     gpu_ids: &[i64],
     suite: &str,
     scene: u8,
 ) -> sqlx::Result<Vec<StoredRun>> {
     let ids = serde_json::to_string(gpu_ids).unwrap_or_else(|_| "[]".to_owned());
-    let rows: Vec<StoredRunRow> = sqlx::query_as(&format!(
+    let sql = format!(
         "SELECT {STORED_RUN_COLUMNS} FROM runs r JOIN gpus g ON g.id = r.gpu_id
          WHERE r.seq IN (
             SELECT MAX(sr.run_seq) FROM scene_results sr
-            WHERE sr.gpu_id IN (SELECT value FROM json_each(?))
-              AND sr.suite_version = ? AND sr.scene = ? AND sr.status = 'ok'
-            GROUP BY sr.gpu_id)"
-    ))
+            WHERE sr.gpu_id {}
+              AND sr.suite_version = $2 AND sr.scene = $3 AND sr.status = 'ok'
+            GROUP BY sr.gpu_id)",
+        db.in_ids("$1")
+    );
+    let rows: Vec<StoredRunRow> = with_pool!(db, pool => sqlx::query_as(&sql)
     .bind(ids)
     .bind(suite)
     .bind(i64::from(scene))
-    .fetch_all(db)
-    .await?;
+    .fetch_all(pool)
+    .await)?;
     rows.into_iter().map(StoredRunRow::parse).collect()
 }
 
 /// Number of stored runs (to tell an empty server from a filter that matched nothing).
-pub async fn run_count(db: &SqlitePool) -> sqlx::Result<i64> {
+pub async fn run_count(db: &Store) -> sqlx::Result<i64> {
     // `suites.runs` is kept up to date on ingest; summing it avoids counting `runs`.
-    sqlx::query_scalar("SELECT COALESCE(SUM(runs), 0) FROM suites")
-        .fetch_one(db)
-        .await
+    with_pool!(db, pool => sqlx::query_scalar("SELECT CAST(COALESCE(SUM(runs), 0) AS BIGINT) FROM suites")
+        .fetch_one(pool)
+        .await)
 }

@@ -13,11 +13,11 @@ use chrono::{TimeZone, Utc};
 // Not every test that includes this module names both.
 #[allow(unused_imports)]
 pub use fixtures::{GTX480, LLVMPIPE};
-use glperf_server::{app, serve, AppState};
+use glperf_server::{app, app_with, serve_with, AppState, Options};
 use glperf_shared::{ErrorPoint, Run, SceneResult, SceneStatus};
 use http_body_util::BodyExt;
 use serde_json::Value;
-use sqlx::SqlitePool;
+use glperf_server::db::Store;
 use tower::ServiceExt;
 
 pub const SUITE_A: &str = "suite-a-0123456789abcdef";
@@ -109,8 +109,13 @@ pub async fn send(router: &Router, request: Request<Body>) -> Reply {
     }
 }
 
-pub fn router(pool: &SqlitePool) -> Router {
+pub fn router(pool: &Store) -> Router {
     app(AppState { db: pool.clone() })
+}
+
+/// The router with the given tokens and limits.
+pub fn router_with(pool: &Store, options: &Options) -> Router {
+    app_with(AppState { db: pool.clone() }, options)
 }
 
 pub async fn get(router: &Router, uri: &str) -> Reply {
@@ -161,16 +166,31 @@ pub struct TcpServer {
 }
 
 impl TcpServer {
-    pub async fn start(db: &SqlitePool) -> TcpServer {
+    pub async fn start(db: &Store) -> TcpServer {
+        TcpServer::start_with(db, Options::default()).await
+    }
+
+    /// A server with the given tokens and limits.
+    pub async fn start_with(db: &Store, options: Options) -> TcpServer {
         let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
             .await
             .expect("bind");
         let base = format!("http://{}", listener.local_addr().expect("addr"));
         let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
-        let task = tokio::spawn(serve(listener, AppState { db: db.clone() }, async move {
-            let _ = stopped.await;
-        }));
+        let task = tokio::spawn(serve_with(
+            listener,
+            AppState { db: db.clone() },
+            options,
+            async move {
+                let _ = stopped.await;
+            },
+        ));
         TcpServer { base, stop, task }
+    }
+
+    /// `host:port` of the server.
+    pub fn addr(&self) -> &str {
+        self.base.trim_start_matches("http://")
     }
 
     /// Shuts the server down gracefully and waits until it has.
@@ -203,7 +223,7 @@ impl TcpServer {
 }
 
 /// Rows in runs, scene_results, gpu_scene_summary, gpus, suites.
-pub async fn counts(pool: &SqlitePool) -> [i64; 5] {
+pub async fn counts(pool: &Store) -> [i64; 5] {
     glperf_server::db::api::row_counts(pool)
         .await
         .expect("counts")

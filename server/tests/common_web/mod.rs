@@ -13,7 +13,7 @@ pub use fixtures::{GTX480, LLVMPIPE};
 use glperf_shared::{
     CheckCase, CheckReport, ErrorPoint, QualityPoint, QualityReport, Run, SceneResult, SceneStatus,
 };
-use sqlx::SqlitePool;
+use glperf_server::db::Store;
 
 pub const SUITE_OLD: &str = "suite-2026-old-aaaaaaaaaaaa";
 pub const SUITE_NEW: &str = "suite-2026-new-bbbbbbbbbbbb";
@@ -149,7 +149,7 @@ pub struct Seeded {
 /// Four GPUs in the new suite (GTX 480 ×3 runs, RX 6800 ×3, llvmpipe ×2 with scene 3 failing
 /// to compile in both, an escaping test GPU ×1) and the GTX 480 ×2 in an older suite, ingested
 /// first so the new suite is the newest.
-pub async fn seed(db: &SqlitePool) -> Seeded {
+pub async fn seed(db: &Store) -> Seeded {
     let t0 = Utc::now() - Duration::days(10);
     let mut at = 0;
     let mut next = || {
@@ -214,7 +214,7 @@ pub async fn seed(db: &SqlitePool) -> Seeded {
     }
 }
 
-pub async fn insert(db: &SqlitePool, run: &Run) {
+pub async fn insert(db: &Store, run: &Run) {
     if let Err(problems) = glperf_shared::validate::validate(run) {
         panic!("seed run is invalid: {problems:?}");
     }
@@ -224,13 +224,13 @@ pub async fn insert(db: &SqlitePool, run: &Run) {
 }
 
 /// The slug the server gave the GPU whose renderer string is `renderer`.
-pub async fn slug_of(db: &SqlitePool, renderer: &str) -> String {
-    sqlx::query_scalar(
-        "SELECT g.slug FROM gpus g JOIN runs r ON r.gpu_id = g.id WHERE r.gl_renderer = ? LIMIT 1",
+pub async fn slug_of(db: &Store, renderer: &str) -> String {
+    glperf_server::with_pool!(db, p => sqlx::query_scalar(
+        "SELECT g.slug FROM gpus g JOIN runs r ON r.gpu_id = g.id WHERE r.gl_renderer = $1 LIMIT 1",
     )
     .bind(renderer)
-    .fetch_one(db)
-    .await
+    .fetch_one(p)
+    .await)
     .expect("GPU of renderer")
 }
 
@@ -267,7 +267,7 @@ pub const MORE_GPUS: [(&str, &str, f64); 8] = [
 ];
 
 /// [`seed`] plus two runs of each of [`MORE_GPUS`] in the new suite (FPS = GTX 480 × factor).
-pub async fn seed_many(db: &SqlitePool) -> Seeded {
+pub async fn seed_many(db: &Store) -> Seeded {
     let seeded = seed(db).await;
     let t0 = Utc::now() - Duration::days(3);
     for (i, (renderer, vendor, factor)) in MORE_GPUS.iter().enumerate() {
@@ -290,15 +290,15 @@ pub async fn seed_many(db: &SqlitePool) -> Seeded {
 }
 
 /// Number of GPUs with a measured median in `scene` of the newest suite.
-pub async fn measured_gpus(db: &SqlitePool, scene: i64) -> usize {
-    let n: i64 = sqlx::query_scalar(
-        "SELECT COUNT(*) FROM gpu_scene_summary WHERE suite_version = ? AND scene = ?
+pub async fn measured_gpus(db: &Store, scene: i64) -> usize {
+    let n: i64 = glperf_server::with_pool!(db, p => sqlx::query_scalar(
+        "SELECT COUNT(*) FROM gpu_scene_summary WHERE suite_version = $1 AND scene = $2
            AND median_fps IS NOT NULL",
     )
     .bind(SUITE_NEW)
     .bind(scene)
-    .fetch_one(db)
-    .await
+    .fetch_one(p)
+    .await)
     .expect("count");
     usize::try_from(n).expect("count")
 }

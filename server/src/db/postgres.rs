@@ -1,0 +1,70 @@
+//! PostgreSQL, for a site that several server processes share. Writers of different processes
+//! are kept apart by the database's own locks (row locks of the upserts, advisory transaction
+//! locks per summary group; see [`crate::db::ingest`]), never by anything in one process.
+
+use anyhow::Context;
+use sqlx::postgres::{PgConnectOptions, PgPoolOptions};
+use std::str::FromStr;
+use std::time::Duration;
+
+/// Schema migrations of PostgreSQL databases, applied at start-up (sqlx serialises concurrent
+/// migrators with an advisory lock, so several servers may start at once).
+pub static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("../migrations/postgres");
+
+/// How long a request waits for a connection before it is answered 503: when the database is
+/// down, a client learns it in seconds instead of hanging.
+pub const ACQUIRE_TIMEOUT: Duration = Duration::from_secs(3);
+
+/// Connects to and migrates the PostgreSQL database at `url`.
+pub async fn open(url: &str) -> anyhow::Result<sqlx::PgPool> {
+    let options =
+        PgConnectOptions::from_str(url).with_context(|| format!("bad database URL {url:?}"))?;
+    open_with(options, url).await
+}
+
+/// [`open`] with options already parsed (tests put each test in its own schema this way).
+pub async fn open_with(options: PgConnectOptions, what: &str) -> anyhow::Result<sqlx::PgPool> {
+    let pool = PgPoolOptions::new()
+        .max_connections(16)
+        .acquire_timeout(ACQUIRE_TIMEOUT)
+        .connect_with(options)
+        .await
+        .with_context(|| format!("cannot connect to database {}", redact(what)))?;
+    MIGRATOR
+        .run(&pool)
+        .await
+        .with_context(|| format!("cannot migrate database {}", redact(what)))?;
+    Ok(pool)
+}
+
+/// A database URL without its password, for logs and errors.
+pub fn redact(url: &str) -> String {
+    match (url.find("://"), url.rfind('@')) {
+        (Some(scheme), Some(at)) if at > scheme => {
+            let userinfo = &url[scheme + 3..at];
+            match userinfo.split_once(':') {
+                Some((user, _)) => format!("{}{user}:***{}", &url[..scheme + 3], &url[at..]),
+                None => url.to_owned(),
+            }
+        }
+        _ => url.to_owned(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::redact;
+
+    #[test]
+    fn passwords_are_never_shown() {
+        assert_eq!(
+            redact("postgres://glperf:s3cret@db:5432/glperf"),
+            "postgres://glperf:***@db:5432/glperf"
+        );
+        assert_eq!(
+            redact("postgres://glperf@db/glperf"),
+            "postgres://glperf@db/glperf"
+        );
+        assert_eq!(redact("sqlite://glperf.db"), "sqlite://glperf.db");
+    }
+}
