@@ -70,8 +70,13 @@ async fn submit_tokens_gate_posts(db: Store) {
 
 /// What a client can see of the server's aggregates and lists.
 async fn visible(app: &axum::Router, slugs: &[&str]) -> Vec<String> {
+    // The GPU list without the time the first run arrived, which differs between two servers.
+    let mut gpus = get(app, "/api/v1/gpus").await.json;
+    for gpu in gpus["gpus"].as_array_mut().expect("gpus") {
+        gpu.as_object_mut().expect("gpu").remove("first_seen");
+    }
     let mut seen = vec![
-        get(app, "/api/v1/gpus").await.text,
+        gpus.to_string(),
         get(app, "/api/v1/scenes/1/results").await.text,
     ];
     for slug in slugs {

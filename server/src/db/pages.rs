@@ -163,7 +163,7 @@ pub async fn scene_summary(
     with_pool!(db, pool => sqlx::query_as(&format!(
         "SELECT {SUMMARY_COLUMNS} FROM gpu_scene_summary s JOIN gpus g ON g.id = s.gpu_id
          WHERE s.suite_version = $1 AND s.scene = $2
-         ORDER BY s.median_fps DESC"
+         ORDER BY s.median_fps IS NULL, s.median_fps DESC"
     ))
     .bind(suite)
     .bind(i64::from(scene))
