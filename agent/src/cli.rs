@@ -53,7 +53,12 @@ pub struct RunArgs {
     #[arg(long, env = "GLPERF_SERVER", default_value = DEFAULT_SERVER, value_name = "URL")]
     pub server: String,
     /// Submit token, for servers that only take runs from token holders.
-    #[arg(long, env = "GLPERF_TOKEN", value_name = "TOKEN", hide_env_values = true)]
+    #[arg(
+        long,
+        env = "GLPERF_TOKEN",
+        value_name = "TOKEN",
+        hide_env_values = true
+    )]
     pub token: Option<String>,
     /// Measure and report, but do not submit.
     #[arg(long)]
@@ -112,7 +117,12 @@ pub struct UploadArgs {
     #[arg(long, env = "GLPERF_SERVER", default_value = DEFAULT_SERVER, value_name = "URL")]
     pub server: String,
     /// Submit token, for servers that only take runs from token holders.
-    #[arg(long, env = "GLPERF_TOKEN", value_name = "TOKEN", hide_env_values = true)]
+    #[arg(
+        long,
+        env = "GLPERF_TOKEN",
+        value_name = "TOKEN",
+        hide_env_values = true
+    )]
     pub token: Option<String>,
     /// Spool folder [default: $XDG_DATA_HOME/glperf/spool or ~/.local/share/glperf/spool].
     #[arg(long, env = "GLPERF_SPOOL_DIR", value_name = "DIR")]

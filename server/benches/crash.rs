@@ -128,7 +128,19 @@ async fn stored_ids(db: &Store) -> anyhow::Result<HashSet<String>> {
 }
 
 async fn summaries(db: &Store) -> anyhow::Result<Vec<String>> {
-    type Row = (i64, String, i64, i64, i64, Option<f64>, Option<f64>, Option<f64>, Option<f64>, Option<String>, Option<f64>);
+    type Row = (
+        i64,
+        String,
+        i64,
+        i64,
+        i64,
+        Option<f64>,
+        Option<f64>,
+        Option<f64>,
+        Option<f64>,
+        Option<String>,
+        Option<f64>,
+    );
     let rows: Vec<Row> = with_pool!(db, p => sqlx::query_as(
         "SELECT gpu_id, suite_version, scene, runs, failed_runs, median_fps, q1_fps, q3_fps,
                 best_fps, best_run_id, median_frame_ms
@@ -144,8 +156,16 @@ async fn summaries(db: &Store) -> anyhow::Result<Vec<String>> {
 async fn verify(url: &str, acknowledged: &[String]) -> anyhow::Result<usize> {
     let db = open_database(url).await?;
     let stored = stored_ids(&db).await?;
-    let lost: Vec<&String> = acknowledged.iter().filter(|id| !stored.contains(*id)).collect();
-    ensure!(lost.is_empty(), "{} acknowledged runs lost, e.g. {}", lost.len(), lost[0]);
+    let lost: Vec<&String> = acknowledged
+        .iter()
+        .filter(|id| !stored.contains(*id))
+        .collect();
+    ensure!(
+        lost.is_empty(),
+        "{} acknowledged runs lost, e.g. {}",
+        lost.len(),
+        lost[0]
+    );
     let incremental = summaries(&db).await?;
     rebuild_summaries(&db).await?;
     ensure!(
@@ -179,7 +199,11 @@ async fn kill_cycles(engine: &str, url: &str, cycles: usize) -> anyhow::Result<(
         for c in clients {
             c.await?;
         }
-        let acknowledged = tally.acknowledged.lock().map(|a| a.clone()).unwrap_or_default();
+        let acknowledged = tally
+            .acknowledged
+            .lock()
+            .map(|a| a.clone())
+            .unwrap_or_default();
         stored = verify(url, &acknowledged).await?;
         println!(
             "{engine} cycle {cycle:>2}: {} acknowledged, {stored} stored, 0 lost",
@@ -234,7 +258,10 @@ async fn outage(url: &str, stop_cmd: &str, start_cmd: &str) -> anyhow::Result<()
         if now > mark + 10 {
             break up_at.elapsed();
         }
-        ensure!(up_at.elapsed() < Duration::from_secs(60), "the server did not recover");
+        ensure!(
+            up_at.elapsed() < Duration::from_secs(60),
+            "the server did not recover"
+        );
         tokio::time::sleep(Duration::from_millis(50)).await;
     };
     tokio::time::sleep(Duration::from_secs(1)).await;
@@ -244,7 +271,11 @@ async fn outage(url: &str, stop_cmd: &str, start_cmd: &str) -> anyhow::Result<()
     }
     server.kill()?;
     server.wait()?;
-    let acknowledged = tally.acknowledged.lock().map(|a| a.clone()).unwrap_or_default();
+    let acknowledged = tally
+        .acknowledged
+        .lock()
+        .map(|a| a.clone())
+        .unwrap_or_default();
     let stored = verify(url, &acknowledged).await?;
     println!(
         "PostgreSQL down {:.1} s under {CLIENTS} clients: {unavailable} answers 503, {during} runs \
@@ -283,10 +314,15 @@ async fn main() -> anyhow::Result<()> {
         .execute(&admin)
         .await?;
     admin.close().await;
-    let base = admin_url.rsplit_once('/').map_or(admin_url.as_str(), |(b, _)| b);
+    let base = admin_url
+        .rsplit_once('/')
+        .map_or(admin_url.as_str(), |(b, _)| b);
     let url = format!("{base}/{name}");
     kill_cycles("PostgreSQL", &url, cycles).await?;
-    match (std::env::var("GLPERF_PG_STOP"), std::env::var("GLPERF_PG_START")) {
+    match (
+        std::env::var("GLPERF_PG_STOP"),
+        std::env::var("GLPERF_PG_START"),
+    ) {
         (Ok(stop), Ok(start)) => outage(&url, &stop, &start).await?,
         _ => println!("GLPERF_PG_STOP / GLPERF_PG_START not set: no outage test"),
     }

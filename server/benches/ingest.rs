@@ -65,15 +65,24 @@ fn percentile(values: &[Duration], p: f64) -> Duration {
 }
 
 async fn stored_runs(db: &Store) -> anyhow::Result<i64> {
-    Ok(
-        with_pool!(db, p => sqlx::query_scalar("SELECT COUNT(*) FROM runs").fetch_one(p).await)?,
-    )
+    Ok(with_pool!(db, p => sqlx::query_scalar("SELECT COUNT(*) FROM runs").fetch_one(p).await)?)
 }
 
 /// Every summary row, in key order, as text (so two snapshots compare exactly).
 async fn summaries(db: &Store) -> anyhow::Result<Vec<String>> {
-    let rows: Vec<(i64, String, i64, i64, i64, Option<f64>, Option<f64>, Option<f64>, Option<f64>, Option<String>, Option<f64>)> =
-        with_pool!(db, p => sqlx::query_as(
+    let rows: Vec<(
+        i64,
+        String,
+        i64,
+        i64,
+        i64,
+        Option<f64>,
+        Option<f64>,
+        Option<f64>,
+        Option<f64>,
+        Option<String>,
+        Option<f64>,
+    )> = with_pool!(db, p => sqlx::query_as(
             "SELECT gpu_id, suite_version, scene, runs, failed_runs, median_fps, q1_fps, q3_fps,
                     best_fps, best_run_id, median_frame_ms
              FROM gpu_scene_summary ORDER BY gpu_id, suite_version, scene",
@@ -268,7 +277,10 @@ async fn raw_sqlite(url: &str, runs: &[Run]) -> anyhow::Result<Level> {
         tx.commit().await?;
     }
     let elapsed = start.elapsed();
-    ensure!(stored_runs(&db).await? == runs.len() as i64, "raw insert lost runs");
+    ensure!(
+        stored_runs(&db).await? == runs.len() as i64,
+        "raw insert lost runs"
+    );
     db.close().await;
     Ok(Level {
         label: "raw SQLite, 1 tx per run, sequential".to_owned(),
@@ -377,7 +389,11 @@ async fn main() -> anyhow::Result<()> {
     println!(
         "ingest benchmark: {per_level} runs per level; SQLite WAL, synchronous=FULL, files in {}{}",
         dir.path().display(),
-        if postgres.is_some() { "; PostgreSQL as named" } else { "; no PostgreSQL named (GLPERF_BENCH_POSTGRES)" }
+        if postgres.is_some() {
+            "; PostgreSQL as named"
+        } else {
+            "; no PostgreSQL named (GLPERF_BENCH_POSTGRES)"
+        }
     );
     let mut table = Vec::new();
 

@@ -10,8 +10,8 @@ use crate::error::Error;
 use axum::extract::FromRequestParts;
 use axum::http::request::Parts;
 use axum::http::{header, HeaderMap};
-use std::sync::Arc;
 use sha2::{Digest, Sha256};
+use std::sync::Arc;
 use subtle::ConstantTimeEq;
 
 /// A token as configured. Its `Debug` and `Display` never show it.
@@ -200,11 +200,20 @@ mod tests {
         let t = tokens();
         assert_eq!(t.role(&HeaderMap::new()), Role::Anonymous);
         assert_eq!(t.role(&with("Basic abc")), Role::Anonymous);
-        assert_eq!(t.role(&with("Bearer submit-token-bbbbbbbb")), Role::Submitter);
-        assert_eq!(t.role(&with("bearer submit-token-aaaaaaaa")), Role::Submitter);
+        assert_eq!(
+            t.role(&with("Bearer submit-token-bbbbbbbb")),
+            Role::Submitter
+        );
+        assert_eq!(
+            t.role(&with("bearer submit-token-aaaaaaaa")),
+            Role::Submitter
+        );
         assert_eq!(t.role(&with("Bearer admin-token-cccccccc")), Role::Admin);
         assert_eq!(t.role(&with("Bearer submit-token-aaaaaaa")), Role::Invalid);
-        assert_eq!(t.role(&with("Bearer submit-token-aaaaaaaaa")), Role::Invalid);
+        assert_eq!(
+            t.role(&with("Bearer submit-token-aaaaaaaaa")),
+            Role::Invalid
+        );
     }
 
     #[test]

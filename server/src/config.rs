@@ -19,13 +19,22 @@ pub struct Config {
     /// Database URL: `sqlite://FILE` (created and migrated at start-up) or
     /// `postgres://USER:PASSWORD@HOST:PORT/DB` (migrated at start-up; several servers may share
     /// one).
-    #[arg(long, env = "DATABASE_URL", default_value = "sqlite://glperf.db", global = true)]
+    #[arg(
+        long,
+        env = "DATABASE_URL",
+        default_value = "sqlite://glperf.db",
+        global = true
+    )]
     pub database: String,
 
     /// A token that may submit runs (`Authorization: Bearer TOKEN`); repeat the flag, or
     /// separate tokens by commas in the variable. When none is given anyone may submit.
-    #[arg(long = "submit-token", env = "GLPERF_SUBMIT_TOKENS", value_delimiter = ',',
-          hide_env_values = true)]
+    #[arg(
+        long = "submit-token",
+        env = "GLPERF_SUBMIT_TOKENS",
+        value_delimiter = ',',
+        hide_env_values = true
+    )]
     pub submit_tokens: Vec<Secret>,
 
     /// The token that may delete runs (`DELETE /api/v1/runs/{id}`). Without it nobody can.
@@ -142,12 +151,21 @@ mod tests {
         assert!(!format!("{c:?}").contains("aaaaaaaaaaaaaaaa1"));
         assert_eq!(c.limits().expect("limits").post_rate, 0.0);
         assert!(Config::try_parse_from(["glperf-server", "--submit-token", "short"]).is_err());
-        let bad = Config::try_parse_from(["glperf-server", "--request-timeout", "0"]).expect("parses");
+        let bad =
+            Config::try_parse_from(["glperf-server", "--request-timeout", "0"]).expect("parses");
         assert!(bad.limits().is_err());
 
-        let b = Config::try_parse_from(["glperf-server", "backup", "/tmp/copy.db", "--database", "sqlite://x.db"])
-            .expect("parses");
-        assert!(matches!(b.command, Some(Command::Backup { ref file }) if file.ends_with("copy.db")));
+        let b = Config::try_parse_from([
+            "glperf-server",
+            "backup",
+            "/tmp/copy.db",
+            "--database",
+            "sqlite://x.db",
+        ])
+        .expect("parses");
+        assert!(
+            matches!(b.command, Some(Command::Backup { ref file }) if file.ends_with("copy.db"))
+        );
         assert_eq!(b.database, "sqlite://x.db");
     }
 }

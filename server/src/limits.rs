@@ -55,7 +55,11 @@ impl InFlight {
 
 /// Middleware: 503 with `Retry-After` when [`Limits::max_in_flight`] requests are already
 /// being handled.
-pub async fn limit_in_flight(State(limit): State<InFlight>, request: Request, next: Next) -> Response {
+pub async fn limit_in_flight(
+    State(limit): State<InFlight>,
+    request: Request,
+    next: Next,
+) -> Response {
     match limit.0.clone().try_acquire_owned() {
         Ok(_permit) => next.run(request).await,
         Err(_) => refuse(
@@ -124,9 +128,7 @@ impl PostRate {
             .unwrap_or_else(std::sync::PoisonError::into_inner);
         if buckets.len() >= MAX_TRACKED {
             let (rate, burst) = (self.rate, self.burst);
-            buckets.retain(|_, b| {
-                b.tokens + now.duration_since(b.at).as_secs_f64() * rate < burst
-            });
+            buckets.retain(|_, b| b.tokens + now.duration_since(b.at).as_secs_f64() * rate < burst);
         }
         let bucket = buckets.entry(client).or_insert(Bucket {
             tokens: self.burst,
@@ -147,7 +149,11 @@ impl PostRate {
 /// Middleware: 429 with `Retry-After` (whole seconds, rounded up) when a client's POSTs exceed
 /// [`Limits::post_rate`]. The client is the connection's peer address; requests that come
 /// without one (in-process calls, never over the network) are not limited.
-pub async fn limit_post_rate(State(rate): State<PostRate>, request: Request, next: Next) -> Response {
+pub async fn limit_post_rate(
+    State(rate): State<PostRate>,
+    request: Request,
+    next: Next,
+) -> Response {
     if request.method() == Method::POST {
         if let Some(ConnectInfo(peer)) = request.extensions().get::<ConnectInfo<SocketAddr>>() {
             if let Err(wait) = rate.take(peer.ip(), Instant::now()) {

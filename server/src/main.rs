@@ -47,7 +47,13 @@ async fn main() -> anyhow::Result<()> {
         "listening"
     );
 
-    serve_with(listener, AppState { db: db.clone() }, options, shutdown_signal()).await?;
+    serve_with(
+        listener,
+        AppState { db: db.clone() },
+        options,
+        shutdown_signal(),
+    )
+    .await?;
     // Closing the pool checkpoints SQLite's WAL into the main file.
     db.close().await;
     tracing::info!("stopped");

@@ -1,16 +1,16 @@
 //! HTTP tests of the REST API against the real router, a fresh SQLite database per test.
 //! Every bad-input case checks the status, the JSON error body and that no table changed.
 
-mod engines;
 mod api_support;
+mod engines;
 
 use api_support::*;
 use axum::body::Body;
 use axum::http::{Method, Request, StatusCode};
 use glperf_server::db::ingest::{insert_run, Inserted};
+use glperf_server::db::{Engine, Store};
 use glperf_shared::{PROTOCOL_HEADER, PROTOCOL_VERSION};
 use serde_json::{json, Value};
-use glperf_server::db::{Engine, Store};
 use std::collections::HashSet;
 
 fn assert_error(reply: &Reply, status: StatusCode, code: &str) {
@@ -697,8 +697,10 @@ async fn a_failure_mid_ingest_leaves_nothing(pool: Store) {
     // (and four summaries) have been written in the transaction.
     let (create, drop): (&[&str], &[&str]) = match pool.engine() {
         Engine::Sqlite => (
-            &["CREATE TRIGGER fail_scene_5 BEFORE INSERT ON gpu_scene_summary WHEN NEW.scene = 5
-               BEGIN SELECT RAISE(ABORT, 'injected failure'); END"],
+            &[
+                "CREATE TRIGGER fail_scene_5 BEFORE INSERT ON gpu_scene_summary WHEN NEW.scene = 5
+               BEGIN SELECT RAISE(ABORT, 'injected failure'); END",
+            ],
             &["DROP TRIGGER fail_scene_5"],
         ),
         Engine::Postgres => (
@@ -712,7 +714,8 @@ async fn a_failure_mid_ingest_leaves_nothing(pool: Store) {
         ),
     };
     for sql in create {
-        glperf_server::with_pool!(&pool, p => sqlx::query(sql).execute(p).await.map(|_| ())).expect("trigger");
+        glperf_server::with_pool!(&pool, p => sqlx::query(sql).execute(p).await.map(|_| ()))
+            .expect("trigger");
     }
     let run = sample_run();
     let err = insert_run(&pool, &run)
@@ -733,7 +736,8 @@ async fn a_failure_mid_ingest_leaves_nothing(pool: Store) {
     assert_eq!(counts(&pool).await, [0, 0, 0, 0, 0]);
 
     for sql in drop {
-        glperf_server::with_pool!(&pool, p => sqlx::query(sql).execute(p).await.map(|_| ())).expect("drop");
+        glperf_server::with_pool!(&pool, p => sqlx::query(sql).execute(p).await.map(|_| ()))
+            .expect("drop");
     }
     let r = post_run(&app, &run).await;
     assert_eq!(

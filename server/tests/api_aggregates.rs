@@ -2,8 +2,8 @@
 //! computation over all values, through groups large enough to leave the OFFSET path, with ties,
 //! failed scenes and interleaved groups.
 
-mod engines;
 mod api_support;
+mod engines;
 
 use api_support::*;
 use glperf_server::db::api::SceneSummary;

@@ -252,7 +252,10 @@ async fn pages_render_in_headless_chromium() {
 }
 
 /// Expected bars of each scene chart on `/`: every GPU with a median in that scene.
-async fn expected_bars(db: &glperf_server::db::Store, id: impl Fn(i64) -> String) -> Vec<ChartBars> {
+async fn expected_bars(
+    db: &glperf_server::db::Store,
+    id: impl Fn(i64) -> String,
+) -> Vec<ChartBars> {
     let mut v = Vec::new();
     for n in 1..=5 {
         v.push((id(n), measured_gpus(db, n).await));

@@ -132,7 +132,10 @@ async fn deleting_a_run_leaves_what_a_server_without_it_shows(db: Store) {
         StatusCode::NOT_FOUND
     );
     assert!(
-        !get(&app, &format!("/gpus/{gtx}")).await.text.contains(&victim),
+        !get(&app, &format!("/gpus/{gtx}"))
+            .await
+            .text
+            .contains(&victim),
         "the GPU page no longer links the run"
     );
 

@@ -51,7 +51,19 @@ async fn wait_healthy(client: &reqwest::Client, base: &str) {
 }
 
 async fn summaries(db: &glperf_server::db::Store) -> Vec<String> {
-    type Row = (i64, String, i64, i64, i64, Option<f64>, Option<f64>, Option<f64>, Option<f64>, Option<String>, Option<f64>);
+    type Row = (
+        i64,
+        String,
+        i64,
+        i64,
+        i64,
+        Option<f64>,
+        Option<f64>,
+        Option<f64>,
+        Option<f64>,
+        Option<String>,
+        Option<f64>,
+    );
     let rows: Vec<Row> = with_pool!(db, p => sqlx::query_as(
         "SELECT gpu_id, suite_version, scene, runs, failed_runs, median_fps, q1_fps, q3_fps,
                 best_fps, best_run_id, median_frame_ms
@@ -77,18 +89,32 @@ async fn two_servers_one_postgres_lose_no_update() {
 
     // Three GPUs only, so both processes update the same summary groups all the time, and
     // groups grow past the size where quantiles move incrementally.
-    let renderers = [GTX480, LLVMPIPE, "AMD Radeon RX 6800 (radeonsi, navi21, LLVM 15.0.7)"];
+    let renderers = [
+        GTX480,
+        LLVMPIPE,
+        "AMD Radeon RX 6800 (radeonsi, navi21, LLVM 15.0.7)",
+    ];
     let per_client = 15;
     let mut tasks = Vec::new();
     for c in 0..16 {
-        let base = if c % 2 == 0 { base_a.clone() } else { base_b.clone() };
+        let base = if c % 2 == 0 {
+            base_a.clone()
+        } else {
+            base_b.clone()
+        };
         let client = client.clone();
         tasks.push(tokio::spawn(async move {
             let mut ids = Vec::new();
             for i in 0..per_client {
                 let k = (c * per_client + i) as f64;
                 let renderer = renderers[(c + i) % renderers.len()];
-                let fps = [10.0 + k % 17.0, 100.0 + k % 31.0, 50.0 + k % 7.0, 40.0 + k % 13.0, 5.0 + k % 3.0];
+                let fps = [
+                    10.0 + k % 17.0,
+                    100.0 + k % 31.0,
+                    50.0 + k % 7.0,
+                    40.0 + k % 13.0,
+                    5.0 + k % 3.0,
+                ];
                 let run: Run = run_fps(renderer, SUITE_A, fps);
                 let r = client
                     .post(format!("{base}/api/v1/runs"))

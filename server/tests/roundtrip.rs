@@ -1,12 +1,12 @@
 //! A real server on `127.0.0.1:0` ([`TcpServer`]), driven over TCP with reqwest.
 
-mod engines;
 mod api_support;
+mod engines;
 
 use api_support::*;
+use glperf_server::db::Store;
 use glperf_shared::{Run, PROTOCOL_HEADER, PROTOCOL_VERSION};
 use serde_json::Value;
-use glperf_server::db::Store;
 
 both_engines!(submit_and_read_back_over_http);
 async fn submit_and_read_back_over_http(pool: Store) {

@@ -1,15 +1,15 @@
 //! The HTML pages on the real router, each test on its own seeded SQLite database.
 
-mod engines;
 mod common_web;
+mod engines;
 
 use axum::body::Body;
 use axum::http::{header, HeaderMap, Request, StatusCode};
 use common_web::*;
-use glperf_server::{app, AppState};
-use http_body_util::BodyExt;
 use glperf_server::db::Store;
 use glperf_server::with_pool;
+use glperf_server::{app, AppState};
+use http_body_util::BodyExt;
 use tower::ServiceExt;
 
 async fn get(db: &Store, uri: &str) -> (StatusCode, HeaderMap, String) {

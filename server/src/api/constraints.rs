@@ -180,7 +180,11 @@ fn rules() -> Vec<(&'static str, &'static str, Rule)> {
         ("CheckCase", "detail", Rule::Log(MAX_ERROR_LOG_BYTES)),
         ("QualityReport", "width", size()),
         ("QualityReport", "height", size()),
-        ("QualityReport", "reference", Rule::Line(MAX_SHORT_STRING, true)),
+        (
+            "QualityReport",
+            "reference",
+            Rule::Line(MAX_SHORT_STRING, true),
+        ),
         (
             "QualityReport",
             "points",
@@ -190,7 +194,11 @@ fn rules() -> Vec<(&'static str, &'static str, Rule)> {
             },
         ),
         ("QualityPoint", "scene", scene()),
-        ("QualityPoint", "technique", Rule::Line(MAX_SHORT_STRING, true)),
+        (
+            "QualityPoint",
+            "technique",
+            Rule::Line(MAX_SHORT_STRING, true),
+        ),
         (
             "QualityPoint",
             "layers",
@@ -315,7 +323,11 @@ fn scalar(o: &mut Object, rule: &Rule) {
 mod tests {
     use super::*;
 
-    fn property<'a>(doc: &'a serde_json::Value, schema: &str, field: &str) -> &'a serde_json::Value {
+    fn property<'a>(
+        doc: &'a serde_json::Value,
+        schema: &str,
+        field: &str,
+    ) -> &'a serde_json::Value {
         &doc["components"]["schemas"][schema]["properties"][field]
     }
 

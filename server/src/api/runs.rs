@@ -1,8 +1,8 @@
 //! `/api/v1/runs`: submitting runs and reading them back.
 
 use super::extract::{parse_limit, ApiJson, ApiQuery};
-use crate::db::api::{self as q, GpuRef};
 use crate::auth::{Admin, MaySubmit};
+use crate::db::api::{self as q, GpuRef};
 use crate::db::ingest::{delete_run, insert_run, Inserted};
 use crate::error::{Error, ErrorBody, FieldProblem, Result};
 use crate::AppState;

@@ -2,9 +2,9 @@
 //! `slug > cursor`) so a page costs the same however deep it is, and aggregates come from
 //! `gpu_scene_summary` only, never from scanning runs.
 
-use serde::{Deserialize, Serialize};
 use super::Store;
 use crate::with_pool;
+use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
 /// A GPU as the server identified it from `gl_renderer`.
@@ -265,11 +265,7 @@ pub struct SceneGpuRow {
 
 /// One row per GPU for scene `scene` of suite `suite`, fastest (median FPS) first; GPUs where
 /// the scene never ran go last.
-pub async fn scene_results(
-    db: &Store,
-    suite: &str,
-    scene: i64,
-) -> sqlx::Result<Vec<SceneGpuRow>> {
+pub async fn scene_results(db: &Store, suite: &str, scene: i64) -> sqlx::Result<Vec<SceneGpuRow>> {
     with_pool!(db, pool => sqlx::query_as(
         "SELECT g.slug, g.name, g.vendor, g.software, s.scene, s.runs, s.failed_runs,
                 s.median_fps, s.q1_fps, s.q3_fps, s.best_fps, s.best_run_id, s.median_frame_ms

@@ -15,7 +15,10 @@ pub async fn backup(store: &Store, file: &Path) -> anyhow::Result<()> {
         bail!("backup copies SQLite databases; for PostgreSQL use pg_dump (see the README)");
     };
     if file.exists() {
-        bail!("{} exists already; a backup never overwrites", file.display());
+        bail!(
+            "{} exists already; a backup never overwrites",
+            file.display()
+        );
     }
     let target = file
         .to_str()

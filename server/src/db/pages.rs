@@ -6,9 +6,9 @@
 //! one GPU or run (`runs_gpu_seq`, `scene_results_group`, `runs.id`).
 
 use super::api::{SceneSummary, GPU_COLUMNS};
-use glperf_shared::Run;
 use super::Store;
 use crate::with_pool;
+use glperf_shared::Run;
 
 /// One suite version (hash of shaders and scene parameters) and how many runs it has.
 #[derive(Debug, Clone, sqlx::FromRow)]
@@ -155,11 +155,7 @@ pub async fn suite_summary(db: &Store, suite: &str) -> sqlx::Result<Vec<SummaryR
 }
 
 /// The summary cells of one scene in one suite version, fastest first.
-pub async fn scene_summary(
-    db: &Store,
-    suite: &str,
-    scene: u8,
-) -> sqlx::Result<Vec<SummaryRow>> {
+pub async fn scene_summary(db: &Store, suite: &str, scene: u8) -> sqlx::Result<Vec<SummaryRow>> {
     with_pool!(db, pool => sqlx::query_as(&format!(
         "SELECT {SUMMARY_COLUMNS} FROM gpu_scene_summary s JOIN gpus g ON g.id = s.gpu_id
          WHERE s.suite_version = $1 AND s.scene = $2
@@ -255,11 +251,7 @@ pub async fn gpu_results(
 }
 
 /// The newest `limit` scene results of a GPU that were not `ok`, any suite version.
-pub async fn gpu_failures(
-    db: &Store,
-    gpu_id: i64,
-    limit: i64,
-) -> sqlx::Result<Vec<ResultRow>> {
+pub async fn gpu_failures(db: &Store, gpu_id: i64, limit: i64) -> sqlx::Result<Vec<ResultRow>> {
     with_pool!(db, pool => sqlx::query_as(&format!(
         "SELECT {RESULT_COLUMNS} FROM scene_results sr JOIN runs r ON r.seq = sr.run_seq
          WHERE sr.gpu_id = $1 AND sr.status <> 'ok'

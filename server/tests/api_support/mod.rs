@@ -13,11 +13,11 @@ use chrono::{TimeZone, Utc};
 // Not every test that includes this module names both.
 #[allow(unused_imports)]
 pub use fixtures::{GTX480, LLVMPIPE};
+use glperf_server::db::Store;
 use glperf_server::{app, app_with, serve_with, AppState, Options};
 use glperf_shared::{ErrorPoint, Run, SceneResult, SceneStatus};
 use http_body_util::BodyExt;
 use serde_json::Value;
-use glperf_server::db::Store;
 use tower::ServiceExt;
 
 pub const SUITE_A: &str = "suite-a-0123456789abcdef";

@@ -10,10 +10,10 @@ use chrono::{DateTime, Duration, Utc};
 // Not every test that includes this module names both.
 #[allow(unused_imports)]
 pub use fixtures::{GTX480, LLVMPIPE};
+use glperf_server::db::Store;
 use glperf_shared::{
     CheckCase, CheckReport, ErrorPoint, QualityPoint, QualityReport, Run, SceneResult, SceneStatus,
 };
-use glperf_server::db::Store;
 
 pub const SUITE_OLD: &str = "suite-2026-old-aaaaaaaaaaaa";
 pub const SUITE_NEW: &str = "suite-2026-new-bbbbbbbbbbbb";

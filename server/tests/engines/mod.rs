@@ -75,7 +75,9 @@ pub fn postgres_url() -> Option<String> {
             panic!("{POSTGRES_VAR} is not set: CI must run the PostgreSQL tests (see .ci/run)")
         }
         _ => {
-            eprintln!("notice: {POSTGRES_VAR} is not set; skipping the PostgreSQL half of this test");
+            eprintln!(
+                "notice: {POSTGRES_VAR} is not set; skipping the PostgreSQL half of this test"
+            );
             None
         }
     }
