@@ -1,8 +1,21 @@
-// One fragment shader for every scene. The agent compiles it per scene with one #define per
-// known flag (FEAT_SPECULAR, FEAT_BUMP, FEAT_PARALLAX 0 none / 1 simple / 2 steep / 3 POM,
+// One fragment shader for every program. The agent compiles it per program with one #define
+// per known flag (FEAT_SPECULAR, FEAT_BUMP, FEAT_PARALLAX 0 none / 1 simple / 2 steep / 3 POM,
 // FEAT_LAYERS, FEAT_SHADOW 0 none / 1 ray-marched / 2 height map, FEAT_SHADOW_STEPS,
-// FEAT_EXTRA_GEOMETRY, FEAT_DEBUG) and SAFE_MATH 0|1, so each program holds only its features.
+// FEAT_EXTRA_GEOMETRY, FEAT_DEBUG), SAFE_MATH 0|1 and the scene's constants (HEIGHT_SCALE,
+// SHADOW_SOFTENING, ...), so each program holds only its features and its counts are
+// compile-time constants. Scene 1's extra objects get their own program from this source:
+// bump mapping and specular, no parallax, no shadow (the thesis's teapots had their own shader).
 #include "lib/common.glsl"
+
+#if FEAT_DEBUG
+// Check builds only (the stability check reads it): the most iterations any loop of this
+// fragment ran. Measured programs have neither the counter nor the extra outputs.
+float g_iters = 0.0;
+#define DEBUG_ONLY(s) s
+#else
+#define DEBUG_ONLY(s)
+#endif
+
 #include "lib/lighting.glsl"
 #if FEAT_PARALLAX > 0 || FEAT_SHADOW > 0
 #include "lib/height.glsl"
@@ -14,19 +27,11 @@
 #include "lib/shadow.glsl"
 #endif
 
+// One level each (GL_LINEAR, no mipmaps, thesis §5.4.1): every fetch is at LOD 0, read with
+// textureLod so no derivatives are computed for a choice there is not.
 uniform sampler2D u_base_color;
 #if FEAT_BUMP
 uniform sampler2D u_normal_map;
-#endif
-
-#if FEAT_EXTRA_GEOMETRY
-// 1 while drawing the room, 0 for the curved extra objects: those are normal-mapped and lit
-// but get no parallax offset and no self-shadowing (the thesis drew its teapots with their own,
-// simpler shader).
-uniform int u_relief;
-#define RELIEF (u_relief != 0)
-#else
-#define RELIEF true
 #endif
 
 in vec2 v_uv;
@@ -46,55 +51,41 @@ void main() {
 #if USES_EYE
     vec3 E = safe_normalize(v_eye_ts, vec3(0.0, 0.0, 1.0));
 #endif
-    float iters = 0.0;
-    // Derivatives of the unshifted uv, taken in uniform control flow.
-    vec2 gx = dFdx(uv);
-    vec2 gy = dFdy(uv);
-#if FEAT_PARALLAX > 0 || FEAT_SHADOW > 0
-    float lod = height_lod(uv);
-#endif
-    vec2 uv_p = uv;
 #if FEAT_PARALLAX > 0
-    if (RELIEF) {
-        uv_p = parallax_uv(uv, E, lod, iters);
-    }
+    vec2 uv_p = parallax_uv(uv, E);
+#else
+    vec2 uv_p = uv;
 #endif
-    vec3 base = textureGrad(u_base_color, uv_p, gx, gy).rgb;
+    vec3 base = textureLod(u_base_color, uv_p, 0.0).rgb;
 #if FEAT_BUMP
-    vec3 n = safe_normalize(textureGrad(u_normal_map, uv_p, gx, gy).rgb * 2.0 - 1.0,
+    vec3 n = safe_normalize(textureLod(u_normal_map, uv_p, 0.0).rgb * 2.0 - 1.0,
                             vec3(0.0, 0.0, 1.0));
 #else
     vec3 n = vec3(0.0, 0.0, 1.0);
+#endif
+#if FEAT_SHADOW > 0
+    // The height under the corrected coordinate, shared by the 8 lights' shadow tests.
+    float h0 = height_at(uv_p);
 #endif
 
     vec3 light = vec3(0.0);
     for (int i = 0; i < NUM_LIGHTS; ++i) {
         vec3 Lv = v_light_ts[i];
-        float d = length(Lv);
         vec3 L = safe_normalize(Lv, vec3(0.0, 0.0, 1.0));
-        float att = attenuation(d);
         float ndotl = max(dot(n, L), 0.0);
-#if FEAT_SHADOW == 1
-        // As the thesis: the ray is marched only where the light reaches the surface.
-        float shadow = RELIEF ? 0.0 : 1.0;
-        if (RELIEF && ndotl > 0.0) {
-            shadow = self_shadow(uv_p, L, lod, iters);
-        }
-#elif FEAT_SHADOW == 2
-        float shadow = 1.0;
-        if (RELIEF) {
-            shadow = self_shadow(uv_p, L, lod, iters);
-        }
-#else
-        float shadow = 1.0;
-#endif
-        vec3 term = MAT_DIFFUSE * u_light_diffuse[i].rgb * ndotl * att;
-#if FEAT_SPECULAR
+        // As the thesis (§5.4.2, §5.4.7): where the light does not reach the surface its
+        // diffuse term is 0, and it gets no specular term and no shadow test.
         if (ndotl > 0.0) {
+            float att = attenuation(length(Lv));
+            vec3 term = MAT_DIFFUSE * u_light_diffuse[i].rgb * ndotl * att;
+#if FEAT_SPECULAR
             term += MAT_SPECULAR * u_light_specular[i].rgb * specular_power(n, L, E, att);
-        }
 #endif
-        light += term * shadow;
+#if FEAT_SHADOW > 0
+            term *= self_shadow(uv_p, h0, L);
+#endif
+            light += term;
+        }
     }
     vec3 color = light * base;
     // No clamp and no NaN mask here: the guards above keep the maths finite, and the stability
@@ -102,6 +93,6 @@ void main() {
     o_color = vec4(color, 1.0);
 #if FEAT_DEBUG
     o_debug_uv = vec4(uv, uv_p);
-    o_debug_eye = vec4(E, iters);
+    o_debug_eye = vec4(E, g_iters);
 #endif
 }

@@ -1,4 +1,5 @@
-// One vertex shader for every scene; see scene.frag.
+// One vertex shader for every program; see scene.frag. FEAT_EXTRA_GEOMETRY is the program of
+// scene 1's extra objects, the only geometry that moves (u_model); the room is in world space.
 #include "lib/common.glsl"
 
 layout(location = 0) in vec3 a_pos;

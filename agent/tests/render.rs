@@ -218,11 +218,12 @@ fn debug_outputs_report_uv_eye_and_iterations() {
         ..Default::default()
     };
     // (scene, fewest and most loop iterations a drawn pixel can report); scene 1's curved objects
-    // skip the loops (0).
+    // have no loops (0); scene 5 tests shadows only where a light reaches the surface, so a
+    // pixel no light reaches reports its parallax search alone.
     for (id, min_iters, max_iters) in [
         (2usize, 1.0f32, 1.0f32),
         (4, 1.0, 31.0),
-        (5, 7.0, 31.0),
+        (5, 1.0, 31.0),
         (1, 0.0, 31.0),
     ] {
         let mut r = renderer_with(&ctx, &REGISTRY[id - 1], SIZE, TargetFormat::Rgba32f, &ov);

@@ -1,6 +1,8 @@
-//! A uniform buffer object, updated in place every frame, deleted on drop.
+//! A uniform buffer object, updated in place, deleted on drop.
 
 use glow::HasContext;
+
+use super::calls::{record, Call};
 
 /// A UBO of fixed size bound to one binding point.
 pub struct UniformBuffer<'gl> {
@@ -11,7 +13,8 @@ pub struct UniformBuffer<'gl> {
 }
 
 impl<'gl> UniformBuffer<'gl> {
-    /// Allocates `size` bytes (zeroed) for binding point `binding`.
+    /// Allocates `size` bytes (zeroed) for binding point `binding` and leaves it bound there
+    /// and on the generic `GL_UNIFORM_BUFFER` target.
     pub fn new(gl: &'gl glow::Context, size: usize, binding: u32) -> Result<Self, String> {
         // SAFETY: the buffer is created and sized here and deleted on drop.
         unsafe {
@@ -19,7 +22,6 @@ impl<'gl> UniformBuffer<'gl> {
             gl.bind_buffer(glow::UNIFORM_BUFFER, Some(raw));
             gl.buffer_data_size(glow::UNIFORM_BUFFER, size as i32, glow::DYNAMIC_DRAW);
             gl.bind_buffer_base(glow::UNIFORM_BUFFER, binding, Some(raw));
-            gl.bind_buffer(glow::UNIFORM_BUFFER, None);
             crate::check_gl!(gl, "creating a uniform buffer");
             Ok(UniformBuffer {
                 gl,
@@ -30,8 +32,10 @@ impl<'gl> UniformBuffer<'gl> {
         }
     }
 
-    /// Re-binds the buffer to its binding point (another renderer may have taken it).
+    /// Binds the buffer to its binding point and to the generic `GL_UNIFORM_BUFFER` target,
+    /// which [`UniformBuffer::write`] writes through (another renderer may have taken both).
     pub fn bind_base(&self) {
+        record(Call::BindBuffer);
         // SAFETY: the buffer is alive.
         unsafe {
             self.gl
@@ -39,16 +43,18 @@ impl<'gl> UniformBuffer<'gl> {
         };
     }
 
-    /// Overwrites the start of the buffer; `data` longer than the buffer is cut (never happens:
-    /// the caller packs exactly the block it declared).
-    pub fn write(&self, data: &[u8]) {
-        let n = data.len().min(self.size);
-        // SAFETY: n ≤ the allocated size.
+    /// Overwrites `data.len()` bytes from `offset`, through the generic `GL_UNIFORM_BUFFER`
+    /// binding, which must be this buffer ([`UniformBuffer::bind_base`] leaves it so): one GL
+    /// call, no bind. A range past the end is cut (never happens: the caller packs exactly the
+    /// block it declared).
+    pub fn write(&self, offset: usize, data: &[u8]) {
+        let start = offset.min(self.size);
+        let n = data.len().min(self.size - start);
+        record(Call::BufferUpload);
+        // SAFETY: start + n ≤ the allocated size.
         unsafe {
-            self.gl.bind_buffer(glow::UNIFORM_BUFFER, Some(self.raw));
             self.gl
-                .buffer_sub_data_u8_slice(glow::UNIFORM_BUFFER, 0, &data[..n]);
-            self.gl.bind_buffer(glow::UNIFORM_BUFFER, None);
+                .buffer_sub_data_u8_slice(glow::UNIFORM_BUFFER, start as i32, &data[..n]);
         }
     }
 }

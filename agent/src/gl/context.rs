@@ -6,6 +6,7 @@
 //! `make_current_surfaceless()`. Everything is then drawn into an FBO ([`super::target`]), so no
 //! window and no display server are needed.
 
+use std::cell::Cell;
 use std::ffi::CStr;
 use std::fmt::Write as _;
 
@@ -69,6 +70,10 @@ pub struct GlContext {
     _context: PossiblyCurrentContext,
     _display: Display,
     device: DeviceInfo,
+    /// Who bound the state that is current now ([`GlContext::state_owner`]); 0 = nobody.
+    state_owner: Cell<u64>,
+    /// The last id handed out by [`GlContext::new_state_owner`].
+    last_owner: Cell<u64>,
 }
 
 fn describe(index: usize, device: &Device) -> DeviceInfo {
@@ -185,12 +190,35 @@ impl GlContext {
             _context: context,
             _display: display,
             device: info.clone(),
+            state_owner: Cell::new(0),
+            last_owner: Cell::new(0),
         })
     }
 
     /// The glow function table of the current context.
     pub fn gl(&self) -> &glow::Context {
         &self.gl
+    }
+
+    /// A new id (never 0) for something that binds long-lived state on this context, e.g. a
+    /// scene renderer. Several renderers share one context (the measurement interleaves
+    /// scenes); each marks the state it bound with its id ([`GlContext::set_state_owner`]) and
+    /// rebinds only when the mark is someone else's, so a frame binds nothing while it runs
+    /// alone and the right things after another renderer ran.
+    pub fn new_state_owner(&self) -> u64 {
+        let id = self.last_owner.get() + 1;
+        self.last_owner.set(id);
+        id
+    }
+
+    /// The id of whoever bound the current long-lived state (0: nobody, or unknown).
+    pub fn state_owner(&self) -> u64 {
+        self.state_owner.get()
+    }
+
+    /// Marks the current long-lived state as bound by `id` (0: unknown, everyone rebinds).
+    pub fn set_state_owner(&self, id: u64) {
+        self.state_owner.set(id);
     }
 
     /// The EGL device the context runs on.

@@ -1,6 +1,10 @@
 //! Indexed triangle meshes in a VAO with one interleaved VBO and an index buffer.
 
+use std::ops::Range;
+
 use glow::HasContext;
+
+use super::calls::{record, Call};
 
 /// Vertex layout shared by every mesh and by `shaders/scene.vert`:
 /// location 0 position, 1 normal, 2 tangent (direction of increasing u), 3 uv.
@@ -69,17 +73,32 @@ impl<'gl> Mesh<'gl> {
         }
     }
 
-    /// Number of triangles drawn by [`Mesh::draw`].
+    /// Triangles in the index buffer.
     pub fn triangles(&self) -> usize {
         self.index_count as usize / 3
     }
 
-    pub fn draw(&self) {
-        // SAFETY: the VAO holds valid buffers; the count matches the index buffer.
+    /// Makes this mesh's VAO current (its buffers and attribute layout come with it).
+    pub fn bind(&self) {
+        record(Call::BindVertexArray);
+        // SAFETY: the VAO is alive.
+        unsafe { self.gl.bind_vertex_array(Some(self.vao)) };
+    }
+
+    /// Draws the triangles of `indices` (a range of the index buffer, cut to it); the VAO must
+    /// be bound ([`Mesh::bind`]). One GL call.
+    pub fn draw(&self, indices: &Range<u32>) {
+        let end = indices.end.min(self.index_count as u32);
+        let start = indices.start.min(end);
+        record(Call::Draw);
+        // SAFETY: the range lies inside the index buffer of the bound VAO.
         unsafe {
-            self.gl.bind_vertex_array(Some(self.vao));
-            self.gl
-                .draw_elements(glow::TRIANGLES, self.index_count, glow::UNSIGNED_INT, 0);
+            self.gl.draw_elements(
+                glow::TRIANGLES,
+                (end - start) as i32,
+                glow::UNSIGNED_INT,
+                (start * 4) as i32,
+            );
         }
     }
 }

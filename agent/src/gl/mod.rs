@@ -1,7 +1,8 @@
 #![allow(unsafe_code)] // GL is an unsafe C API; every unsafe call of the agent lives here.
 //! Every unsafe GL call of the agent: the headless context, programs, textures, meshes,
 //! uniform buffers, render targets and timers. Each GL object has an owner that deletes it on
-//! drop; nothing outside this module touches a raw GL name.
+//! drop; nothing outside this module touches a raw GL name. [`calls`] counts, by kind, the
+//! calls the wrappers make, so tests can hold a frame to its budget.
 //!
 //! GL errors: [`check_error`] drains `glGetError`; the [`check_gl!`](crate::check_gl) macro calls
 //! it after GL calls in debug builds and panics with the call site, so a wrong enum or a bad
@@ -10,6 +11,7 @@
 
 pub mod alloc_count;
 pub mod buffer;
+pub mod calls;
 pub mod context;
 pub mod mesh;
 pub mod program;

@@ -6,6 +6,8 @@ use std::time::Instant;
 
 use glow::HasContext;
 
+use super::calls::{record, Call};
+
 /// A shader stage failed to compile or the program failed to link; carries the driver's log.
 #[derive(Debug, Clone, thiserror::Error)]
 pub enum ProgramError {
@@ -111,6 +113,7 @@ impl<'gl> Program<'gl> {
     }
 
     pub fn bind(&self) {
+        record(Call::UseProgram);
         // SAFETY: the program is alive and linked.
         unsafe { self.gl.use_program(Some(self.raw)) };
     }
@@ -124,6 +127,7 @@ impl<'gl> Program<'gl> {
     /// Sets a `mat4` (column-major); a `None` location (uniform not in this program) is skipped.
     pub fn set_mat4(&self, loc: Option<&glow::UniformLocation>, m: &[f32; 16]) {
         if loc.is_some() {
+            record(Call::Uniform);
             // SAFETY: the location belongs to this (bound) program.
             unsafe { self.gl.uniform_matrix_4_f32_slice(loc, false, m) };
         }
@@ -131,6 +135,7 @@ impl<'gl> Program<'gl> {
 
     pub fn set_vec3(&self, loc: Option<&glow::UniformLocation>, v: [f32; 3]) {
         if loc.is_some() {
+            record(Call::Uniform);
             // SAFETY: as above.
             unsafe { self.gl.uniform_3_f32(loc, v[0], v[1], v[2]) };
         }
@@ -138,6 +143,7 @@ impl<'gl> Program<'gl> {
 
     pub fn set_f32(&self, loc: Option<&glow::UniformLocation>, v: f32) {
         if loc.is_some() {
+            record(Call::Uniform);
             // SAFETY: as above.
             unsafe { self.gl.uniform_1_f32(loc, v) };
         }
@@ -145,6 +151,7 @@ impl<'gl> Program<'gl> {
 
     pub fn set_i32(&self, loc: Option<&glow::UniformLocation>, v: i32) {
         if loc.is_some() {
+            record(Call::Uniform);
             // SAFETY: as above.
             unsafe { self.gl.uniform_1_i32(loc, v) };
         }
@@ -156,6 +163,7 @@ impl<'gl> Program<'gl> {
         unsafe {
             match self.gl.get_uniform_block_index(self.raw, name) {
                 Some(index) => {
+                    record(Call::State);
                     self.gl.uniform_block_binding(self.raw, index, binding);
                     true
                 }

@@ -2,9 +2,12 @@
 
 use glow::HasContext;
 
+use super::calls::{record, record_n, Call};
+
 /// Depth test on, back faces culled (every mesh winds counter-clockwise seen from the side its
 /// normal points to), no blending.
 pub fn scene_pass(gl: &glow::Context) {
+    record_n(Call::State, 6);
     // SAFETY: plain state changes.
     unsafe {
         gl.enable(glow::DEPTH_TEST);
@@ -18,12 +21,14 @@ pub fn scene_pass(gl: &glow::Context) {
 
 /// `glFinish`: returns when every queued command has completed.
 pub fn finish(gl: &glow::Context) {
+    record(Call::Sync);
     // SAFETY: no preconditions.
     unsafe { gl.finish() };
 }
 
 /// `glFlush`.
 pub fn flush(gl: &glow::Context) {
+    record(Call::Sync);
     // SAFETY: no preconditions.
     unsafe { gl.flush() };
 }

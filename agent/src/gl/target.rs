@@ -4,6 +4,8 @@
 
 use glow::HasContext;
 
+use super::calls::{record, record_n, Call};
+
 /// Storage of colour attachment 0.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ColorFormat {
@@ -110,14 +112,34 @@ impl<'gl> RenderTarget<'gl> {
         self.format
     }
 
-    /// Binds the FBO and viewport and clears colour (to `clear`), depth, and the extra
-    /// attachments (to `extra_clear`).
-    pub fn begin(&self, clear: [f32; 4], extra_clear: [f32; 4]) {
+    /// Binds the FBO as the draw framebuffer, sets the viewport to the whole target and the
+    /// clear values of [`RenderTarget::clear`]: state that lasts until someone else binds.
+    pub fn bind(&self, clear: [f32; 4]) {
+        record(Call::BindFramebuffer);
+        record_n(Call::State, 3);
         // SAFETY: the FBO is alive and complete.
         unsafe {
             let gl = self.gl;
-            gl.bind_framebuffer(glow::FRAMEBUFFER, Some(self.fbo));
+            gl.bind_framebuffer(glow::DRAW_FRAMEBUFFER, Some(self.fbo));
             gl.viewport(0, 0, self.width as i32, self.height as i32);
+            gl.clear_color(clear[0], clear[1], clear[2], clear[3]);
+            gl.clear_depth_f64(1.0);
+        }
+    }
+
+    /// Clears colour (to the value [`RenderTarget::bind`] set) and depth in one call; with
+    /// extra attachments, each attachment is cleared on its own and those to `extra_clear`.
+    /// The target must be bound.
+    pub fn clear(&self, clear: [f32; 4], extra_clear: [f32; 4]) {
+        // SAFETY: the bound FBO is this one (caller's contract); clears have no other needs.
+        unsafe {
+            let gl = self.gl;
+            if self.extra.is_empty() {
+                record(Call::Clear);
+                gl.clear(glow::COLOR_BUFFER_BIT | glow::DEPTH_BUFFER_BIT);
+                return;
+            }
+            record_n(Call::Clear, 2 + self.extra.len() as u64);
             gl.clear_buffer_f32_slice(glow::COLOR, 0, &clear);
             for i in 0..self.extra.len() {
                 gl.clear_buffer_f32_slice(glow::COLOR, 1 + i as u32, &extra_clear);
@@ -127,6 +149,10 @@ impl<'gl> RenderTarget<'gl> {
     }
 
     fn read_raw(&self, attachment: u32, format: u32, ty: u32, out: &mut [u8]) {
+        // Reads through GL_READ_FRAMEBUFFER only, so the draw binding stays as it was.
+        record_n(Call::BindFramebuffer, 2);
+        record_n(Call::State, 2);
+        record(Call::Sync);
         // SAFETY: `out` holds width*height*4 components of `ty`, checked by the callers.
         unsafe {
             let gl = self.gl;

@@ -1,6 +1,14 @@
-//! 2D textures: repeat wrapping, mipmaps, deleted on drop.
+//! 2D textures: repeat wrapping, bilinear filtering without mipmaps (as the thesis, §5.4.1:
+//! `GL_LINEAR` for minification and magnification, one level), deleted on drop.
+//!
+//! Without mip levels every fetch reads level 0, so the shaders need no LOD: the loops read
+//! with `textureLod(…, 0.0)` (no derivatives, which are undefined in divergent control flow,
+//! and about a quarter cheaper than `textureGrad` on llvmpipe). Distant relief aliases more
+//! than it would with mipmaps; that is the thesis's choice and part of what it measured.
 
 use glow::HasContext;
+
+use super::calls::{record, record_n, Call};
 
 /// Pixel layout of the data handed to [`Texture::new`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -11,32 +19,19 @@ pub enum TexelFormat {
     Rgba8,
 }
 
-/// Minification filter.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Filter {
-    /// `LINEAR_MIPMAP_LINEAR`: two mip levels blended (base colour, normal map).
-    Trilinear,
-    /// `LINEAR_MIPMAP_NEAREST`: bilinear in the nearest mip level. For the height map, which the
-    /// parallax and shadow loops read up to 30 times per light: half the texel fetches of
-    /// trilinear (twice the frame rate of scene 4 on llvmpipe, measured), still mip-mapped so
-    /// distant relief does not alias. The thesis used plain `GL_LINEAR` without mipmaps.
-    NearestMip,
-}
-
-/// A mip-mapped 2D texture, deleted on drop.
+/// A single-level 2D texture, deleted on drop.
 pub struct Texture<'gl> {
     gl: &'gl glow::Context,
     raw: glow::Texture,
 }
 
 impl<'gl> Texture<'gl> {
-    /// Uploads `data` (rows in order: row 0 goes to t = 0) and builds its mip chain.
+    /// Uploads `data` (rows in order: row 0 goes to t = 0) as the only level.
     pub fn new(
         gl: &'gl glow::Context,
         width: u32,
         height: u32,
         format: TexelFormat,
-        filter: Filter,
         data: &[u8],
     ) -> Result<Self, String> {
         let (internal, fmt, bpp) = match format {
@@ -66,18 +61,13 @@ impl<'gl> Texture<'gl> {
                 glow::UNSIGNED_BYTE,
                 glow::PixelUnpackData::Slice(Some(data)),
             );
-            gl.generate_mipmap(glow::TEXTURE_2D);
+            // One level: GL_TEXTURE_MAX_LEVEL 0 makes the texture complete without a mip chain.
             let params = [
                 (glow::TEXTURE_WRAP_S, glow::REPEAT),
                 (glow::TEXTURE_WRAP_T, glow::REPEAT),
-                (
-                    glow::TEXTURE_MIN_FILTER,
-                    match filter {
-                        Filter::Trilinear => glow::LINEAR_MIPMAP_LINEAR,
-                        Filter::NearestMip => glow::LINEAR_MIPMAP_NEAREST,
-                    },
-                ),
+                (glow::TEXTURE_MIN_FILTER, glow::LINEAR),
                 (glow::TEXTURE_MAG_FILTER, glow::LINEAR),
+                (glow::TEXTURE_MAX_LEVEL, 0),
             ];
             for (p, v) in params {
                 gl.tex_parameter_i32(glow::TEXTURE_2D, p, v as i32);
@@ -90,6 +80,7 @@ impl<'gl> Texture<'gl> {
 
     /// Binds the texture to texture unit `unit`.
     pub fn bind(&self, unit: u32) {
+        record_n(Call::BindTexture, 2);
         // SAFETY: the texture is alive.
         unsafe {
             self.gl.active_texture(glow::TEXTURE0 + unit);
@@ -108,6 +99,7 @@ impl Texture<'_> {
 /// The texture bound to `GL_TEXTURE_2D` of unit `unit` (state query, for tests of what a draw
 /// binds).
 pub fn bound_2d(gl: &glow::Context, unit: u32) -> Option<glow::Texture> {
+    record(Call::BindTexture);
     // SAFETY: plain state queries.
     unsafe {
         gl.active_texture(glow::TEXTURE0 + unit);
@@ -117,6 +109,7 @@ pub fn bound_2d(gl: &glow::Context, unit: u32) -> Option<glow::Texture> {
 
 /// Unbinds `GL_TEXTURE_2D` on units `0..units`.
 pub fn unbind_all(gl: &glow::Context, units: u32) {
+    record_n(Call::BindTexture, 2 * u64::from(units));
     // SAFETY: binding no texture is always valid.
     unsafe {
         for unit in 0..units {

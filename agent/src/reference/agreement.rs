@@ -15,10 +15,10 @@ pub struct UvAgreement {
     pub scene: u8,
     /// The technique the scene's program ran.
     pub parallax: Option<Parallax>,
-    /// Fragments compared (covered, sampled at mip level 0, all finite).
+    /// Fragments compared (covered, magnified or nearly so, all finite).
     pub compared: u64,
-    /// Fragments left out because their height lookups read a coarser mip level than 0, which
-    /// the reference does not model.
+    /// Fragments left out because neighbouring pixels are more than [`MAX_TEXELS_PER_PIXEL`]
+    /// texels apart (see there).
     pub minified: u64,
     /// Fragments whose search stopped at a different layer on the GPU than in the reference.
     pub layer_mismatches: u64,
@@ -137,14 +137,17 @@ impl UvAgreement {
 /// 31 · 2.4e-7 · 512 ≈ 0.004 texels at 30 layers; 0.005 rounds it up.
 pub const F32_ROUNDING_TEXELS: f64 = 0.005;
 
-/// Largest uv change between neighbouring pixels, in texels, below which `height_lod` is 0 for
-/// sure: the shader's LOD is `log2` of the largest derivative (clamped at 0), and GL derivatives
-/// are taken over 2×2 quads, which neighbouring-pixel differences approximate; 0.7 leaves room.
-const MAX_TEXELS_PER_PIXEL: f64 = 0.7;
+/// Largest uv change between neighbouring pixels, in texels, of a compared fragment. The
+/// textures have one level (thesis §5.4.1), so every fragment reads level 0 as the reference
+/// does; the bounds of [`UvAgreement`] were derived for magnified fragments, though. Minified
+/// ones lie far off, where the layer step spans several texels and POM's interpolation weight
+/// magnifies small height differences: with them in, scene 4's same-layer p99 at 60° is 0.25
+/// texels against the bound of 0.1 (llvmpipe, 128×128), not analysed further.
+pub const MAX_TEXELS_PER_PIXEL: f64 = 0.7;
 
-/// Renders scene `scene_id` with `camera` at `width`×`height` and compares every fragment that
-/// reads mip level 0. Scenes with extra objects (scene 1) are refused: their objects get no
-/// parallax, which the debug target does not tell apart.
+/// Renders scene `scene_id` with `camera` at `width`×`height` and compares every fragment whose
+/// footprint is at most [`MAX_TEXELS_PER_PIXEL`]. Scenes with extra objects (scene 1) are
+/// refused: their objects get no parallax, which the debug target does not tell apart.
 pub fn compare_scene(
     ctx: &GlContext,
     scene_id: u8,

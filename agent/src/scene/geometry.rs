@@ -8,11 +8,16 @@
 //! Extra objects: the thesis put GLUT teapots of 22,086 polygons in all into scene 1. Here they
 //! are two tori (64 × 48 quads each, 6,144 triangles each) and a UV sphere (71 slices × 70
 //! stacks, one triangle per pole quad, 9,798 triangles): [`EXTRA_TRIANGLES`] = 22,086 triangles,
-//! counted from the index buffers. They are normal-mapped and lit like the room (specular
-//! included) but drawn with `u_relief = 0`: no parallax offset and no self-shadowing on the
-//! curved surfaces, whose loops are skipped.
+//! counted from the index buffers. They have their own program, as the thesis's teapots had
+//! theirs: normal-mapped and lit like the room (specular included), no parallax offset and no
+//! self-shadowing on the curved surfaces. They are drawn before the room, so the room's
+//! fragments behind them fail the depth test before its parallax and shadow loops run.
+//!
+//! A scene's meshes share one vertex and one index buffer ([`scene_mesh`]): one VAO, bound
+//! once, and each part drawn as a range of indices.
 
 use std::f32::consts::{PI, TAU};
+use std::ops::Range;
 
 use glam::{Mat4, Quat, Vec3};
 
@@ -77,6 +82,33 @@ pub fn room() -> MeshData {
             .extend([base, base + 1, base + 2, base, base + 2, base + 3]);
     }
     mesh
+}
+
+/// The geometry of a scene in one buffer pair: scene 1's objects first, then the room.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneMesh {
+    pub data: MeshData,
+    /// Index range of the extra objects (scene 1).
+    pub objects: Option<Range<u32>>,
+    /// Index range of the room.
+    pub room: Range<u32>,
+}
+
+/// The room, and with `extra_geometry` the objects in front of it in the buffers.
+pub fn scene_mesh(extra_geometry: bool) -> SceneMesh {
+    let mut data = MeshData::default();
+    let objects = extra_geometry.then(|| {
+        data.append(objects());
+        0..data.indices.len() as u32
+    });
+    let start = data.indices.len() as u32;
+    data.append(room());
+    let room = start..data.indices.len() as u32;
+    SceneMesh {
+        data,
+        objects,
+        room,
+    }
 }
 
 /// A (nu × nv)-quad grid over (s, t) ∈ [0,1]², where `f` gives position, normal and tangent and
@@ -232,6 +264,24 @@ mod tests {
         assert_eq!(sphere(71, 70, 1.0).triangles(), 9_798);
         assert_eq!(torus(64, 48, 1.0, 0.2).triangles(), 6_144);
         assert_eq!(objects().triangles(), EXTRA_TRIANGLES);
+    }
+
+    #[test]
+    fn scene_mesh_puts_the_objects_first_and_keeps_both_parts() {
+        let plain = scene_mesh(false);
+        assert_eq!(plain.objects, None);
+        assert_eq!(plain.room, 0..36);
+        assert_eq!(plain.data, room());
+        let s1 = scene_mesh(true);
+        let n = (EXTRA_TRIANGLES * 3) as u32;
+        assert_eq!(s1.objects, Some(0..n));
+        assert_eq!(s1.room, n..n + 36);
+        assert_eq!(s1.data.triangles(), EXTRA_TRIANGLES + 12);
+        // The room's indices point at the room's vertices, after the objects'.
+        let first_room_vertex = objects().vertices.len() as u32;
+        assert!(s1.data.indices[n as usize..]
+            .iter()
+            .all(|&i| i >= first_room_vertex));
     }
 
     #[test]

@@ -3,9 +3,11 @@
 //! renderer that draws it.
 //!
 //! A scene is a [`SceneDesc`]: its [`Features`] decide the `#define FEAT_*` lines its program is
-//! compiled with ([`shader`]) and the [`SceneRenderer`] creates, uploads and binds only the
-//! textures and buffers those features need ("leave out what a scene does not need", thesis
-//! §5.1). `agent/tests/leave_out.rs` checks the programs and the draws against the declarations.
+//! compiled with ([`shader`]), layer and step counts included, and the [`SceneRenderer`]
+//! creates, uploads and binds only the textures and buffers those features need ("leave out
+//! what a scene does not need", thesis §5.1). Scene 1's extra objects get a second, simpler
+//! program ([`renderer::objects_features`]). `agent/tests/leave_out.rs` checks the programs,
+//! the bindings and each frame's GL calls against the declarations.
 
 pub mod geometry;
 pub mod params;
@@ -51,7 +53,9 @@ pub struct Features {
     pub shadow: Shadow,
     /// Steps of the ray-marched shadow (0 when the technique has none).
     pub shadow_steps: u32,
-    /// The extra objects of scene 1 ([`geometry::EXTRA_TRIANGLES`] triangles).
+    /// The extra objects of scene 1 ([`geometry::EXTRA_TRIANGLES`] triangles). In a program's
+    /// flags (`FEAT_EXTRA_GEOMETRY`) it marks the objects' own program (model matrix, no
+    /// relief); the room's program is compiled without it.
     pub extra_geometry: bool,
 }
 

@@ -4,6 +4,12 @@
 //!
 //! Lights and camera are functions of the frame index only (never of wall time), so every
 //! machine renders the same frame sequence.
+//!
+//! Where the thesis gives a value it is used (8 lights, 0.15 rad per frame, radius 4, the
+//! 10-unit room, simple parallax 0.04 / 0.02, soft-shadow softening 1, 30 layers and steps).
+//! Where it is silent (camera, light heights and colours, attenuation, material, relief depth
+//! of the layered techniques, texture tiling), the value chosen and why is in its doc comment;
+//! the README's table "Where the thesis is silent" lists them.
 
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
@@ -15,9 +21,12 @@ pub const NUM_LIGHTS: usize = 8;
 pub const LIGHT_STEP_RAD: f64 = 0.15;
 /// Radius of the light circles (thesis: 4·cos a, 4·cos b).
 pub const LIGHT_RADIUS: f32 = 4.0;
-/// Height of each light above the floor.
+/// Height of each light above the floor. The thesis sets only x and z (`Light1Position[0]`,
+/// `[2]`); chosen: spread over the lower half of the room, where the camera looks, so that
+/// every frame has lights close to the floor (long shadows) and higher up (short ones).
 pub const LIGHT_HEIGHTS: [f32; NUM_LIGHTS] = [0.5, 1.1, 1.8, 2.6, 0.8, 3.4, 1.4, 4.2];
-/// Diffuse colour of each light.
+/// Diffuse colour of each light (thesis: not given). Chosen: slightly warm and cool whites
+/// that sum to a well-exposed room without clipping at 8 bits.
 pub const LIGHT_DIFFUSE: [[f32; 3]; NUM_LIGHTS] = [
     [0.55, 0.50, 0.42],
     [0.42, 0.46, 0.55],
@@ -28,20 +37,25 @@ pub const LIGHT_DIFFUSE: [[f32; 3]; NUM_LIGHTS] = [
     [0.50, 0.50, 0.46],
     [0.48, 0.46, 0.50],
 ];
-/// Specular colour of each light (scene 1 only).
+/// Specular colour of each light (scene 1 only; thesis: not given).
 pub const LIGHT_SPECULAR: [f32; 3] = [0.9, 0.9, 0.85];
 
-/// Attenuation 1 / (c + l·d + q·d²).
+/// Attenuation 1 / (c + l·d + q·d²). The thesis names the three terms (§5.4.2) but not their
+/// values. Chosen: c = 1 (never brighter than the light, and no division by ~0 at d = 0),
+/// l and q so that a light 4 units away (the circle's radius) still gives about half (0.49).
 pub const ATT_C: f32 = 1.0;
 pub const ATT_L: f32 = 0.08;
 pub const ATT_Q: f32 = 0.045;
-/// Material.
+/// Material (thesis: `gl_FrontMaterial`, values not given). Shininess 32: a tight highlight.
 pub const MAT_DIFFUSE: f32 = 1.0;
 pub const MAT_SPECULAR: f32 = 0.8;
 pub const SHININESS: f32 = 32.0;
 
 /// Depth of the relief in texture units, for every parallax and shadow technique. For simple
-/// parallax it is the thesis's scale (0.04), with bias = scale / 2 (0.02).
+/// parallax it is the thesis's scale (0.04), with bias = scale / 2 (0.02). The thesis's
+/// `bump_scale` of steep parallax, POM and both shadows (scenes 1, 3–5) has no value in the
+/// text; chosen: the same 0.04, so the five scenes show the same relief and differ only in
+/// technique (and the quality sweep compares like with like).
 pub const HEIGHT_SCALE: f32 = 0.04;
 /// Shadow softening of the height-map shadows (thesis: 1).
 pub const SHADOW_SOFTENING: f32 = 1.0;
@@ -49,13 +63,21 @@ pub const SHADOW_SOFTENING: f32 = 1.0;
 pub const EZ_MIN: f32 = 0.05;
 pub const LZ_MIN: f32 = 0.05;
 
-/// The room: x and z in [-ROOM_HALF, ROOM_HALF], y in [0, ROOM_HEIGHT] (thesis: a 10-unit room).
+/// The room: x and z in [-ROOM_HALF, ROOM_HALF], y in [0, ROOM_HEIGHT], as the thesis's wall
+/// at x = -5 spans y 0…10 and z ±5 (§5.4.3): a 10-unit cube.
 pub const ROOM_HALF: f32 = 5.0;
-pub const ROOM_HEIGHT: f32 = 6.0;
-/// Texture repeats per world unit on the room's surfaces.
+pub const ROOM_HEIGHT: f32 = 10.0;
+/// Texture repeats per world unit on the room's surfaces (thesis: not given). 0.4: four
+/// repeats of the 512² maps per 10-unit wall, about two texels per pixel of the 700² image at
+/// five units from the camera and more further away, where without mipmaps (thesis §5.4.1)
+/// the relief aliases.
 pub const ROOM_TILING: f32 = 0.4;
 
-/// Camera: orbits the room's centre slowly, at this radius and height, looking past the centre.
+/// Camera (thesis: not given; its scenes were looked at interactively). Chosen: at eye height
+/// 2.4 on a slow orbit (0.002 rad per frame, so successive frames differ a little, like the
+/// lights) of radius 3.6 around the room's centre, looking down past the centre at height 1,
+/// so the view holds floor, two walls and, in scene 1, the objects; the ceiling, 10 units up,
+/// stays out of the 70° view, as the walls' upper halves do at the far side.
 pub const CAMERA_RADIUS: f32 = 3.6;
 pub const CAMERA_HEIGHT: f32 = 2.4;
 pub const CAMERA_TARGET_HEIGHT: f32 = 1.0;

@@ -1,8 +1,23 @@
-//! Draws one scene into an offscreen target: builds its program from the shared sources with its
-//! flags, creates exactly the textures and buffers its declaration needs, and renders frame `n`
-//! with lights and camera that depend on `n` only.
+//! Draws one scene into an offscreen target: builds its program(s) from the shared sources with
+//! its flags, creates exactly the textures and buffers its declaration needs, and renders frame
+//! `n` with lights and camera that depend on `n` only.
+//!
+//! GL state, so that a frame issues only what changes (the per-frame budget that
+//! `agent/tests/leave_out.rs` proves with [`crate::gl::calls`]):
+//! - [`SceneRenderer::new`] and [`SceneRenderer::bind_state`] bind what stays: the target and
+//!   its viewport and clear values, depth/cull state, the textures, the VAO, the light buffer
+//!   and the room's program. Constant uniforms (samplers) and the lights' colours are set once
+//!   at creation; uniforms are program state and buffer contents are the buffer's, so neither
+//!   is lost when another renderer draws in between.
+//! - [`SceneRenderer::draw`] uploads the light positions and the camera only when they moved
+//!   since this renderer last uploaded them, clears once and draws. Scene 1 also switches to the
+//!   objects' program and back and uploads their model matrix: its objects are drawn first.
+//! - Several renderers may share a context (the measurement interleaves scenes). Each marks
+//!   the state it bound with its id ([`GlContext::set_state_owner`]); `draw` rebinds through
+//!   `bind_state` by itself when the mark is another's, so a forgotten `bind_state` costs a
+//!   rebind, never a wrong image.
 
-use std::cell::Cell;
+use std::ops::Range;
 
 use glam::{Mat4, Vec3};
 use image::GrayImage;
@@ -11,10 +26,11 @@ use super::params::{self, NUM_LIGHTS};
 use super::shader::{self, ProgramConfig};
 use super::{geometry, Features, Parallax, SceneDesc, Shadow, TextureKind};
 use crate::gl::buffer::UniformBuffer;
+use crate::gl::calls::{self, GlCalls};
 use crate::gl::mesh::Mesh;
 use crate::gl::program::{Program, ProgramError};
 use crate::gl::target::{ColorFormat, RenderTarget};
-use crate::gl::texture::{self, Filter, TexelFormat, Texture};
+use crate::gl::texture::{self, TexelFormat, Texture};
 use crate::gl::{state, GlContext};
 
 /// Storage of the colour target.
@@ -100,8 +116,11 @@ impl Default for Overrides {
 const DEFAULT_STEPS: u32 = 30;
 /// Texture units probed by [`SceneRenderer::textures_bound_in_draw`].
 const PROBE_UNITS: u32 = 8;
-/// Bytes of the light block: positions, diffuse and (scene 1) specular, one vec4 each per light.
-const UBO_MAX: usize = NUM_LIGHTS * 16 * 3;
+/// Bytes of the light positions at the start of the light block, one vec4 per light: the only
+/// part of it that changes per frame (the colours after it are written once).
+const POSITIONS_BYTES: usize = NUM_LIGHTS * 16;
+/// Colour the target is cleared to.
+const CLEAR: [f32; 4] = [0.0, 0.0, 0.0, 1.0];
 /// Clear value of the debug attachments: pixels no fragment wrote keep (-1, -1, -1, -1).
 pub const DEBUG_BACKGROUND: f32 = -1.0;
 
@@ -147,31 +166,85 @@ pub fn compile_program<'a>(
     Ok(Program::new(ctx.gl(), vertex, fragment, &[])?)
 }
 
-struct Locations {
+/// One program and the part of the mesh it draws.
+struct Pass<'a> {
+    program: Program<'a>,
     view_proj: Option<glow::UniformLocation>,
     eye: Option<glow::UniformLocation>,
     model: Option<glow::UniformLocation>,
-    height_scale: Option<glow::UniformLocation>,
-    relief: Option<glow::UniformLocation>,
+    indices: Range<u32>,
+}
+
+impl<'a> Pass<'a> {
+    /// Compiles the program for `features`, binds it, points its samplers at `textures`'
+    /// units and its light block at binding 0.
+    fn new(
+        ctx: &'a GlContext,
+        cfg: &ProgramConfig,
+        force_compile_error: bool,
+        indices: Range<u32>,
+    ) -> Result<Self, SceneError> {
+        let (vs, mut fs) =
+            shader::program_sources(cfg).map_err(|e| SceneError::Gl(e.to_string()))?;
+        if force_compile_error {
+            fs.push_str("\n#error forced compile error (Overrides::force_compile_error)\n");
+        }
+        let program = compile_program(ctx, &vs, &fs)?;
+        program.bind();
+        // Unit = position in `textures_for`, which lists the base colour and the normal map
+        // first, so the objects' program (no height map) uses the room's units 0 and 1.
+        for (unit, kind) in super::textures_for(&cfg.features).iter().enumerate() {
+            program.set_i32(program.uniform(kind.sampler()).as_ref(), unit as i32);
+        }
+        program.bind_block("Lights", 0);
+        Ok(Pass {
+            view_proj: program.uniform("u_view_proj"),
+            eye: program.uniform("u_eye"),
+            model: program.uniform("u_model"),
+            program,
+            indices,
+        })
+    }
+
+    /// Uploads the camera; the program must be bound.
+    fn set_camera(&self, view_proj: &Mat4, eye: Vec3) {
+        self.program
+            .set_mat4(self.view_proj.as_ref(), &view_proj.to_cols_array());
+        self.program.set_vec3(self.eye.as_ref(), eye.into());
+    }
+}
+
+/// What this renderer last uploaded (uniforms and buffer contents outlive other renderers'
+/// frames, so this stays true until this renderer changes it).
+#[derive(Debug, Default)]
+struct Uploaded {
+    lights: Option<[Vec3; NUM_LIGHTS]>,
+    camera: Option<(Vec3, Vec3)>,
+    model: Option<Mat4>,
 }
 
 /// One scene ready to draw at one size.
 pub struct SceneRenderer<'a> {
     ctx: &'a GlContext,
+    /// Marks the GL state this renderer bound ([`GlContext::state_owner`]).
+    id: u64,
     features: Features,
-    program: Program<'a>,
+    /// The room; its program is the one left bound between frames.
+    room: Pass<'a>,
+    /// Scene 1's objects, drawn first with their own program.
+    objects: Option<Pass<'a>>,
     target: RenderTarget<'a>,
     textures: Vec<(TextureKind, u32, Texture<'a>)>,
-    room: Mesh<'a>,
-    objects: Option<Mesh<'a>>,
+    mesh: Mesh<'a>,
+    parts: Vec<(&'static str, usize)>,
     lights_ubo: UniformBuffer<'a>,
     buffers: Vec<&'static str>,
-    loc: Locations,
     camera: Option<(Vec3, Vec3)>,
     lights: Option<[Vec3; NUM_LIGHTS]>,
     aspect: f32,
-    ubo_len: usize,
-    last_frame: Cell<u64>,
+    last_frame: u64,
+    uploaded: Uploaded,
+    last_calls: GlCalls,
 }
 
 /// Decodes an embedded PNG; `what` names the asset in the error.
@@ -180,7 +253,30 @@ fn decode_png(png: &[u8], what: &str) -> Result<image::DynamicImage, SceneError>
         .map_err(|e| SceneError::Asset(format!("{what}: {e}")))
 }
 
+/// The features of scene 1's objects' program: the scene's lighting (bump mapping, specular),
+/// no parallax and no shadow (the thesis drew its teapots with their own, simpler shader).
+pub fn objects_features(f: &Features) -> Features {
+    Features {
+        specular: f.specular,
+        bump: f.bump,
+        parallax: Parallax::None,
+        layers: 0,
+        shadow: Shadow::None,
+        shadow_steps: 0,
+        extra_geometry: true,
+    }
+}
+
+/// The features of the room's program: the scene's, without the objects.
+pub fn room_features(f: &Features) -> Features {
+    Features {
+        extra_geometry: false,
+        ..*f
+    }
+}
+
 impl<'a> SceneRenderer<'a> {
+    /// Builds the scene and leaves its state bound (as [`SceneRenderer::bind_state`]).
     pub fn new(
         ctx: &'a GlContext,
         desc: &SceneDesc,
@@ -200,18 +296,29 @@ impl<'a> SceneRenderer<'a> {
                 ))
             })?),
         };
-        let cfg = ProgramConfig {
+        let cfg = |features: Features| ProgramConfig {
             features,
             safe_math: ov.safe_math,
             debug: ov.debug_outputs,
             uv_scale: ov.uv_scale.unwrap_or(1.0),
+            height_scale: ov.height_scale.unwrap_or(params::HEIGHT_SCALE),
         };
-        let (vs, mut fs) =
-            shader::program_sources(&cfg).map_err(|e| SceneError::Gl(e.to_string()))?;
-        if ov.force_compile_error {
-            fs.push_str("\n#error forced compile error (Overrides::force_compile_error)\n");
-        }
-        let program = compile_program(ctx, &vs, &fs)?;
+        let geo = geometry::scene_mesh(features.extra_geometry);
+        let room = Pass::new(
+            ctx,
+            &cfg(room_features(&features)),
+            ov.force_compile_error,
+            geo.room.clone(),
+        )?;
+        let objects = match &geo.objects {
+            Some(indices) => Some(Pass::new(
+                ctx,
+                &cfg(objects_features(&features)),
+                ov.force_compile_error,
+                indices.clone(),
+            )?),
+            None => None,
+        };
 
         let color = match format {
             TargetFormat::Rgba8 => ColorFormat::Rgba8,
@@ -222,12 +329,10 @@ impl<'a> SceneRenderer<'a> {
 
         // Textures: exactly those the (possibly overridden) features sample, which for the
         // declared scenes is their `textures` list (a registry test checks); unit = position.
-        program.bind();
         let needed = super::textures_for(&features);
         let mut textures = Vec::with_capacity(needed.len());
         for (unit, kind) in needed.iter().enumerate() {
-            let unit = unit as u32;
-            let tex = match kind {
+            let (w, h, texels, format) = match kind {
                 TextureKind::BaseColor | TextureKind::Normal => {
                     let (png, what) = if *kind == TextureKind::BaseColor {
                         (crate::assets::BASE_COLOR_PNG, "base colour")
@@ -235,13 +340,11 @@ impl<'a> SceneRenderer<'a> {
                         (crate::assets::NORMAL_PNG, "normal map")
                     };
                     let img = decode_png(png, what)?.to_rgba8();
-                    Texture::new(
-                        gl,
+                    (
                         img.width(),
                         img.height(),
+                        img.into_raw(),
                         TexelFormat::Rgba8,
-                        Filter::Trilinear,
-                        img.as_raw(),
                     )
                 }
                 TextureKind::Height => {
@@ -249,81 +352,64 @@ impl<'a> SceneRenderer<'a> {
                         Some(img) => img.clone(),
                         None => decode_png(crate::assets::HEIGHT_PNG, "height map")?.to_luma8(),
                     };
-                    Texture::new(
-                        gl,
-                        img.width(),
-                        img.height(),
-                        TexelFormat::R8,
-                        Filter::NearestMip,
-                        img.as_raw(),
-                    )
+                    (img.width(), img.height(), img.into_raw(), TexelFormat::R8)
                 }
-            }
-            .map_err(SceneError::Gl)?;
-            program.set_i32(program.uniform(kind.sampler()).as_ref(), unit as i32);
-            textures.push((*kind, unit, tex));
+            };
+            let tex = Texture::new(gl, w, h, format, &texels).map_err(SceneError::Gl)?;
+            textures.push((*kind, unit as u32, tex));
         }
 
-        let mut buffers = vec!["room_vbo", "room_ibo"];
-        let room_data = geometry::room();
-        let room =
-            Mesh::new(gl, &room_data.vertices, &room_data.indices).map_err(SceneError::Gl)?;
-        let objects = if features.extra_geometry {
-            let data = geometry::objects();
-            buffers.extend(["objects_vbo", "objects_ibo"]);
-            Some(Mesh::new(gl, &data.vertices, &data.indices).map_err(SceneError::Gl)?)
-        } else {
-            None
-        };
+        let mesh = Mesh::new(gl, &geo.data.vertices, &geo.data.indices).map_err(SceneError::Gl)?;
+        let mut parts = Vec::with_capacity(2);
+        if let Some(r) = &geo.objects {
+            parts.push(("objects", r.len() / 3));
+        }
+        parts.push(("room", geo.room.len() / 3));
 
-        let ubo_len = NUM_LIGHTS * 16 * if features.specular { 3 } else { 2 };
+        // Positions (changed per frame by `draw`), then the colours, written once here.
+        let colours = if features.specular { 2 } else { 1 };
+        let ubo_len = POSITIONS_BYTES * (1 + colours);
         let lights_ubo = UniformBuffer::new(gl, ubo_len, 0).map_err(SceneError::Gl)?;
-        buffers.push("lights_ubo");
-        program.bind_block("Lights", 0);
-
-        // Constant uniforms, set once; each only where the program has it.
-        let height_scale = ov.height_scale.unwrap_or(params::HEIGHT_SCALE);
-        program.set_i32(program.uniform("u_layers").as_ref(), features.layers as i32);
-        program.set_i32(
-            program.uniform("u_shadow_steps").as_ref(),
-            features.shadow_steps as i32,
-        );
-        program.set_f32(
-            program.uniform("u_shadow_softening").as_ref(),
-            params::SHADOW_SOFTENING,
-        );
-        let loc = Locations {
-            view_proj: program.uniform("u_view_proj"),
-            eye: program.uniform("u_eye"),
-            model: program.uniform("u_model"),
-            height_scale: program.uniform("u_height_scale"),
-            relief: program.uniform("u_relief"),
-        };
-        program.set_f32(loc.height_scale.as_ref(), height_scale);
+        let mut block = [0u8; POSITIONS_BYTES * 2];
+        for i in 0..NUM_LIGHTS {
+            let d = params::LIGHT_DIFFUSE[i];
+            put_vec4(&mut block, i, [d[0], d[1], d[2], 1.0]);
+            let s = params::LIGHT_SPECULAR;
+            put_vec4(&mut block, NUM_LIGHTS + i, [s[0], s[1], s[2], 1.0]);
+        }
+        lights_ubo.write(POSITIONS_BYTES, &block[..POSITIONS_BYTES * colours]);
         crate::check_gl!(gl, "setting up a scene");
 
-        Ok(SceneRenderer {
+        let r = SceneRenderer {
             ctx,
+            id: ctx.new_state_owner(),
             features,
-            program,
-            target,
-            textures,
             room,
             objects,
+            target,
+            textures,
+            mesh,
+            parts,
             lights_ubo,
-            buffers,
-            loc,
+            buffers: vec!["scene_vbo", "scene_ibo", "lights_ubo"],
             camera: ov.camera,
             lights,
             aspect: width as f32 / height as f32,
-            ubo_len,
-            last_frame: Cell::new(0),
-        })
+            last_frame: 0,
+            uploaded: Uploaded::default(),
+            last_calls: GlCalls::NONE,
+        };
+        r.bind();
+        Ok(r)
     }
 
-    /// Compile + link time of the program, in milliseconds.
+    /// Compile + link time of the program(s), in milliseconds.
     pub fn compile_ms(&self) -> f64 {
-        self.program.compile_ms()
+        self.room.program.compile_ms()
+            + self
+                .objects
+                .as_ref()
+                .map_or(0.0, |o| o.program.compile_ms())
     }
 
     /// The features the program was compiled with (the declaration after overrides).
@@ -331,75 +417,93 @@ impl<'a> SceneRenderer<'a> {
         self.features
     }
 
-    /// Makes this renderer's GL state current again (target, program, textures, buffers) after
-    /// another renderer drew on the same context. The measurement interleaves scenes in rounds
-    /// and calls this once at the start of each stretch, never per frame. Today `draw` binds
-    /// everything itself, so this has nothing left to do.
-    pub fn bind_state(&mut self) {}
-
-    /// Renders frame `frame`; lights, camera and object rotation depend on `frame` only.
-    /// No allocation and no I/O.
-    pub fn draw(&mut self, frame: u64) {
-        self.draw_frame(frame);
+    /// Makes this renderer's GL state current again (target, viewport and clear values,
+    /// depth/cull state, textures, VAO, light buffer, the room's program) after another
+    /// renderer or a read-back bound something else. The measurement interleaves scenes in
+    /// stretches and calls this once at the start of each, never per frame. [`Self::draw`]
+    /// also calls it when another renderer bound its state since (see the module doc).
+    pub fn bind_state(&mut self) {
+        self.bind();
     }
 
-    fn draw_frame(&self, frame: u64) {
+    fn bind(&self) {
         let gl = self.ctx.gl();
-        self.last_frame.set(frame);
-        self.target
-            .begin([0.0, 0.0, 0.0, 1.0], [DEBUG_BACKGROUND; 4]);
+        self.target.bind(CLEAR);
         state::scene_pass(gl);
-        self.program.bind();
+        for (_, unit, tex) in &self.textures {
+            tex.bind(*unit);
+        }
+        self.mesh.bind();
+        self.lights_ubo.bind_base();
+        self.room.program.bind();
+        self.ctx.set_state_owner(self.id);
+        crate::check_gl!(gl, "binding a scene's state");
+    }
+
+    /// Renders frame `frame`; lights, camera and object rotation depend on `frame` only.
+    /// Issues only what changed since this renderer's last frame (see the module doc); no
+    /// allocation and no I/O.
+    pub fn draw(&mut self, frame: u64) {
+        let before = calls::snapshot();
+        if self.ctx.state_owner() != self.id {
+            self.bind();
+        }
+        self.last_frame = frame;
 
         let lights = self
             .lights
             .unwrap_or_else(|| params::light_positions(frame));
-        let mut ubo = [0u8; UBO_MAX];
-        let mut put = |slot: usize, v: [f32; 4]| {
-            for (k, x) in v.iter().enumerate() {
-                let at = slot * 16 + k * 4;
-                ubo[at..at + 4].copy_from_slice(&x.to_ne_bytes());
+        if self.uploaded.lights != Some(lights) {
+            let mut block = [0u8; POSITIONS_BYTES];
+            for (i, p) in lights.iter().enumerate() {
+                put_vec4(&mut block, i, [p.x, p.y, p.z, 1.0]);
             }
-        };
-        for (i, p) in lights.iter().enumerate() {
-            put(i, [p.x, p.y, p.z, 1.0]);
-            let d = params::LIGHT_DIFFUSE[i];
-            put(NUM_LIGHTS + i, [d[0], d[1], d[2], 1.0]);
-            if self.features.specular {
-                let s = params::LIGHT_SPECULAR;
-                put(2 * NUM_LIGHTS + i, [s[0], s[1], s[2], 1.0]);
-            }
+            self.lights_ubo.write(0, &block);
+            self.uploaded.lights = Some(lights);
         }
-        self.lights_ubo.bind_base();
-        self.lights_ubo.write(&ubo[..self.ubo_len]);
+        let camera = self.camera.unwrap_or_else(|| params::camera(frame));
+        let view_proj = (self.uploaded.camera != Some(camera))
+            .then(|| params::view_proj(camera.0, camera.1, self.aspect));
 
-        let (eye, target) = self.camera.unwrap_or_else(|| params::camera(frame));
-        let vp = params::view_proj(eye, target, self.aspect);
-        self.program
-            .set_mat4(self.loc.view_proj.as_ref(), &vp.to_cols_array());
-        self.program.set_vec3(self.loc.eye.as_ref(), eye.into());
-        for (_, unit, tex) in &self.textures {
-            tex.bind(*unit);
-        }
-
-        self.program
-            .set_mat4(self.loc.model.as_ref(), &Mat4::IDENTITY.to_cols_array());
-        self.program.set_i32(self.loc.relief.as_ref(), 1);
-        self.room.draw();
+        self.target.clear(CLEAR, [DEBUG_BACKGROUND; 4]);
         if let Some(objects) = &self.objects {
-            // Curved objects: normal-mapped, no parallax offset, no self-shadow.
+            // First, so that the room behind them fails the depth test before its loops run.
+            objects.program.bind();
+            if let Some(vp) = &view_proj {
+                objects.set_camera(vp, camera.0);
+            }
             let model = geometry::objects_model(frame);
-            self.program
-                .set_mat4(self.loc.model.as_ref(), &model.to_cols_array());
-            self.program.set_i32(self.loc.relief.as_ref(), 0);
-            objects.draw();
+            if self.uploaded.model != Some(model) {
+                objects
+                    .program
+                    .set_mat4(objects.model.as_ref(), &model.to_cols_array());
+                self.uploaded.model = Some(model);
+            }
+            self.mesh.draw(&objects.indices);
+            self.room.program.bind();
         }
-        crate::check_gl!(gl, "drawing a scene");
+        if let Some(vp) = &view_proj {
+            self.room.set_camera(vp, camera.0);
+        }
+        self.mesh.draw(&self.room.indices);
+        self.uploaded.camera = Some(camera);
+        self.last_calls = calls::snapshot().since(&before);
+        crate::check_gl!(self.ctx.gl(), "drawing a scene");
+    }
+
+    /// The GL calls the last [`SceneRenderer::draw`] issued, by kind.
+    pub fn last_frame_calls(&self) -> GlCalls {
+        self.last_calls
     }
 
     /// Triangles drawn per frame (room + extra objects).
     pub fn triangles(&self) -> usize {
-        self.room.triangles() + self.objects.as_ref().map_or(0, |m| m.triangles())
+        self.parts.iter().map(|(_, t)| t).sum()
+    }
+
+    /// The parts of the mesh in the order they are drawn, with their triangles.
+    pub fn parts(&self) -> &[(&'static str, usize)] {
+        &self.parts
     }
 
     /// `glFinish`.
@@ -431,17 +535,25 @@ impl<'a> SceneRenderer<'a> {
         self.target.size()
     }
 
-    /// The program's active uniforms (array members without `[0]`) and uniform block names.
+    /// The room program's active uniforms (array members without `[0]`) and uniform block
+    /// names.
     pub fn active_uniforms(&self) -> Vec<String> {
-        self.program.active_uniforms()
+        self.room.program.active_uniforms()
     }
 
-    /// The textures bound while drawing, read back from GL: unbinds units 0..8, redraws the
-    /// last frame and reports, in unit order, which of this renderer's textures are bound.
-    pub fn textures_bound_in_draw(&self) -> Vec<TextureKind> {
+    /// The same for scene 1's objects' program; `None` without extra objects.
+    pub fn object_uniforms(&self) -> Option<Vec<String>> {
+        self.objects.as_ref().map(|o| o.program.active_uniforms())
+    }
+
+    /// The textures bound while drawing, read back from GL: unbinds units 0..8, binds this
+    /// renderer's state, redraws the last frame and reports, in unit order, which of this
+    /// renderer's textures are bound.
+    pub fn textures_bound_in_draw(&mut self) -> Vec<TextureKind> {
         let gl = self.ctx.gl();
         texture::unbind_all(gl, PROBE_UNITS);
-        self.draw_frame(self.last_frame.get());
+        self.bind_state();
+        self.draw(self.last_frame);
         (0..PROBE_UNITS)
             .filter_map(|unit| texture::bound_2d(gl, unit))
             .filter_map(|raw| {
@@ -456,5 +568,13 @@ impl<'a> SceneRenderer<'a> {
     /// Names of the GL buffers this renderer created.
     pub fn buffers(&self) -> Vec<&'static str> {
         self.buffers.clone()
+    }
+}
+
+/// Writes `v` as the `slot`-th vec4 (16 bytes, std140) of `block`.
+fn put_vec4(block: &mut [u8], slot: usize, v: [f32; 4]) {
+    for (k, x) in v.iter().enumerate() {
+        let at = slot * 16 + k * 4;
+        block[at..at + 4].copy_from_slice(&x.to_ne_bytes());
     }
 }

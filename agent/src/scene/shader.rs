@@ -103,8 +103,12 @@ fn expand_into(
 pub struct ProgramConfig {
     pub features: Features,
     pub safe_math: bool,
+    /// `FEAT_DEBUG`: the loop counter and the two debug outputs, for the stability check and
+    /// the CPU reference only (never in a measured program).
     pub debug: bool,
     pub uv_scale: f32,
+    /// Depth of the relief (`HEIGHT_SCALE`), [`params::HEIGHT_SCALE`] unless overridden.
+    pub height_scale: f32,
 }
 
 /// A float as a GLSL literal (always with a decimal point or exponent).
@@ -153,7 +157,7 @@ pub fn header(cfg: &ProgramConfig) -> String {
         s.push_str(&format!("#define {name} {value}\n"));
     }
     s.push_str(&format!("#define SAFE_MATH {}\n", cfg.safe_math as u32));
-    let consts: [(&str, f32); 10] = [
+    let consts: [(&str, f32); 12] = [
         ("ATT_C", params::ATT_C),
         ("ATT_L", params::ATT_L),
         ("ATT_Q", params::ATT_Q),
@@ -163,6 +167,8 @@ pub fn header(cfg: &ProgramConfig) -> String {
         ("EZ_MIN", params::EZ_MIN),
         ("LZ_MIN", params::LZ_MIN),
         ("UV_SCALE", cfg.uv_scale),
+        ("HEIGHT_SCALE", cfg.height_scale),
+        ("SHADOW_SOFTENING", params::SHADOW_SOFTENING),
         ("PI", std::f32::consts::PI),
     ];
     s.push_str(&format!("#define NUM_LIGHTS {}\n", params::NUM_LIGHTS));
@@ -231,6 +237,7 @@ mod tests {
                 safe_math: true,
                 debug: false,
                 uv_scale: 1.0,
+                height_scale: params::HEIGHT_SCALE,
             };
             let head = header(&cfg);
             for flag in KNOWN_FLAGS {
@@ -259,10 +266,12 @@ mod tests {
             safe_math: false,
             debug: true,
             uv_scale: 2.0,
+            height_scale: 0.5,
         })
         .unwrap();
         assert!(v.starts_with("#version 330 core\n") && f.starts_with("#version 330 core\n"));
         assert!(f.contains("#define FEAT_PARALLAX 3") && f.contains("#define SAFE_MATH 0"));
         assert!(f.contains("#define UV_SCALE 2.0") && f.contains("#define FEAT_DEBUG 1"));
+        assert!(f.contains("#define HEIGHT_SCALE 0.5") && f.contains("#define FEAT_LAYERS 30"));
     }
 }
