@@ -73,10 +73,11 @@ pub struct Overrides {
     pub camera: Option<(Vec3, Vec3)>,
     /// Fixed world positions of the 8 lights (length 8; other lengths are an error).
     pub lights: Option<Vec<Vec3>>,
+    /// Depth of the relief (compiled in as `HEIGHT_SCALE`).
     pub height_scale: Option<f32>,
-    /// Layers of the steep/POM search (also the compiled loop cap).
+    /// Layers of the steep/POM search (compiled in as `FEAT_LAYERS`).
     pub layers: Option<u32>,
-    /// Steps of the ray-marched shadow (also the compiled loop cap).
+    /// Steps of the ray-marched shadow (compiled in as `FEAT_SHADOW_STEPS`).
     pub shadow_steps: Option<u32>,
     pub parallax: Option<Parallax>,
     pub shadow: Option<Shadow>,
@@ -86,7 +87,9 @@ pub struct Overrides {
     pub uv_scale: Option<f32>,
     /// `true` (default): the guarded shaders; `false`: the thesis's formulas unguarded.
     pub safe_math: bool,
-    /// Adds two RGBA32F attachments, see [`SceneRenderer::read_debug`].
+    /// Compiles the programs with `FEAT_DEBUG` (loop counter, two extra outputs) and adds two
+    /// RGBA32F attachments, see [`SceneRenderer::read_debug`]. For checks only: a measured
+    /// program never has them.
     pub debug_outputs: bool,
     /// Appends an `#error` to the fragment source, so callers can test their compile-failure
     /// path on any driver.
