@@ -26,6 +26,7 @@ use chrono::{DateTime, Duration as TimeDelta, SecondsFormat, TimeZone, Utc};
 use glperf_server::db::api::SceneSummary;
 use glperf_server::db::gpu_identity;
 use glperf_server::db::ingest::{insert_run, rebuild_summaries};
+use glperf_server::db::Store;
 use glperf_server::{app, open_database, AppState};
 use glperf_shared::{
     ErrorPoint, FrameStats, ImageInfo, Machine, Run, SceneResult, SceneStatus, TimingSource,
@@ -208,7 +209,8 @@ fn make_run(
 
 type Groups = BTreeMap<(i64, String, i64), Vec<Cell>>;
 
-async fn seed(db: &SqlitePool, gpus: usize, runs_per_gpu: usize) -> anyhow::Result<Groups> {
+async fn seed(store: &Store, gpus: usize, runs_per_gpu: usize) -> anyhow::Result<Groups> {
+    let db = store.as_sqlite().context("the page bench seeds SQLite")?;
     let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
     let t0 = Utc
         .with_ymd_and_hms(2026, 1, 1, 0, 0, 0)
@@ -327,7 +329,7 @@ async fn seed(db: &SqlitePool, gpus: usize, runs_per_gpu: usize) -> anyhow::Resu
     }
     tx.commit().await?;
     // Summary rows (with ingest's quantile bookkeeping) come from ingest's own rebuild.
-    let rebuilt = rebuild_summaries(db).await.context("rebuild_summaries")?;
+    let rebuilt = rebuild_summaries(store).await.context("rebuild_summaries")?;
     ensure!(
         rebuilt == groups.len(),
         "rebuilt {rebuilt} groups of {}",
@@ -373,7 +375,8 @@ fn close(a: &SceneSummary, b: &SceneSummary) -> bool {
 
 /// Sends one more run of GPU 0 through the real `insert_run` and checks that the summaries it
 /// updates equal this file's computation over the same results.
-async fn check_against_ingest(db: &SqlitePool, mut groups: Groups) -> anyhow::Result<()> {
+async fn check_against_ingest(store: &Store, mut groups: Groups) -> anyhow::Result<()> {
+    let db = store.as_sqlite().context("the page bench reads SQLite")?;
     let mut rng = Rng(42);
     let run = make_run(
         0,
@@ -383,7 +386,7 @@ async fn check_against_ingest(db: &SqlitePool, mut groups: Groups) -> anyhow::Re
         &mut rng,
         Utc::now() - TimeDelta::hours(1),
     );
-    insert_run(db, &run).await.context("insert_run")?;
+    insert_run(store, &run).await.context("insert_run")?;
     let (gpu_id, seq): (i64, i64) = sqlx::query_as("SELECT gpu_id, seq FROM runs WHERE id = ?")
         .bind(run.id.to_string())
         .fetch_one(db)
@@ -458,10 +461,11 @@ async fn main() -> anyhow::Result<()> {
         .unwrap_or_else(|_| dir.path().join("bench.db"));
     let _ = std::fs::remove_file(&path);
     let url = format!("sqlite://{}", path.display());
-    let db = open_database(&url).await?;
+    let store = open_database(&url).await?;
+    let db = store.as_sqlite().context("a SQLite store")?.clone();
 
     let start = Instant::now();
-    let groups = seed(&db, gpus, runs_per_gpu).await?;
+    let groups = seed(&store, gpus, runs_per_gpu).await?;
     println!(
         "seeded {} runs across {gpus} GPUs ({} summary rows) in {:.1} s",
         gpus * runs_per_gpu,
@@ -477,7 +481,7 @@ async fn main() -> anyhow::Result<()> {
             "GPU {gpu_id} scene {scene}: expected {ours:?}, stored {theirs:?}"
         );
     }
-    check_against_ingest(&db, groups).await?;
+    check_against_ingest(&store, groups).await?;
     println!("every summary row matches the generated results, before and after one insert_run");
 
     let (slug, run_id): (String, String) = sqlx::query_as(
@@ -496,7 +500,7 @@ async fn main() -> anyhow::Result<()> {
             .map(|s| format!("&gpu={s}"))
             .collect::<String>()
     );
-    let state = AppState { db: db.clone() };
+    let state = AppState { db: store.clone() };
     let endpoints: Vec<(&str, String)> = vec![
         ("page  /", "/".to_owned()),
         (
