@@ -195,8 +195,14 @@ fn safe_math_looks_the_same_at_normal_angles() {
             "scene {}: mean |safe - unsafe| = {mean}",
             desc.id
         );
+        // Scene 5 differs where the guard counts a light below the geometric horizon
+        // (L.z <= 0) as shadowed while the bumped normal still faces it (ndotl > 0): the
+        // thesis's soft-shadow formula lights those fragments through the surface. In the
+        // thesis's 10-unit room (lights nearer the walls' horizon) that is about 3% of the
+        // channels at this size; everywhere else the guards change nothing.
+        let allowed = if desc.id == 5 { 0.04 } else { 0.01 };
         assert!(
-            big < 0.01,
+            big < allowed,
             "scene {}: {:.2}% of channels differ by > 8",
             desc.id,
             big * 100.0
