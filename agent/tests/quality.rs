@@ -130,7 +130,11 @@ fn the_guards_do_not_change_the_look_at_the_scenes_cameras() {
             // thesis's 10-unit room, with unfiltered (mip-less) heights, that happens on about
             // 14% of the pixels of frame 0 at 64x64, by RMSE 0.012. Elsewhere the guards
             // change nearly nothing.
-            let (max_rmse, max_share) = if scene == 5 { (0.02, 0.2) } else { (0.005, 0.03) };
+            let (max_rmse, max_share) = if scene == 5 {
+                (0.02, 0.2)
+            } else {
+                (0.005, 0.03)
+            };
             assert!(rmse <= max_rmse, "scene {scene} frame {frame}: rmse {rmse}");
             assert!(share <= max_share, "scene {scene} frame {frame}: {share}");
         }

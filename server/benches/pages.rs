@@ -329,7 +329,9 @@ async fn seed(store: &Store, gpus: usize, runs_per_gpu: usize) -> anyhow::Result
     }
     tx.commit().await?;
     // Summary rows (with ingest's quantile bookkeeping) come from ingest's own rebuild.
-    let rebuilt = rebuild_summaries(store).await.context("rebuild_summaries")?;
+    let rebuilt = rebuild_summaries(store)
+        .await
+        .context("rebuild_summaries")?;
     ensure!(
         rebuilt == groups.len(),
         "rebuilt {rebuilt} groups of {}",

@@ -382,6 +382,9 @@ pub struct Series {
     pub points: Vec<(f64, f64)>,
     /// Tooltip per point (may be empty: then `name: x, y`).
     pub labels: Vec<String>,
+    /// Half-width of each point's interval along x (e.g. a cost's 95% CI), drawn as a
+    /// horizontal error bar; empty or 0 for none.
+    pub x_err: Vec<f64>,
 }
 
 impl Series {
@@ -392,6 +395,7 @@ impl Series {
             mark,
             points: Vec::new(),
             labels: Vec::new(),
+            x_err: Vec::new(),
         }
     }
 }
@@ -550,6 +554,12 @@ pub fn xy_chart(chart: &XyChart) -> Markup {
                         title { (s.name) }
                         @if s.mark != Mark::Points && pts.len() > 1 {
                             path.line data-series=(s.key) d=(path_d(pts.iter().map(|(_, p)| (sx.map(p.0), sy.map(p.1))))) {}
+                        }
+                        @for (j, p) in &pts {
+                            @if let Some(e) = s.x_err.get(*j).filter(|e| e.is_finite() && **e > 0.0) {
+                                @let lo = sx.map((p.0 - e).max(sx.min));
+                                line.err data-series=(s.key) x1=(c(lo)) x2=(c(sx.map((p.0 + e).min(sx.max)))) y1=(c(sy.map(p.1))) y2=(c(sy.map(p.1))) {}
+                            }
                         }
                         @if s.mark != Mark::Guide {
                             @for (j, p) in &pts {
@@ -897,5 +907,40 @@ mod tests {
         assert!(s.contains("series guide"));
         assert!(!s.contains("NaN"));
         assert!(!s.contains("inf"));
+    }
+
+    #[test]
+    fn xy_chart_draws_cost_intervals_as_bars_inside_the_plot() {
+        let mut a = Series::new("pom", "pom", Mark::Points);
+        a.points = vec![(1.0, 0.1), (2.0, 0.05), (3.0, 0.02)];
+        // No bar, a bar, and a bar wider than the axis (cut at the plot's edge).
+        a.x_err = vec![0.0, 0.25, 50.0];
+        let chart = XyChart {
+            id: "q".into(),
+            title: "quality".into(),
+            x: Axis {
+                zero: true,
+                ..Axis::linear("ms")
+            },
+            y: Axis::log("rmse"),
+            series: vec![a],
+            caption: None,
+        };
+        let s = xy_chart(&chart).into_string();
+        assert_eq!(s.matches("<line class=\"err\"").count(), 2, "{s}");
+        assert!(!s.contains("NaN"));
+        // Every bar stays within the plot's x range.
+        for part in s.split("<line class=\"err\"").skip(1) {
+            for key in ["x1=\"", "x2=\""] {
+                let at = part.find(key).expect("coordinate") + key.len();
+                let x: f64 = part[at..]
+                    .split('"')
+                    .next()
+                    .expect("value")
+                    .parse()
+                    .expect("num");
+                assert!((0.0..=2000.0).contains(&x), "{x}");
+            }
+        }
     }
 }

@@ -174,6 +174,22 @@ fn technique_label(p: &QualityPoint) -> String {
     }
 }
 
+/// Indices of the points on the front: on the cost intervals where the agent measured them
+/// ([`glperf_shared::quality::interval_front`]), else on the bare values (older agents).
+fn front_of(points: &[&QualityPoint]) -> Vec<usize> {
+    if points.iter().all(|p| p.gpu_ms_ci95.is_some()) {
+        let owned: Vec<QualityPoint> = points.iter().map(|p| (*p).clone()).collect();
+        glperf_shared::quality::interval_front(&owned)
+            .into_iter()
+            .enumerate()
+            .filter_map(|(i, on)| on.then_some(i))
+            .collect()
+    } else {
+        let xy: Vec<(f64, f64)> = points.iter().map(|p| (p.gpu_ms, p.rmse)).collect();
+        pareto_front(&xy)
+    }
+}
+
 /// Image error against cost for one scene of a quality report: one point per technique and
 /// layer count, the Pareto front (nothing both cheaper and better) joined and ringed.
 pub fn quality_chart(id: &str, gpu_name: &str, scene: u8, points: &[&QualityPoint]) -> Markup {
@@ -187,10 +203,13 @@ pub fn quality_chart(id: &str, gpu_name: &str, scene: u8, points: &[&QualityPoin
     for p in points {
         if let Some(i) = techniques.iter().position(|t| *t == p.technique) {
             series[i].points.push((p.gpu_ms, p.rmse));
+            series[i].x_err.push(p.gpu_ms_ci95.unwrap_or(0.0));
             series[i].labels.push(format!(
-                "{}: {} ms, RMSE {}, PSNR {} dB, SSIM {}",
+                "{}: {} ms{}, RMSE {}, PSNR {} dB, SSIM {}",
                 technique_label(p),
                 fmt_sig(p.gpu_ms),
+                p.gpu_ms_ci95
+                    .map_or_else(String::new, |c| format!(" ± {}", fmt_sig(c))),
                 fmt_sig(p.rmse),
                 fmt_sig(p.psnr_db),
                 fmt_sig(p.ssim)
@@ -199,7 +218,7 @@ pub fn quality_chart(id: &str, gpu_name: &str, scene: u8, points: &[&QualityPoin
     }
     let xy: Vec<(f64, f64)> = points.iter().map(|p| (p.gpu_ms, p.rmse)).collect();
     let mut front = Series::new("Pareto front", "pareto", Mark::Front);
-    for i in pareto_front(&xy) {
+    for i in front_of(points) {
         front.points.push(xy[i]);
         front
             .labels
@@ -218,8 +237,10 @@ pub fn quality_chart(id: &str, gpu_name: &str, scene: u8, points: &[&QualityPoin
         y: Axis::log("image RMSE (log scale), lower is better"),
         series: all,
         caption: Some(
-            "One point per technique and layer count. Ringed and joined: the Pareto front — no \
-             other setting is both cheaper and closer to the reference."
+            "One point per technique and layer count, with the 95% interval of its cost as a \
+             horizontal bar. Ringed and joined: the Pareto front — no other setting is closer to \
+             the reference and cheaper beyond both intervals; points whose costs cannot be told \
+             apart stay on it together."
                 .to_owned(),
         ),
     })
@@ -245,14 +266,13 @@ pub(super) fn quality_section(gpu: &Gpu, run: Option<&StoredRun>) -> Markup {
         }
         @for s in &scenes {
             @let pts: Vec<&QualityPoint> = report.points.iter().filter(|p| p.scene == *s).collect();
-            @let xy: Vec<(f64, f64)> = pts.iter().map(|p| (p.gpu_ms, p.rmse)).collect();
-            @let front = pareto_front(&xy);
+            @let front = front_of(&pts);
             (quality_chart(&format!("chart-quality-{s}"), &gpu.name, *s, &pts))
             details {
                 summary { "Scene " (s) ": the numbers" }
                 div.table-wrap { table {
                     thead { tr {
-                        th { "technique" } th.num { "layers" } th.num { "ms per frame" }
+                        th { "technique" } th.num { "layers" } th.num { "ms per frame" } th.num { "± ms (95%)" }
                         th.num { "RMSE" } th.num { "PSNR (dB)" } th.num { "SSIM" } th { "Pareto" }
                     } }
                     tbody {
@@ -261,6 +281,7 @@ pub(super) fn quality_section(gpu: &Gpu, run: Option<&StoredRun>) -> Markup {
                                 td { (p.technique) }
                                 td.num { @if let Some(l) = p.layers { (l) } @else { "–" } }
                                 td.num { (fmt_sig(p.gpu_ms)) }
+                                td.num { @if let Some(c) = p.gpu_ms_ci95 { (fmt_sig(c)) } @else { "–" } }
                                 td.num { (fmt_sig(p.rmse)) }
                                 td.num { (fmt_sig(p.psnr_db)) }
                                 td.num { (fmt_sig(p.ssim)) }

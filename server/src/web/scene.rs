@@ -160,6 +160,7 @@ async fn quality_across_gpus(
         let mut s = Series::new(g.name.clone(), g.slug.clone(), Mark::Line);
         for p in pts {
             s.points.push((p.gpu_ms, p.rmse));
+            s.x_err.push(p.gpu_ms_ci95.unwrap_or(0.0));
             s.labels.push(format!(
                 "{}: {} {}: {} ms, RMSE {}",
                 g.name,
