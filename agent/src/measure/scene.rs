@@ -277,6 +277,9 @@ fn finish_scene(
     };
     let summary = stats::summarize(&t.samples_ms);
     let (Some(summary), true) = (summary, t.wall_s > 0.0) else {
+        // What was drawn is still reported (the quality sweep falls back on it).
+        m.result.frames = t.frames;
+        m.result.measured_s = t.wall_s;
         m.result.status = SceneStatus::Failed;
         m.result.error = Some(format!(
             "only {} frames in {:.1} s: too few for statistics",

@@ -138,14 +138,21 @@ fn measure_costs(
         .iter()
         .map(|r| {
             let res = &r.result;
-            let f = res.frame_ms.with_context(|| {
-                format!(
+            match res.frame_ms {
+                Some(f) => Ok((f.mean, res.ci95_ms)),
+                // Too few frames for an interval in this point's share of the budget (a very
+                // slow point or a very busy machine): the wall time per frame, with the
+                // interval as wide as the value itself, so that the front cannot rank it.
+                None if res.frames > 0 && res.measured_s > 0.0 => {
+                    let ms = res.measured_s * 1e3 / res.frames as f64;
+                    Ok((ms, ms))
+                }
+                None => anyhow::bail!(
                     "timing scene {} for the quality sweep failed: {}",
                     res.scene,
                     res.error.as_deref().unwrap_or("no frames")
-                )
-            })?;
-            Ok((f.mean, res.ci95_ms))
+                ),
+            }
         })
         .collect()
 }
