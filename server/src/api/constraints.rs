@@ -242,6 +242,16 @@ pub fn apply(doc: &mut OpenApi) -> Result<(), String> {
     for (schema, property, rule) in rules() {
         let object = match components.schemas.get_mut(schema) {
             Some(RefOr::T(Schema::Object(o))) => o,
+            // A struct with a flattened part (SceneResult and its diagnostics) is an allOf of
+            // objects: the rule goes to the one that holds the property.
+            Some(RefOr::T(Schema::AllOf(all))) => all
+                .items
+                .iter_mut()
+                .find_map(|item| match item {
+                    RefOr::T(Schema::Object(o)) if o.properties.contains_key(property) => Some(o),
+                    _ => None,
+                })
+                .ok_or_else(|| format!("{schema} has no property {property}"))?,
             _ => return Err(format!("no object schema {schema}")),
         };
         let field = object
@@ -328,7 +338,16 @@ mod tests {
         schema: &str,
         field: &str,
     ) -> &'a serde_json::Value {
-        &doc["components"]["schemas"][schema]["properties"][field]
+        let s = &doc["components"]["schemas"][schema];
+        match s["allOf"].as_array() {
+            // A struct with a flattened part: the object that holds the field.
+            Some(parts) => parts
+                .iter()
+                .map(|p| &p["properties"][field])
+                .find(|v| !v.is_null())
+                .unwrap_or(&serde_json::Value::Null),
+            None => &s["properties"][field],
+        }
     }
 
     #[test]
