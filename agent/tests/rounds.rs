@@ -39,6 +39,21 @@ enum Drift {
     Linear,
     /// +10% from the middle of the run on.
     Step,
+    /// A machine whose speed wanders on every time scale, as a shared VM's does: eight
+    /// sinusoids one octave apart (periods 0.5 s to 64 s) with random phases and equal
+    /// amplitude, so every octave holds the same variance (flicker noise), 3% in all. Its
+    /// expected factor is 1: the true mean frame time is the base cost.
+    Wander(u64),
+}
+
+/// Random phase of octave `k` of [`Drift::Wander`] with seed `seed` (splitmix64).
+fn phase(seed: u64, k: u64) -> f64 {
+    let mut z =
+        seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (k + 1).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    (z >> 11) as f64 / (1u64 << 53) as f64 * std::f64::consts::TAU
 }
 
 impl Drift {
@@ -53,12 +68,25 @@ impl Drift {
                     1.1
                 }
             }
+            Drift::Wander(seed) => {
+                // Amplitude a per octave: total SD a·√(8/2) = 3%.
+                let a = 0.03 / 2.0;
+                1.0 + (0..8u64)
+                    .map(|k| {
+                        let period = 0.5 * f64::from(1u32 << k);
+                        a * (std::f64::consts::TAU * t / period + phase(seed, k)).sin()
+                    })
+                    .sum::<f64>()
+            }
         }
     }
 
     /// The long-run mean frame time over the run as a factor of the base cost: frames per
     /// second averaged over the run, inverted (what a user gets from frames / seconds).
     fn long_run_factor(self) -> f64 {
+        if let Drift::Wander(_) = self {
+            return 1.0;
+        }
         let n = 100_000;
         let rate: f64 = (0..n)
             .map(|i| 1.0 / self.at((i as f64 + 0.5) / n as f64 * RUN_S))
@@ -144,15 +172,21 @@ fn sequential(gpu: &SimGpu, scenes: &mut [SimScene]) -> Vec<(f64, f64)> {
 struct Coverage {
     new: f64,
     old: f64,
+    /// The between-round interval alone (the estimator before the long-memory part).
+    between: f64,
     /// Median of the new half-width over the old one.
     width_ratio: f64,
 }
 
 fn coverage(drift: Drift, seeds: u64) -> Coverage {
-    let truth = drift.long_run_factor();
-    let (mut new_hits, mut old_hits, mut n) = (0u32, 0u32, 0u32);
+    let (mut new_hits, mut old_hits, mut between_hits, mut n) = (0u32, 0u32, 0u32, 0u32);
     let mut ratios = Vec::new();
     for seed in 0..seeds {
+        let drift = match drift {
+            Drift::Wander(_) => Drift::Wander(seed),
+            d => d,
+        };
+        let truth = drift.long_run_factor();
         let gpu = SimGpu::new();
         let mut s = scenes(&gpu, drift, seed);
         let mut timers: Vec<Option<SimTimer>> = vec![None, None, None];
@@ -168,6 +202,7 @@ fn coverage(drift: Drift, seeds: u64) -> Coverage {
             let e = nt.estimate.expect("an estimate");
             n += 1;
             new_hits += u32::from((e.mean - want).abs() <= e.half_width);
+            between_hits += u32::from((e.mean - want).abs() <= e.between_rel * e.mean);
             old_hits += u32::from((om - want).abs() <= *oh);
             ratios.push(e.half_width / oh);
         }
@@ -175,14 +210,16 @@ fn coverage(drift: Drift, seeds: u64) -> Coverage {
     ratios.sort_by(f64::total_cmp);
     eprintln!(
         "{drift:?}: coverage of the long-run mean over {seeds} seeds x 3 scenes: rounds {:.1}%, one block \
-         + batch means {:.1}%, median width ratio {:.2}",
+         + batch means {:.1}%, between rounds alone {:.1}%, median width ratio {:.2}",
         f64::from(new_hits) / f64::from(n) * 100.0,
         f64::from(old_hits) / f64::from(n) * 100.0,
+        f64::from(between_hits) / f64::from(n) * 100.0,
         ratios[ratios.len() / 2]
     );
     Coverage {
         new: f64::from(new_hits) / f64::from(n),
         old: f64::from(old_hits) / f64::from(n),
+        between: f64::from(between_hits) / f64::from(n),
         width_ratio: ratios[ratios.len() / 2],
     }
 }
@@ -210,6 +247,25 @@ fn a_stationary_source_keeps_its_coverage_and_a_ci_not_much_wider_than_before() 
         c.width_ratio <= 1.5,
         "median CI width {:.2}× the batch-means one",
         c.width_ratio
+    );
+}
+
+#[test]
+fn a_wandering_machine_is_covered_by_the_long_memory_part() {
+    let c = coverage(Drift::Wander(0), 300);
+    eprintln!(
+        "wander: {:.1}% vs between rounds alone {:.1}%",
+        c.new * 100.0,
+        c.between * 100.0
+    );
+    // Periods up to 64 s against a 9 s run: the slowest octaves cannot be seen inside the run
+    // at all, so full coverage is out of reach; the part that can be seen must be used.
+    assert!(c.new >= 0.8, "rounds covered {:.1}%", c.new * 100.0);
+    assert!(
+        c.new >= c.between + 0.2,
+        "the long-memory part added too little: {:.1}% against {:.1}%",
+        c.new * 100.0,
+        c.between * 100.0
     );
 }
 

@@ -7,6 +7,7 @@
 //!
 //! `cargo run --release -p glperf-agent --bin glperf-repro-bench -- --runs 8 --size 256x256 --scenes 2,3,4`
 
+use std::io::Write as _;
 use std::time::Instant;
 
 use anyhow::Context as _;
@@ -34,6 +35,10 @@ struct Args {
     /// Target relative error (default: the agent's).
     #[arg(long)]
     target_error: Option<f64>,
+    /// Also write every round of every run as CSV (run, scene, round, t_mid_s, frames,
+    /// mean_ms), to study how the spread between rounds compares with the spread between runs.
+    #[arg(long)]
+    rounds_csv: Option<std::path::PathBuf>,
 }
 
 /// One run's figures for one scene: mean frame time, reported half-width, batch-means
@@ -113,6 +118,17 @@ fn main() -> anyhow::Result<()> {
         opts.max_time_s
     );
     let start = Instant::now();
+    let mut csv = match &args.rounds_csv {
+        Some(path) => {
+            let mut f = std::io::BufWriter::new(
+                std::fs::File::create(path)
+                    .with_context(|| format!("cannot create {}", path.display()))?,
+            );
+            writeln!(f, "run,scene,round,t_mid_s,frames,mean_ms")?;
+            Some(f)
+        }
+        None => None,
+    };
     let mut obs: Vec<Vec<Obs>> = vec![Vec::new(); jobs.len()];
     for run in 0..args.runs {
         let t = Instant::now();
@@ -139,8 +155,25 @@ fn main() -> anyhow::Result<()> {
                 if o.busy { " busy" } else { "" }
             ));
             obs[k].push(o);
+            if let Some(f) = csv.as_mut() {
+                for (i, rt) in m.round_totals.iter().enumerate() {
+                    writeln!(
+                        f,
+                        "{},{},{},{:.3},{},{:.6}",
+                        run + 1,
+                        r.scene,
+                        i + 1,
+                        rt.t_mid_s,
+                        rt.frames,
+                        rt.total_ms / rt.frames.max(1) as f64
+                    )?;
+                }
+            }
         }
         println!("{line}");
+    }
+    if let Some(mut f) = csv {
+        f.flush()?;
     }
     println!("total {:.1} s\n", start.elapsed().as_secs_f64());
 

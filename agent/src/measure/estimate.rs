@@ -10,9 +10,17 @@
 //!   hold different numbers of frames), Student t with R − 1 degrees of freedom. It sees the
 //!   variation at the time scale of the whole run, but with few rounds it is itself uncertain;
 //! - **within**: batch means over the scene's frames in order (½⌊√N⌋ batches), many degrees
-//!   of freedom, blind to drift slower than a batch.
+//!   of freedom, blind to drift slower than a batch;
+//! - **long memory**: the between-round estimate assumes round means are independent, so its
+//!   variance falls as 1/R. A shared machine's speed wanders on every time scale (its noise is
+//!   closer to flicker than to white: measured here, the spread of means of 10 rounds was 2–3×
+//!   what independent rounds predict), and then the mean of a run converges much more slowly.
+//!   So the variance of block means of 1, 2, 4, … rounds is fitted against the block length on
+//!   log–log axes (the variance–time method for self-similar noise), the slope held between −1
+//!   (independent rounds: nothing changes) and 0 (flicker: longer runs stop helping), and
+//!   extrapolated to the whole run's length.
 //!
-//! The reported half-width is the larger of the two intervals (each with its own t quantile).
+//! The reported half-width is the largest of the three intervals (each with its own t quantile).
 //! Non-stationarity is tested on the round means (a linear trend, a step, or more spread
 //! between rounds than the frames within them explain); when found, the scene is marked
 //! `stationary: false`, and a significant trend widens the interval to at least half the
@@ -45,10 +53,70 @@ pub struct Estimate {
     /// Linear trend of the round means from the first round to the last, relative to the mean.
     pub drift_rel: f64,
     pub stationary: bool,
-    /// The between-round and within (batch-means) half-widths, relative; the larger is `rel`
-    /// unless drift widened it further.
+    /// The between-round, within (batch-means) and long-memory half-widths, relative; the
+    /// largest is `rel` unless drift widened it further.
     pub between_rel: f64,
     pub within_rel: f64,
+    pub long_memory_rel: f64,
+    /// Slope of log variance of block means against log block length (−1: independent
+    /// rounds, 0: flicker); `None` with too few rounds to fit it.
+    pub memory_slope: Option<f64>,
+}
+
+/// Fewest rounds for the long-memory fit: block lengths 1 and 2 with at least
+/// [`MIN_BLOCKS`] blocks each.
+pub const MIN_ROUNDS_FOR_MEMORY: usize = 8;
+
+/// Fewest blocks a block length needs to enter the variance–time fit (3 degrees of freedom).
+const MIN_BLOCKS: usize = 4;
+
+/// The long-memory interval of the mean (relative half-width) and the fitted slope: see the
+/// module documentation. `None` below [`MIN_ROUNDS_FOR_MEMORY`] rounds.
+fn long_memory(rounds: &[RoundTotal], mean: f64) -> Option<(f64, f64)> {
+    let r = rounds.len();
+    if r < MIN_ROUNDS_FOR_MEMORY || mean <= 0.0 {
+        return None;
+    }
+    // (ln m, ln V(m), blocks) for m = 1, 2, 4, …
+    let mut points: Vec<(f64, f64, usize)> = Vec::new();
+    let mut m = 1;
+    while r / m >= MIN_BLOCKS {
+        let k = r / m;
+        let means: Vec<f64> = rounds[..k * m]
+            .chunks(m)
+            .map(|b| {
+                let frames: u64 = b.iter().map(|x| x.frames).sum();
+                let total: f64 = b.iter().map(|x| x.total_ms).sum();
+                total / frames.max(1) as f64 / mean
+            })
+            .collect();
+        let avg = means.iter().sum::<f64>() / k as f64;
+        let var = means.iter().map(|x| (x - avg).powi(2)).sum::<f64>() / (k - 1) as f64;
+        if var > 0.0 {
+            points.push(((m as f64).ln(), var.ln(), k));
+        }
+        m *= 2;
+    }
+    if points.len() < 2 {
+        return None;
+    }
+    // Weighted least squares, each block length weighted by its degrees of freedom.
+    let w = |p: &(f64, f64, usize)| (p.2 - 1) as f64;
+    let wsum: f64 = points.iter().map(w).sum();
+    let xbar = points.iter().map(|p| w(p) * p.0).sum::<f64>() / wsum;
+    let ybar = points.iter().map(|p| w(p) * p.1).sum::<f64>() / wsum;
+    let sxx: f64 = points.iter().map(|p| w(p) * (p.0 - xbar).powi(2)).sum();
+    let sxy: f64 = points
+        .iter()
+        .map(|p| w(p) * (p.0 - xbar) * (p.1 - ybar))
+        .sum();
+    let slope = if sxx > 0.0 { sxy / sxx } else { -1.0 };
+    let slope = slope.clamp(-1.0, 0.0);
+    let var_run = (ybar + slope * ((r as f64).ln() - xbar)).exp();
+    // Degrees of freedom of the two longest block lengths fitted: the extrapolation rests on
+    // them most.
+    let dof: usize = points.iter().rev().take(2).map(|p| p.2 - 1).sum();
+    Some((t_975(dof as u64) * var_run.sqrt(), slope))
 }
 
 /// Fewest rounds for an interval (one degree of freedom between them).
@@ -100,7 +168,9 @@ pub fn estimate(rounds: &[RoundTotal], samples_ms: &[f64]) -> Option<Estimate> {
     let step_significant = step(rounds);
     let stationary = !(trend_significant || spread_significant || step_significant);
 
-    let mut half = half_between.max(half_within);
+    let memory = long_memory(rounds, mean);
+    let half_memory = memory.map_or(0.0, |(rel, _)| rel * mean);
+    let mut half = half_between.max(half_within).max(half_memory);
     if trend_significant {
         // A real trend: a rerun meets the machine somewhere along it. (A step or excess spread
         // without a trend is already in the between-round spread; a trend fitted to noise is
@@ -124,6 +194,8 @@ pub fn estimate(rounds: &[RoundTotal], samples_ms: &[f64]) -> Option<Estimate> {
         stationary,
         between_rel: half_between / mean,
         within_rel: half_within / mean,
+        long_memory_rel: half_memory / mean,
+        memory_slope: memory.map(|(_, slope)| slope),
     })
 }
 

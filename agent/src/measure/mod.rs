@@ -64,8 +64,10 @@ pub const DEFAULT_MIN_TIME_S: f64 = 2.0;
 pub const DEFAULT_MAX_TIME_S: f64 = 20.0;
 /// Default `--target-error`.
 pub const DEFAULT_TARGET_REL_ERROR: f64 = 0.01;
-/// Default fewest rounds per scene.
-pub const DEFAULT_MIN_ROUNDS: usize = 5;
+/// Default fewest rounds per scene: enough for the long-memory part of the interval
+/// ([`estimate::MIN_ROUNDS_FOR_MEMORY`]), so no scene stops on an interval that cannot yet see
+/// slow wander.
+pub const DEFAULT_MIN_ROUNDS: usize = estimate::MIN_ROUNDS_FOR_MEMORY;
 
 impl Default for MeasureOptions {
     fn default() -> Self {

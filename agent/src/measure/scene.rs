@@ -43,6 +43,9 @@ pub struct SceneMeasurement {
     pub reached_target: bool,
     /// Rounds the scene was measured in.
     pub rounds: usize,
+    /// The headline clock's totals of each round, for benchmarks that study the spread between
+    /// rounds (not part of the result).
+    pub round_totals: Vec<super::estimate::RoundTotal>,
     /// Relative half-width of the within-run batch means alone (the estimator before rounds),
     /// for the reproducibility benchmark's comparison.
     pub within_rel: f64,
@@ -76,6 +79,7 @@ impl SceneMeasurement {
             inside_gl_s: 0.0,
             reached_target: false,
             rounds: 0,
+            round_totals: Vec::new(),
             within_rel: f64::NAN,
         }
     }
@@ -273,6 +277,7 @@ fn finish_scene(
         inside_gl_s: t.inside_gl_s,
         reached_target: t.reached_target,
         rounds: t.rounds.len(),
+        round_totals: t.rounds.clone(),
         ..SceneMeasurement::without_frames(id, SceneStatus::Ok, String::new(), compile_ms)
     };
     let summary = stats::summarize(&t.samples_ms);
