@@ -18,12 +18,21 @@
 //!   (`pg_advisory_xact_lock`), taken in scene order, so two processes never update one summary
 //!   from the same old row.
 
+use crate::db::summary_cache::{self, Added, GroupKey, GroupValues, StoredRow, SummaryCache};
 use crate::db::{gpu_identity, Store};
 use crate::error::Error;
 use glperf_shared::{Run, REFERENCE_SIZE};
 use sqlx::Acquire;
 use std::borrow::Cow;
+use std::collections::BTreeMap;
 use std::sync::Arc;
+
+/// Where a newly stored run's rows went.
+struct StoredRun {
+    gpu_id: i64,
+    suite: String,
+    seq: i64,
+}
 
 /// What [`insert_run`] did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -116,7 +125,8 @@ async fn insert_postgres(pool: &sqlx::PgPool, run: &Run) -> Result<Inserted, Err
 pub async fn delete_run(store: &Store, id: &str) -> Result<Option<Deleted>, Error> {
     match store {
         Store::Sqlite(s) => {
-            let _guard = s.write_lock.lock().await;
+            let mut cache = s.write_lock.lock().await;
+            cache.clear();
             let mut tx = s.pool.begin_with("BEGIN IMMEDIATE").await?;
             let deleted = sqlite::delete_in(&mut tx, id).await?;
             tx.commit().await?;
@@ -147,7 +157,8 @@ pub async fn delete_run(store: &Store, id: &str) -> Result<Option<Deleted>, Erro
 pub async fn rebuild_summaries(store: &Store) -> Result<usize, Error> {
     match store {
         Store::Sqlite(s) => {
-            let _guard = s.write_lock.lock().await;
+            let mut cache = s.write_lock.lock().await;
+            cache.clear();
             let mut tx = s.pool.begin_with("BEGIN IMMEDIATE").await?;
             let n = sqlite::rebuild_all(&mut tx).await?;
             tx.commit().await?;
@@ -187,7 +198,7 @@ impl CommitQueue {
     /// queue is dropped.
     pub(crate) fn start(
         pool: sqlx::SqlitePool,
-        write_lock: Arc<tokio::sync::Mutex<()>>,
+        write_lock: Arc<tokio::sync::Mutex<SummaryCache>>,
     ) -> CommitQueue {
         // Bounded: under overload, submitters wait here (and time out at the request timeout)
         // instead of growing memory without limit.
@@ -195,8 +206,8 @@ impl CommitQueue {
         tokio::spawn(async move {
             let mut batch = Vec::with_capacity(MAX_BATCH);
             while rx.recv_many(&mut batch, MAX_BATCH).await > 0 {
-                let _guard = write_lock.lock().await;
-                commit_batch(&pool, std::mem::take(&mut batch)).await;
+                let mut cache = write_lock.lock().await;
+                commit_batch(&pool, &mut cache, std::mem::take(&mut batch)).await;
             }
         });
         CommitQueue { tx }
@@ -214,20 +225,23 @@ impl CommitQueue {
     }
 }
 
-/// One group commit; see [`CommitQueue`].
-async fn commit_batch(pool: &sqlx::SqlitePool, batch: Vec<Job>) {
+/// One group commit; see [`CommitQueue`]. Each run's rows go in its own savepoint (a run that
+/// fails is rolled back alone); then every summary group the batch touched is updated once,
+/// from `cache` (see [`crate::db::summary_cache`]).
+async fn commit_batch(pool: &sqlx::SqlitePool, cache: &mut SummaryCache, batch: Vec<Job>) {
     let mut tx = match pool.begin_with("BEGIN IMMEDIATE").await {
         Ok(tx) => tx,
         Err(e) => return fail_all(batch, &e),
     };
     let mut outcomes = Vec::with_capacity(batch.len());
+    let mut touched: BTreeMap<GroupKey, Vec<Added>> = BTreeMap::new();
     for job in &batch {
         let outcome = async {
             let mut savepoint = tx.begin().await?;
-            match sqlite::insert_in(&mut savepoint, &job.run).await {
-                Ok(inserted) => {
+            match sqlite::insert_rows(&mut savepoint, &job.run).await {
+                Ok(stored) => {
                     savepoint.commit().await?;
-                    Ok(inserted)
+                    Ok(stored)
                 }
                 Err(e) => {
                     savepoint.rollback().await?;
@@ -236,9 +250,39 @@ async fn commit_batch(pool: &sqlx::SqlitePool, batch: Vec<Job>) {
             }
         }
         .await;
-        outcomes.push(outcome);
+        outcomes.push(match outcome {
+            Ok(Some(stored)) => {
+                for scene in &job.run.scenes {
+                    let key = (stored.gpu_id, stored.suite.clone(), i64::from(scene.scene));
+                    touched.entry(key).or_default().push(Added {
+                        seq: stored.seq,
+                        run_id: job.run.id.to_string(),
+                        ok: scene.status == glperf_shared::SceneStatus::Ok,
+                        fps: scene.fps,
+                        median_ms: scene.frame_ms.as_ref().map(|f| f.median),
+                    });
+                }
+                Ok(Inserted::Created)
+            }
+            Ok(None) => Ok(Inserted::Unchanged),
+            Err(e) => Err(e),
+        });
+    }
+    if let Err(e) = update_batch_summaries(&mut tx, cache, touched).await {
+        // Dropping `tx` rolls the whole batch back: no run is stored without its summaries.
+        cache.clear();
+        tracing::error!(error = %e, runs = batch.len(), "summary update of a group commit failed");
+        for job in batch {
+            let answer = match &e {
+                Error::Sqlx(se) => Error::batch_failed(se),
+                other => Error::Anyhow(anyhow::anyhow!("group commit failed: {other}")),
+            };
+            let _ = job.answer.send(Err(answer));
+        }
+        return;
     }
     if let Err(e) = tx.commit().await {
+        cache.clear();
         return fail_all(batch, &e);
     }
     for (job, outcome) in batch.into_iter().zip(outcomes) {
@@ -246,6 +290,99 @@ async fn commit_batch(pool: &sqlx::SqlitePool, batch: Vec<Job>) {
         // stored all the same, and a retry will be answered 200.
         let _ = job.answer.send(outcome);
     }
+}
+
+/// Updates the summary row of every group in `touched` (in key order) with the results the
+/// batch added, from the cached values when the row is still the one the cache wrote, else from
+/// the group's rows in `scene_results` (which already hold the batch's results).
+async fn update_batch_summaries(
+    tx: &mut sqlx::Transaction<'_, sqlx::Sqlite>,
+    cache: &mut SummaryCache,
+    touched: BTreeMap<GroupKey, Vec<Added>>,
+) -> Result<(), Error> {
+    for (key, added) in touched {
+        let stored: Option<StoredRow> = sqlx::query_as(
+            "SELECT runs, failed_runs, frame_ms_runs, median_fps, q1_fps, q3_fps,
+                    median_frame_ms, best_run_id
+             FROM gpu_scene_summary WHERE gpu_id = $1 AND suite_version = $2 AND scene = $3",
+        )
+        .bind(key.0)
+        .bind(&key.1)
+        .bind(key.2)
+        .fetch_optional(&mut **tx)
+        .await?;
+        let mut values = match cache.take_valid(&key, stored.as_ref()) {
+            Some(mut g) => {
+                for a in &added {
+                    g.add(a);
+                }
+                g
+            }
+            None => {
+                cache.reads += 1;
+                load_group(tx, &key).await?
+            }
+        };
+        let row = Summary {
+            runs: values.fps.len() as i64,
+            failed_runs: values.failed,
+            frame_ms_runs: values.frame_ms.len() as i64,
+            q1: summary_cache::quantile(&values.fps, 0.25),
+            median: summary_cache::quantile(&values.fps, 0.5),
+            q3: summary_cache::quantile(&values.fps, 0.75),
+            frame_ms: summary_cache::quantile(&values.frame_ms, 0.5),
+        };
+        let best = values
+            .fps
+            .last()
+            .map(|top| top.0)
+            .zip(values.best_run_id.clone());
+        let group = Group {
+            gpu_id: key.0,
+            suite: &key.1,
+            scene: key.2,
+        };
+        sqlite::write_summary_row(tx, &group, &row, best.clone()).await?;
+        values.written = Some(StoredRow {
+            runs: row.runs,
+            failed_runs: row.failed_runs,
+            frame_ms_runs: row.frame_ms_runs,
+            median_fps: row.median.map(|q| q.0),
+            q1_fps: row.q1.map(|q| q.0),
+            q3_fps: row.q3.map(|q| q.0),
+            median_frame_ms: row.frame_ms.map(|q| q.0),
+            best_run_id: best.map(|b| b.1),
+        });
+        cache.put(key, values);
+    }
+    Ok(())
+}
+
+/// A group's values read from `scene_results`, and the id of its best run.
+async fn load_group(
+    tx: &mut sqlx::Transaction<'_, sqlx::Sqlite>,
+    key: &GroupKey,
+) -> Result<GroupValues, Error> {
+    let rows: Vec<(i64, String, f64, Option<f64>)> = sqlx::query_as(
+        "SELECT run_seq, status, fps, median_ms FROM scene_results
+         WHERE gpu_id = $1 AND suite_version = $2 AND scene = $3",
+    )
+    .bind(key.0)
+    .bind(&key.1)
+    .bind(key.2)
+    .fetch_all(&mut **tx)
+    .await?;
+    let mut g = GroupValues::from_rows(
+        rows.into_iter()
+            .map(|(seq, status, fps, ms)| (seq, status == "ok", fps, ms)),
+    );
+    if let Some(seq) = g.best_seq() {
+        g.best_run_id = sqlx::query_scalar("SELECT id FROM runs WHERE seq = $1")
+            .bind(seq)
+            .fetch_optional(&mut **tx)
+            .await?;
+    }
+    Ok(g)
 }
 
 /// Answers every run of a batch whose transaction could not be opened or committed: nothing of
@@ -348,7 +485,7 @@ const INCREMENTAL_FROM: i64 = 64;
 
 /// Linear-interpolation quantile (Hyndman–Fan type 7, numpy's default) position of `p` among `n`
 /// sorted values: the rank `lo` below it and the fraction of the way to `lo + 1`.
-fn quantile_position(n: i64, p: f64) -> (i64, f64) {
+pub(super) fn quantile_position(n: i64, p: f64) -> (i64, f64) {
     let h = (n - 1) as f64 * p;
     let lo = h.floor();
     (lo as i64, h - lo)
@@ -425,6 +562,30 @@ macro_rules! engine {
         /// [`insert_run`] inside an open transaction: writes nothing when the run is already
         /// stored.
         pub(super) async fn insert_in(tx: &mut Tx<'_>, run: &Run) -> Result<Inserted, Error> {
+            let Some(stored) = insert_rows(tx, run).await? else {
+                return Ok(Inserted::Unchanged);
+            };
+            // Each scene appears at most once (validation, and the primary key of
+            // scene_results); groups are locked in scene order, the same order everywhere.
+            let mut scenes: Vec<&SceneResult> = run.scenes.iter().collect();
+            scenes.sort_by_key(|s| s.scene);
+            lock_summaries(tx, false).await?;
+            for scene in scenes {
+                let group = Group {
+                    gpu_id: stored.gpu_id,
+                    suite: &stored.suite,
+                    scene: i64::from(scene.scene),
+                };
+                lock_group(tx, &group).await?;
+                update_summary(tx, &group, stored.seq, scene).await?;
+            }
+            Ok(Inserted::Created)
+        }
+
+        /// The rows of a run (GPU and suite counts, the run, its scene results) without its
+        /// summaries: `None` when the same run is already stored, a conflict when another body
+        /// is stored under its id.
+        pub(super) async fn insert_rows(tx: &mut Tx<'_>, run: &Run) -> Result<Option<StoredRun>, Error> {
             let body = run.canonical_json();
             let sha = run.body_sha256();
             let id = run.id.to_string();
@@ -436,7 +597,7 @@ macro_rules! engine {
                     .await?;
             if let Some(existing) = existing {
                 return if existing == sha {
-                    Ok(Inserted::Unchanged)
+                    Ok(None)
                 } else {
                     Err(Error::Conflict(format!(
                         "run {id} is already stored with a different body"
@@ -497,48 +658,38 @@ macro_rules! engine {
             .execute(&mut **tx)
             .await?;
 
-            for scene in &run.scenes {
-                let stats = scene.frame_ms.as_ref();
-                sqlx::query(
+            // All scene rows in one statement (one round trip to the database).
+            if !run.scenes.is_empty() {
+                let mut q = sqlx::QueryBuilder::<$db>::new(
                     "INSERT INTO scene_results (run_seq, gpu_id, suite_version, scene, status,
                                                 error, frames, fps, mean_ms, median_ms, p1_ms,
-                                                p99_ms, ci95_ms, rel_ci95, timing_source)
-                     VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15)",
-                )
-                .bind(seq)
-                .bind(gpu_id)
-                .bind(suite.as_ref())
-                .bind(i64::from(scene.scene))
-                .bind(scene.status.as_str())
-                .bind(scene.error.as_deref())
-                .bind(i64::try_from(scene.frames).unwrap_or(i64::MAX))
-                .bind(scene.fps)
-                .bind(stats.map(|s| s.mean))
-                .bind(stats.map(|s| s.median))
-                .bind(stats.map(|s| s.p1))
-                .bind(stats.map(|s| s.p99))
-                .bind(scene.ci95_ms)
-                .bind(scene.rel_ci95)
-                .bind(scene.timing_source.as_str())
-                .execute(&mut **tx)
-                .await?;
+                                                p99_ms, ci95_ms, rel_ci95, timing_source) ",
+                );
+                q.push_values(&run.scenes, |mut b, scene| {
+                    let stats = scene.frame_ms.as_ref();
+                    b.push_bind(seq)
+                        .push_bind(gpu_id)
+                        .push_bind(suite.to_string())
+                        .push_bind(i64::from(scene.scene))
+                        .push_bind(scene.status.as_str())
+                        .push_bind(scene.error.clone())
+                        .push_bind(i64::try_from(scene.frames).unwrap_or(i64::MAX))
+                        .push_bind(scene.fps)
+                        .push_bind(stats.map(|s| s.mean))
+                        .push_bind(stats.map(|s| s.median))
+                        .push_bind(stats.map(|s| s.p1))
+                        .push_bind(stats.map(|s| s.p99))
+                        .push_bind(scene.ci95_ms)
+                        .push_bind(scene.rel_ci95)
+                        .push_bind(scene.timing_source.as_str());
+                });
+                q.build().execute(&mut **tx).await?;
             }
-
-            // Each scene appears at most once (validation, and the primary key of
-            // scene_results); groups are locked in scene order, the same order everywhere.
-            let mut scenes: Vec<&SceneResult> = run.scenes.iter().collect();
-            scenes.sort_by_key(|s| s.scene);
-            lock_summaries(tx, false).await?;
-            for scene in scenes {
-                let group = Group {
-                    gpu_id,
-                    suite: suite.as_ref(),
-                    scene: i64::from(scene.scene),
-                };
-                lock_group(tx, &group).await?;
-                update_summary(tx, &group, seq, scene).await?;
-            }
-            Ok(Inserted::Created)
+            Ok(Some(StoredRun {
+                gpu_id,
+                suite: suite.into_owned(),
+                seq,
+            }))
         }
 
         async fn nth(tx: &mut Tx<'_>, col: Col, g: &Group<'_>, rank: i64) -> Result<Option<Key>, Error> {
@@ -807,6 +958,16 @@ macro_rules! engine {
             .bind(g.scene)
             .fetch_optional(&mut **tx)
             .await?;
+            write_summary_row(tx, g, row, best).await
+        }
+
+        /// Upserts group `g`'s summary row, with `best` its best (FPS, run id).
+        pub(super) async fn write_summary_row(
+            tx: &mut Tx<'_>,
+            g: &Group<'_>,
+            row: &Summary,
+            best: Option<(f64, String)>,
+        ) -> Result<(), Error> {
             let (best_fps, best_run_id) =
                 best.map_or((None, None), |(f, id)| (Some(f), Some(id)));
             let value = |q: Option<(f64, i64)>| q.map(|q| q.0);
@@ -911,8 +1072,11 @@ macro_rules! engine {
     };
 }
 
-/// The SQLite instance of [`engine`].
+/// The SQLite instance of [`engine`]. Its writer updates summaries from its cache
+/// ([`update_batch_summaries`]); the per-run summary path is PostgreSQL's, kept generic so the
+/// two engines' statements stay one text.
 mod sqlite {
+    #![allow(dead_code)]
     engine!(sqlx::Sqlite, false);
 }
 
@@ -924,6 +1088,93 @@ mod postgres {
 #[cfg(test)]
 mod tests {
     use super::quantile_position;
+    use super::*;
+
+    /// Runs of one GPU, one after the other: the first reads its five groups, the others use
+    /// the cache; a delete clears it; the summaries always equal a rebuild.
+    #[tokio::test]
+    async fn sqlite_reads_a_group_once_and_keeps_it_while_its_row_is_unchanged() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let url = format!("sqlite://{}", dir.path().join("t.db").display());
+        let store = crate::open_database(&url).await.expect("open");
+        let Store::Sqlite(s) = &store else {
+            panic!("sqlite")
+        };
+        let first = glperf_shared::fixture::realistic_runs(1, 1).remove(0);
+        // Four runs of one GPU, FPS scattered so that the quantiles and the best run move.
+        let same: Vec<Run> = [1.0, 1.3, 0.8, 1.1]
+            .iter()
+            .enumerate()
+            .map(|(i, &f)| {
+                let mut r = first.clone();
+                r.id = uuid::Uuid::from_u128(0x1000 + i as u128);
+                for s in &mut r.scenes {
+                    s.fps *= f;
+                }
+                r
+            })
+            .collect();
+        for run in &same {
+            assert_eq!(
+                insert_run(&store, run).await.expect("insert"),
+                Inserted::Created
+            );
+        }
+        let groups = same[0].scenes.len() as u64;
+        assert_eq!(s.write_lock.lock().await.reads, groups);
+        let before = summary_rows(&store).await;
+        rebuild_summaries(&store).await.expect("rebuild");
+        assert_eq!(
+            summary_rows(&store).await,
+            before,
+            "incremental equals a rebuild"
+        );
+        assert!(
+            s.write_lock.lock().await.is_empty(),
+            "a rebuild clears the cache"
+        );
+        // After the rebuild the groups are read once more, then kept again.
+        for (i, f) in [(10u128, 0.9), (11, 1.2)] {
+            let mut r = first.clone();
+            r.id = uuid::Uuid::from_u128(0x1000 + i);
+            for sc in &mut r.scenes {
+                sc.fps *= f;
+            }
+            insert_run(&store, &r).await.expect("insert");
+        }
+        assert_eq!(s.write_lock.lock().await.reads, 2 * groups);
+        let before = summary_rows(&store).await;
+        rebuild_summaries(&store).await.expect("rebuild");
+        assert_eq!(
+            summary_rows(&store).await,
+            before,
+            "incremental equals a rebuild"
+        );
+    }
+
+    async fn summary_rows(store: &Store) -> Vec<String> {
+        let rows: Vec<(
+            i64,
+            String,
+            i64,
+            i64,
+            i64,
+            Option<f64>,
+            Option<f64>,
+            Option<f64>,
+            Option<f64>,
+            Option<String>,
+            Option<f64>,
+        )> = crate::with_pool!(store, p => sqlx::query_as(
+                "SELECT gpu_id, suite_version, scene, runs, failed_runs, median_fps, q1_fps, q3_fps,
+                        best_fps, best_run_id, median_frame_ms
+                 FROM gpu_scene_summary ORDER BY gpu_id, suite_version, scene",
+            )
+            .fetch_all(p)
+            .await)
+        .expect("rows");
+        rows.into_iter().map(|r| format!("{r:?}")).collect()
+    }
 
     #[test]
     fn quantile_positions_match_type_7() {

@@ -13,6 +13,7 @@ pub mod ingest;
 pub mod pages;
 pub mod postgres;
 pub mod sqlite;
+pub mod summary_cache;
 
 use glperf_shared::Machine;
 

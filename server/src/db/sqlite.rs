@@ -18,11 +18,12 @@ pub struct SqliteStore {
     pub pool: sqlx::SqlitePool,
     /// Submitted runs wait here for the next group commit.
     pub(crate) commits: crate::db::ingest::CommitQueue,
-    /// Held by whoever writes: the group-commit writer for a batch, or a delete or rebuild.
+    /// Held by whoever writes: the group-commit writer for a batch, or a delete or rebuild; it
+    /// guards the writer's summary cache, which a delete or rebuild clears.
     /// SQLite allows one writer at a time anyway; queueing on an async mutex is fair and costs
     /// nothing, where contending writers would each sleep in SQLite's busy handler.
     /// `BEGIN IMMEDIATE` and the busy timeout still cover another process on the same file.
-    pub(crate) write_lock: Arc<tokio::sync::Mutex<()>>,
+    pub(crate) write_lock: Arc<tokio::sync::Mutex<crate::db::summary_cache::SummaryCache>>,
 }
 
 /// Opens (creating if missing) and migrates the SQLite database at `url`, and starts its
@@ -48,7 +49,9 @@ pub async fn open(url: &str) -> anyhow::Result<SqliteStore> {
         .run(&pool)
         .await
         .with_context(|| format!("cannot migrate database {url}"))?;
-    let write_lock = Arc::new(tokio::sync::Mutex::new(()));
+    let write_lock = Arc::new(tokio::sync::Mutex::new(
+        crate::db::summary_cache::SummaryCache::new(),
+    ));
     let commits = crate::db::ingest::CommitQueue::start(pool.clone(), write_lock.clone());
     Ok(SqliteStore {
         pool,
