@@ -9,7 +9,9 @@ use clap::error::ErrorKind;
 use clap::{Args, CommandFactory, Parser, Subcommand};
 use glperf_agent::gl::context::{list_devices, GlContext};
 use glperf_agent::measure::{
-    self, MeasureOptions, DEFAULT_MAX_TIME_S, DEFAULT_MIN_TIME_S, DEFAULT_TARGET_REL_ERROR,
+    self,
+    history::{self, History},
+    MeasureOptions, DEFAULT_MAX_TIME_S, DEFAULT_MIN_TIME_S, DEFAULT_TARGET_REL_ERROR,
 };
 use glperf_agent::report::{self, RunProgressBar};
 use glperf_agent::scene::Overrides;
@@ -73,8 +75,9 @@ pub struct RunArgs {
     /// Render size, width x height in pixels.
     #[arg(long, value_name = "WxH", default_value = "700x700", value_parser = parse_size)]
     pub size: (u32, u32),
-    /// Stop a scene once the 95% CI of its mean frame time (drift included) is within this
-    /// fraction of the mean, after at least 5 interleaved rounds.
+    /// Stop a scene once the 95% CI of its mean frame time (drift within the run included) is
+    /// within this fraction of the mean, after at least 8 interleaved rounds. The spread between
+    /// reruns is then added to the reported ± (measuring longer cannot shrink it).
     #[arg(long, value_name = "REL", default_value_t = DEFAULT_TARGET_REL_ERROR,
           value_parser = parse_target, allow_negative_numbers = true)]
     pub target_error: f64,
@@ -100,6 +103,15 @@ pub struct RunArgs {
     /// Skip the quick numerical-stability check that is otherwise part of the run.
     #[arg(long)]
     pub no_check: bool,
+    /// Local history of results, from which each scene's ± learns how far reruns on this
+    /// machine scatter [default: $XDG_DATA_HOME/glperf/history.jsonl or
+    /// ~/.local/share/glperf/history.jsonl].
+    #[arg(long, env = "GLPERF_HISTORY", value_name = "FILE")]
+    pub history: Option<PathBuf>,
+    /// Neither read nor write the history: the ± then includes the assumed spread between
+    /// reruns (2 %) instead of the measured one.
+    #[arg(long)]
+    pub no_history: bool,
     /// Also run the image-quality sweep and include it in the run.
     #[arg(long)]
     pub quality: bool,
@@ -279,11 +291,33 @@ fn run_benchmark(args: &RunArgs) -> anyhow::Result<ExitCode> {
         });
     }
     let progress = RunProgressBar::start(args.quiet);
-    let results: Vec<_> = measure::measure_scenes(&ctx, &jobs, width, height, &opts, &progress)
-        .into_iter()
-        .map(|m| m.result)
-        .collect();
+    let mut measured = measure::measure_scenes(&ctx, &jobs, width, height, &opts, &progress);
     progress.finish();
+    let suite_version = scene::suite_version();
+    let mut history = match (&args.history, args.no_history) {
+        (_, true) => History::in_memory(),
+        (Some(path), false) => History::open(path),
+        (None, false) => History::open(&History::default_path()),
+    };
+    let new = history::apply(
+        &mut measured,
+        &history,
+        |scene| {
+            history::key(
+                &gl.renderer,
+                &gl.version,
+                width,
+                height,
+                &suite_version,
+                scene,
+            )
+        },
+        started_at,
+    );
+    if let Err(e) = history.append(new) {
+        tracing::warn!("cannot write the history of results: {e}");
+    }
+    let results: Vec<_> = measured.into_iter().map(|m| m.result).collect();
 
     let check = if args.no_check {
         None
@@ -316,7 +350,7 @@ fn run_benchmark(args: &RunArgs) -> anyhow::Result<ExitCode> {
         schema_version: SCHEMA_VERSION,
         id: uuid::Uuid::new_v4(),
         agent_version: env!("CARGO_PKG_VERSION").to_owned(),
-        suite_version: scene::suite_version(),
+        suite_version,
         started_at,
         machine: Machine {
             gl_vendor: gl.vendor,

@@ -273,6 +273,36 @@ pub fn measurement_notes(run: &Run) -> Vec<String> {
             most(|l| l.steal_frac) * 100.0
         ));
     }
+    let reruns: Vec<&glperf_shared::RerunSpread> =
+        ok().filter_map(|s| s.diagnostics.reruns.as_ref()).collect();
+    if !reruns.is_empty() {
+        let lo = |f: fn(&glperf_shared::RerunSpread) -> f64| {
+            reruns.iter().map(|r| f(r)).fold(f64::INFINITY, f64::min) * 100.0
+        };
+        let hi = |f: fn(&glperf_shared::RerunSpread) -> f64| {
+            reruns.iter().map(|r| f(r)).fold(0.0f64, f64::max) * 100.0
+        };
+        let previous = reruns.iter().map(|r| r.previous_runs).min().unwrap_or(0);
+        let spread = if previous == 0 {
+            format!(
+                "an assumed {:.0}% SD between reruns (none of these scenes was run here before; \
+                 later runs measure it)",
+                hi(|r| r.between_sd_rel)
+            )
+        } else {
+            format!(
+                "the spread between reruns on this machine, SD {:.1}-{:.1}% from {previous}+ \
+                 earlier runs",
+                lo(|r| r.between_sd_rel),
+                hi(|r| r.between_sd_rel)
+            )
+        };
+        notes.push(format!(
+            "the ± include {spread}; this run alone: ±{:.1}-{:.1}%",
+            lo(|r| r.within_rel_ci95),
+            hi(|r| r.within_rel_ci95)
+        ));
+    }
     for s in ok() {
         let d = &s.diagnostics;
         if d.stationary == Some(false) {
@@ -387,8 +417,17 @@ mod tests {
             submit_s: 0.01,
             note: Some("GPU timer dropped: ratio 0.60".into()),
         });
+        b.diagnostics.reruns = Some(glperf_shared::RerunSpread {
+            previous_runs: 7,
+            between_sd_rel: 0.018,
+            within_rel_ci95: 0.006,
+        });
         run.scenes = vec![a, b];
         let t = table(&run, &|n| format!("tech{n}"));
+        assert!(
+            t.contains("SD 1.8-1.8% from 7+ earlier runs; this run alone: ±0.6-0.6%"),
+            "{t}"
+        );
         assert!(t.contains("busy while scene 1 was measured"), "{t}");
         assert!(t.contains("up to 60% of the CPUs"), "{t}");
         assert!(t.contains("scene 1: frame times drifted by +8.1%"), "{t}");

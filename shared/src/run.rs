@@ -170,7 +170,7 @@ pub struct SceneResult {
 
 /// The fields of a scene result that describe the measurement itself rather than the frames.
 /// Flattened into the scene object: the JSON names are `bound`, `rounds`, `drift_rel`,
-/// `stationary`, `clocks`, `load`.
+/// `stationary`, `clocks`, `load`, `reruns`.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct SceneDiagnostics {
@@ -196,6 +196,24 @@ pub struct SceneDiagnostics {
     /// What else used the machine while this scene was measured.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub load: Option<LoadInfo>,
+    /// The spread between reruns on this machine that `ci95_ms` includes beyond the run's own
+    /// interval.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reruns: Option<RerunSpread>,
+}
+
+/// The part of a scene's interval that only reruns show: how far the means of earlier runs of
+/// the same scene (same renderer, driver, size and suite) on this machine scattered beyond their
+/// own intervals.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct RerunSpread {
+    /// Earlier runs the estimate rests on (0: the agent's prior alone).
+    pub previous_runs: u32,
+    /// Relative standard deviation between runs' means.
+    pub between_sd_rel: f64,
+    /// This run's own relative 95 % half-width, before the between-run part was added.
+    pub within_rel_ci95: f64,
 }
 
 impl SceneDiagnostics {

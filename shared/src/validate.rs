@@ -40,6 +40,10 @@ pub const MAX_ERROR_LOG_BYTES: usize = 16 * 1024;
 pub const MAX_ERROR_POINTS: usize = 64;
 /// Largest |drift_rel| a scene may report (frames 100× slower at the end than at the start).
 pub const MAX_DRIFT_REL: f64 = 100.0;
+/// Most earlier runs a scene's between-run spread may rest on.
+pub const MAX_PREVIOUS_RUNS: u32 = 1000;
+/// Largest relative error or spread a scene may report (100× its mean).
+pub const MAX_REL: f64 = 100.0;
 /// Longest note about the clocks, in characters.
 pub const MAX_NOTE: usize = 512;
 /// Most cases in a check report, or points in a quality report.
@@ -431,6 +435,20 @@ fn diagnostics(v: &mut Validator, p: &str, d: &SceneDiagnostics) {
             false,
         );
     }
+    if let Some(r) = &d.reruns {
+        if r.previous_runs > MAX_PREVIOUS_RUNS {
+            v.push(
+                format!("{p}.reruns.previous_runs"),
+                format!("must be at most {MAX_PREVIOUS_RUNS}"),
+            );
+        }
+        for (name, x) in [
+            ("between_sd_rel", r.between_sd_rel),
+            ("within_rel_ci95", r.within_rel_ci95),
+        ] {
+            v.range(&format!("{p}.reruns.{name}"), x, 0.0, MAX_REL, false);
+        }
+    }
     if let Some(c) = &d.clocks {
         v.num(&format!("{p}.clocks.wall_s"), c.wall_s);
         v.num(&format!("{p}.clocks.submit_s"), c.submit_s);
@@ -762,6 +780,20 @@ mod tests {
         rejects(
             |r| ok_scene(r).diagnostics.rounds = Some(0),
             &["scenes[0].rounds"],
+        );
+        rejects(
+            |r| {
+                ok_scene(r).diagnostics.reruns = Some(crate::run::RerunSpread {
+                    previous_runs: MAX_PREVIOUS_RUNS + 1,
+                    between_sd_rel: -0.1,
+                    within_rel_ci95: f64::INFINITY,
+                })
+            },
+            &[
+                "scenes[0].reruns.previous_runs",
+                "scenes[0].reruns.between_sd_rel",
+                "scenes[0].reruns.within_rel_ci95",
+            ],
         );
         rejects(
             |r| {

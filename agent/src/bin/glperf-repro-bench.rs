@@ -3,7 +3,12 @@
 //! whose 95% interval contains the median of the other runs) and the **calibration ratio**
 //! (median reported half-width ÷ 1.96 × the between-run SD: 1 is exact, below 1 the bars are
 //! too narrow, far above 1 they are honest only by being wide). For comparison the same
-//! figures for the within-run batch means alone (the estimator before rounds).
+//! figures for the run's own interval (rounds, before the spread between reruns is added) and
+//! for the within-run batch means alone (the estimator before rounds).
+//!
+//! The runs learn the spread between reruns from each other as the agent does from its history:
+//! the bench starts from an empty history (in memory) unless `--history FILE` names one, so its
+//! first runs rest on the agent's prior.
 //!
 //! `cargo run --release -p glperf-agent --bin glperf-repro-bench -- --runs 8 --size 256x256 --scenes 2,3,4`
 
@@ -13,6 +18,7 @@ use std::time::Instant;
 use anyhow::Context as _;
 use clap::Parser;
 use glperf_agent::gl::context::GlContext;
+use glperf_agent::measure::history::{self, History};
 use glperf_agent::measure::stats::quantile_sorted;
 use glperf_agent::measure::{self, MeasureOptions, NoProgress, SceneJob};
 use glperf_agent::scene;
@@ -39,6 +45,9 @@ struct Args {
     /// mean_ms), to study how the spread between rounds compares with the spread between runs.
     #[arg(long)]
     rounds_csv: Option<std::path::PathBuf>,
+    /// History of results to read and extend (default: a fresh one in memory).
+    #[arg(long)]
+    history: Option<std::path::PathBuf>,
 }
 
 /// One run's figures for one scene: mean frame time, reported half-width, batch-means
@@ -47,6 +56,7 @@ struct Args {
 struct Obs {
     mean: f64,
     half: f64,
+    run_half: f64,
     within_half: f64,
     stationary: bool,
     rounds: u32,
@@ -129,18 +139,36 @@ fn main() -> anyhow::Result<()> {
         }
         None => None,
     };
+    let mut history = args
+        .history
+        .as_deref()
+        .map_or_else(History::in_memory, History::open);
+    let suite = scene::suite_version();
     let mut obs: Vec<Vec<Obs>> = vec![Vec::new(); jobs.len()];
     for run in 0..args.runs {
         let t = Instant::now();
-        let ms = measure::measure_scenes(&ctx, &jobs, w, h, &opts, &NoProgress);
+        let mut ms = measure::measure_scenes(&ctx, &jobs, w, h, &opts, &NoProgress);
+        let new = history::apply(
+            &mut ms,
+            &history,
+            |scene| history::key(&info.renderer, &info.version, w, h, &suite, scene),
+            chrono::Utc::now(),
+        );
+        history.append(new).context("cannot write the history")?;
         let mut line = format!("run {:>2}: {:>5.1} s", run + 1, t.elapsed().as_secs_f64());
         for (k, m) in ms.iter().enumerate() {
             let r = &m.result;
             let mean = r.frame_ms.map_or(f64::NAN, |f| f.mean);
             let within = r.frame_ms.map(|_| m.within_rel * mean).unwrap_or(f64::NAN);
+            let own = r
+                .diagnostics
+                .reruns
+                .as_ref()
+                .map_or(r.rel_ci95, |x| x.within_rel_ci95);
             let o = Obs {
                 mean,
                 half: r.ci95_ms,
+                run_half: own * mean,
                 within_half: within,
                 stationary: r.diagnostics.stationary.unwrap_or(true),
                 rounds: r.diagnostics.rounds.unwrap_or(0),
@@ -178,7 +206,7 @@ fn main() -> anyhow::Result<()> {
     println!("total {:.1} s\n", start.elapsed().as_secs_f64());
 
     println!(
-        "{:>5} {:>9} {:>9} {:>9} {:>7} {:>10} {:>9} {:>8} {:>10} {:>9} {:>11} {:>7}",
+        "{:>5} {:>9} {:>9} {:>9} {:>7} {:>10} {:>9} {:>8} {:>10} {:>9} {:>10} {:>10} {:>9} {:>11} {:>7}",
         "scene",
         "min ms",
         "median",
@@ -187,6 +215,9 @@ fn main() -> anyhow::Result<()> {
         "median ±%",
         "coverage",
         "calib",
+        "run ±%",
+        "run cover",
+        "run calib",
         "bm ±%",
         "bm cover",
         "bm calib",
@@ -198,11 +229,12 @@ fn main() -> anyhow::Result<()> {
         let spread = sd(&means);
         let halves: Vec<f64> = o.iter().map(|x| x.half).collect();
         let within: Vec<f64> = o.iter().map(|x| x.within_half).collect();
+        let own: Vec<f64> = o.iter().map(|x| x.run_half).collect();
         let rounds: Vec<f64> = o.iter().map(|x| f64::from(x.rounds)).collect();
         let min = means.iter().copied().fold(f64::INFINITY, f64::min);
         let max = means.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         println!(
-            "{:>5} {:>9.3} {:>9.3} {:>9.3} {:>7.2} {:>10.2} {:>8.0}% {:>8.2} {:>10.2} {:>8.0}% {:>11.2} {:>7.0}",
+            "{:>5} {:>9.3} {:>9.3} {:>9.3} {:>7.2} {:>10.2} {:>8.0}% {:>8.2} {:>10.2} {:>9.0}% {:>10.2} {:>10.2} {:>8.0}% {:>11.2} {:>7.0}",
             args.scenes[k],
             min,
             med,
@@ -211,6 +243,9 @@ fn main() -> anyhow::Result<()> {
             median(&halves) / med * 100.0,
             coverage(o, |x| x.half) * 100.0,
             median(&halves) / (1.96 * spread),
+            median(&own) / med * 100.0,
+            coverage(o, |x| x.run_half) * 100.0,
+            median(&own) / (1.96 * spread),
             median(&within) / med * 100.0,
             coverage(o, |x| x.within_half) * 100.0,
             median(&within) / (1.96 * spread),
@@ -218,7 +253,8 @@ fn main() -> anyhow::Result<()> {
         );
     }
     println!(
-        "\ngoal: coverage >= 85% for every scene, calibration 0.7-2.0; bm = batch means alone"
+        "\ngoal: coverage >= 85% for every scene, calibration 0.7-2.0; run = the run's own interval \
+         (before the spread between reruns); bm = batch means alone"
     );
     Ok(())
 }

@@ -21,6 +21,7 @@
 
 pub mod clock;
 pub mod estimate;
+pub mod history;
 pub mod load;
 pub mod rounds;
 pub mod scene;

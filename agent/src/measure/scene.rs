@@ -356,6 +356,8 @@ fn finish_scene(
             note: t.verdict.note,
         }),
         load: t.load,
+        // Added by `history::apply`, which knows the earlier runs.
+        reruns: None,
     };
     m
 }

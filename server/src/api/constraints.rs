@@ -9,9 +9,9 @@
 //! says why, byte lengths of logs); those are listed in the descriptions and answered 422.
 
 use glperf_shared::validate::{
-    MAX_CPU_CORES, MAX_ERROR_LOG_BYTES, MAX_ERROR_POINTS, MAX_FRAME_MS, MAX_GL_STRING,
-    MAX_ITERATIONS, MAX_LAYERS, MAX_MEMORY_MB, MAX_REPORT_ITEMS, MAX_SHORT_STRING, MAX_SIZE,
-    MAX_SUITE_VERSION, MAX_TIME_S,
+    MAX_CPU_CORES, MAX_DRIFT_REL, MAX_ERROR_LOG_BYTES, MAX_ERROR_POINTS, MAX_FRAME_MS,
+    MAX_GL_STRING, MAX_ITERATIONS, MAX_LAYERS, MAX_MEMORY_MB, MAX_PREVIOUS_RUNS, MAX_REL,
+    MAX_REPORT_ITEMS, MAX_SHORT_STRING, MAX_SIZE, MAX_SUITE_VERSION, MAX_TIME_S,
 };
 use glperf_shared::SCHEMA_VERSION;
 use utoipa::openapi::schema::{Object, Schema};
@@ -56,6 +56,11 @@ fn at_least(min: f64) -> Rule {
 fn rules() -> Vec<(&'static str, &'static str, Rule)> {
     let gl = || Rule::Line(MAX_GL_STRING, true);
     let short = || Rule::Line(MAX_SHORT_STRING, false);
+    let rel = || Rule::Range {
+        min: Some(0.0),
+        max: Some(MAX_REL),
+        exclusive_min: false,
+    };
     let size = || Rule::Int {
         min: 1,
         max: i64::from(MAX_SIZE),
@@ -152,6 +157,25 @@ fn rules() -> Vec<(&'static str, &'static str, Rule)> {
                 exclusive_min: false,
             },
         ),
+        (
+            "SceneDiagnostics",
+            "drift_rel",
+            Rule::Range {
+                min: Some(-MAX_DRIFT_REL),
+                max: Some(MAX_DRIFT_REL),
+                exclusive_min: false,
+            },
+        ),
+        (
+            "RerunSpread",
+            "previous_runs",
+            Rule::Int {
+                min: 0,
+                max: i64::from(MAX_PREVIOUS_RUNS),
+            },
+        ),
+        ("RerunSpread", "between_sd_rel", rel()),
+        ("RerunSpread", "within_rel_ci95", rel()),
         ("ErrorPoint", "t_s", non_negative()),
         ("ErrorPoint", "mean_ms", non_negative()),
         ("ErrorPoint", "rel_ci95", non_negative()),
