@@ -205,6 +205,28 @@ fn main() -> anyhow::Result<()> {
     }
     println!("total {:.1} s\n", start.elapsed().as_secs_f64());
 
+    print_table(&args.scenes, &obs);
+    let quiet: Vec<Vec<Obs>> = obs
+        .iter()
+        .map(|o| o.iter().copied().filter(|x| !x.busy).collect())
+        .collect();
+    if quiet.iter().any(|q| q.len() < args.runs) {
+        println!("\nthe same without the runs flagged busy (other processes used the machine):");
+        if quiet.iter().all(|q| q.len() >= 3) {
+            print_table(&args.scenes, &quiet);
+        } else {
+            println!("  fewer than 3 quiet runs of some scene");
+        }
+    }
+    println!(
+        "\ngoal: coverage >= 85% for every scene, calibration 0.7-2.0; run = the run's own interval \
+         (before the spread between reruns); bm = batch means alone"
+    );
+    Ok(())
+}
+
+/// The per-scene table of `obs` (one list of runs per scene).
+fn print_table(scenes: &[u8], obs: &[Vec<Obs>]) {
     println!(
         "{:>5} {:>9} {:>9} {:>9} {:>7} {:>10} {:>9} {:>8} {:>10} {:>9} {:>10} {:>10} {:>9} {:>11} {:>7}",
         "scene",
@@ -235,7 +257,7 @@ fn main() -> anyhow::Result<()> {
         let max = means.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         println!(
             "{:>5} {:>9.3} {:>9.3} {:>9.3} {:>7.2} {:>10.2} {:>8.0}% {:>8.2} {:>10.2} {:>9.0}% {:>10.2} {:>10.2} {:>8.0}% {:>11.2} {:>7.0}",
-            args.scenes[k],
+            scenes[k],
             min,
             med,
             max,
@@ -252,9 +274,4 @@ fn main() -> anyhow::Result<()> {
             median(&rounds)
         );
     }
-    println!(
-        "\ngoal: coverage >= 85% for every scene, calibration 0.7-2.0; run = the run's own interval \
-         (before the spread between reruns); bm = batch means alone"
-    );
-    Ok(())
 }

@@ -111,8 +111,8 @@ impl BetweenRuns {
 
 /// Widens each measured scene's interval (and its `error_vs_time`, so that the curve still says
 /// what stopping there would give) by the between-run part from `history`, records it in the
-/// scene's `reruns`, and returns the entries this run adds to the history. `key_of` gives a
-/// scene's [`key`].
+/// scene's `reruns`, and returns the entries this run adds to the history (scenes measured
+/// while the machine was busy are left out). `key_of` gives a scene's [`key`].
 pub fn apply(
     measurements: &mut [super::SceneMeasurement],
     history: &History,
@@ -143,12 +143,18 @@ pub fn apply(
             between_sd_rel: b.sd_rel,
             within_rel_ci95: own,
         });
-        new.push(Entry {
-            key,
-            mean_ms: mean,
-            rel: own,
-            at,
-        });
+        // A scene measured while other processes used the machine is flagged busy and kept
+        // out of the history: one such run would otherwise widen every later run's bars for
+        // as long as it stays among the newest (seen here: one run 80 % slower than the rest
+        // gave the next runs ±50 %).
+        if !r.diagnostics.busy() {
+            new.push(Entry {
+                key,
+                mean_ms: mean,
+                rel: own,
+                at,
+            });
+        }
     }
     new
 }
@@ -334,6 +340,15 @@ mod tests {
     fn apply_widens_each_ok_scene_by_its_own_reruns_and_returns_its_entries() {
         let run = glperf_shared::fixture::RunBuilder::new().build();
         let mut ms: Vec<_> = run.scenes.iter().cloned().map(measurement).collect();
+        let last = ms.len() - 1;
+        ms[last].result.diagnostics.load = Some(glperf_shared::LoadInfo {
+            steal_frac: Some(0.0),
+            other_busy_frac: Some(0.9),
+            loadavg_1m: None,
+            cpu_mhz_min: None,
+            cpu_mhz_max: None,
+            busy: true,
+        });
         let key_of = |scene: u8| key("r", "v", 64, 64, "s", scene);
         let first = ms[0].result.clone();
         let mean = first.frame_ms.as_ref().expect("stats").mean;
@@ -356,7 +371,12 @@ mod tests {
             .iter()
             .filter(|s| s.status == glperf_shared::SceneStatus::Ok)
             .count();
-        assert_eq!(new.len(), ok);
+        // Every ok scene but the busy one.
+        assert_eq!(new.len(), ok - 1);
+        assert!(
+            ms[last].result.diagnostics.reruns.is_some(),
+            "a busy scene is still widened"
+        );
         assert!(new.iter().all(|e| e.rel.is_finite()));
         let a = &ms[0].result;
         let spread = a.diagnostics.reruns.as_ref().expect("recorded");
