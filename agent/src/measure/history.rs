@@ -253,13 +253,20 @@ impl History {
     /// lines when it grows past its bound). A history that cannot be written costs only the
     /// between-run estimate of later runs, so the error is returned for a warning, not a failure.
     pub fn append(&mut self, new: Vec<Entry>) -> std::io::Result<()> {
-        self.entries.extend(new.iter().cloned());
-        let Some(path) = &self.path else {
+        let Some(path) = self.path.clone() else {
+            self.entries.extend(new);
             return Ok(());
         };
+        let path = path.as_path();
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir)?;
         }
+        let mut text = String::new();
+        for e in &new {
+            text.push_str(&serde_json::to_string(e)?);
+            text.push('\n');
+        }
+        self.entries.extend(new);
         if self.entries.len() > MAX_LINES {
             let keep = self.entries.split_off(self.entries.len() - MAX_LINES / 2);
             self.entries = keep;
@@ -275,11 +282,6 @@ impl History {
             .create(true)
             .append(true)
             .open(path)?;
-        let mut text = String::new();
-        for e in &new {
-            text.push_str(&serde_json::to_string(e)?);
-            text.push('\n');
-        }
         f.write_all(text.as_bytes())
     }
 }
