@@ -68,7 +68,7 @@ pub struct RunArgs {
     pub output: Option<PathBuf>,
     /// Scenes to run, comma-separated.
     #[arg(long, value_name = "LIST", value_delimiter = ',', default_value = "1,2,3,4,5",
-          value_parser = clap::value_parser!(u8).range(1..=5))]
+          value_parser = clap::value_parser!(u8).range(1..=i64::from(glperf_shared::scenes::LAST_SCENE)))]
     pub scenes: Vec<u8>,
     /// Render size, width x height in pixels.
     #[arg(long, value_name = "WxH", default_value = "700x700", value_parser = parse_size)]
@@ -109,7 +109,7 @@ pub struct RunArgs {
     /// Testing aid: make the shader of these scenes fail to compile (`#error`), to walk the
     /// compile-failure path (status `compile_failed`, exit 2) on any driver.
     #[arg(long, value_name = "LIST", value_delimiter = ',', hide = true,
-          value_parser = clap::value_parser!(u8).range(1..=5))]
+          value_parser = clap::value_parser!(u8).range(1..=i64::from(glperf_shared::scenes::LAST_SCENE)))]
     pub force_compile_error: Vec<u8>,
 }
 

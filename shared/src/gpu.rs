@@ -92,6 +92,50 @@ pub fn identify(gl_vendor: &str, gl_renderer: &str, gl_version: &str) -> GpuIden
     }
 }
 
+/// Identity of the renderer a run measured: [`identify`] of its GL strings, and for a software
+/// renderer the CPU it ran on as well, e.g. `llvmpipe · AMD EPYC 7B13 · 2 threads`.
+///
+/// For a CPU renderer the CPU *is* the hardware: llvmpipe on a 2-thread VM and on a 96-core
+/// server differ by more than most GPUs do, so they must never share a median. The model and the
+/// thread count come from the agent's `machine.cpu` and `machine.cpu_cores` (the threads it may
+/// use, `available_parallelism`).
+pub fn identify_machine(machine: &crate::Machine) -> GpuIdentity {
+    let mut id = identify(
+        &machine.gl_vendor,
+        &machine.gl_renderer,
+        &machine.gl_version,
+    );
+    if id.software {
+        let threads = machine.cpu_cores;
+        let unit = if threads == 1 { "thread" } else { "threads" };
+        id.name = format!("{} · {} · {threads} {unit}", id.name, cpu_label(&machine.cpu));
+        id.slug = slug(&id.name);
+    }
+    id
+}
+
+/// A CPU model as `/proc/cpuinfo` gives it, without trademarks and the `64-Core Processor` tail:
+/// `AMD EPYC 7B13 64-Core Processor` → `AMD EPYC 7B13`.
+pub fn cpu_label(cpu: &str) -> String {
+    let s = drop_trademarks(cpu);
+    let mut words: Vec<&str> = s.split_whitespace().collect();
+    if words.last().is_some_and(|w| w.eq_ignore_ascii_case("processor")) {
+        words.pop();
+        if words.last().is_some_and(|w| {
+            w.to_ascii_lowercase()
+                .strip_suffix("-core")
+                .is_some_and(|n| !n.is_empty() && n.chars().all(|c| c.is_ascii_digit()))
+        }) {
+            words.pop();
+        }
+    }
+    if words.is_empty() {
+        "unknown CPU".to_owned()
+    } else {
+        words.join(" ")
+    }
+}
+
 /// URL slug of a name: lowercase ASCII letters and digits, runs of anything else as one dash,
 /// at most [`MAX_SLUG`] characters, `unknown` when nothing is left.
 pub fn slug(name: &str) -> String {
@@ -397,6 +441,26 @@ fn driver_version(gl_version: &str) -> Option<String> {
         })
 }
 
+/// Orders driver versions as releases follow each other: numerically, component by component
+/// (`9.0` < `22.3.6` < `23.1.10` < `24.0`); a version that is a prefix of another comes first.
+pub fn cmp_versions(a: &str, b: &str) -> std::cmp::Ordering {
+    let parts = |v: &str| -> Vec<u64> {
+        v.split('.')
+            .map(|p| p.parse::<u64>().unwrap_or(u64::MAX))
+            .collect()
+    };
+    parts(a).cmp(&parts(b)).then_with(|| a.cmp(b))
+}
+
+/// True for a driver version as [`identify`] parses them from `GL_VERSION`: digits in
+/// dot-separated groups, e.g. `23.1.9` or `550.54.14`.
+pub fn is_version(v: &str) -> bool {
+    !v.is_empty()
+        && v.len() <= 40
+        && v.split('.')
+            .all(|p| !p.is_empty() && p.bytes().all(|b| b.is_ascii_digit()))
+}
+
 /// The leading `digits(.digits)*` of a token, e.g. `23.2.1` of `23.2.1-1~bpo12+rc2`.
 fn version_prefix(token: &str) -> Option<String> {
     let end = token
@@ -596,6 +660,68 @@ mod tests {
             "4.6.0 - Build 31.0.101.4502",
         );
         assert_eq!(id.name, "Intel Arc A770 Graphics");
+    }
+
+    fn machine(renderer: &str, cpu: &str, threads: u32) -> crate::Machine {
+        crate::Machine {
+            gl_vendor: "Mesa".to_owned(),
+            gl_renderer: renderer.to_owned(),
+            gl_version: "4.5 (Core Profile) Mesa 24.0.9".to_owned(),
+            glsl_version: "4.50".to_owned(),
+            context: "egl".to_owned(),
+            os: "Linux".to_owned(),
+            kernel: "6.1".to_owned(),
+            cpu: cpu.to_owned(),
+            cpu_cores: threads,
+            memory_mb: 4096,
+        }
+    }
+
+    #[test]
+    fn software_renderers_are_keyed_by_cpu_and_threads() {
+        let small = identify_machine(&machine(
+            "llvmpipe (LLVM 15.0.6, 256 bits)",
+            "AMD EPYC 7B13",
+            2,
+        ));
+        assert_eq!(small.name, "llvmpipe · AMD EPYC 7B13 · 2 threads");
+        assert_eq!(small.slug, "llvmpipe-amd-epyc-7b13-2-threads");
+        assert_eq!(small.driver_version.as_deref(), Some("24.0.9"));
+        let big = identify_machine(&machine(
+            "llvmpipe (LLVM 15.0.6, 256 bits)",
+            "AMD EPYC 7B13 64-Core Processor",
+            96,
+        ));
+        assert_eq!(big.name, "llvmpipe · AMD EPYC 7B13 · 96 threads");
+        assert_ne!(small.slug, big.slug);
+        let intel = identify_machine(&machine(
+            "llvmpipe (LLVM 15.0.6, 256 bits)",
+            "Intel(R) Xeon(R) CPU @ 2.20GHz",
+            1,
+        ));
+        assert_eq!(intel.name, "llvmpipe · Intel Xeon CPU @ 2.20GHz · 1 thread");
+        assert_eq!(cpu_label("  "), "unknown CPU");
+        // A hardware GPU is the same whatever CPU drives it.
+        let gpu = identify_machine(&machine("AMD Radeon RX 6800 (radeonsi, navi21)", "X", 8));
+        assert_eq!(gpu.name, "AMD Radeon RX 6800");
+        assert_eq!(
+            gpu.slug,
+            identify_machine(&machine("AMD Radeon RX 6800 (radeonsi, navi21)", "Y", 2)).slug
+        );
+    }
+
+    #[test]
+    fn versions_order_numerically() {
+        use std::cmp::Ordering::*;
+        assert_eq!(cmp_versions("22.3.6", "24.0.9"), Less);
+        assert_eq!(cmp_versions("23.1.10", "23.1.9"), Greater);
+        assert_eq!(cmp_versions("9.0", "10.0"), Less);
+        assert_eq!(cmp_versions("550.54.14", "550.54.14"), Equal);
+        assert_eq!(cmp_versions("24.0", "24.0.1"), Less);
+        assert!(is_version("23.1.9") && is_version("550"));
+        for bad in ["", "23..1", "v23", "23.1.9-rc", ".1", "1."] {
+            assert!(!is_version(bad), "{bad}");
+        }
     }
 
     #[test]

@@ -4,11 +4,13 @@
 //! - [`run`]: the serde types of a run as POSTed to `/api/v1/runs`.
 //! - [`validate`]: every check the server applies before storing a run.
 //! - [`gpu`]: canonical GPU name, slug, vendor and driver version from the GL strings.
+//! - [`scenes`]: the scene catalogue, the one list of the suite's scenes.
 
 pub mod audit;
 pub mod gpu;
 pub mod quality;
 pub mod run;
+pub mod scenes;
 pub mod validate;
 
 #[cfg(feature = "fixtures")]

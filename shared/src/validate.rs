@@ -12,7 +12,7 @@
 //! - A scene measured `ok` has frames, a frame-time distribution whose statistics are in order
 //!   (min ≤ p1 ≤ median ≤ p99 ≤ max, mean within [min, max]) and within (0, 60 000] ms, a
 //!   positive FPS and an image. A scene that is not `ok` says why (`error`).
-//! - Scene ids are 1–5, each at most once, and there is at least one scene.
+//! - Scene ids are those of the catalogue ([`crate::scenes`]), each at most once, and there is at least one scene.
 //! - Strings are bounded so one run cannot bloat the database or the pages: GL strings
 //!   ≤ [`MAX_GL_STRING`] characters, error logs ≤ [`MAX_ERROR_LOG_BYTES`], suite version
 //!   ≤ [`MAX_SUITE_VERSION`]; one-line strings carry no control characters.
@@ -257,10 +257,11 @@ impl Validator {
     }
 
     fn scene_id(&mut self, field: &str, n: u8) -> bool {
-        if (1..=5).contains(&n) {
+        if crate::scenes::is_scene(i64::from(n)) {
             true
         } else {
-            self.push(field, format!("must be a scene id 1..=5 (is {n})"));
+            let last = crate::scenes::LAST_SCENE;
+            self.push(field, format!("must be a scene id 1..={last} (is {n})"));
             false
         }
     }
@@ -329,7 +330,8 @@ fn scenes(v: &mut Validator, run: &Run) {
     if run.scenes.is_empty() {
         v.push("scenes", "must hold at least one scene");
     }
-    let mut first_at: [Option<usize>; 6] = [None; 6];
+    let mut first_at: [Option<usize>; crate::scenes::SCENE_COUNT + 1] =
+        [None; crate::scenes::SCENE_COUNT + 1];
     let pixels = u64::from(run.settings.width) * u64::from(run.settings.height);
     for (i, scene) in run.scenes.iter().enumerate() {
         let p = format!("scenes[{i}]");

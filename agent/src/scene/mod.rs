@@ -14,50 +14,14 @@ pub mod params;
 pub mod renderer;
 pub mod shader;
 
+use glperf_shared::scenes::{CATALOGUE, SCENE_COUNT};
 use sha2::{Digest, Sha256};
 
 pub use renderer::{Overrides, SceneError, SceneRenderer, TargetFormat};
 
-/// Parallax technique of a scene (`FEAT_PARALLAX` 0, 1, 2, 3).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Parallax {
-    None,
-    /// Welsh 2004, offset limiting, scale 0.04 bias 0.02.
-    Simple,
-    /// McGuire 2005, linear search through `layers` layers.
-    Steep,
-    /// Tatarchuk 2006, the steep search plus a linear interpolation of the last two layers.
-    Occlusion,
-}
-
-/// Self-shadowing technique of a scene (`FEAT_SHADOW` 0, 1, 2).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Shadow {
-    None,
-    /// March toward each light through `shadow_steps` steps, first step skipped; hard shadows.
-    RayMarch,
-    /// Seven height-map samples toward each light (Tatarchuk 2006); soft, approximate.
-    HeightMap,
-}
-
-/// What a scene's program computes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub struct Features {
-    /// Blinn-Phong specular term (only scene 1).
-    pub specular: bool,
-    /// Normal from the normal map instead of the interpolated one.
-    pub bump: bool,
-    pub parallax: Parallax,
-    /// Layers of the steep/POM search (0 when the technique has none).
-    pub layers: u32,
-    pub shadow: Shadow,
-    /// Steps of the ray-marched shadow (0 when the technique has none).
-    pub shadow_steps: u32,
-    /// The extra objects of scene 1 ([`geometry::EXTRA_TRIANGLES`] triangles). In a program's
-    /// flags (`FEAT_EXTRA_GEOMETRY`) it marks the objects' own program (model matrix, no
-    /// relief); the room's program is compiled without it.
-    pub extra_geometry: bool,
-}
+// The scene catalogue (ids, names, features) lives in `glperf_shared::scenes`, shared with the
+// server; the registry below adds what only the renderer needs (the textures).
+pub use glperf_shared::scenes::{Features, Parallax, Shadow};
 
 /// The textures a scene can sample.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -109,80 +73,47 @@ const ALL_TEXTURES: &[TextureKind] = &[
     TextureKind::Height,
 ];
 
-const BASE: Features = Features {
-    specular: false,
-    bump: true,
-    parallax: Parallax::None,
-    layers: 0,
-    shadow: Shadow::None,
-    shadow_steps: 0,
-    extra_geometry: false,
-};
+/// [`textures_for`] at compile time, as a static slice (the registry is a `static`).
+const fn static_textures(f: &Features) -> &'static [TextureKind] {
+    let height = !matches!(f.parallax, Parallax::None) || !matches!(f.shadow, Shadow::None);
+    match (f.bump, height) {
+        (true, true) => ALL_TEXTURES,
+        (true, false) => &[TextureKind::BaseColor, TextureKind::Normal],
+        (false, true) => &[TextureKind::BaseColor, TextureKind::Height],
+        (false, false) => &[TextureKind::BaseColor],
+    }
+}
 
-/// The five scenes of SPEC's table (thesis §5.1), in order.
-pub static REGISTRY: [SceneDesc; 5] = [
-    SceneDesc {
-        id: 1,
-        name: "POM + ray-marched shadows + specular + extra objects",
-        technique: "POM+shadow+objects",
-        features: Features {
-            specular: true,
-            parallax: Parallax::Occlusion,
-            layers: 30,
-            shadow: Shadow::RayMarch,
-            shadow_steps: 30,
-            extra_geometry: true,
-            ..BASE
-        },
+/// The registry, one [`SceneDesc`] per entry of the shared catalogue, in its order.
+const fn registry() -> [SceneDesc; SCENE_COUNT] {
+    let first = &CATALOGUE[0];
+    let mut out = [SceneDesc {
+        id: first.id,
+        name: first.name,
+        technique: first.technique,
+        features: first.features,
         textures: ALL_TEXTURES,
-    },
-    SceneDesc {
-        id: 2,
-        name: "simple parallax mapping (offset limiting)",
-        technique: "simple parallax",
-        features: Features {
-            parallax: Parallax::Simple,
-            ..BASE
-        },
-        textures: ALL_TEXTURES,
-    },
-    SceneDesc {
-        id: 3,
-        name: "steep parallax mapping (30 layers)",
-        technique: "steep parallax",
-        features: Features {
-            parallax: Parallax::Steep,
-            layers: 30,
-            ..BASE
-        },
-        textures: ALL_TEXTURES,
-    },
-    SceneDesc {
-        id: 4,
-        name: "parallax occlusion mapping (30 layers)",
-        technique: "POM",
-        features: Features {
-            parallax: Parallax::Occlusion,
-            layers: 30,
-            ..BASE
-        },
-        textures: ALL_TEXTURES,
-    },
-    SceneDesc {
-        id: 5,
-        name: "POM + height-map soft shadows",
-        technique: "POM+soft shadow",
-        features: Features {
-            parallax: Parallax::Occlusion,
-            layers: 30,
-            shadow: Shadow::HeightMap,
-            ..BASE
-        },
-        textures: ALL_TEXTURES,
-    },
-];
+    }; SCENE_COUNT];
+    let mut i = 0;
+    while i < SCENE_COUNT {
+        let spec = &CATALOGUE[i];
+        out[i] = SceneDesc {
+            id: spec.id,
+            name: spec.name,
+            technique: spec.technique,
+            features: spec.features,
+            textures: static_textures(&spec.features),
+        };
+        i += 1;
+    }
+    out
+}
 
-/// The scene with this id (1..=5).
+/// Every scene of the catalogue (`glperf_shared::scenes::CATALOGUE`, SPEC's table, thesis
+/// §5.1), in order, with the textures its program samples.
+pub static REGISTRY: [SceneDesc; SCENE_COUNT] = registry();
+
+/// The scene with this id.
 pub fn scene(id: u8) -> Option<&'static SceneDesc> {
     REGISTRY.iter().find(|s| s.id == id)
 }
@@ -219,6 +150,8 @@ mod tests {
     fn registry_matches_the_spec_table() {
         let ids: Vec<u8> = REGISTRY.iter().map(|s| s.id).collect();
         assert_eq!(ids, [1, 2, 3, 4, 5]);
+        let catalogue: Vec<u8> = glperf_shared::scenes::ids().collect();
+        assert_eq!(ids, catalogue);
         let f: Vec<Features> = REGISTRY.iter().map(|s| s.features).collect();
         assert!(f[0].specular && f.iter().skip(1).all(|f| !f.specular));
         assert!(f.iter().all(|f| f.bump));

@@ -224,7 +224,7 @@ pub struct CheckArgs {
     pub size: (u32, u32),
     /// Scenes to check, comma-separated.
     #[arg(long, value_name = "LIST", value_delimiter = ',', default_value = "1,2,3,4,5",
-          value_parser = clap::value_parser!(u8).range(1..=5))]
+          value_parser = clap::value_parser!(u8).range(1..=i64::from(glperf_shared::scenes::LAST_SCENE)))]
     pub scenes: Vec<u8>,
     /// Render the thesis's formulas without the guards (SAFE_MATH 0), to see what each guard
     /// prevents; the exit status then says whether the unguarded shaders passed.
