@@ -24,7 +24,7 @@ use axum::body::Body;
 use axum::http::{Request, StatusCode};
 use chrono::{DateTime, Duration as TimeDelta, SecondsFormat, TimeZone, Utc};
 use glperf_server::db::api::SceneSummary;
-use glperf_server::db::gpu_identity;
+use glperf_server::db::{derived, gpu_identity};
 use glperf_server::db::ingest::{insert_run, rebuild_summaries};
 use glperf_server::db::Store;
 use glperf_server::{app, open_database, AppState};
@@ -200,11 +200,33 @@ fn make_run(
             } else {
                 SceneStatus::Ok
             };
-            let noise = 0.95 + 0.1 * rng.next();
-            scene(n, BASE_FPS[usize::from(n) - 1] * scale * noise, status)
+            let noise = 0.99 + 0.02 * rng.next();
+            let fps = BASE_FPS[usize::from(n) - 1] * scale * noise * driver_gain(g, r, runs_per_gpu);
+            scene(n, fps, status)
         })
         .collect();
-    fixtures::run(machine(g), suite, scenes, t)
+    let mut m = machine(g);
+    m.gl_version = format!("4.6 (Core Profile) Mesa {}", driver_of(r, runs_per_gpu));
+    fixtures::run(m, suite, scenes, t)
+}
+
+/// Drivers per GPU: each GPU's runs move through this many Mesa releases in order, so every GPU
+/// page shows ten drivers and `/changes` has real steps to find.
+const DRIVERS: usize = 10;
+
+/// The Mesa version of run `r` of `runs_per_gpu`.
+fn driver_of(r: usize, runs_per_gpu: usize) -> String {
+    let d = (r.saturating_mul(DRIVERS) / runs_per_gpu.max(1)).min(DRIVERS - 1);
+    format!("24.{d}.0")
+}
+
+/// Every tenth GPU (g % 10 == 3) got 6% faster in every scene with the seventh driver.
+fn driver_gain(g: usize, r: usize, runs_per_gpu: usize) -> f64 {
+    if g % 10 == 3 && r.saturating_mul(DRIVERS) / runs_per_gpu.max(1) >= 6 {
+        1.06
+    } else {
+        1.0
+    }
 }
 
 type Groups = BTreeMap<(i64, String, i64), Vec<Cell>>;
@@ -485,6 +507,15 @@ async fn main() -> anyhow::Result<()> {
     }
     check_against_ingest(&store, groups).await?;
     println!("every summary row matches the generated results, before and after one insert_run");
+    let start = Instant::now();
+    let refreshed = derived::refresh_stale(&store).await?;
+    let changes: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM driver_changes")
+        .fetch_one(&db)
+        .await?;
+    println!(
+        "per-driver cache of {refreshed} GPUs filled in {:.1} s ({changes} driver changes found)",
+        start.elapsed().as_secs_f64()
+    );
 
     let (slug, run_id): (String, String) = sqlx::query_as(
         "SELECT g.slug, r.id FROM runs r JOIN gpus g ON g.id = r.gpu_id ORDER BY r.seq DESC LIMIT 1",
@@ -514,7 +545,9 @@ async fn main() -> anyhow::Result<()> {
         ("page  /?format=json", "/?format=json".to_owned()),
         ("page  /scenes/1", "/scenes/1".to_owned()),
         ("page  /scenes/5", "/scenes/5".to_owned()),
-        ("page  /gpus/{slug}", format!("/gpus/{slug}")),
+        ("page  /gpus/{slug} (10 drivers)", format!("/gpus/{slug}")),
+        ("page  /changes", "/changes".to_owned()),
+        ("page  /changes?vendor=AMD", "/changes?vendor=AMD".to_owned()),
         ("page  /runs/{id}", format!("/runs/{run_id}")),
         ("page  /compare (4 GPUs)", compare),
         (
@@ -526,6 +559,11 @@ async fn main() -> anyhow::Result<()> {
             "api   /api/v1/gpus/{slug}/scenes",
             format!("/api/v1/gpus/{slug}/scenes"),
         ),
+        (
+            "api   /api/v1/gpus/{slug}/scenes?driver=",
+            format!("/api/v1/gpus/{slug}/scenes?driver={}", driver_of(runs_per_gpu - 1, runs_per_gpu)),
+        ),
+        ("api   /api/v1/changes", "/api/v1/changes".to_owned()),
         (
             "api   /api/v1/scenes/1/results",
             "/api/v1/scenes/1/results".to_owned(),
@@ -544,15 +582,25 @@ async fn main() -> anyhow::Result<()> {
         "endpoint", "median ms", "p99 ms", "bytes"
     );
     let mut failures = Vec::new();
+    let mut over = Vec::new();
     for (label, uri) in &endpoints {
         match time(&state, label, uri, requests).await {
-            Ok(t) => println!(
-                "{:<44} {:>10.2} {:>10.2} {:>12}",
-                t.label,
-                t.median.as_secs_f64() * 1000.0,
-                t.p99.as_secs_f64() * 1000.0,
-                t.bytes
-            ),
+            Ok(t) => {
+                let ms = t.median.as_secs_f64() * 1000.0;
+                // The budgets of issue 11: `/` under 100 ms, every page under 200 ms (median).
+                let budget = if *label == "page  /" { 100.0 } else { 200.0 };
+                let verdict = if ms < budget { "" } else { "  OVER BUDGET" };
+                if ms >= budget && label.starts_with("page") {
+                    over.push(format!("{label}: {ms:.1} ms"));
+                }
+                println!(
+                    "{:<44} {:>10.2} {:>10.2} {:>12}{verdict}",
+                    t.label,
+                    ms,
+                    t.p99.as_secs_f64() * 1000.0,
+                    t.bytes
+                )
+            }
             Err(e) => {
                 println!("{label:<44} FAILED: {e:#}");
                 failures.push(label.to_string());
@@ -560,5 +608,9 @@ async fn main() -> anyhow::Result<()> {
         }
     }
     ensure!(failures.is_empty(), "endpoints failed: {failures:?}");
+    // A loaded machine can say so: GLPERF_BENCH_NO_BUDGET=1 reports without failing.
+    if std::env::var_os("GLPERF_BENCH_NO_BUDGET").is_none() {
+        ensure!(over.is_empty(), "pages over their latency budget: {over:?}");
+    }
     Ok(())
 }

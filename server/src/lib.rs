@@ -5,6 +5,7 @@
 //! - [`db`]: everything that touches the database: ingest and the queries pages and API use.
 //! - [`error`]: the one error type, and how it becomes a JSON response.
 //! - [`auth`], [`limits`]: tokens, and what keeps one client from taking the server.
+//! - [`stats`]: quantiles, ratios with their intervals, and the rule for driver changes.
 
 pub mod api;
 pub mod auth;
@@ -12,6 +13,7 @@ pub mod config;
 pub mod db;
 pub mod error;
 pub mod limits;
+pub mod stats;
 pub mod web;
 
 use std::future::Future;

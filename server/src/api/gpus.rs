@@ -2,6 +2,7 @@
 
 use super::extract::{parse_limit, ApiQuery};
 use crate::db::api::{self as q, GpuRef, SceneSummary};
+use crate::db::derived::{self, GpuResult};
 use crate::error::{Error, ErrorBody, FieldProblem, Result};
 use crate::AppState;
 use axum::extract::{Path, State};
@@ -108,6 +109,23 @@ pub async fn list(
 pub struct GpuScenesParams {
     /// Only this suite version (default: every suite version this GPU ran).
     pub suite: Option<String>,
+    /// Only the runs of this driver version, as parsed from `GL_VERSION` (e.g. `23.1.9`,
+    /// `550.54.14`; see `drivers` for the versions seen). Same shape as without it.
+    pub driver: Option<String>,
+}
+
+/// The error-bar audit of one driver version × scene: of its runs (at least 5), how many have
+/// a 95% interval of the mean frame time that holds the group's median. Honest intervals hold
+/// for about 19 of 20.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct DriverAudit {
+    pub scene: i64,
+    /// Empty when the runs' `GL_VERSION` names no driver version.
+    pub driver_version: String,
+    pub runs: u32,
+    pub holding: u32,
+    /// E.g. `error bars hold for 9 of 10 runs`.
+    pub sentence: String,
 }
 
 /// One suite version's per-scene aggregates.
@@ -115,24 +133,84 @@ pub struct GpuScenesParams {
 pub struct SuiteScenes {
     pub suite_version: String,
     pub scenes: Vec<SceneSummary>,
+    /// Error-bar audits of every driver × scene of this suite with at least 5 runs.
+    #[serde(default)]
+    pub ci_audits: Vec<DriverAudit>,
 }
 
 #[derive(Debug, Serialize, Deserialize, ToSchema)]
 pub struct GpuScenes {
     pub gpu: GpuRef,
+    /// Runs of this GPU (of the driver asked for, with `?driver=`).
     pub runs: i64,
+    /// The `?driver=` filter, when given.
+    #[serde(default)]
+    pub driver: Option<String>,
+    /// Every driver version this GPU's runs reported, oldest release first.
+    #[serde(default)]
+    pub drivers: Vec<String>,
     /// Newest suite version first; runs of different suite versions are never aggregated
     /// together.
     pub suites: Vec<SuiteScenes>,
 }
 
-/// Per-scene results of one GPU, one aggregate per (suite version, scene).
+/// The audits of `rows` (one GPU), keyed by suite.
+fn audits_by_suite(rows: &[GpuResult]) -> BTreeMap<String, Vec<DriverAudit>> {
+    let mut out: BTreeMap<String, Vec<DriverAudit>> = BTreeMap::new();
+    for d in derived::per_driver(rows) {
+        if let Some(a) = d.ci_audit {
+            out.entry(d.suite_version).or_default().push(DriverAudit {
+                scene: d.scene,
+                driver_version: d.driver_version,
+                runs: a.runs,
+                holding: a.holding,
+                sentence: a.sentence(),
+            });
+        }
+    }
+    out
+}
+
+/// The driver versions of `rows`, oldest release first.
+pub(crate) fn drivers_of(rows: &[GpuResult]) -> Vec<String> {
+    let mut v: Vec<String> = rows
+        .iter()
+        .map(|r| r.driver_version.clone())
+        .filter(|d| !d.is_empty())
+        .collect();
+    v.sort_by(|a, b| glperf_shared::gpu::cmp_versions(a, b));
+    v.dedup();
+    v
+}
+
+/// Checks `?driver=`: 422 when it is not a version, 404 when this GPU never ran it.
+fn check_driver(slug: &str, driver: &str, known: &[String]) -> Result<()> {
+    if !glperf_shared::gpu::is_version(driver) {
+        return Err(Error::Invalid(vec![FieldProblem {
+            field: "driver".to_owned(),
+            message: format!(
+                "{driver:?} is not a driver version (digits and dots, as parsed from GL_VERSION, e.g. 23.1.9)"
+            ),
+        }]));
+    }
+    if !known.iter().any(|k| k == driver) {
+        return Err(Error::NotFound(format!(
+            "GPU {slug:?} has no runs with driver {driver:?}; its drivers: {}",
+            if known.is_empty() { "none reported".to_owned() } else { known.join(", ") }
+        )));
+    }
+    Ok(())
+}
+
+/// Per-scene results of one GPU, one aggregate per (suite version, scene), overall or of one
+/// driver version (`?driver=`), with the error-bar audit of each driver × scene.
 #[utoipa::path(
     get, path = "/api/v1/gpus/{slug}/scenes", tag = "gpus",
     params(("slug" = String, Path, description = "GPU slug"), GpuScenesParams),
     responses(
         (status = 200, body = GpuScenes),
-        (status = 404, description = "No such GPU or suite version", body = ErrorBody),
+        (status = 404, description = "No such GPU, suite version, or driver of this GPU", body = ErrorBody),
+        (status = 422, description = "`driver` is not a driver version", body = ErrorBody),
     )
 )]
 pub async fn scenes(
@@ -146,19 +224,59 @@ pub async fn scenes(
     if let Some(s) = &params.suite {
         resolve_suite(&state, Some(s)).await?;
     }
+    let mut rows = derived::gpu_results(&state.db, gpu.id).await?;
+    let drivers = drivers_of(&rows);
+    let (runs, mut suites) = match params.driver.as_deref() {
+        None => (gpu.runs, stored_summaries(&state, gpu.id, params.suite.as_deref()).await?),
+        Some(driver) => {
+            check_driver(&slug, driver, &drivers)?;
+            rows.retain(|r| r.driver_version == driver);
+            let mut seqs: Vec<i64> = rows.iter().map(|r| r.run_seq).collect();
+            seqs.dedup();
+            let refs: Vec<&GpuResult> = rows
+                .iter()
+                .filter(|r| params.suite.as_deref().is_none_or(|s| s == r.suite_version))
+                .collect();
+            let suites = derived::summaries(&refs)
+                .into_iter()
+                .map(|(suite_version, scenes)| SuiteScenes {
+                    suite_version,
+                    scenes,
+                    ci_audits: Vec::new(),
+                })
+                .collect();
+            (seqs.len() as i64, suites)
+        }
+    };
+    let mut audits = audits_by_suite(&rows);
+    for s in &mut suites {
+        s.ci_audits = audits.remove(&s.suite_version).unwrap_or_default();
+    }
+    Ok(Json(GpuScenes {
+        gpu: gpu.as_ref(),
+        runs,
+        driver: params.driver,
+        drivers,
+        suites,
+    }))
+}
+
+/// Ingest's summaries of one GPU, per suite, newest suite first.
+async fn stored_summaries(
+    state: &AppState,
+    gpu_id: i64,
+    suite: Option<&str>,
+) -> Result<Vec<SuiteScenes>> {
     let mut suites: Vec<SuiteScenes> = Vec::new();
-    for row in q::summaries_of_gpu(&state.db, gpu.id, params.suite.as_deref()).await? {
+    for row in q::summaries_of_gpu(&state.db, gpu_id, suite).await? {
         match suites.last_mut() {
             Some(last) if last.suite_version == row.suite_version => last.scenes.push(row.summary),
             _ => suites.push(SuiteScenes {
                 suite_version: row.suite_version,
                 scenes: vec![row.summary],
+                ci_audits: Vec::new(),
             }),
         }
     }
-    Ok(Json(GpuScenes {
-        gpu: gpu.as_ref(),
-        runs: gpu.runs,
-        suites,
-    }))
+    Ok(suites)
 }

@@ -6,6 +6,7 @@
 //! extractors reject with it ([`extract`]), unknown `/api/` paths get a JSON 404, and
 //! [`json_errors`] rewrites what axum itself answers (405, ...) into the same shape.
 
+pub mod changes;
 pub mod constraints;
 pub mod extract;
 pub mod gpus;
@@ -38,7 +39,7 @@ use utoipa_axum::routes;
     components(schemas(ErrorBody, crate::error::ErrorDetail, crate::error::FieldProblem)),
     tags(
         (name = "runs", description = "Submitting and reading runs"),
-        (name = "gpus", description = "GPUs and their per-scene aggregates"),
+        (name = "gpus", description = "GPUs, their per-scene aggregates per driver, and changes between driver versions"),
         (name = "scenes", description = "One scene across GPUs"),
         (name = "health", description = "Liveness"),
     )
@@ -57,6 +58,7 @@ fn parts() -> (Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(runs::get_one, runs::delete))
         .routes(routes!(gpus::list))
         .routes(routes!(gpus::scenes))
+        .routes(routes!(changes::list))
         .routes(routes!(scenes::results))
         .routes(routes!(health::healthz))
         .split_for_parts();

@@ -167,6 +167,9 @@ pub struct RunDetail {
     pub gpu: GpuRef,
     /// When the server stored it (RFC 3339).
     pub received_at: String,
+    /// True when some scene was measured while the machine was busy (`scenes[].load.busy`):
+    /// its numbers may be slower or noisier than the hardware's.
+    pub busy: bool,
 }
 
 /// One stored run.
@@ -192,6 +195,7 @@ pub async fn get_one(
     let run: Run = serde_json::from_str(&stored.body)
         .map_err(|e| anyhow::anyhow!("stored body of run {uuid} does not parse: {e}"))?;
     Ok(Json(RunDetail {
+        busy: run.busy(),
         run,
         gpu: GpuRef {
             slug: stored.slug,
@@ -232,6 +236,8 @@ pub struct RunSummary {
     pub agent_version: String,
     pub started_at: String,
     pub received_at: String,
+    /// True when some scene was measured while the machine was busy (`scenes[].load.busy`).
+    pub busy: bool,
     pub scenes: Vec<RunSceneFps>,
 }
 
@@ -329,6 +335,7 @@ pub async fn list(
             agent_version: r.agent_version,
             started_at: r.started_at,
             received_at: r.received_at,
+            busy: r.busy,
         })
         .collect();
     Ok(Json(RunList { runs, next }))

@@ -3,6 +3,9 @@
 use super::extract::ApiQuery;
 use super::gpus::resolve_suite;
 use crate::db::api::{self as q, GpuRef, SceneSummary};
+use crate::db::derived;
+use glperf_shared::scenes;
+use std::collections::BTreeMap;
 use crate::error::{Error, ErrorBody, Result};
 use crate::AppState;
 use axum::extract::{Path, State};
@@ -22,6 +25,21 @@ pub struct SceneGpuResult {
     pub gpu: GpuRef,
     #[serde(flatten)]
     pub summary: SceneSummary,
+    /// Error-bar audits of this GPU's driver versions with at least 5 runs of the scene.
+    #[serde(default)]
+    pub ci_audits: Vec<SceneAudit>,
+}
+
+/// The error-bar audit of one driver version of a GPU in this scene.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct SceneAudit {
+    /// Empty when the runs' `GL_VERSION` names no driver version.
+    pub driver_version: String,
+    pub runs: u32,
+    /// Runs whose 95% interval of the mean frame time holds the group's median.
+    pub holding: u32,
+    /// E.g. `error bars hold for 9 of 10 runs`.
+    pub sentence: String,
 }
 
 #[derive(Debug, Serialize, Deserialize, ToSchema)]
@@ -33,10 +51,11 @@ pub struct SceneResults {
     pub results: Vec<SceneGpuResult>,
 }
 
-/// Scene `n` (1 to 5) across all GPUs, for one suite version.
+/// Scene `n` (an id of the scene catalogue, 1 to 5 today) across all GPUs, for one suite
+/// version, with the error-bar audit of each GPU's driver versions.
 #[utoipa::path(
     get, path = "/api/v1/scenes/{n}/results", tag = "scenes",
-    params(("n" = u8, Path, description = "Scene, 1 to 5"), SceneParams),
+    params(("n" = u8, Path, description = "Scene id (1 to the number of scenes)"), SceneParams),
     responses(
         (status = 200, body = SceneResults),
         (status = 404, description = "No such scene or suite version", body = ErrorBody),
@@ -48,24 +67,39 @@ pub async fn results(
     ApiQuery(params): ApiQuery<SceneParams>,
 ) -> Result<Json<SceneResults>> {
     let scene = match n.parse::<i64>() {
-        Ok(s @ 1..=5) => s,
+        Ok(s) if scenes::is_scene(s) => s,
         _ => {
             return Err(Error::NotFound(format!(
-                "no scene {n:?}; scenes are 1 to 5"
+                "no scene {n:?}; scenes are 1 to {}",
+                scenes::LAST_SCENE
             )))
         }
     };
     let suite = resolve_suite(&state, params.suite.as_deref()).await?;
     let results = match &suite {
         None => Vec::new(),
-        Some(suite) => q::scene_results(&state.db, suite, scene)
-            .await?
-            .into_iter()
-            .map(|r| SceneGpuResult {
-                gpu: r.gpu,
-                summary: r.summary,
-            })
-            .collect(),
+        Some(suite) => {
+            derived::refresh_stale(&state.db).await?;
+            let mut audits: BTreeMap<String, Vec<SceneAudit>> = BTreeMap::new();
+            for a in derived::scene_audits(&state.db, suite, scene).await? {
+                let audit = a.audit();
+                audits.entry(a.slug).or_default().push(SceneAudit {
+                    driver_version: a.driver_version,
+                    runs: audit.runs,
+                    holding: audit.holding,
+                    sentence: audit.sentence(),
+                });
+            }
+            q::scene_results(&state.db, suite, scene)
+                .await?
+                .into_iter()
+                .map(|r| SceneGpuResult {
+                    ci_audits: audits.remove(&r.gpu.slug).unwrap_or_default(),
+                    gpu: r.gpu,
+                    summary: r.summary,
+                })
+                .collect()
+        }
     };
     Ok(Json(SceneResults {
         scene,

@@ -127,6 +127,8 @@ pub struct RunListRow {
     pub name: String,
     pub vendor: String,
     pub software: bool,
+    /// Some scene was measured on a busy machine.
+    pub busy: bool,
 }
 
 /// One scene of a listed run.
@@ -145,15 +147,25 @@ pub async fn list_runs(
     before: i64,
     limit: i64,
 ) -> sqlx::Result<Vec<RunListRow>> {
-    const COLUMNS: &str = "SELECT r.seq, r.id, r.suite_version, r.agent_version, r.started_at,
-                r.received_at, g.slug, g.name, g.vendor, g.software
-         FROM runs r JOIN gpus g ON g.id = r.gpu_id";
+    // The canonical body holds `"busy":true` only inside a scene's `load` (no other field has
+    // that name, and an escaped string cannot hold unescaped quotes): a substring test over the
+    // page's bodies, no JSON parse.
+    let busy = match db {
+        Store::Sqlite(_) => "instr(r.body, '\"busy\":true') > 0",
+        Store::Postgres(_) => "strpos(r.body, '\"busy\":true') > 0",
+    };
+    let columns = format!(
+        "SELECT r.seq, r.id, r.suite_version, r.agent_version, r.started_at,
+                r.received_at, g.slug, g.name, g.vendor, g.software, {busy} AS busy
+         FROM runs r JOIN gpus g ON g.id = r.gpu_id"
+    );
+    let columns = columns.as_str();
     // Two statements rather than `($1 IS NULL OR r.gpu_id = $1)`, which would keep SQLite from
     // using `runs_gpu_seq`.
     match gpu_id {
         Some(gpu_id) => {
             with_pool!(db, pool => sqlx::query_as(&format!(
-                "{COLUMNS} WHERE r.gpu_id = $1 AND r.seq < $2 ORDER BY r.seq DESC LIMIT $3"
+                "{columns} WHERE r.gpu_id = $1 AND r.seq < $2 ORDER BY r.seq DESC LIMIT $3"
             ))
             .bind(gpu_id)
             .bind(before)
@@ -163,7 +175,7 @@ pub async fn list_runs(
         }
         None => {
             with_pool!(db, pool => sqlx::query_as(&format!(
-                "{COLUMNS} WHERE r.seq < $1 ORDER BY r.seq DESC LIMIT $2"
+                "{columns} WHERE r.seq < $1 ORDER BY r.seq DESC LIMIT $2"
             ))
             .bind(before)
             .bind(limit)

@@ -6,26 +6,29 @@
 //! (`migrations/sqlite`, `migrations/postgres`) and, where their SQL differs, its own statement;
 //! most statements are written once in the dialect both accept (`$1` placeholders, standard
 //! functions) and run by [`with_pool!`] on whichever pool the store holds.
+//!
+//! Per-driver figures, changes between driver versions and error-bar audits ([`derived`]) are
+//! computed from a GPU's stored runs, never by ingest: on read for one GPU, and into cache
+//! tables refreshed per GPU for the pages across GPUs.
 
 pub mod api;
 pub mod backup;
+pub mod derived;
 pub mod ingest;
 pub mod pages;
 pub mod postgres;
+pub mod regroup;
 pub mod sqlite;
 
 use glperf_shared::Machine;
 
 pub use glperf_shared::gpu::GpuIdentity;
 
-/// Canonical GPU identity of a run's machine: the grouping key of runs and summaries. The raw
+/// Canonical GPU identity of a run's machine: the grouping key of runs and summaries (a
+/// software renderer's includes the CPU, see [`glperf_shared::gpu::identify_machine`]). The raw
 /// GL strings are stored with each run as well.
 pub fn gpu_identity(machine: &Machine) -> GpuIdentity {
-    glperf_shared::gpu::identify(
-        &machine.gl_vendor,
-        &machine.gl_renderer,
-        &machine.gl_version,
-    )
+    glperf_shared::gpu::identify_machine(machine)
 }
 
 /// Which database engine a [`Store`] talks to.

@@ -34,6 +34,9 @@ pub async fn open_with(options: PgConnectOptions, what: &str) -> anyhow::Result<
         .run(&pool)
         .await
         .with_context(|| format!("cannot migrate database {}", redact(what)))?;
+    crate::db::regroup::run_pending(&crate::db::Store::Postgres(pool.clone()))
+        .await
+        .with_context(|| format!("cannot finish migrating database {}", redact(what)))?;
     Ok(pool)
 }
 

@@ -50,9 +50,13 @@ pub async fn open(url: &str) -> anyhow::Result<SqliteStore> {
         .with_context(|| format!("cannot migrate database {url}"))?;
     let write_lock = Arc::new(tokio::sync::Mutex::new(()));
     let commits = crate::db::ingest::CommitQueue::start(pool.clone(), write_lock.clone());
-    Ok(SqliteStore {
+    let store = SqliteStore {
         pool,
         commits,
         write_lock,
-    })
+    };
+    crate::db::regroup::run_pending(&crate::db::Store::Sqlite(store.clone()))
+        .await
+        .with_context(|| format!("cannot finish migrating database {url}"))?;
+    Ok(store)
 }

@@ -204,6 +204,32 @@ pub struct BarChart {
     pub bars: Vec<Bar>,
     /// Text under the chart (e.g. what the error bars show).
     pub caption: Option<String>,
+    /// Logarithmic value axis: bars start at the decade below the smallest value, so a GPU
+    /// 100× slower than the leader still gets a visible bar. The axis label says which is shown.
+    pub log: bool,
+}
+
+/// Ratio of the largest to the smallest positive bar value above which a page offers a log axis:
+/// beyond ~30× the slow bars of a linear axis are a few pixels long.
+pub const LOG_SPAN: f64 = 30.0;
+
+impl BarChart {
+    /// Largest over smallest positive value (1 when there are fewer than two).
+    pub fn span(bars: &[Bar]) -> f64 {
+        let vals = bars.iter().map(|b| b.value).filter(|v| v.is_finite() && *v > 0.0);
+        let (lo, hi) = vals.fold((f64::INFINITY, 0.0f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
+        if hi > 0.0 && lo.is_finite() {
+            hi / lo
+        } else {
+            1.0
+        }
+    }
+}
+
+/// Approximate width of `s` in the chart's 11 px value font: generous, so text measured with it
+/// always fits (digits and most letters are narrower).
+pub fn text_width(s: &str) -> f64 {
+    s.chars().count() as f64 * 6.4
 }
 
 impl Bar {
@@ -235,7 +261,14 @@ pub fn fps_note(fps: f64) -> String {
 /// `data-fps`, so tests (and the browser test after JavaScript ran) can count and read them.
 pub fn bar_chart(chart: &BarChart) -> Markup {
     let label_w = 215.0;
-    let note_w = 150.0;
+    // The notes (value, ratio, interval) are written right of the bars and must end inside the
+    // view box: the plot gives up as much width as the longest note needs.
+    let longest = chart
+        .bars
+        .iter()
+        .map(|b| text_width(&b.note) + if b.marked { 14.0 } else { 0.0 })
+        .fold(0.0f64, f64::max);
+    let note_w = (longest + 12.0).clamp(150.0, 380.0);
     let top = 34.0;
     let axis_h = 44.0;
     let plot_x0 = label_w + 8.0;
@@ -249,20 +282,36 @@ pub fn bar_chart(chart: &BarChart) -> Markup {
         .map(|b| b.high.unwrap_or(b.value).max(b.value))
         .filter(|v| v.is_finite())
         .fold(0.0f64, f64::max);
-    let ticks = linear_ticks(0.0, if max > 0.0 { max } else { 1.0 }, 5);
+    let min = chart
+        .bars
+        .iter()
+        .map(|b| b.low.unwrap_or(b.value).min(b.value))
+        .filter(|v| v.is_finite() && *v > 0.0)
+        .fold(f64::INFINITY, f64::min);
+    let ticks = if chart.log && min.is_finite() {
+        log_ticks(min, max)
+    } else {
+        linear_ticks(0.0, if max > 0.0 { max } else { 1.0 }, 5)
+    };
     let scale = Scale {
-        min: 0.0,
+        min: if chart.log && min.is_finite() { ticks[0] } else { 0.0 },
         max: ticks.last().copied().unwrap_or(1.0),
-        log: false,
+        log: chart.log && min.is_finite(),
         px0: plot_x0,
         px1: plot_x1,
     };
+    let axis_label = format!(
+        "{} — {} scale",
+        chart.axis_label,
+        if scale.log { "log" } else { "linear" }
+    );
     let title_id = format!("{}-title", chart.id);
     html! {
         figure.chart-figure {
             svg.chart.bar-chart id=(chart.id) xmlns="http://www.w3.org/2000/svg"
                 viewBox={ "0 0 " (c(WIDTH)) " " (c(height)) } width=(c(WIDTH)) height=(c(height))
-                role="img" aria-labelledby=(title_id) data-bars=(n) {
+                role="img" aria-labelledby=(title_id) data-bars=(n)
+                data-scale=(if scale.log { "log" } else { "linear" }) {
                 title id=(title_id) { (chart.title) }
                 text.chart-title x="4" y="20" { (chart.title) }
                 // Grid and ticks first so bars are drawn over them.
@@ -273,13 +322,13 @@ pub fn bar_chart(chart: &BarChart) -> Markup {
                 }
                 line.axis x1=(c(plot_x0)) x2=(c(plot_x1)) y1=(c(top + plot_h)) y2=(c(top + plot_h)) {}
                 line.axis x1=(c(plot_x0)) x2=(c(plot_x0)) y1=(c(top)) y2=(c(top + plot_h)) {}
-                text.axis-label x=(c((plot_x0 + plot_x1) / 2.0)) y=(c(height - 6.0)) text-anchor="middle" { (chart.axis_label) }
+                text.axis-label x=(c((plot_x0 + plot_x1) / 2.0)) y=(c(height - 6.0)) text-anchor="middle" { (axis_label) }
                 @if chart.bars.is_empty() {
                     text.empty x=(c((plot_x0 + plot_x1) / 2.0)) y=(c(top + ROW * 0.7)) text-anchor="middle" { "no results" }
                 }
                 @for (i, bar) in chart.bars.iter().enumerate() {
                     @let y = top + i as f64 * ROW;
-                    @let x_end = scale.map(bar.value.max(0.0));
+                    @let x_end = if scale.log { scale.map(bar.value.max(scale.min)) } else { scale.map(bar.value.max(0.0)) };
                     @let (short, _) = truncate(&bar.label, LABEL_CHARS);
                     g.row {
                         title { (bar.label) ": " (bar.note) }
@@ -294,7 +343,7 @@ pub fn bar_chart(chart: &BarChart) -> Markup {
                             height=(c(ROW - 6.0)) data-gpu=(bar.key) data-fps=(bar.value) {}
                         @if let (Some(lo), Some(hi)) = (bar.low, bar.high) {
                             @if hi > lo && lo.is_finite() && hi.is_finite() {
-                                @let (xl, xh, ym) = (scale.map(lo.max(0.0)), scale.map(hi), y + ROW / 2.0);
+                                @let (xl, xh, ym) = (scale.map(lo.max(scale.min)), scale.map(hi), y + ROW / 2.0);
                                 path.errbar d={ "M" (c(xl)) " " (c(ym)) "H" (c(xh))
                                     "M" (c(xl)) " " (c(ym - 4.0)) "V" (c(ym + 4.0))
                                     "M" (c(xh)) " " (c(ym - 4.0)) "V" (c(ym + 4.0)) } {}
@@ -637,17 +686,8 @@ pub fn pareto_front(points: &[(f64, f64)]) -> Vec<usize> {
     front
 }
 
-/// Quantile by linear interpolation between order statistics (the "type 7" definition used by
-/// R and numpy). `sorted` must be sorted ascending.
-pub fn quantile(sorted: &[f64], q: f64) -> Option<f64> {
-    if sorted.is_empty() {
-        return None;
-    }
-    let h = (sorted.len() - 1) as f64 * q.clamp(0.0, 1.0);
-    let lo = h.floor() as usize;
-    let hi = h.ceil() as usize;
-    Some(sorted[lo] + (h - lo as f64) * (sorted[hi] - sorted[lo]))
-}
+/// The one quantile definition ([`crate::stats::quantile`]), here for the charts' callers.
+pub use crate::stats::quantile;
 
 #[cfg(test)]
 mod tests {
@@ -799,15 +839,6 @@ mod tests {
         assert_eq!(pareto_front(&[(1.0, f64::NAN), (2.0, 1.0)]), vec![1]);
     }
 
-    #[test]
-    fn quantiles_interpolate() {
-        let v = [1.0, 2.0, 3.0, 4.0];
-        assert_eq!(quantile(&v, 0.5), Some(2.5));
-        assert_eq!(quantile(&v, 0.25), Some(1.75));
-        assert_eq!(quantile(&v, 1.0), Some(4.0));
-        assert_eq!(quantile(&[], 0.5), None);
-    }
-
     fn bars(n: usize) -> BarChart {
         BarChart {
             id: "c".into(),
@@ -827,6 +858,7 @@ mod tests {
                 })
                 .collect(),
             caption: None,
+            log: false,
         }
     }
 
@@ -861,6 +893,7 @@ mod tests {
                 Bar::fps("b", "b", None, 100.0),
             ],
             caption: None,
+            log: false,
         };
         let s = bar_chart(&chart).into_string();
         let widths: Vec<f64> = s
@@ -873,6 +906,44 @@ mod tests {
             .collect();
         assert_eq!(widths.len(), 2);
         assert!((widths[1] / widths[0] - 2.0).abs() < 0.01, "{widths:?}");
+    }
+
+    /// Every `<text class="value">` of a bar chart ends inside the view box.
+    fn notes_fit(svg: &str) {
+        for part in svg.split("<text class=\"value\" x=\"").skip(1) {
+            let x: f64 = part.split('"').next().expect("x").parse().expect("number");
+            let text = part.split('>').nth(1).expect("text").split('<').next().expect("text");
+            assert!(x + text_width(text) <= WIDTH, "{x} + {text:?} leaves the chart");
+        }
+    }
+
+    #[test]
+    fn long_notes_stay_inside_the_chart_and_log_axes_show_slow_bars() {
+        let mut chart = bars(3);
+        chart.bars[0].value = 5000.0;
+        chart.bars[0].high = Some(5100.0);
+        chart.bars[1].note = "2800 FPS · 0.357 ms (×94.0, 95% CI 93.1–95.0)".to_owned();
+        chart.bars[1].value = 2800.0;
+        chart.bars[2].value = 10.0;
+        chart.bars[2].low = Some(9.0);
+        chart.bars[2].high = Some(11.0);
+        let linear = bar_chart(&chart).into_string();
+        notes_fit(&linear);
+        assert!(linear.contains("linear scale") && linear.contains("data-scale=\"linear\""));
+        assert!(BarChart::span(&chart.bars) > LOG_SPAN);
+        chart.log = true;
+        let log = bar_chart(&chart).into_string();
+        notes_fit(&log);
+        assert!(log.contains("log scale") && log.contains("data-scale=\"log\""));
+        let width = |s: &str, gpu: &str| -> f64 {
+            let at = s.find(&format!("data-gpu=\"{gpu}\"")).expect("bar");
+            let head = &s[..at];
+            let w = head.rfind("width=\"").expect("width") + 7;
+            head[w..].split('"').next().expect("w").parse().expect("num")
+        };
+        // The 500× slower bar is a sliver on the linear axis, a real bar on the log one.
+        assert!(width(&linear, "gpu-2") < 2.0, "{}", width(&linear, "gpu-2"));
+        assert!(width(&log, "gpu-2") > 50.0, "{}", width(&log, "gpu-2"));
     }
 
     #[test]

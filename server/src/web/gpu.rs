@@ -1,17 +1,27 @@
 //! `/gpus/{slug}`: one GPU — the raw strings it was seen with, its per-scene results with
-//! spread, its history, frame-time percentiles, failures with their logs, which extreme cases
+//! spread, the same per driver version with the changes between versions and the error-bar
+//! audits, its history, frame-time percentiles, failures with their logs, which extreme cases
 //! its driver failed, and its image error against cost.
 
-use super::charts::{fmt_sig, pareto_front, quantile, xy_chart, Axis, Mark, Series, XyChart};
-use super::layout::{self, day, minute, num, Nav};
-use super::params::{Format, Params};
+use super::charts::{bar_chart, fmt_sig, fps_note, xy_chart, Axis, Bar, BarChart, Mark, Series, XyChart};
+use super::components::audit::audit_badge;
+use super::components::bars::{log_scale, scale_switch};
+use super::components::changes::changes_table;
+use super::components::checks::check_section;
+use super::components::format::{day, driver, minute, num};
+use super::components::quality::quality_section;
+use super::components::quantile;
+use super::layout::{self, Nav};
+use super::params::{encode, Params};
 use super::table::{summary_cells, Cell, Table, SUMMARY_COLUMNS};
-use super::{Result, WebError};
-use crate::db::pages::{self, Gpu, ResultRow, StoredRun, SummaryRow};
+use super::{answer, Result, WebError};
+use crate::db::derived::{self, ChangeRow, DriverSummary};
+use crate::db::pages::{self, Gpu, RendererSeen, ResultRow, StoredRun, Suite, SummaryRow};
+use crate::db::Store;
 use crate::AppState;
 use axum::extract::{Path, RawQuery, State};
-use axum::response::{IntoResponse, Response};
-use glperf_shared::{CheckReport, QualityPoint, QualityReport};
+use axum::response::Response;
+use glperf_shared::scenes;
 use maud::{html, Markup};
 use std::collections::BTreeMap;
 
@@ -71,7 +81,7 @@ fn percentiles(results: &[ResultRow]) -> Vec<Percentiles> {
 }
 
 fn history_chart(gpu: &Gpu, results: &[ResultRow]) -> Markup {
-    let mut series: Vec<Series> = (1..=5)
+    let mut series: Vec<Series> = scenes::ids()
         .map(|n| Series::new(format!("scene {n}"), n.to_string(), Mark::Line))
         .collect();
     for r in results
@@ -79,7 +89,7 @@ fn history_chart(gpu: &Gpu, results: &[ResultRow]) -> Markup {
         .rev()
         .filter(|r| r.status == "ok" && r.fps > 0.0)
     {
-        let (Some(t), Some(s)) = (epoch(&r.started_at), usize::try_from(r.scene - 1).ok()) else {
+        let (Some(t), Some(s)) = (epoch(&r.started_at), scenes::index(r.scene)) else {
             continue;
         };
         if let Some(s) = series.get_mut(s) {
@@ -106,193 +116,84 @@ fn history_chart(gpu: &Gpu, results: &[ResultRow]) -> Markup {
     })
 }
 
-pub(super) fn check_section(run: Option<&StoredRun>) -> Markup {
-    let Some(stored) = run else {
-        return html! {
-            p.note {
-                "No stability check submitted yet. Run " code { "glperf-agent check" }
-                " on this GPU to test the shaders on extreme cases."
-            }
-        };
-    };
-    let Some(report): Option<&CheckReport> = stored.run.check.as_ref() else {
-        return html! {};
-    };
-    let failed: Vec<_> = report.cases.iter().filter(|c| !c.passed).collect();
-    html! {
-        p {
-            "From run " a href={ "/runs/" (stored.run.id) } { (stored.run.id) }
-            " of " (day(&stored.run.started_at.to_rfc3339())) ": "
-            @if report.passed && failed.is_empty() {
-                strong.pass { "every case finite and bounded" }
-                " (" (report.cases.len()) " cases)."
-            } @else {
-                strong.fail { (failed.len()) " of " (report.cases.len()) " cases failed" } "."
-            }
-        }
-        @if !failed.is_empty() {
-            (cases_table(&failed))
-        }
-        details {
-            summary { "All " (report.cases.len()) " cases" }
-            (cases_table(&report.cases.iter().collect::<Vec<_>>()))
-        }
-    }
+/// Everything a GPU page shows.
+pub struct GpuData {
+    params: Params,
+    gpu: Gpu,
+    /// Suites this GPU has results in, newest first, and the one shown.
+    suites: Vec<Suite>,
+    suite: Option<Suite>,
+    /// Ingest's summary cells of the suite shown, by scene.
+    rows: Vec<SummaryRow>,
+    /// Per driver version × scene of the suite shown, oldest release first.
+    drivers: Vec<DriverSummary>,
+    /// Significant changes between driver versions, newest first (every suite).
+    changes: Vec<ChangeRow>,
+    renderers: Vec<RendererSeen>,
+    results: Vec<ResultRow>,
+    failures: Vec<ResultRow>,
+    checked: Option<StoredRun>,
+    quality: Option<StoredRun>,
 }
 
-fn cases_table(cases: &[&glperf_shared::CheckCase]) -> Markup {
-    html! {
-        div.table-wrap { table.cases {
-            thead { tr {
-                th { "case" } th.num { "scene" } th.num { "size" } th.num { "non-finite px" }
-                th.num { "out-of-range px" } th.num { "max offset (texels)" }
-                th.num { "max iterations" } th { "result" } th { "detail" }
-            } }
-            tbody {
-                @for c in cases {
-                    tr.failed-row[!c.passed] {
-                        td { code { (c.case) } }
-                        td.num { (c.scene) }
-                        td.num { (c.width) "×" (c.height) }
-                        td.num { (c.nonfinite_pixels) }
-                        td.num { (c.out_of_range_pixels) }
-                        td.num { (fmt_sig(c.max_offset_texels)) }
-                        td.num { (c.max_iterations) }
-                        td { @if c.passed { "passed" } @else { strong.fail { "failed" } } }
-                        td { (c.detail.as_deref().unwrap_or("")) }
-                    }
-                }
-            }
-        } }
-    }
-}
-
-fn technique_label(p: &QualityPoint) -> String {
-    match p.layers {
-        Some(l) => format!("{} {}", p.technique, l),
-        None => p.technique.clone(),
-    }
-}
-
-/// Indices of the points on the front: on the cost intervals where the agent measured them
-/// ([`glperf_shared::quality::interval_front`]), else on the bare values (older agents).
-fn front_of(points: &[&QualityPoint]) -> Vec<usize> {
-    if points.iter().all(|p| p.gpu_ms_ci95.is_some()) {
-        let owned: Vec<QualityPoint> = points.iter().map(|p| (*p).clone()).collect();
-        glperf_shared::quality::interval_front(&owned)
-            .into_iter()
-            .enumerate()
-            .filter_map(|(i, on)| on.then_some(i))
-            .collect()
-    } else {
-        let xy: Vec<(f64, f64)> = points.iter().map(|p| (p.gpu_ms, p.rmse)).collect();
-        pareto_front(&xy)
-    }
-}
-
-/// Image error against cost for one scene of a quality report: one point per technique and
-/// layer count, the Pareto front (nothing both cheaper and better) joined and ringed.
-pub fn quality_chart(id: &str, gpu_name: &str, scene: u8, points: &[&QualityPoint]) -> Markup {
-    let mut techniques: Vec<&str> = points.iter().map(|p| p.technique.as_str()).collect();
-    techniques.sort();
-    techniques.dedup();
-    let mut series: Vec<Series> = techniques
-        .iter()
-        .map(|t| Series::new(*t, *t, Mark::Points))
+/// The only queries of a GPU page: the GPU, its summaries, its runs' results (per driver,
+/// history) and its newest checked and quality runs.
+pub async fn load(db: &Store, slug: &str, params: Params) -> Result<GpuData> {
+    let gpu = pages::gpu_by_slug(db, slug)
+        .await?
+        .ok_or_else(|| WebError::NotFound(format!("No GPU “{slug}” has submitted results.")))?;
+    let summary = pages::gpus_summary(db, &[gpu.id]).await?;
+    let suites: Vec<Suite> = pages::suites(db)
+        .await?
+        .into_iter()
+        .filter(|s| summary.iter().any(|r| r.suite_version == s.suite_version))
         .collect();
-    for p in points {
-        if let Some(i) = techniques.iter().position(|t| *t == p.technique) {
-            series[i].points.push((p.gpu_ms, p.rmse));
-            series[i].x_err.push(p.gpu_ms_ci95.unwrap_or(0.0));
-            series[i].labels.push(format!(
-                "{}: {} ms{}, RMSE {}, PSNR {} dB, SSIM {}",
-                technique_label(p),
-                fmt_sig(p.gpu_ms),
-                p.gpu_ms_ci95
-                    .map_or_else(String::new, |c| format!(" ± {}", fmt_sig(c))),
-                fmt_sig(p.rmse),
-                fmt_sig(p.psnr_db),
-                fmt_sig(p.ssim)
-            ));
-        }
-    }
-    let xy: Vec<(f64, f64)> = points.iter().map(|p| (p.gpu_ms, p.rmse)).collect();
-    let mut front = Series::new("Pareto front", "pareto", Mark::Front);
-    for i in front_of(points) {
-        front.points.push(xy[i]);
-        front
-            .labels
-            .push(format!("Pareto front: {}", technique_label(points[i])));
-    }
-    // The front goes first so that the palette of the techniques is stable.
-    let mut all = vec![front];
-    all.extend(series);
-    xy_chart(&XyChart {
-        id: id.to_owned(),
-        title: format!("{gpu_name}, scene {scene}: image error against ms per frame"),
-        x: Axis {
-            zero: true,
-            ..Axis::linear("GPU time per frame (ms), lower is cheaper")
-        },
-        y: Axis::log("image RMSE (log scale), lower is better"),
-        series: all,
-        caption: Some(
-            "One point per technique and layer count, with the 95% interval of its cost as a \
-             horizontal bar. Ringed and joined: the Pareto front — no other setting is closer to \
-             the reference and cheaper beyond both intervals; points whose costs cannot be told \
-             apart stay on it together."
-                .to_owned(),
-        ),
-    })
-}
-
-pub(super) fn quality_section(gpu: &Gpu, run: Option<&StoredRun>) -> Markup {
-    let Some((stored, report)) = run.and_then(|s| s.run.quality.as_ref().map(|q| (s, q))) else {
-        return html! {
-            p.note {
-                "No quality sweep submitted yet. Run " code { "glperf-agent quality" }
-                " on this GPU to measure image error against cost."
-            }
-        };
+    let suite = layout::pick_suite(&suites, params.get("suite")).cloned();
+    let in_suite = |v: &str| suite.as_ref().is_some_and(|s| s.suite_version == v);
+    let mut rows: Vec<SummaryRow> = summary
+        .into_iter()
+        .filter(|r| in_suite(&r.suite_version))
+        .collect();
+    rows.sort_by_key(|r| r.summary.scene);
+    let all = derived::gpu_results(db, gpu.id).await?;
+    let changes = derived::changes(&all)
+        .into_iter()
+        .map(|c| ChangeRow {
+            gpu: gpu.as_ref(),
+            suite_version: c.suite_version,
+            scene: c.scene,
+            from_driver: c.from_driver,
+            to_driver: c.to_driver,
+            from_runs: c.from_runs,
+            to_runs: c.to_runs,
+            ratio: c.ratio.ratio,
+            ci_low: c.ratio.low,
+            ci_high: c.ratio.high,
+            to_first_seen: c.to_first_seen,
+        })
+        .collect();
+    let drivers = derived::per_driver(&all)
+        .into_iter()
+        .filter(|d| in_suite(&d.suite_version))
+        .collect();
+    let results = match &suite {
+        Some(s) => pages::gpu_results(db, gpu.id, &s.suite_version, HISTORY_RESULTS).await?,
+        None => Vec::new(),
     };
-    let report: &QualityReport = report;
-    let mut scenes: Vec<u8> = report.points.iter().map(|p| p.scene).collect();
-    scenes.sort_unstable();
-    scenes.dedup();
-    html! {
-        p {
-            "From run " a href={ "/runs/" (stored.run.id) } { (stored.run.id) } ", "
-            (report.width) "×" (report.height) ", reference: " (report.reference) "."
-        }
-        @for s in &scenes {
-            @let pts: Vec<&QualityPoint> = report.points.iter().filter(|p| p.scene == *s).collect();
-            @let front = front_of(&pts);
-            (quality_chart(&format!("chart-quality-{s}"), &gpu.name, *s, &pts))
-            details {
-                summary { "Scene " (s) ": the numbers" }
-                div.table-wrap { table {
-                    thead { tr {
-                        th { "technique" } th.num { "layers" } th.num { "ms per frame" } th.num { "± ms (95%)" }
-                        th.num { "RMSE" } th.num { "PSNR (dB)" } th.num { "SSIM" } th { "Pareto" }
-                    } }
-                    tbody {
-                        @for (i, p) in pts.iter().enumerate() {
-                            tr.front-row[front.contains(&i)] {
-                                td { (p.technique) }
-                                td.num { @if let Some(l) = p.layers { (l) } @else { "–" } }
-                                td.num { (fmt_sig(p.gpu_ms)) }
-                                td.num { @if let Some(c) = p.gpu_ms_ci95 { (fmt_sig(c)) } @else { "–" } }
-                                td.num { (fmt_sig(p.rmse)) }
-                                td.num { (fmt_sig(p.psnr_db)) }
-                                td.num { (fmt_sig(p.ssim)) }
-                                td { @if front.contains(&i) { "on the front" } }
-                            }
-                        }
-                    }
-                } }
-            }
-        }
-    }
+    Ok(GpuData {
+        renderers: pages::renderers_seen(db, gpu.id).await?,
+        failures: pages::gpu_failures(db, gpu.id, FAILURES).await?,
+        checked: pages::latest_checked_run(db, gpu.id).await?,
+        quality: pages::latest_quality_run(db, gpu.id).await?,
+        params,
+        gpu,
+        suites,
+        suite,
+        rows,
+        drivers,
+        changes,
+        results,
+    })
 }
 
 pub async fn page(
@@ -300,62 +201,70 @@ pub async fn page(
     Path(slug): Path<String>,
     RawQuery(q): RawQuery,
 ) -> Result<Response> {
-    let params = Params::parse(q.as_deref());
-    let gpu = pages::gpu_by_slug(&state.db, &slug)
-        .await?
-        .ok_or_else(|| WebError::NotFound(format!("No GPU “{slug}” has submitted results.")))?;
-    let summary = pages::gpus_summary(&state.db, &[gpu.id]).await?;
-    let all_suites = pages::suites(&state.db).await?;
-    // Suites this GPU has results in, newest first.
-    let suites: Vec<pages::Suite> = all_suites
-        .into_iter()
-        .filter(|s| summary.iter().any(|r| r.suite_version == s.suite_version))
-        .collect();
-    let suite = layout::pick_suite(&suites, params.get("suite"));
-    let mut rows: Vec<SummaryRow> = summary
-        .into_iter()
-        .filter(|r| suite.is_some_and(|s| s.suite_version == r.suite_version))
-        .collect();
-    rows.sort_by_key(|r| r.summary.scene);
-    if params.format() != Format::Html {
-        return Ok(export(&gpu, &rows).response(params.format()));
-    }
-    let renderers = pages::renderers_seen(&state.db, gpu.id).await?;
-    let results = match suite {
-        Some(s) => pages::gpu_results(&state.db, gpu.id, &s.suite_version, HISTORY_RESULTS).await?,
-        None => Vec::new(),
-    };
-    let failures = pages::gpu_failures(&state.db, gpu.id, FAILURES).await?;
-    let checked = pages::latest_checked_run(&state.db, gpu.id).await?;
-    let quality = pages::latest_quality_run(&state.db, gpu.id).await?;
+    let data = load(&state.db, &slug, Params::parse(q.as_deref())).await?;
+    Ok(answer(
+        data.params.format(),
+        || export(&data.gpu, &data.rows),
+        || layout::page(&data.gpu.name, Nav::None, &render(&data)),
+    ))
+}
 
-    // History table: newest runs first, one column per scene.
-    let mut runs: Vec<(i64, Vec<&ResultRow>)> = Vec::new();
-    for r in &results {
-        match runs.last_mut() {
-            Some((seq, v)) if *seq == r.run_seq => v.push(r),
-            _ => runs.push((r.run_seq, vec![r])),
-        }
-    }
-    runs.truncate(HISTORY_ROWS);
-    let perc = percentiles(&results);
-
-    let body = html! {
+/// The HTML of a GPU page.
+pub fn render(d: &GpuData) -> Markup {
+    let gpu = &d.gpu;
+    html! {
         h1 { (gpu.name) }
         p.lede {
             (gpu.vendor) " · "
-            @if gpu.software { span.tag { "software renderer" } } @else { "hardware renderer" }
+            @if gpu.software { span.tag { "software renderer" } " (one entry per CPU model and thread count)" } @else { "hardware renderer" }
             " · " (gpu.runs) " runs since " (day(&gpu.first_seen)) " · "
-            a href={ "/compare?gpu=" (super::params::encode(&gpu.slug)) } { "compare with other GPUs" }
+            a href={ "/compare?gpu=" (encode(&gpu.slug)) } { "compare with other GPUs" }
+            " · " a href={ "/changes?gpu=" (encode(&gpu.slug)) } { "driver changes" }
         }
         h2 { "Renderer strings and drivers seen" }
+        (renderers_table(&d.renderers))
+        @if let Some(s) = &d.suite {
+            form.filters method="get" action={ "/gpus/" (gpu.slug) } {
+                (layout::suite_select(&d.suites, &s.suite_version))
+                button type="submit" { "Apply" }
+            }
+            h2 { "Results per scene" }
+            (layout::export_links(&format!("/gpus/{}", gpu.slug), &d.params))
+            (scenes_table(&d.rows))
+            h2 id="drivers" { "Per driver version" }
+            (drivers_section(d))
+            h2 id="changes" { "Changes between driver versions" }
+            @if d.changes.is_empty() {
+                p.note { "No significant change between consecutive driver versions (each needs at least 3 runs of a scene)." }
+            } @else {
+                (changes_table(&d.changes, false))
+            }
+            h2 { "Frame-time percentiles" }
+            (percentiles_table(&percentiles(&d.results)))
+            h2 { "History" }
+            (history_chart(gpu, &d.results))
+            (history_table(&d.results))
+        } @else {
+            p.empty { "This GPU has no results yet." }
+        }
+        h2 id="failures" { "Failures" }
+        (failures_section(&d.failures))
+        h2 { "Stability on extreme cases" }
+        (check_section(d.checked.as_ref()))
+        h2 { "Image error against cost" }
+        (quality_section(gpu, d.quality.as_ref()))
+    }
+}
+
+fn renderers_table(renderers: &[RendererSeen]) -> Markup {
+    html! {
         div.table-wrap { table.renderers {
             thead { tr {
                 th { "GL_RENDERER" } th { "GL_VENDOR" } th { "GL_VERSION" } th { "driver" }
                 th.num { "runs" } th { "first" } th { "last" }
             } }
             tbody {
-                @for r in &renderers {
+                @for r in renderers {
                     tr {
                         td { code { (r.gl_renderer) } }
                         td { (r.gl_vendor) }
@@ -368,90 +277,170 @@ pub async fn page(
                 }
             }
         } }
-        @if let Some(s) = suite {
-            form.filters method="get" action={ "/gpus/" (gpu.slug) } {
-                (layout::suite_select(&suites, &s.suite_version))
-                button type="submit" { "Apply" }
+    }
+}
+
+fn scenes_table(rows: &[SummaryRow]) -> Markup {
+    html! {
+        div.table-wrap { table.results {
+            thead { tr {
+                th { "scene" } th.num { "runs" } th.num { "median FPS" } th.num { "IQR (FPS)" }
+                th.num { "best FPS" } th.num { "median ms" } th.num { "failed runs" }
+            } }
+            tbody {
+                @for r in rows {
+                    tr data-scene=(r.summary.scene) {
+                        td { a href={ "/scenes/" (r.summary.scene) } { (layout::scene_title(r.summary.scene as u8)) } }
+                        td.num { (r.summary.runs) }
+                        td.num { strong { (num(r.summary.median_fps)) } }
+                        td.num { (num(r.summary.q1_fps)) "–" (num(r.summary.q3_fps)) }
+                        td.num {
+                            @if let Some(id) = &r.summary.best_run_id { a href={ "/runs/" (id) } { (num(r.summary.best_fps)) } } @else { "–" }
+                        }
+                        td.num { (num(r.summary.median_frame_ms)) }
+                        td.num { @if r.summary.failed_runs > 0 { a.failed href="#failures" { (r.summary.failed_runs) } } @else { "0" } }
+                    }
+                }
             }
-            h2 { "Results per scene" }
-            (layout::export_links(&format!("/gpus/{}", gpu.slug), &params))
-            div.table-wrap { table.results {
-                thead { tr {
-                    th { "scene" } th.num { "runs" } th.num { "median FPS" } th.num { "IQR (FPS)" }
-                    th.num { "best FPS" } th.num { "median ms" } th.num { "failed runs" }
-                } }
-                tbody {
-                    @for r in &rows {
-                        tr data-scene=(r.summary.scene) {
-                            td { a href={ "/scenes/" (r.summary.scene) } { (layout::scene_title(r.summary.scene as u8)) } }
-                            td.num { (r.summary.runs) }
-                            td.num { strong { (num(r.summary.median_fps)) } }
-                            td.num { (num(r.summary.q1_fps)) "–" (num(r.summary.q3_fps)) }
+        } }
+    }
+}
+
+/// The bars of the per-driver chart: one per scene × driver, grouped by scene.
+fn driver_bars(drivers: &[DriverSummary]) -> Vec<Bar> {
+    drivers
+        .iter()
+        .filter_map(|d| {
+            let fps = d.median_fps?;
+            let audit = d.ci_audit.map_or_else(String::new, |a| format!(", {}", a.sentence()));
+            Some(Bar {
+                label: format!("scene {} · driver {}", d.scene, driver(&d.driver_version)),
+                key: format!("s{}-{}", d.scene, d.driver_version),
+                href: None,
+                value: fps,
+                low: d.q1_fps,
+                high: d.q3_fps,
+                marked: false,
+                note: format!("{} (n={}{audit})", fps_note(fps), d.runs),
+            })
+        })
+        .collect()
+}
+
+fn drivers_section(d: &GpuData) -> Markup {
+    let bars = driver_bars(&d.drivers);
+    let path = format!("/gpus/{}", d.gpu.slug);
+    let versions: Vec<&str> = {
+        let mut v: Vec<&str> = d.drivers.iter().map(|x| x.driver_version.as_str()).collect();
+        v.dedup();
+        v
+    };
+    html! {
+        p.note {
+            "Median FPS of each driver version's runs, per scene (" (versions.len()) " driver version"
+            @if versions.len() != 1 { "s" } "). The API gives the same per driver: "
+            code { "/api/v1/gpus/" (d.gpu.slug) "/scenes?driver=VERSION" } "."
+        }
+        (scale_switch(&path, &d.params, &[&bars]))
+        (bar_chart(&BarChart {
+            id: "chart-drivers".to_owned(),
+            title: format!("{}: median FPS per driver version and scene", d.gpu.name),
+            axis_label: "frames per second (FPS), higher is better".to_owned(),
+            bars,
+            caption: Some("Bars: median FPS of the driver's runs; whiskers: interquartile range.".to_owned()),
+            log: log_scale(&d.params),
+        }))
+        div.table-wrap { table.results.drivers {
+            thead { tr {
+                th { "scene" } th { "driver" } th.num { "runs" } th.num { "median FPS" }
+                th.num { "IQR (FPS)" } th { "error bars" }
+            } }
+            tbody {
+                @for x in &d.drivers {
+                    tr data-scene=(x.scene) data-driver=(x.driver_version) {
+                        td { a href={ "/scenes/" (x.scene) } { (x.scene) } }
+                        td { (driver(&x.driver_version)) }
+                        td.num { (x.runs) }
+                        td.num { strong { (num(x.median_fps)) } }
+                        td.num { (num(x.q1_fps)) "–" (num(x.q3_fps)) }
+                        td { @if let Some(a) = &x.ci_audit { (audit_badge(a)) } @else { span.note { "fewer than 5 runs" } } }
+                    }
+                }
+            }
+        } }
+    }
+}
+
+fn percentiles_table(perc: &[Percentiles]) -> Markup {
+    html! {
+        p.note { "Median across the GPU's runs of each run's percentile; 1% low is 1000 / p99." }
+        div.table-wrap { table.percentiles {
+            thead { tr {
+                th { "scene" } th.num { "runs" } th.num { "p1 (ms)" } th.num { "median (ms)" }
+                th.num { "p99 (ms)" } th.num { "1% low (FPS)" }
+            } }
+            tbody {
+                @for p in perc {
+                    tr {
+                        td { "scene " (p.scene) }
+                        td.num { (p.runs) }
+                        td.num { (num(p.p1)) }
+                        td.num { (num(p.median)) }
+                        td.num { (num(p.p99)) }
+                        td.num { (num(p.p99.filter(|v| *v > 0.0).map(|v| 1000.0 / v))) }
+                    }
+                }
+            }
+        } }
+    }
+}
+
+fn history_table(results: &[ResultRow]) -> Markup {
+    // Newest runs first, one column per scene.
+    let mut runs: Vec<(i64, Vec<&ResultRow>)> = Vec::new();
+    for r in results {
+        match runs.last_mut() {
+            Some((seq, v)) if *seq == r.run_seq => v.push(r),
+            _ => runs.push((r.run_seq, vec![r])),
+        }
+    }
+    runs.truncate(HISTORY_ROWS);
+    html! {
+        div.table-wrap { table.history {
+            thead { tr {
+                th { "run" } th { "started" } th { "driver" }
+                @for n in scenes::ids() { th.num { "scene " (n) " FPS" } }
+            } }
+            tbody {
+                @for (_, rs) in &runs {
+                    @let first = rs[0];
+                    tr {
+                        td { a href={ "/runs/" (first.run_id) } { (first.run_id.get(..8).unwrap_or(&first.run_id)) } }
+                        td { (minute(&first.started_at)) }
+                        td { (first.driver_version.as_deref().unwrap_or("–")) }
+                        @for n in scenes::ids() {
                             td.num {
-                                @if let Some(id) = &r.summary.best_run_id { a href={ "/runs/" (id) } { (num(r.summary.best_fps)) } } @else { "–" }
-                            }
-                            td.num { (num(r.summary.median_frame_ms)) }
-                            td.num { @if r.summary.failed_runs > 0 { a.failed href="#failures" { (r.summary.failed_runs) } } @else { "0" } }
-                        }
-                    }
-                }
-            } }
-            h2 { "Frame-time percentiles" }
-            p.note { "Median across the GPU's runs of each run's percentile; 1% low is 1000 / p99." }
-            div.table-wrap { table.percentiles {
-                thead { tr {
-                    th { "scene" } th.num { "runs" } th.num { "p1 (ms)" } th.num { "median (ms)" }
-                    th.num { "p99 (ms)" } th.num { "1% low (FPS)" }
-                } }
-                tbody {
-                    @for p in &perc {
-                        tr {
-                            td { "scene " (p.scene) }
-                            td.num { (p.runs) }
-                            td.num { (num(p.p1)) }
-                            td.num { (num(p.median)) }
-                            td.num { (num(p.p99)) }
-                            td.num { (num(p.p99.filter(|v| *v > 0.0).map(|v| 1000.0 / v))) }
-                        }
-                    }
-                }
-            } }
-            h2 { "History" }
-            (history_chart(&gpu, &results))
-            div.table-wrap { table.history {
-                thead { tr {
-                    th { "run" } th { "started" } th { "driver" }
-                    @for n in 1..=5 { th.num { "scene " (n) " FPS" } }
-                } }
-                tbody {
-                    @for (_, rs) in &runs {
-                        @let first = rs[0];
-                        tr {
-                            td { a href={ "/runs/" (first.run_id) } { (first.run_id.get(..8).unwrap_or(&first.run_id)) } }
-                            td { (minute(&first.started_at)) }
-                            td { (first.driver_version.as_deref().unwrap_or("–")) }
-                            @for n in 1..=5i64 {
-                                td.num {
-                                    @match rs.iter().find(|r| r.scene == n) {
-                                        Some(r) if r.status == "ok" => { (fmt_sig(r.fps)) }
-                                        Some(r) => { span.fail { (r.status.replace('_', " ")) } }
-                                        None => { "–" }
-                                    }
+                                @match rs.iter().find(|r| r.scene == i64::from(n)) {
+                                    Some(r) if r.status == "ok" => { (fmt_sig(r.fps)) }
+                                    Some(r) => { span.fail { (r.status.replace('_', " ")) } }
+                                    None => { "–" }
                                 }
                             }
                         }
                     }
                 }
-            } }
-        } @else {
-            p.empty { "This GPU has no results yet." }
-        }
-        h2 id="failures" { "Failures" }
+            }
+        } }
+    }
+}
+
+fn failures_section(failures: &[ResultRow]) -> Markup {
+    html! {
         @if failures.is_empty() {
             p { "Every scene of every run compiled and ran." }
         } @else {
             p.note { "Scenes whose shaders failed to compile or link, or that failed otherwise, with the driver's log." }
-            @for f in &failures {
+            @for f in failures {
                 details.failure {
                     summary {
                         "Scene " (f.scene) ": " strong.fail { (f.status.replace('_', " ")) }
@@ -463,10 +452,5 @@ pub async fn page(
                 }
             }
         }
-        h2 { "Stability on extreme cases" }
-        (check_section(checked.as_ref()))
-        h2 { "Image error against cost" }
-        (quality_section(&gpu, quality.as_ref()))
-    };
-    Ok(layout::page(&gpu.name, Nav::None, &body).into_response())
+    }
 }

@@ -3,15 +3,19 @@
 //! Reads only `suites` and `gpu_scene_summary` ⋈ `gpus` (one indexed query each), so it stays
 //! fast with 100,000 runs: the cost is one row per (GPU, scene).
 
-use super::charts::{bar_chart, fps_note, Bar, BarChart};
-use super::layout::{self, day, num, Nav};
-use super::params::{Format, Params};
+use super::charts::{bar_chart, Bar, BarChart};
+use super::components::bars::{log_scale, scale_switch, summary_bar};
+use super::components::format::{day, num};
+use super::layout::{self, Nav};
+use super::params::Params;
 use super::table::{Cell, Table};
-use super::Result;
-use crate::db::pages::{self, SummaryRow};
+use super::{answer, Result};
+use crate::db::pages::{self, Suite, SummaryRow};
+use crate::db::Store;
 use crate::AppState;
 use axum::extract::{RawQuery, State};
-use axum::response::{IntoResponse, Response};
+use axum::response::Response;
+use glperf_shared::scenes::{self, SCENE_COUNT};
 use maud::{html, Markup};
 use std::collections::BTreeMap;
 
@@ -24,8 +28,8 @@ pub struct GpuLine {
     pub name: String,
     pub vendor: String,
     pub software: bool,
-    /// Index = scene − 1.
-    pub cells: [Option<SummaryRow>; 5],
+    /// Index = scene − 1, one per scene of the catalogue.
+    pub cells: Vec<Option<SummaryRow>>,
 }
 
 impl GpuLine {
@@ -62,9 +66,9 @@ pub fn group(rows: Vec<SummaryRow>, vendor: Option<&str>, renderer: Option<&str>
             name: r.name.clone(),
             vendor: r.vendor.clone(),
             software: r.software,
-            cells: Default::default(),
+            cells: vec![None; SCENE_COUNT],
         });
-        if let Some(i) = usize::try_from(r.summary.scene - 1).ok().filter(|i| *i < 5) {
+        if let Some(i) = scenes::index(r.summary.scene) {
             line.cells[i] = Some(r);
         }
     }
@@ -72,15 +76,15 @@ pub fn group(rows: Vec<SummaryRow>, vendor: Option<&str>, renderer: Option<&str>
 }
 
 /// The fastest median FPS of each scene among `lines`.
-pub fn fastest(lines: &[GpuLine]) -> [Option<f64>; 5] {
-    let mut best = [None; 5];
-    for (i, b) in best.iter_mut().enumerate() {
-        *b = lines
-            .iter()
-            .filter_map(|l| l.fps(i))
-            .fold(None, |a: Option<f64>, v| Some(a.map_or(v, |a| a.max(v))));
-    }
-    best
+pub fn fastest(lines: &[GpuLine]) -> Vec<Option<f64>> {
+    (0..SCENE_COUNT)
+        .map(|i| {
+            lines
+                .iter()
+                .filter_map(|l| l.fps(i))
+                .fold(None, |a: Option<f64>, v| Some(a.map_or(v, |a| a.max(v))))
+        })
+        .collect()
 }
 
 fn sort(lines: &mut [GpuLine], key: &str, desc: bool) {
@@ -90,7 +94,7 @@ fn sort(lines: &mut [GpuLine], key: &str, desc: bool) {
         "vendor" => lines.sort_by(|a, b| dir(a.vendor.cmp(&b.vendor).then(a.name.cmp(&b.name)))),
         "runs" => lines.sort_by(|a, b| dir(a.runs().cmp(&b.runs()))),
         k if k.len() == 2 && k.starts_with('s') => {
-            let i = usize::from(k.as_bytes()[1].wrapping_sub(b'1')).min(4);
+            let i = usize::from(k.as_bytes()[1].wrapping_sub(b'1')).min(SCENE_COUNT - 1);
             // GPUs without a result sort last whatever the direction.
             lines.sort_by(|a, b| match (a.fps(i), b.fps(i)) {
                 (Some(x), Some(y)) => dir(x.total_cmp(&y)),
@@ -109,7 +113,7 @@ pub fn export(lines: &[GpuLine], suite: &str) -> Table {
         .iter()
         .map(|s| (*s).to_owned())
         .collect();
-    for n in 1..=5 {
+    for n in scenes::ids() {
         for c in [
             "median_fps",
             "q1_fps",
@@ -157,29 +161,24 @@ pub fn export(lines: &[GpuLine], suite: &str) -> Table {
     t
 }
 
-/// One bar chart of scene `i` (0-based) over `lines`, sorted fastest first.
-pub fn scene_chart(lines: &[GpuLine], i: usize, best: Option<f64>, limit: usize) -> Markup {
+/// The bars of scene `i` (0-based) over `lines`, fastest first, at most `limit`; and how many
+/// GPUs measured it.
+pub fn scene_bars(lines: &[GpuLine], i: usize, best: Option<f64>, limit: usize) -> (Vec<Bar>, usize) {
     let mut with: Vec<&GpuLine> = lines.iter().filter(|l| l.fps(i).is_some()).collect();
     with.sort_by(|a, b| b.fps(i).unwrap_or(0.0).total_cmp(&a.fps(i).unwrap_or(0.0)));
-    let total = with.len();
     let bars = with
         .iter()
         .take(limit)
         .filter_map(|l| {
             let c = l.cells[i].as_ref()?;
-            let fps = c.summary.median_fps?;
-            Some(Bar {
-                label: l.name.clone(),
-                key: l.slug.clone(),
-                href: Some(format!("/gpus/{}", l.slug)),
-                value: fps,
-                low: c.summary.q1_fps,
-                high: c.summary.q3_fps,
-                marked: best == Some(fps),
-                note: fps_note(fps),
-            })
+            summary_bar(&l.name, &l.slug, &c.summary, best == c.summary.median_fps)
         })
         .collect();
+    (bars, with.len())
+}
+
+/// One bar chart of scene `i` (0-based).
+fn scene_chart(bars: Vec<Bar>, total: usize, i: usize, limit: usize, log: bool) -> Markup {
     let n = i + 1;
     let caption = if total > limit {
         format!(
@@ -198,41 +197,133 @@ pub fn scene_chart(lines: &[GpuLine], i: usize, best: Option<f64>, limit: usize)
             axis_label: "frames per second (FPS), higher is better".to_owned(),
             bars,
             caption: Some(caption),
+            log,
         }))
         p.more { a href={ "/scenes/" (n) } { "Scene " (n) " in detail →" } }
     }
 }
 
-pub async fn page(State(state): State<AppState>, RawQuery(q): RawQuery) -> Result<Response> {
-    let params = Params::parse(q.as_deref());
-    let suites = pages::suites(&state.db).await?;
-    let Some(suite) = layout::pick_suite(&suites, params.get("suite")) else {
-        if params.format() != Format::Html {
-            return Ok(export(&[], "").response(params.format()));
-        }
-        return Ok(layout::page(
-            "All results",
-            Nav::Results,
-            &html! { h1 { "glperf results" } (layout::how_to_submit()) },
-        )
-        .into_response());
+/// Everything `/` shows.
+pub struct IndexData {
+    params: Params,
+    suites: Vec<Suite>,
+    /// The suite shown; `None` on an empty server.
+    suite: Option<Suite>,
+    vendors: Vec<String>,
+    lines: Vec<GpuLine>,
+    best: Vec<Option<f64>>,
+}
+
+/// The only queries of `/`: the suites, and one suite's summary cells.
+pub async fn load(db: &Store, params: Params) -> Result<IndexData> {
+    let suites = pages::suites(db).await?;
+    let suite = layout::pick_suite(&suites, params.get("suite")).cloned();
+    let rows = match &suite {
+        Some(s) => pages::suite_summary(db, &s.suite_version).await?,
+        None => Vec::new(),
     };
-    let rows = pages::suite_summary(&state.db, &suite.suite_version).await?;
     let mut vendors: Vec<String> = rows.iter().map(|r| r.vendor.clone()).collect();
     vendors.sort();
     vendors.dedup();
-    let vendor = params.get("vendor");
-    let renderer = params.get("renderer");
-    let mut lines = group(rows, vendor, renderer);
+    let mut lines = group(rows, params.get("vendor"), params.get("renderer"));
+    sort(
+        &mut lines,
+        params.get("sort").unwrap_or("name"),
+        params.get("dir") == Some("desc"),
+    );
+    let best = fastest(&lines);
+    Ok(IndexData {
+        params,
+        suites,
+        suite,
+        vendors,
+        lines,
+        best,
+    })
+}
+
+pub async fn page(State(state): State<AppState>, RawQuery(q): RawQuery) -> Result<Response> {
+    let data = load(&state.db, Params::parse(q.as_deref())).await?;
+    let suite = data.suite.as_ref().map_or("", |s| s.suite_version.as_str());
+    Ok(answer(
+        data.params.format(),
+        || export(&data.lines, suite),
+        || layout::page("All results", Nav::Results, &render(&data)),
+    ))
+}
+
+/// The HTML of `/`.
+pub fn render(d: &IndexData) -> Markup {
+    let Some(suite) = &d.suite else {
+        return html! { h1 { "glperf results" } (layout::how_to_submit()) };
+    };
+    let total_runs: i64 = d.lines.iter().map(GpuLine::runs).sum();
+    let charts: Vec<(Vec<Bar>, usize)> = (0..SCENE_COUNT)
+        .map(|i| scene_bars(&d.lines, i, d.best[i], CHART_LIMIT))
+        .collect();
+    let all_bars: Vec<&[Bar]> = charts.iter().map(|(b, _)| b.as_slice()).collect();
+    let log = log_scale(&d.params);
+    html! {
+        h1 { "glperf results" }
+        p.lede {
+            "Median frames per second across runs, per GPU and scene, at 700×700 (the thesis's size). "
+            "Only runs of one suite version are compared; runs at another render size form their "
+            "own set, listed in the selector as suite@WxH. Software renderers are listed per CPU."
+        }
+        (filters(d, suite))
+        p.summary {
+            (d.lines.len()) " GPUs · " (total_runs) " runs of suite " code { (layout::short_suite(&suite.suite_version)) }
+            " (first seen " (day(&suite.first_seen)) ")"
+        }
+        @if d.lines.is_empty() {
+            p.empty { "No GPU matches these filters. " a href="/" { "Show all" } }
+        } @else {
+            (layout::export_links("/", &d.params))
+            (results_table(d))
+            p.legend-note { "★ fastest GPU of the scene among those shown. Click a column heading to sort." }
+            h2 { "Frames per second by scene" }
+            (scale_switch("/", &d.params, &all_bars))
+            @for (i, (bars, total)) in charts.into_iter().enumerate() {
+                (scene_chart(bars, total, i, CHART_LIMIT, log))
+            }
+        }
+    }
+}
+
+fn filters(d: &IndexData, suite: &Suite) -> Markup {
+    let (vendor, renderer) = (d.params.get("vendor"), d.params.get("renderer"));
+    html! {
+        form.filters method="get" action="/" {
+            (layout::suite_select(&d.suites, &suite.suite_version))
+            label {
+                "Vendor "
+                select name="vendor" {
+                    option value="" { "all" }
+                    @for v in &d.vendors {
+                        option value=(v) selected[vendor == Some(v.as_str())] { (v) }
+                    }
+                }
+            }
+            label {
+                "Renderer "
+                select name="renderer" {
+                    option value="" { "hardware and software" }
+                    option value="hardware" selected[renderer == Some("hardware")] { "hardware only" }
+                    option value="software" selected[renderer == Some("software")] { "software only (llvmpipe, …)" }
+                }
+            }
+            @for key in ["sort", "dir", "scale"] {
+                @if let Some(v) = d.params.get(key) { input type="hidden" name=(key) value=(v); }
+            }
+            button type="submit" { "Apply" }
+        }
+    }
+}
+
+fn results_table(d: &IndexData) -> Markup {
+    let params = &d.params;
     let sort_key = params.get("sort").unwrap_or("name");
     let desc = params.get("dir") == Some("desc");
-    sort(&mut lines, sort_key, desc);
-    if params.format() != Format::Html {
-        return Ok(export(&lines, &suite.suite_version).response(params.format()));
-    }
-    let best = fastest(&lines);
-    let total_runs: i64 = lines.iter().map(GpuLine::runs).sum();
-
     let sort_link = |key: &str| {
         // Numbers sort fastest first on the first click; names A→Z.
         let first_desc = key.starts_with('s') || key == "runs";
@@ -246,90 +337,41 @@ pub async fn page(State(state): State<AppState>, RawQuery(q): RawQuery) -> Resul
     let aria = |key: &str| -> Option<&'static str> {
         (sort_key == key).then_some(if desc { "descending" } else { "ascending" })
     };
-
-    let body = html! {
-        h1 { "glperf results" }
-        p.lede {
-            "Median frames per second across runs, per GPU and scene, at 700×700 (the thesis's size). "
-            "Only runs of one suite version are compared; runs at another render size form their "
-            "own set, listed in the selector as suite@WxH."
-        }
-        form.filters method="get" action="/" {
-            (layout::suite_select(&suites, &suite.suite_version))
-            label {
-                "Vendor "
-                select name="vendor" {
-                    option value="" { "all" }
-                    @for v in &vendors {
-                        option value=(v) selected[vendor == Some(v.as_str())] { (v) }
-                    }
-                }
-            }
-            label {
-                "Renderer "
-                select name="renderer" {
-                    option value="" { "hardware and software" }
-                    option value="hardware" selected[renderer == Some("hardware")] { "hardware only" }
-                    option value="software" selected[renderer == Some("software")] { "software only (llvmpipe, …)" }
-                }
-            }
-            @if let Some(s) = params.get("sort") { input type="hidden" name="sort" value=(s); }
-            @if let Some(d) = params.get("dir") { input type="hidden" name="dir" value=(d); }
-            button type="submit" { "Apply" }
-        }
-        p.summary {
-            (lines.len()) " GPUs · " (total_runs) " runs of suite " code { (layout::short_suite(&suite.suite_version)) }
-            " (first seen " (day(&suite.first_seen)) ")"
-        }
-        @if lines.is_empty() {
-            p.empty { "No GPU matches these filters. " a href="/" { "Show all" } }
-        } @else {
-            (export_links_for(&params))
-            div.table-wrap {
-                table.results.sortable id="results" {
-                    thead {
-                        tr {
-                            th aria-sort=[aria("name")] { a href=(sort_link("name")) data-sort="text" { "GPU" } }
-                            th aria-sort=[aria("vendor")] { a href=(sort_link("vendor")) data-sort="text" { "Vendor" } }
-                            th.num aria-sort=[aria("runs")] { a href=(sort_link("runs")) data-sort="num" { "Runs" } }
-                            @for n in 1..=5 {
-                                @let key = format!("s{n}");
-                                th.num aria-sort=[aria(&key)] {
-                                    a href=(sort_link(&key)) data-sort="num" { "Scene " (n) }
-                                    br; span.unit { "FPS (IQR)" }
-                                }
+    html! {
+        div.table-wrap {
+            table.results.sortable id="results" {
+                thead {
+                    tr {
+                        th aria-sort=[aria("name")] { a href=(sort_link("name")) data-sort="text" { "GPU" } }
+                        th aria-sort=[aria("vendor")] { a href=(sort_link("vendor")) data-sort="text" { "Vendor" } }
+                        th.num aria-sort=[aria("runs")] { a href=(sort_link("runs")) data-sort="num" { "Runs" } }
+                        @for n in scenes::ids() {
+                            @let key = format!("s{n}");
+                            th.num aria-sort=[aria(&key)] {
+                                a href=(sort_link(&key)) data-sort="num" { "Scene " (n) }
+                                br; span.unit { "FPS (IQR)" }
                             }
                         }
                     }
-                    tbody {
-                        @for l in &lines {
-                            tr data-gpu=(l.slug) {
-                                td data-value=(l.name) {
-                                    a href={ "/gpus/" (l.slug) } { (l.name) }
-                                    @if l.software { " " span.tag title="software renderer" { "software" } }
-                                }
-                                td data-value=(l.vendor) { (l.vendor) }
-                                td.num data-value=(l.runs()) { (l.runs()) }
-                                @for (i, c) in l.cells.iter().enumerate() {
-                                    (cell(c.as_ref(), best[i], &l.slug))
-                                }
+                }
+                tbody {
+                    @for l in &d.lines {
+                        tr data-gpu=(l.slug) {
+                            td data-value=(l.name) {
+                                a href={ "/gpus/" (l.slug) } { (l.name) }
+                                @if l.software { " " span.tag title="software renderer" { "software" } }
+                            }
+                            td data-value=(l.vendor) { (l.vendor) }
+                            td.num data-value=(l.runs()) { (l.runs()) }
+                            @for (i, c) in l.cells.iter().enumerate() {
+                                (cell(c.as_ref(), d.best[i], &l.slug))
                             }
                         }
                     }
                 }
             }
-            p.legend-note { "★ fastest GPU of the scene among those shown. Click a column heading to sort." }
-            h2 { "Frames per second by scene" }
-            @for i in 0..5 {
-                (scene_chart(&lines, i, best[i], CHART_LIMIT))
-            }
         }
-    };
-    Ok(layout::page("All results", Nav::Results, &body).into_response())
-}
-
-fn export_links_for(params: &Params) -> Markup {
-    layout::export_links("/", params)
+    }
 }
 
 fn cell(c: Option<&SummaryRow>, best: Option<f64>, slug: &str) -> Markup {

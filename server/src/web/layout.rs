@@ -1,7 +1,7 @@
-//! The page shell shared by every page, and small pieces several pages use (suite selector,
-//! export links, the scenes' descriptions).
+//! The page shell shared by every page, and the selectors and links around a page's content
+//! (suite selector, export links). Pieces of content live in [`super::components`].
 
-use super::charts::fmt_sig;
+use super::components::format::day;
 use super::params::Params;
 use crate::db::pages::Suite;
 use maud::{html, Markup, DOCTYPE};
@@ -12,6 +12,7 @@ pub enum Nav {
     Results,
     Scene(u8),
     Compare,
+    Changes,
     Reference,
     None,
 }
@@ -34,10 +35,11 @@ pub fn page(title: &str, nav: Nav, content: &Markup) -> Markup {
                     a.brand href="/" { "glperf" }
                     nav {
                         a href="/" aria-current=[(nav == Nav::Results).then_some("page")] { "All results" }
-                        @for n in 1..=5u8 {
+                        @for n in glperf_shared::scenes::ids() {
                             a href={ "/scenes/" (n) } aria-current=[(nav == Nav::Scene(n)).then_some("page")] { "Scene " (n) }
                         }
                         a href="/compare" aria-current=[(nav == Nav::Compare).then_some("page")] { "Compare" }
+                        a href="/changes" aria-current=[(nav == Nav::Changes).then_some("page")] { "Driver changes" }
                         a href="/reference/thesis-2012" aria-current=[(nav == Nav::Reference).then_some("page")] { "Thesis 2012" }
                         a href="/api/openapi.json" { "API" }
                     }
@@ -103,91 +105,10 @@ pub fn export_links(path: &str, params: &Params) -> Markup {
     }
 }
 
-/// `2026-12-14` from an RFC 3339 timestamp.
-pub fn day(ts: &str) -> &str {
-    ts.get(..10).unwrap_or(ts)
-}
-
-/// `2026-12-14 18:36` from an RFC 3339 timestamp.
-pub fn minute(ts: &str) -> String {
-    match (ts.get(..10), ts.get(11..16)) {
-        (Some(d), Some(t)) => format!("{d} {t}"),
-        _ => ts.to_owned(),
-    }
-}
-
-/// A number cell: three significant digits, or a dash.
-pub fn num(v: Option<f64>) -> String {
-    v.map(fmt_sig).unwrap_or_else(|| "–".to_owned())
-}
-
-/// What one scene uses: its row of the SPEC's scene table (thesis §5.1).
-#[derive(Debug, Clone, Copy)]
-pub struct SceneInfo {
-    pub n: u8,
-    pub lights: u8,
-    pub specular: &'static str,
-    pub bump: &'static str,
-    pub parallax: &'static str,
-    pub shadows: &'static str,
-    pub geometry: &'static str,
-}
-
-pub const SCENES: [SceneInfo; 5] = [
-    SceneInfo {
-        n: 1,
-        lights: 8,
-        specular: "yes (Blinn-Phong)",
-        bump: "yes",
-        parallax: "parallax occlusion mapping",
-        shadows: "ray-marched toward each light",
-        geometry: "objects of 22,086 polygons in all",
-    },
-    SceneInfo {
-        n: 2,
-        lights: 8,
-        specular: "no",
-        bump: "yes",
-        parallax: "simple parallax (offset limiting)",
-        shadows: "none",
-        geometry: "—",
-    },
-    SceneInfo {
-        n: 3,
-        lights: 8,
-        specular: "no",
-        bump: "yes",
-        parallax: "steep parallax (30 layers)",
-        shadows: "none",
-        geometry: "—",
-    },
-    SceneInfo {
-        n: 4,
-        lights: 8,
-        specular: "no",
-        bump: "yes",
-        parallax: "parallax occlusion mapping",
-        shadows: "none",
-        geometry: "—",
-    },
-    SceneInfo {
-        n: 5,
-        lights: 8,
-        specular: "no",
-        bump: "yes",
-        parallax: "parallax occlusion mapping",
-        shadows: "height-map approximation (soft)",
-        geometry: "—",
-    },
-];
-
-/// One line saying what a scene is, for chart titles.
+/// One line saying what a scene is, for chart titles (from the scene catalogue).
 pub fn scene_title(n: u8) -> String {
-    match SCENES.get(usize::from(n).wrapping_sub(1)) {
-        Some(s) if s.shadows != "none" => {
-            format!("Scene {n}: {}, shadows {}", s.parallax, s.shadows)
-        }
-        Some(s) => format!("Scene {n}: {}", s.parallax),
+    match glperf_shared::scenes::spec(n) {
+        Some(s) => s.title(),
         None => format!("Scene {n}"),
     }
 }
@@ -201,7 +122,7 @@ pub fn how_to_submit() -> Markup {
             pre { code { "glperf-agent --server http://HOST:PORT" } }
             p {
                 "Replace " code { "HOST:PORT" } " with the address this server listens on "
-                "(default " code { "127.0.0.1:8080" } "). The agent renders the five scenes "
+                "(default " code { "127.0.0.1:8080" } "). The agent renders the suite's scenes "
                 "headless, measures them and submits the run; it appears here at once."
             }
         }

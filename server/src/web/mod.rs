@@ -1,15 +1,21 @@
 //! Server-rendered HTML pages and SVG charts: the results of every submitted run, like the
 //! thesis's chapter 6, live from the database.
 //!
-//! One module per page (`index`, `scene`, `gpu`, `run`, `compare`, `reference`), the page shell
-//! in [`layout`], the SVG in [`charts`] and the CSV/JSON exports in [`table`]. Pages work
+//! One module per page (`index`, `scene`, `gpu`, `run`, `compare`, `changes`, `reference`), the
+//! page shell in [`layout`], the pieces pages share in [`components`], the SVG in [`charts`] and
+//! the CSV/JSON exports in [`table`]. Every page has the same shape: `load(&db, params)` is the
+//! only place that queries and returns the page's data; `render(&data)` is pure and gives the
+//! HTML; `export(&data)` is pure and gives the table behind `?format=csv|json`; the handler
+//! only joins them ([`answer`]). No page imports another. Pages work
 //! without JavaScript (charts are SVG made here, sorting and filtering are links and forms);
 //! `static/app.js` only makes sorting instant. Every submitted string goes through maud, which
 //! escapes it, and every response carries a Content-Security-Policy that allows no inline
 //! script or style.
 
+mod changes;
 pub mod charts;
 mod compare;
+pub mod components;
 mod gpu;
 mod index;
 pub mod layout;
@@ -40,6 +46,7 @@ pub fn router() -> Router<AppState> {
         .route("/gpus/{slug}", get(gpu::page))
         .route("/runs/{id}", get(run::page))
         .route("/compare", get(compare::page))
+        .route("/changes", get(changes::page))
         .route("/reference/thesis-2012", get(reference::page))
         .route("/static/app.css", get(css))
         .route("/static/app.js", get(js))
@@ -56,6 +63,19 @@ pub fn router() -> Router<AppState> {
             header::REFERRER_POLICY,
             HeaderValue::from_static("same-origin"),
         ))
+}
+
+/// A page's answer: the export in the format asked for, or the HTML page. Both closures are
+/// pure functions of data already loaded, so an export never disagrees with its page.
+pub(crate) fn answer(
+    format: params::Format,
+    export: impl FnOnce() -> table::Table,
+    html: impl FnOnce() -> maud::Markup,
+) -> Response {
+    match format {
+        params::Format::Html => html().into_response(),
+        f => export().response(f),
+    }
 }
 
 /// An HTML 404 page for paths no route matches. Not installed here because a router may have

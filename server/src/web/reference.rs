@@ -134,6 +134,7 @@ fn thesis_chart(rows: &[ThesisGpu], i: usize) -> Markup {
         caption: Some(format!(
             "Results of scene {n} in FPS, as printed in the thesis (2012)."
         )),
+        log: false,
     })
 }
 

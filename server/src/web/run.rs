@@ -1,18 +1,22 @@
-//! `/runs/{id}`: everything one run reported, and its error-against-time chart.
+//! `/runs/{id}`: everything one run reported, a warning when the machine was busy, and its
+//! error-against-time chart.
 
-use super::charts::fmt_sig;
-use super::gpu::{check_section, quality_section};
-use super::layout::{self, minute, num, Nav};
-use super::params::{Format, Params};
-use super::scene::error_chart;
+use super::components::busy::busy_warning;
+use super::components::checks::check_section;
+use super::components::error_chart::error_chart;
+use super::components::format::{fmt_sig, minute, num};
+use super::components::quality::quality_section;
+use super::layout::{self, Nav};
+use super::params::Params;
 use super::table::Table;
-use super::{Result, WebError};
+use super::{answer, Result, WebError};
 use crate::db::pages::{self, StoredRun};
+use crate::db::Store;
 use crate::AppState;
 use axum::extract::{Path, RawQuery, State};
-use axum::response::{IntoResponse, Response};
+use axum::response::Response;
 use glperf_shared::SceneStatus;
-use maud::html;
+use maud::{html, Markup};
 
 fn export(s: &StoredRun) -> Table {
     let mut t = Table::new(
@@ -72,18 +76,32 @@ fn export(s: &StoredRun) -> Table {
     t
 }
 
+/// The only query of a run page.
+pub async fn load(db: &Store, id: &str) -> Result<StoredRun> {
+    pages::run_by_id(db, id)
+        .await?
+        .ok_or_else(|| WebError::NotFound(format!("No run has the id “{id}”.")))
+}
+
 pub async fn page(
     State(state): State<AppState>,
     Path(id): Path<String>,
     RawQuery(q): RawQuery,
 ) -> Result<Response> {
     let params = Params::parse(q.as_deref());
-    let stored = pages::run_by_id(&state.db, &id)
-        .await?
-        .ok_or_else(|| WebError::NotFound(format!("No run has the id “{id}”.")))?;
-    if params.format() != Format::Html {
-        return Ok(export(&stored).response(params.format()));
-    }
+    let stored = load(&state.db, &id).await?;
+    Ok(answer(
+        params.format(),
+        || export(&stored),
+        || {
+            let title = format!("Run {}", stored.run.id);
+            layout::page(&title, Nav::None, &render(&stored, &params))
+        },
+    ))
+}
+
+/// The HTML of a run page.
+pub fn render(stored: &StoredRun, params: &Params) -> Markup {
     let run = &stored.run;
     let m = &run.machine;
     let st = &run.settings;
@@ -99,7 +117,7 @@ pub async fn page(
             )
         })
         .collect();
-    let body = html! {
+    html! {
         h1 { "Run " code { (run.id) } }
         p.lede {
             "On " a href={ "/gpus/" (stored.gpu.slug) } { (stored.gpu.name) }
@@ -108,6 +126,7 @@ pub async fn page(
             ", agent " (run.agent_version)
             ", suite " code { (layout::short_suite(&run.suite_version)) }
         }
+        (busy_warning(run))
         div.two-col {
             section {
                 h2 { "Machine" }
@@ -136,7 +155,7 @@ pub async fn page(
             }
         }
         h2 { "Scenes" }
-        (layout::export_links(&format!("/runs/{}", run.id), &params))
+        (layout::export_links(&format!("/runs/{}", run.id), params))
         div.table-wrap { table.results.run-scenes {
             thead { tr {
                 th { "scene" } th { "status" } th.num { "FPS" } th.num { "median ms" }
@@ -149,7 +168,10 @@ pub async fn page(
                     @let f = s.frame_ms.as_ref();
                     tr data-scene=(s.scene) {
                         td { a href={ "/scenes/" (s.scene) } { (s.scene) } }
-                        td { @if s.status == SceneStatus::Ok { "ok" } @else { strong.fail { (s.status.as_str().replace('_', " ")) } } }
+                        td {
+                            @if s.status == SceneStatus::Ok { "ok" } @else { strong.fail { (s.status.as_str().replace('_', " ")) } }
+                            @if s.diagnostics.busy() { " " span.tag.busy title="the machine was busy while this scene was measured" { "busy" } }
+                        }
                         td.num { @if s.status == SceneStatus::Ok { strong { (fmt_sig(s.fps)) } } @else { "–" } }
                         td.num { (num(f.map(|f| f.median))) }
                         td.num { (num(f.map(|f| f.p1))) }
@@ -182,12 +204,11 @@ pub async fn page(
         (error_chart("chart-error", "Relative 95% error against run time, per scene".to_owned(), lines))
         @if run.check.is_some() {
             h2 { "Stability on extreme cases" }
-            (check_section(Some(&stored)))
+            (check_section(Some(stored)))
         }
         @if run.quality.is_some() {
             h2 { "Image error against cost" }
-            (quality_section(&stored.gpu, Some(&stored)))
+            (quality_section(&stored.gpu, Some(stored)))
         }
-    };
-    Ok(layout::page(&format!("Run {}", run.id), Nav::None, &body).into_response())
+    }
 }

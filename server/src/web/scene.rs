@@ -1,38 +1,48 @@
-//! `/scenes/{n}`: what scene n uses, its chart across every GPU, and how the measurement error
-//! of each GPU fell with run time.
+//! `/scenes/{n}`: what scene n uses, its chart across every GPU with each GPU's error-bar
+//! audit, how the measurement error of each GPU fell with run time, and one technique's image
+//! error against cost across GPUs.
 
-use super::charts::{
-    bar_chart, fmt_percent, fps_note, quantile, xy_chart, Axis, Bar, BarChart, Mark, Series,
-    XyChart,
-};
-use super::layout::{self, num, Nav, SCENES};
-use super::params::{Format, Params};
+use super::charts::{bar_chart, fmt_sig, xy_chart, Axis, Bar, BarChart, Mark, Series, XyChart};
+use super::components::audit::audit_badge;
+use super::components::bars::{log_scale, scale_switch, summary_bar};
+use super::components::error_chart::{error_chart, points_of};
+use super::components::format::{driver, num};
+use super::layout::{self, Nav};
+use super::params::{encode, Params};
 use super::table::{summary_cells, Cell, Table, SUMMARY_COLUMNS};
-use super::{Result, WebError};
-use crate::db::pages::{self, StoredRun, SummaryRow};
+use super::{answer, Result, WebError};
+use crate::db::derived::{self, AuditRow};
+use crate::db::pages::{self, Suite, SummaryRow};
+use crate::db::Store;
 use crate::AppState;
 use axum::extract::{Path, RawQuery, State};
-use axum::response::{IntoResponse, Response};
-use glperf_shared::{ErrorPoint, QualityPoint};
+use axum::response::Response;
+use glperf_shared::{scenes, ErrorPoint, QualityPoint};
 use maud::{html, Markup};
 
 /// Lines in the error-against-time chart when the visitor did not choose GPUs: more would not be
 /// legible.
 pub const ERROR_LINES: usize = 12;
 
+/// The scene a path names: one of the catalogue's, else a 404 page.
 pub fn parse_scene(n: &str) -> Result<u8> {
     n.parse::<u8>()
         .ok()
-        .filter(|n| (1..=5).contains(n))
+        .filter(|n| scenes::is_scene(i64::from(*n)))
         .ok_or_else(|| {
             WebError::NotFound(format!(
-                "There is no scene “{n}”: the suite has scenes 1 to 5."
+                "There is no scene “{n}”: the suite has scenes 1 to {}.",
+                scenes::LAST_SCENE
             ))
         })
 }
 
+/// The scene's row of the SPEC's table, from the catalogue.
 pub fn spec_row(n: u8) -> Markup {
-    let s = SCENES[usize::from(n) - 1];
+    let Some(s) = scenes::spec(n) else {
+        return html! {};
+    };
+    let f = &s.features;
     html! {
         table.spec {
             thead { tr {
@@ -40,78 +50,11 @@ pub fn spec_row(n: u8) -> Markup {
                 th { "parallax technique" } th { "self-shadowing" } th { "extra geometry" }
             } }
             tbody { tr {
-                td { (s.n) } td { (s.lights) } td { (s.specular) } td { (s.bump) }
-                td { (s.parallax) } td { (s.shadows) } td { (s.geometry) }
+                td { (s.id) } td { (s.lights) } td { (s.specular_text()) } td { @if f.bump { "yes" } @else { "no" } }
+                td { (f.parallax.describe(f.layers)) } td { (f.shadow.describe()) } td { (s.geometry) }
             } }
         }
     }
-}
-
-/// The error-against-time chart: relative 95% error against seconds, log–log, one line per run,
-/// with a 1/√t guide through the median of `error·√t` over every point.
-pub fn error_chart(
-    id: &str,
-    title: String,
-    lines: Vec<(String, String, Vec<ErrorPoint>)>,
-) -> Markup {
-    let mut series = Vec::new();
-    let mut consts = Vec::new();
-    let (mut tmin, mut tmax) = (f64::INFINITY, 0.0f64);
-    for (name, key, pts) in lines {
-        let mut s = Series::new(name, key, Mark::Line);
-        for p in pts.iter().filter(|p| p.t_s > 0.0 && p.rel_ci95 > 0.0) {
-            s.points.push((p.t_s, p.rel_ci95));
-            s.labels.push(format!(
-                "{}: {} s, {} frames, ±{} ",
-                s.name,
-                super::charts::fmt_sig(p.t_s),
-                p.frames,
-                fmt_percent(p.rel_ci95)
-            ));
-            consts.push(p.rel_ci95 * p.t_s.sqrt());
-            tmin = tmin.min(p.t_s);
-            tmax = tmax.max(p.t_s);
-        }
-        series.push(s);
-    }
-    consts.sort_by(f64::total_cmp);
-    if let Some(c) = quantile(&consts, 0.5) {
-        if tmax > tmin {
-            let mut g = Series::new("1/√t guide", "guide", Mark::Guide);
-            let steps = 16;
-            for k in 0..=steps {
-                let t = tmin * (tmax / tmin).powf(k as f64 / steps as f64);
-                g.points.push((t, c / t.sqrt()));
-            }
-            series.push(g);
-        }
-    }
-    xy_chart(&XyChart {
-        id: id.to_owned(),
-        title,
-        x: Axis::log("run time (s, log scale)"),
-        y: Axis {
-            fmt: fmt_percent,
-            ..Axis::log("relative 95% error of the mean frame time (log scale)")
-        },
-        series,
-        caption: Some(
-            "Each line: the confidence interval's half-width relative to the mean frame time, \
-             at the agent's checkpoints, for the GPU's newest run. Dashed: 1/√t, how the error \
-             of independent frames would fall; lines flatter than it show correlated frame times."
-                .to_owned(),
-        ),
-    })
-}
-
-/// The error-against-time points of scene `n` in a stored run.
-pub fn points_of(run: &StoredRun, n: u8) -> Vec<ErrorPoint> {
-    run.run
-        .scenes
-        .iter()
-        .find(|s| s.scene == n)
-        .map(|s| s.error_vs_time.clone())
-        .unwrap_or_default()
 }
 
 fn export(rows: &[SummaryRow], n: u8) -> Table {
@@ -133,138 +76,44 @@ fn export(rows: &[SummaryRow], n: u8) -> Table {
     t
 }
 
-/// One technique's image error against its cost on each of `gpus` (their newest quality sweep),
-/// one line per GPU through its layer counts, with links to the other techniques.
-async fn quality_across_gpus(
-    state: &AppState,
-    gpus: &[&SummaryRow],
-    n: u8,
-    technique: &str,
-) -> Result<Markup> {
-    let mut techniques: Vec<String> = Vec::new();
-    let mut series = Vec::new();
-    for g in gpus {
-        let Some(stored) = pages::latest_quality_run(&state.db, g.gpu_id).await? else {
-            continue;
-        };
-        let Some(report) = &stored.run.quality else {
-            continue;
-        };
-        let mut pts: Vec<&QualityPoint> = report.points.iter().filter(|p| p.scene == n).collect();
-        techniques.extend(pts.iter().map(|p| p.technique.clone()));
-        pts.retain(|p| p.technique == technique);
-        pts.sort_by_key(|p| p.layers);
-        if pts.is_empty() {
-            continue;
-        }
-        let mut s = Series::new(g.name.clone(), g.slug.clone(), Mark::Line);
-        for p in pts {
-            s.points.push((p.gpu_ms, p.rmse));
-            s.x_err.push(p.gpu_ms_ci95.unwrap_or(0.0));
-            s.labels.push(format!(
-                "{}: {} {}: {} ms, RMSE {}",
-                g.name,
-                p.technique,
-                p.layers.map(|l| format!("{l} layers")).unwrap_or_default(),
-                super::charts::fmt_sig(p.gpu_ms),
-                super::charts::fmt_sig(p.rmse)
-            ));
-        }
-        series.push(s);
-    }
-    techniques.sort();
-    techniques.dedup();
-    if series.is_empty() && techniques.is_empty() {
-        return Ok(html! {
-            p.note {
-                "None of the GPUs shown here has submitted a quality sweep for this scene ("
-                code { "glperf-agent quality" } ")."
-            }
-        });
-    }
-    Ok(html! {
-        p.note {
-            "Technique: "
-            @for (i, t) in techniques.iter().enumerate() {
-                @if i > 0 { " · " }
-                @if t == technique { strong { (t) } }
-                @else { a href={ "/scenes/" (n) "?technique=" (super::params::encode(t)) } { (t) } }
-            }
-        }
-        (xy_chart(&XyChart {
-            id: "chart-quality-gpus".to_owned(),
-            title: format!("Scene {n}, {technique}: image error against ms per frame, per GPU"),
-            x: Axis {
-                zero: true,
-                ..Axis::linear("GPU time per frame (ms)")
-            },
-            y: Axis::log("image RMSE (log scale), lower is better"),
-            series,
-            caption: Some(
-                "One line per GPU through the technique's layer counts, from its newest quality \
-                 sweep: where more layers stop buying image quality on that GPU."
-                    .to_owned(),
-            ),
-        }))
-    })
+/// One GPU's line through a technique's layer counts.
+struct QualityLine {
+    name: String,
+    slug: String,
+    points: Vec<QualityPoint>,
 }
 
-pub async fn page(
-    State(state): State<AppState>,
-    Path(n): Path<String>,
-    RawQuery(q): RawQuery,
-) -> Result<Response> {
-    let n = parse_scene(&n)?;
-    let params = Params::parse(q.as_deref());
-    let suites = pages::suites(&state.db).await?;
-    let title = format!("Scene {n}");
-    let Some(suite) = layout::pick_suite(&suites, params.get("suite")) else {
-        if params.format() != Format::Html {
-            return Ok(export(&[], n).response(params.format()));
-        }
-        return Ok(layout::page(
-            &title,
-            Nav::Scene(n),
-            &html! { h1 { (layout::scene_title(n)) } (spec_row(n)) (layout::how_to_submit()) },
-        )
-        .into_response());
-    };
-    let rows = pages::scene_summary(&state.db, &suite.suite_version, n).await?;
-    if params.format() != Format::Html {
-        return Ok(export(&rows, n).response(params.format()));
-    }
-    let measured: Vec<&SummaryRow> = rows
-        .iter()
-        .filter(|r| r.summary.median_fps.is_some())
-        .collect();
-    let best = measured.first().and_then(|r| r.summary.median_fps);
-    let bars: Vec<Bar> = measured
-        .iter()
-        .map(|r| {
-            let fps = r.summary.median_fps.unwrap_or(0.0);
-            Bar {
-                label: r.name.clone(),
-                key: r.slug.clone(),
-                href: Some(format!("/gpus/{}", r.slug)),
-                value: fps,
-                low: r.summary.q1_fps,
-                high: r.summary.q3_fps,
-                marked: Some(fps) == best,
-                note: fps_note(fps),
-            }
-        })
-        .collect();
+/// Everything a scene page shows.
+pub struct SceneData {
+    params: Params,
+    n: u8,
+    suites: Vec<Suite>,
+    suite: Option<Suite>,
+    /// Every GPU's cell of the scene, fastest first.
+    rows: Vec<SummaryRow>,
+    /// Error-bar audits per GPU slug and driver.
+    audits: Vec<AuditRow>,
+    /// Error against run time of the chosen GPUs' newest runs.
+    lines: Vec<(String, String, Vec<ErrorPoint>)>,
+    technique: String,
+    techniques: Vec<String>,
+    quality: Vec<QualityLine>,
+}
 
-    // GPUs of the error chart: those asked for, else the ones with the most runs.
-    let asked = params.all("gpu");
+impl SceneData {
+    fn measured(&self) -> Vec<&SummaryRow> {
+        self.rows
+            .iter()
+            .filter(|r| r.summary.median_fps.is_some())
+            .collect()
+    }
+}
+
+/// GPUs of the error chart: those asked for, else the ones with the most runs; fastest first.
+fn chosen<'a>(measured: &[&'a SummaryRow], asked: &[&str]) -> Vec<&'a SummaryRow> {
     let mut chosen: Vec<&SummaryRow> = if asked.is_empty() {
-        let mut by_runs = measured.clone();
-        by_runs.sort_by(|a, b| {
-            b.summary
-                .runs
-                .cmp(&a.summary.runs)
-                .then(a.name.cmp(&b.name))
-        });
+        let mut by_runs = measured.to_vec();
+        by_runs.sort_by(|a, b| b.summary.runs.cmp(&a.summary.runs).then(a.name.cmp(&b.name)));
         by_runs.truncate(ERROR_LINES);
         by_runs
     } else {
@@ -280,49 +129,141 @@ pub async fn page(
             .unwrap_or(0.0)
             .total_cmp(&a.summary.median_fps.unwrap_or(0.0))
     });
+    chosen
+}
+
+/// The only queries of a scene page.
+pub async fn load(db: &Store, n: u8, params: Params) -> Result<SceneData> {
+    let suites = pages::suites(db).await?;
+    let suite = layout::pick_suite(&suites, params.get("suite")).cloned();
+    let technique = params.get("technique").unwrap_or("pom").to_owned();
+    let mut data = SceneData {
+        params,
+        n,
+        suites,
+        suite: None,
+        rows: Vec::new(),
+        audits: Vec::new(),
+        lines: Vec::new(),
+        technique,
+        techniques: Vec::new(),
+        quality: Vec::new(),
+    };
+    let Some(suite) = suite else {
+        return Ok(data);
+    };
+    data.rows = pages::scene_summary(db, &suite.suite_version, n).await?;
+    derived::refresh_stale(db).await?;
+    data.audits = derived::scene_audits(db, &suite.suite_version, i64::from(n)).await?;
+    let measured = data.measured();
+    let chosen = chosen(&measured, &data.params.all("gpu"));
     let ids: Vec<i64> = chosen.iter().map(|r| r.gpu_id).collect();
-    let runs = pages::latest_ok_runs(&state.db, &ids, &suite.suite_version, n).await?;
-    let lines: Vec<(String, String, Vec<ErrorPoint>)> = chosen
+    let runs = pages::latest_ok_runs(db, &ids, &suite.suite_version, n).await?;
+    let mut lines = Vec::new();
+    let mut quality = Vec::new();
+    let mut techniques: Vec<String> = Vec::new();
+    for r in &chosen {
+        if let Some(run) = runs.iter().find(|x| x.gpu.id == r.gpu_id) {
+            lines.push((r.name.clone(), r.slug.clone(), points_of(run, n)));
+        }
+        let Some(stored) = pages::latest_quality_run(db, r.gpu_id).await? else {
+            continue;
+        };
+        let Some(report) = stored.run.quality else {
+            continue;
+        };
+        let mut pts: Vec<QualityPoint> = report.points.into_iter().filter(|p| p.scene == n).collect();
+        techniques.extend(pts.iter().map(|p| p.technique.clone()));
+        pts.retain(|p| p.technique == data.technique);
+        pts.sort_by_key(|p| p.layers);
+        if !pts.is_empty() {
+            quality.push(QualityLine {
+                name: r.name.clone(),
+                slug: r.slug.clone(),
+                points: pts,
+            });
+        }
+    }
+    techniques.sort();
+    techniques.dedup();
+    data.lines = lines;
+    data.quality = quality;
+    data.techniques = techniques;
+    data.suite = Some(suite);
+    Ok(data)
+}
+
+pub async fn page(
+    State(state): State<AppState>,
+    Path(n): Path<String>,
+    RawQuery(q): RawQuery,
+) -> Result<Response> {
+    let n = parse_scene(&n)?;
+    let data = load(&state.db, n, Params::parse(q.as_deref())).await?;
+    Ok(answer(
+        data.params.format(),
+        || export(&data.rows, n),
+        || layout::page(&format!("Scene {n}"), Nav::Scene(n), &render(&data)),
+    ))
+}
+
+/// The HTML of a scene page.
+pub fn render(d: &SceneData) -> Markup {
+    let n = d.n;
+    let Some(suite) = &d.suite else {
+        return html! { h1 { (layout::scene_title(n)) } (spec_row(n)) (layout::how_to_submit()) };
+    };
+    let measured = d.measured();
+    let best = measured.first().and_then(|r| r.summary.median_fps);
+    let bars: Vec<Bar> = measured
         .iter()
-        .filter_map(|r| {
-            let run = runs.iter().find(|x| x.gpu.id == r.gpu_id)?;
-            Some((r.name.clone(), r.slug.clone(), points_of(run, n)))
-        })
+        .filter_map(|r| summary_bar(&r.name, &r.slug, &r.summary, r.summary.median_fps == best))
         .collect();
-
-    let technique = params.get("technique").unwrap_or("pom");
-    let quality = quality_across_gpus(&state, &chosen, n, technique).await?;
-
-    let body = html! {
+    let path = format!("/scenes/{n}");
+    html! {
         h1 { (layout::scene_title(n)) }
         h2 { "What the scene uses" }
         (spec_row(n))
-        form.filters method="get" action={ "/scenes/" (n) } {
-            (layout::suite_select(&suites, &suite.suite_version))
+        form.filters method="get" action=(path) {
+            (layout::suite_select(&d.suites, &suite.suite_version))
+            @if let Some(v) = d.params.get("scale") { input type="hidden" name="scale" value=(v); }
             button type="submit" { "Apply" }
         }
         @if measured.is_empty() {
             p.empty { "No GPU has measured this scene in this suite version yet." }
         }
+        (scale_switch(&path, &d.params, &[&bars]))
         (bar_chart(&BarChart {
             id: format!("chart-scene-{n}"),
             title: format!("Scene {n} across {} GPUs", measured.len()),
             axis_label: "frames per second (FPS), higher is better".to_owned(),
             bars,
             caption: Some("Bars: median FPS across runs; whiskers: interquartile range. ★ fastest.".to_owned()),
+            log: log_scale(&d.params),
         }))
         h2 { "Error against run time" }
-        @if lines.len() < measured.len() {
+        @if d.lines.len() < measured.len() {
             p.note {
-                "Showing " (lines.len()) " of " (measured.len()) " GPUs (those with the most runs). "
+                "Showing " (d.lines.len()) " of " (measured.len()) " GPUs (those with the most runs). "
                 "Choose others with " code { "?gpu=SLUG&gpu=SLUG" } "."
             }
         }
-        (error_chart("chart-error", format!("Scene {n}: relative 95% error against run time"), lines))
+        (error_chart("chart-error", format!("Scene {n}: relative 95% error against run time"), d.lines.clone()))
         h2 { "Image error against cost across GPUs" }
-        (quality)
+        (quality_across_gpus(d))
         h2 { "Results" }
-        (layout::export_links(&format!("/scenes/{n}"), &params))
+        (layout::export_links(&path, &d.params))
+        (results_table(d, best))
+    }
+}
+
+fn results_table(d: &SceneData, best: Option<f64>) -> Markup {
+    let audits_of = |slug: &str| -> Vec<&AuditRow> { d.audits.iter().filter(|a| a.slug == slug).collect() };
+    html! {
+        p.note {
+            "Error bars: of each GPU × driver version with at least 5 runs, how many runs' 95% "
+            "intervals contain the group's median (honest intervals hold for about 19 of 20)."
+        }
         div.table-wrap {
             table.results.sortable {
                 thead { tr {
@@ -334,9 +275,10 @@ pub async fn page(
                     th.num { a href="#" data-sort="num" { "Best FPS" } }
                     th.num { a href="#" data-sort="num" { "Median ms" } }
                     th.num { a href="#" data-sort="num" { "Failed" } }
+                    th { "Error bars" }
                 } }
                 tbody {
-                    @for r in &rows {
+                    @for r in &d.rows {
                         tr data-gpu=(r.slug) {
                             td data-value=(r.name) { a href={ "/gpus/" (r.slug) } { (r.name) } }
                             td data-value=(r.vendor) { (r.vendor) }
@@ -348,11 +290,74 @@ pub async fn page(
                             }
                             td.num data-value=(r.summary.median_frame_ms.unwrap_or(0.0)) { (num(r.summary.median_frame_ms)) }
                             td.num data-value=(r.summary.failed_runs) { (r.summary.failed_runs) }
+                            td.audits {
+                                @for a in audits_of(&r.slug) {
+                                    span.driver { "driver " (driver(&a.driver_version)) ": " } (audit_badge(&a.audit())) br;
+                                }
+                            }
                         }
                     }
                 }
             }
         }
-    };
-    Ok(layout::page(&title, Nav::Scene(n), &body).into_response())
+    }
+}
+
+/// One technique's image error against its cost on the chosen GPUs (their newest quality
+/// sweep), one line per GPU through its layer counts, with links to the other techniques.
+fn quality_across_gpus(d: &SceneData) -> Markup {
+    let n = d.n;
+    if d.quality.is_empty() && d.techniques.is_empty() {
+        return html! {
+            p.note {
+                "None of the GPUs shown here has submitted a quality sweep for this scene ("
+                code { "glperf-agent quality" } ")."
+            }
+        };
+    }
+    let series: Vec<Series> = d
+        .quality
+        .iter()
+        .map(|g| {
+            let mut s = Series::new(g.name.clone(), g.slug.clone(), Mark::Line);
+            for p in &g.points {
+                s.points.push((p.gpu_ms, p.rmse));
+                s.x_err.push(p.gpu_ms_ci95.unwrap_or(0.0));
+                s.labels.push(format!(
+                    "{}: {} {}: {} ms, RMSE {}",
+                    g.name,
+                    p.technique,
+                    p.layers.map(|l| format!("{l} layers")).unwrap_or_default(),
+                    fmt_sig(p.gpu_ms),
+                    fmt_sig(p.rmse)
+                ));
+            }
+            s
+        })
+        .collect();
+    html! {
+        p.note {
+            "Technique: "
+            @for (i, t) in d.techniques.iter().enumerate() {
+                @if i > 0 { " · " }
+                @if *t == d.technique { strong { (t) } }
+                @else { a href={ "/scenes/" (n) "?technique=" (encode(t)) } { (t) } }
+            }
+        }
+        (xy_chart(&XyChart {
+            id: "chart-quality-gpus".to_owned(),
+            title: format!("Scene {n}, {}: image error against ms per frame, per GPU", d.technique),
+            x: Axis {
+                zero: true,
+                ..Axis::linear("GPU time per frame (ms)")
+            },
+            y: Axis::log("image RMSE (log scale), lower is better"),
+            series,
+            caption: Some(
+                "One line per GPU through the technique's layer counts, from its newest quality \
+                 sweep: where more layers stop buying image quality on that GPU."
+                    .to_owned(),
+            ),
+        }))
+    }
 }

@@ -1,0 +1,488 @@
+//! What the server derives from a GPU's stored runs beyond ingest's summaries: results per
+//! driver version, changes between consecutive driver versions, and the error-bar audit of each
+//! GPU × driver × scene.
+//!
+//! One computation, two places it runs:
+//! - **On read, for one GPU** ([`gpu_results`] then the pure [`per_driver`], [`changes`],
+//!   [`summaries`]): the GPU page and `/api/v1/gpus/{slug}/scenes?driver=` read that GPU's
+//!   scene results (a GPU has few runs) and are never stale.
+//! - **Cached, for pages across GPUs** (`/changes`, `/api/v1/changes`, the audits of a scene):
+//!   `driver_summary` and `driver_changes` hold the same figures for every GPU. [`refresh_stale`]
+//!   recomputes the GPUs whose run count moved since their rows were written (`derived_state`)
+//!   before such a page reads them, in one transaction. Ingest (`db/ingest.rs`) never writes
+//!   these tables, so its write path and its cost stay as they are; a run's first reader across
+//!   GPUs pays for its GPU's refresh (a few milliseconds).
+
+use super::api::SceneSummary;
+use super::Store;
+use crate::stats::{self, RatioCi};
+use crate::with_pool;
+use glperf_shared::audit::{audit, CiAudit};
+use glperf_shared::gpu::cmp_versions;
+use std::collections::BTreeMap;
+
+/// One scene result of one run of a GPU, with the run's driver version.
+#[derive(Debug, Clone, PartialEq, sqlx::FromRow)]
+pub struct GpuResult {
+    pub run_id: String,
+    pub run_seq: i64,
+    pub received_at: String,
+    /// As parsed from `GL_VERSION`; empty when it names none.
+    pub driver_version: String,
+    pub suite_version: String,
+    pub scene: i64,
+    pub status: String,
+    pub fps: f64,
+    pub mean_ms: Option<f64>,
+    pub median_ms: Option<f64>,
+    pub ci95_ms: f64,
+}
+
+impl GpuResult {
+    pub fn ok(&self) -> bool {
+        self.status == "ok"
+    }
+}
+
+const RESULT_SQL: &str = "SELECT r.id AS run_id, r.seq AS run_seq, r.received_at,
+        COALESCE(r.driver_version, '') AS driver_version, sr.suite_version, sr.scene, sr.status,
+        sr.fps, sr.mean_ms, sr.median_ms, sr.ci95_ms
+    FROM scene_results sr JOIN runs r ON r.seq = sr.run_seq
+    WHERE sr.gpu_id = $1 ORDER BY sr.run_seq, sr.scene";
+
+/// Every scene result of GPU `gpu_id`, oldest run first (index `scene_results_group`).
+pub async fn gpu_results(db: &Store, gpu_id: i64) -> sqlx::Result<Vec<GpuResult>> {
+    with_pool!(db, pool => sqlx::query_as(RESULT_SQL).bind(gpu_id).fetch_all(pool).await)
+}
+
+/// One GPU × suite × scene × driver version.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DriverSummary {
+    pub suite_version: String,
+    pub scene: i64,
+    /// Empty when the runs' `GL_VERSION` names no driver version.
+    pub driver_version: String,
+    /// Runs that measured the scene (status `ok`).
+    pub runs: i64,
+    pub median_fps: Option<f64>,
+    pub q1_fps: Option<f64>,
+    pub q3_fps: Option<f64>,
+    /// The first run with this driver (arrival order).
+    pub first_seq: i64,
+    /// How many runs' intervals hold the group median, from [`glperf_shared::audit::MIN_AUDIT_RUNS`]
+    /// runs on.
+    pub ci_audit: Option<CiAudit>,
+}
+
+/// Key of a group: suite, scene, driver.
+type Key = (String, i64, String);
+
+fn by_driver<'a>(rows: &'a [GpuResult]) -> BTreeMap<Key, Vec<&'a GpuResult>> {
+    let mut groups: BTreeMap<Key, Vec<&GpuResult>> = BTreeMap::new();
+    for r in rows.iter().filter(|r| r.ok()) {
+        groups
+            .entry((r.suite_version.clone(), r.scene, r.driver_version.clone()))
+            .or_default()
+            .push(r);
+    }
+    groups
+}
+
+/// Median and quartiles of the runs' FPS per suite × scene × driver, with the error-bar audit;
+/// ordered by suite, scene and driver version (oldest release first).
+pub fn per_driver(rows: &[GpuResult]) -> Vec<DriverSummary> {
+    let mut out: Vec<DriverSummary> = by_driver(rows)
+        .into_iter()
+        .map(|((suite_version, scene, driver_version), rs)| {
+            let mut fps: Vec<f64> = rs.iter().map(|r| r.fps).collect();
+            fps.sort_by(f64::total_cmp);
+            let bars: Vec<(f64, f64)> = rs
+                .iter()
+                .filter_map(|r| r.mean_ms.map(|m| (m, r.ci95_ms)))
+                .collect();
+            DriverSummary {
+                runs: rs.len() as i64,
+                median_fps: stats::quantile(&fps, 0.5),
+                q1_fps: stats::quantile(&fps, 0.25),
+                q3_fps: stats::quantile(&fps, 0.75),
+                first_seq: rs.iter().map(|r| r.run_seq).min().unwrap_or(0),
+                ci_audit: audit(&bars),
+                suite_version,
+                scene,
+                driver_version,
+            }
+        })
+        .collect();
+    out.sort_by(|a, b| {
+        (&a.suite_version, a.scene)
+            .cmp(&(&b.suite_version, b.scene))
+            .then_with(|| cmp_versions(&a.driver_version, &b.driver_version))
+    });
+    out
+}
+
+/// A significant change between two consecutive driver versions of one GPU in one scene.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Change {
+    pub suite_version: String,
+    pub scene: i64,
+    pub from_driver: String,
+    pub to_driver: String,
+    pub from_runs: i64,
+    pub to_runs: i64,
+    /// New over old: ratio of the geometric means of the runs' FPS, with its 95% interval.
+    pub ratio: RatioCi,
+    /// When the newer driver's first run arrived: changes are listed newest first by it.
+    pub to_first_seq: i64,
+    pub to_first_seen: String,
+}
+
+/// The significant changes between consecutive driver versions (ordered as releases, among the
+/// versions with at least [`stats::MIN_CHANGE_RUNS`] runs) of each suite × scene; see
+/// [`stats::change`] for the rule.
+pub fn changes(rows: &[GpuResult]) -> Vec<Change> {
+    let mut by_scene: BTreeMap<(String, i64), Vec<(String, Vec<&GpuResult>)>> = BTreeMap::new();
+    for ((suite, scene, driver), rs) in by_driver(rows) {
+        if driver.is_empty() || rs.len() < stats::MIN_CHANGE_RUNS {
+            continue;
+        }
+        by_scene.entry((suite, scene)).or_default().push((driver, rs));
+    }
+    let mut out = Vec::new();
+    for ((suite, scene), mut drivers) in by_scene {
+        drivers.sort_by(|a, b| cmp_versions(&a.0, &b.0));
+        for pair in drivers.windows(2) {
+            let ((from, a), (to, b)) = (&pair[0], &pair[1]);
+            let fa: Vec<f64> = a.iter().map(|r| r.fps).collect();
+            let fb: Vec<f64> = b.iter().map(|r| r.fps).collect();
+            if let Some(ratio) = stats::change(&fa, &fb) {
+                let first = b.iter().min_by_key(|r| r.run_seq);
+                out.push(Change {
+                    suite_version: suite.clone(),
+                    scene,
+                    from_driver: from.clone(),
+                    to_driver: to.clone(),
+                    from_runs: a.len() as i64,
+                    to_runs: b.len() as i64,
+                    ratio,
+                    to_first_seq: first.map_or(0, |r| r.run_seq),
+                    to_first_seen: first.map(|r| r.received_at.clone()).unwrap_or_default(),
+                });
+            }
+        }
+    }
+    out.sort_by(|a, b| b.to_first_seq.cmp(&a.to_first_seq).then(a.scene.cmp(&b.scene)));
+    out
+}
+
+/// The per-scene summaries of `rows` as ingest's `gpu_scene_summary` would hold them, per suite
+/// (newest run's suite first): for the API's `?driver=` view, computed on read.
+pub fn summaries(rows: &[&GpuResult]) -> Vec<(String, Vec<SceneSummary>)> {
+    let mut groups: BTreeMap<(String, i64), Vec<&GpuResult>> = BTreeMap::new();
+    let mut newest: BTreeMap<String, i64> = BTreeMap::new();
+    for r in rows {
+        groups
+            .entry((r.suite_version.clone(), r.scene))
+            .or_default()
+            .push(r);
+        let n = newest.entry(r.suite_version.clone()).or_insert(r.run_seq);
+        *n = (*n).max(r.run_seq);
+    }
+    let mut suites: BTreeMap<String, Vec<SceneSummary>> = BTreeMap::new();
+    for ((suite, scene), rs) in groups {
+        let ok: Vec<&&GpuResult> = rs.iter().filter(|r| r.ok()).collect();
+        let mut fps: Vec<f64> = ok.iter().map(|r| r.fps).collect();
+        fps.sort_by(f64::total_cmp);
+        let best = ok
+            .iter()
+            .max_by(|a, b| a.fps.total_cmp(&b.fps).then(a.run_seq.cmp(&b.run_seq)));
+        suites.entry(suite).or_default().push(SceneSummary {
+            scene,
+            runs: ok.len() as i64,
+            failed_runs: (rs.len() - ok.len()) as i64,
+            median_fps: stats::quantile(&fps, 0.5),
+            q1_fps: stats::quantile(&fps, 0.25),
+            q3_fps: stats::quantile(&fps, 0.75),
+            best_fps: best.map(|r| r.fps),
+            best_run_id: best.map(|r| r.run_id.clone()),
+            median_frame_ms: stats::quantile_of(ok.iter().filter_map(|r| r.median_ms), 0.5),
+        });
+    }
+    let mut out: Vec<(String, Vec<SceneSummary>)> = suites.into_iter().collect();
+    out.sort_by_key(|(suite, _)| std::cmp::Reverse(newest.get(suite).copied().unwrap_or(0)));
+    out
+}
+
+/// GPUs whose cached rows are missing or older than their runs, and cached GPUs that are gone.
+async fn stale(db: &Store) -> sqlx::Result<Vec<i64>> {
+    with_pool!(db, pool => sqlx::query_scalar(
+        "SELECT g.id FROM gpus g LEFT JOIN derived_state d ON d.gpu_id = g.id
+         WHERE d.runs IS NULL OR d.runs <> g.runs
+         UNION
+         SELECT d.gpu_id FROM derived_state d LEFT JOIN gpus g ON g.id = d.gpu_id
+         WHERE g.id IS NULL
+         ORDER BY 1",
+    )
+    .fetch_all(pool)
+    .await)
+}
+
+/// Brings the cache tables up to date with the stored runs; returns the GPUs recomputed. Cheap
+/// when nothing changed (one indexed anti-join over `gpus`).
+pub async fn refresh_stale(db: &Store) -> sqlx::Result<usize> {
+    let ids = stale(db).await?;
+    if ids.is_empty() {
+        return Ok(0);
+    }
+    refresh(db, &ids).await?;
+    Ok(ids.len())
+}
+
+/// Recomputes the cached rows of the given GPUs (sorted ids) in one transaction. Writers are
+/// kept apart as ingest keeps them: SQLite's write lock, and on PostgreSQL an advisory lock per
+/// GPU taken in id order, with the runs read only once it is held, so the last refresh to
+/// commit has read every run committed before it started.
+pub async fn refresh(db: &Store, ids: &[i64]) -> sqlx::Result<()> {
+    let _guard = match db {
+        Store::Sqlite(s) => Some(s.write_lock.lock().await),
+        Store::Postgres(_) => None,
+    };
+    let postgres = db.as_postgres().is_some();
+    with_pool!(db, pool => {
+        let mut tx = pool.begin().await?;
+        for &gpu_id in ids {
+            if postgres {
+                sqlx::query("SELECT pg_advisory_xact_lock(hashtextextended('glperf:derived:' || $1::text, 0))")
+                    .bind(gpu_id)
+                    .execute(&mut *tx)
+                    .await?;
+            }
+            for table in ["driver_summary", "driver_changes", "derived_state"] {
+                sqlx::query(&format!("DELETE FROM {table} WHERE gpu_id = $1"))
+                    .bind(gpu_id)
+                    .execute(&mut *tx)
+                    .await?;
+            }
+            let runs: Option<i64> = sqlx::query_scalar("SELECT runs FROM gpus WHERE id = $1")
+                .bind(gpu_id)
+                .fetch_optional(&mut *tx)
+                .await?;
+            let Some(runs) = runs else { continue };
+            let rows: Vec<GpuResult> = sqlx::query_as(RESULT_SQL)
+                .bind(gpu_id)
+                .fetch_all(&mut *tx)
+                .await?;
+            for d in per_driver(&rows) {
+                sqlx::query(
+                    "INSERT INTO driver_summary (gpu_id, suite_version, scene, driver_version,
+                         runs, median_fps, q1_fps, q3_fps, first_seq, audit_runs, audit_holding)
+                     VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11)",
+                )
+                .bind(gpu_id)
+                .bind(&d.suite_version)
+                .bind(d.scene)
+                .bind(&d.driver_version)
+                .bind(d.runs)
+                .bind(d.median_fps)
+                .bind(d.q1_fps)
+                .bind(d.q3_fps)
+                .bind(d.first_seq)
+                .bind(d.ci_audit.map(|a| i64::from(a.runs)))
+                .bind(d.ci_audit.map(|a| i64::from(a.holding)))
+                .execute(&mut *tx)
+                .await?;
+            }
+            for c in changes(&rows) {
+                sqlx::query(
+                    "INSERT INTO driver_changes (gpu_id, suite_version, scene, from_driver,
+                         to_driver, from_runs, to_runs, ratio, ci_low, ci_high, to_first_seq,
+                         to_first_seen)
+                     VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12)",
+                )
+                .bind(gpu_id)
+                .bind(&c.suite_version)
+                .bind(c.scene)
+                .bind(&c.from_driver)
+                .bind(&c.to_driver)
+                .bind(c.from_runs)
+                .bind(c.to_runs)
+                .bind(c.ratio.ratio)
+                .bind(c.ratio.low)
+                .bind(c.ratio.high)
+                .bind(c.to_first_seq)
+                .bind(&c.to_first_seen)
+                .execute(&mut *tx)
+                .await?;
+            }
+            sqlx::query("INSERT INTO derived_state (gpu_id, runs) VALUES ($1, $2)")
+                .bind(gpu_id)
+                .bind(runs)
+                .execute(&mut *tx)
+                .await?;
+        }
+        tx.commit().await
+    })
+}
+
+/// A cached change with its GPU.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct ChangeRow {
+    #[sqlx(flatten)]
+    pub gpu: super::api::GpuRef,
+    pub suite_version: String,
+    pub scene: i64,
+    pub from_driver: String,
+    pub to_driver: String,
+    pub from_runs: i64,
+    pub to_runs: i64,
+    pub ratio: f64,
+    pub ci_low: f64,
+    pub ci_high: f64,
+    pub to_first_seen: String,
+}
+
+/// Which changes to list.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ChangeFilter<'a> {
+    pub vendor: Option<&'a str>,
+    pub gpu_id: Option<i64>,
+    pub suite: Option<&'a str>,
+}
+
+/// Cached changes, newest first (by the arrival of the newer driver's first run). Call
+/// [`refresh_stale`] first.
+pub async fn list_changes(
+    db: &Store,
+    filter: ChangeFilter<'_>,
+    limit: i64,
+) -> sqlx::Result<Vec<ChangeRow>> {
+    with_pool!(db, pool => sqlx::query_as(
+        "SELECT g.slug, g.name, g.vendor, g.software, c.suite_version, c.scene, c.from_driver,
+                c.to_driver, c.from_runs, c.to_runs, c.ratio, c.ci_low, c.ci_high,
+                c.to_first_seen
+         FROM driver_changes c JOIN gpus g ON g.id = c.gpu_id
+         WHERE ($1 IS NULL OR g.vendor = $1) AND ($2 IS NULL OR c.gpu_id = $2)
+           AND ($3 IS NULL OR c.suite_version = $3)
+         ORDER BY c.to_first_seq DESC, g.slug, c.scene
+         LIMIT $4",
+    )
+    .bind(filter.vendor)
+    .bind(filter.gpu_id)
+    .bind(filter.suite)
+    .bind(limit)
+    .fetch_all(pool)
+    .await)
+}
+
+/// One cached audit of a scene: GPU, driver, how many bars hold.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct AuditRow {
+    pub slug: String,
+    pub driver_version: String,
+    pub audit_runs: i64,
+    pub audit_holding: i64,
+}
+
+impl AuditRow {
+    pub fn audit(&self) -> CiAudit {
+        CiAudit {
+            runs: u32::try_from(self.audit_runs).unwrap_or(u32::MAX),
+            holding: u32::try_from(self.audit_holding).unwrap_or(u32::MAX),
+        }
+    }
+}
+
+/// The audited groups of scene `scene` in suite `suite`, every GPU (index
+/// `driver_summary_scene`). Call [`refresh_stale`] first.
+pub async fn scene_audits(db: &Store, suite: &str, scene: i64) -> sqlx::Result<Vec<AuditRow>> {
+    with_pool!(db, pool => sqlx::query_as(
+        "SELECT g.slug, d.driver_version, d.audit_runs, d.audit_holding
+         FROM driver_summary d JOIN gpus g ON g.id = d.gpu_id
+         WHERE d.suite_version = $1 AND d.scene = $2 AND d.audit_runs IS NOT NULL
+         ORDER BY g.slug, d.driver_version",
+    )
+    .bind(suite)
+    .bind(scene)
+    .fetch_all(pool)
+    .await)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(seq: i64, driver: &str, scene: i64, fps: f64, mean_ms: f64, ci: f64) -> GpuResult {
+        GpuResult {
+            run_id: format!("run-{seq}"),
+            run_seq: seq,
+            received_at: format!("2026-01-01T00:00:{:02}Z", seq % 60),
+            driver_version: driver.to_owned(),
+            suite_version: "s".to_owned(),
+            scene,
+            status: "ok".to_owned(),
+            fps,
+            mean_ms: Some(mean_ms),
+            median_ms: Some(mean_ms),
+            ci95_ms: ci,
+        }
+    }
+
+    #[test]
+    fn drivers_are_ordered_as_releases_and_a_clear_step_is_a_change() {
+        let mut rows = Vec::new();
+        let mut seq = 0;
+        // 9.0 (old), 22.3.6, 24.0.9 (10% faster), 100.0.0 with two runs (too few to compare).
+        for (driver, fps) in [("22.3.6", 100.0), ("24.0.9", 110.0), ("9.0", 100.0)] {
+            for k in 0..4 {
+                seq += 1;
+                let f = fps * (1.0 + 0.002 * f64::from(k));
+                rows.push(row(seq, driver, 2, f, 1000.0 / f, 0.01));
+            }
+        }
+        for _ in 0..2 {
+            seq += 1;
+            rows.push(row(seq, "100.0.0", 2, 50.0, 20.0, 0.01));
+        }
+        let drivers: Vec<String> = per_driver(&rows)
+            .into_iter()
+            .map(|d| d.driver_version)
+            .collect();
+        assert_eq!(drivers, ["9.0", "22.3.6", "24.0.9", "100.0.0"]);
+        let c = changes(&rows);
+        assert_eq!(c.len(), 1, "{c:?}");
+        assert_eq!((c[0].from_driver.as_str(), c[0].to_driver.as_str()), ("22.3.6", "24.0.9"));
+        assert!((c[0].ratio.ratio - 1.1).abs() < 1e-9);
+        assert_eq!((c[0].from_runs, c[0].to_runs), (4, 4));
+    }
+
+    #[test]
+    fn audits_count_the_bars_that_hold_the_median() {
+        // Ten runs around 10 ms; two have bars too narrow to reach the median.
+        let mut rows: Vec<GpuResult> = (0..10)
+            .map(|i| row(i, "23.1.9", 1, 100.0, 10.0 + 0.01 * (i as f64 - 4.5), 0.1))
+            .collect();
+        rows[0].mean_ms = Some(11.0);
+        rows[9].mean_ms = Some(9.0);
+        let d = per_driver(&rows);
+        assert_eq!(d.len(), 1);
+        assert_eq!(d[0].ci_audit, Some(CiAudit { runs: 10, holding: 8 }));
+        assert_eq!(per_driver(&rows[..4])[0].ci_audit, None, "below five runs");
+    }
+
+    #[test]
+    fn summaries_match_ingest_rules() {
+        let mut rows: Vec<GpuResult> = (1..=4).map(|i| row(i, "1.0", 3, i as f64 * 10.0, 1.0, 0.1)).collect();
+        rows.push(GpuResult {
+            status: "compile_failed".to_owned(),
+            ..row(5, "1.0", 3, 0.0, 0.0, 0.0)
+        });
+        let refs: Vec<&GpuResult> = rows.iter().collect();
+        let s = summaries(&refs);
+        assert_eq!(s.len(), 1);
+        let sc = &s[0].1[0];
+        assert_eq!((sc.runs, sc.failed_runs), (4, 1));
+        assert_eq!(sc.median_fps, Some(25.0));
+        assert_eq!(sc.q1_fps, Some(17.5));
+        assert_eq!(sc.best_run_id.as_deref(), Some("run-4"));
+    }
+}

@@ -1,0 +1,22 @@
+//! The pieces several pages are built from. Pages import these, never each other:
+//!
+//! - [`format`]: numbers, dates, ratios and their intervals.
+//! - [`bars`]: summary cell → bar, and the linear/log axis switch.
+//! - [`checks`], [`quality`]: the stability-check and image-quality sections.
+//! - [`error_chart`]: error against run time.
+//! - [`audit`]: "error bars hold for 9 of 10 runs".
+//! - [`busy`]: the busy-machine warning of a run.
+//! - [`changes`]: the table of changes between driver versions.
+//!
+//! Quantiles are [`crate::stats::quantile`], the one definition server-wide.
+
+pub mod audit;
+pub mod bars;
+pub mod busy;
+pub mod changes;
+pub mod checks;
+pub mod error_chart;
+pub mod format;
+pub mod quality;
+
+pub use crate::stats::quantile;

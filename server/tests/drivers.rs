@@ -1,0 +1,404 @@
+//! Results per driver version, changes between driver versions, the error-bar audit, busy runs,
+//! software renderers keyed by CPU (and the migration that regroups stored runs), and the scene
+//! catalogue as the one list of scenes — on both engines, through the real router.
+
+mod engines;
+#[path = "fixtures/mod.rs"]
+mod fixtures;
+
+use axum::body::Body;
+use axum::http::{Request, StatusCode};
+use chrono::{Duration, Utc};
+use glperf_server::db::ingest::insert_run;
+use glperf_server::db::Store;
+use glperf_server::{app, with_pool, AppState};
+use glperf_shared::scenes::{self, CATALOGUE, LAST_SCENE};
+use glperf_shared::{LoadInfo, Machine, Run, SceneResult};
+use http_body_util::BodyExt;
+use serde_json::Value;
+use tower::ServiceExt;
+
+const SUITE: &str = "suite-drivers-0123456789ab";
+const RX6800: &str = "AMD Radeon RX 6800 (radeonsi, navi21, LLVM 15.0.7, DRM 3.49, 6.1.0)";
+
+async fn get(db: &Store, uri: &str) -> (StatusCode, String) {
+    let res = app(AppState { db: db.clone() })
+        .oneshot(Request::get(uri).body(Body::empty()).expect("request"))
+        .await
+        .expect("response");
+    let status = res.status();
+    let body = res.into_body().collect().await.expect("body").to_bytes();
+    (status, String::from_utf8(body.to_vec()).expect("UTF-8"))
+}
+
+async fn json(db: &Store, uri: &str) -> Value {
+    let (status, body) = get(db, uri).await;
+    assert_eq!(status, StatusCode::OK, "{uri}: {body}");
+    serde_json::from_str(&body).expect("JSON")
+}
+
+fn machine(renderer: &str, vendor: &str, mesa: &str) -> Machine {
+    Machine {
+        gl_version: format!("4.6 (Core Profile) Mesa {mesa}"),
+        ..fixtures::machine(renderer, vendor)
+    }
+}
+
+/// A run of every catalogue scene at `fps[scene - 1]`.
+fn run_at(m: &Machine, fps: &[f64], at: chrono::DateTime<Utc>) -> Run {
+    let scenes = CATALOGUE
+        .iter()
+        .map(|s| fixtures::measured_scene(s.id, fps[usize::from(s.id) - 1], Vec::new()))
+        .collect();
+    fixtures::run(m.clone(), SUITE, scenes, at)
+}
+
+async fn insert(db: &Store, run: &Run) {
+    glperf_shared::validate::validate(run).expect("valid run");
+    insert_run(db, run).await.expect("insert");
+}
+
+async fn slug(db: &Store, renderer: &str) -> String {
+    with_pool!(db, p => sqlx::query_scalar(
+        "SELECT g.slug FROM gpus g JOIN runs r ON r.gpu_id = g.id WHERE r.gl_renderer = $1 LIMIT 1",
+    )
+    .bind(renderer)
+    .fetch_one(p)
+    .await)
+    .expect("slug")
+}
+
+/// Four runs of the RX 6800 on Mesa 22.3.6 and four on 24.0.9: 10% faster in scene 2, the same
+/// in every other scene (run-to-run spread ±0.3%).
+async fn seed_two_drivers(db: &Store) {
+    let t0 = Utc::now() - Duration::days(5);
+    let mut k = 0;
+    for (mesa, gain) in [("22.3.6", 1.0), ("24.0.9", 1.1)] {
+        let m = machine(RX6800, "AMD", mesa);
+        for f in [0.997, 0.999, 1.001, 1.003] {
+            k += 1;
+            let fps: Vec<f64> = CATALOGUE
+                .iter()
+                .map(|s| {
+                    let base = 100.0 * f64::from(s.id);
+                    if s.id == 2 {
+                        base * gain * f
+                    } else {
+                        base * f
+                    }
+                })
+                .collect();
+            insert(db, &run_at(&m, &fps, t0 + Duration::hours(k))).await;
+        }
+    }
+}
+
+both_engines!(per_driver_results_in_the_api_and_on_the_gpu_page);
+async fn per_driver_results_in_the_api_and_on_the_gpu_page(db: Store) {
+    seed_two_drivers(&db).await;
+    let rx = slug(&db, RX6800).await;
+    let all = json(&db, &format!("/api/v1/gpus/{rx}/scenes")).await;
+    assert_eq!(all["runs"], 8);
+    assert_eq!(all["drivers"], serde_json::json!(["22.3.6", "24.0.9"]));
+    let new = json(&db, &format!("/api/v1/gpus/{rx}/scenes?driver=24.0.9")).await;
+    assert_eq!(new["runs"], 4);
+    assert_eq!(new["driver"], "24.0.9");
+    let scene = |v: &Value, n: i64| -> Value {
+        v["suites"][0]["scenes"]
+            .as_array()
+            .expect("scenes")
+            .iter()
+            .find(|s| s["scene"] == n)
+            .cloned()
+            .expect("scene")
+    };
+    // Scene 2: 220 FPS on the new driver, the median of 200 and 220 overall.
+    let s2 = scene(&new, 2);
+    assert!((s2["median_fps"].as_f64().expect("median") - 220.0).abs() < 1e-9);
+    assert_eq!(s2["runs"], 4);
+    let old = json(&db, &format!("/api/v1/gpus/{rx}/scenes?driver=22.3.6")).await;
+    assert!((scene(&old, 2)["median_fps"].as_f64().expect("median") - 200.0).abs() < 1e-9);
+    // Same shape with and without the filter.
+    let keys = |v: &Value| -> Vec<String> {
+        let mut k: Vec<String> = v.as_object().expect("object").keys().cloned().collect();
+        k.sort();
+        k
+    };
+    assert_eq!(keys(&all), keys(&new));
+    assert_eq!(keys(&scene(&all, 2)), keys(&s2));
+
+    // Bad input: an unknown driver of this GPU is a 404 naming the known ones; garbage a 422.
+    let (status, body) = get(&db, &format!("/api/v1/gpus/{rx}/scenes?driver=23.1.9")).await;
+    assert_eq!(status, StatusCode::NOT_FOUND, "{body}");
+    assert!(body.contains("22.3.6, 24.0.9"), "{body}");
+    let (status, body) = get(&db, &format!("/api/v1/gpus/{rx}/scenes?driver=latest")).await;
+    assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY, "{body}");
+    assert!(body.contains("\"field\":\"driver\""), "{body}");
+    let (status, _) = get(&db, "/api/v1/gpus/no-such-gpu/scenes?driver=24.0.9").await;
+    assert_eq!(status, StatusCode::NOT_FOUND);
+
+    // The GPU page draws one bar per scene × driver.
+    let (status, html) = get(&db, &format!("/gpus/{rx}")).await;
+    assert_eq!(status, StatusCode::OK);
+    let chart_at = html.find("id=\"chart-drivers\"").expect("driver chart");
+    let chart = &html[chart_at..chart_at + html[chart_at..].find("</svg>").expect("end")];
+    assert_eq!(
+        chart.matches("<rect class=\"bar").count(),
+        2 * scenes::SCENE_COUNT
+    );
+    let needle = "data-gpu=\"s2-24.0.9\" data-fps=\"";
+    let at = chart.find(needle).expect("bar of scene 2 on 24.0.9") + needle.len();
+    let fps: f64 = chart[at..].split('"').next().expect("fps").parse().expect("number");
+    assert!((fps - 220.0).abs() < 1e-9, "{fps}");
+}
+
+both_engines!(a_driver_step_is_listed_and_no_step_is_not);
+async fn a_driver_step_is_listed_and_no_step_is_not(db: Store) {
+    seed_two_drivers(&db).await;
+    let rx = slug(&db, RX6800).await;
+    let v = json(&db, "/api/v1/changes").await;
+    let changes = v["changes"].as_array().expect("changes");
+    // Only scene 2 changed; every other scene is the same on both drivers.
+    assert_eq!(changes.len(), 1, "{v}");
+    let c = &changes[0];
+    assert_eq!(c["gpu"]["slug"], rx.as_str());
+    assert_eq!(c["scene"], 2);
+    assert_eq!((c["from_driver"].as_str(), c["to_driver"].as_str()), (Some("22.3.6"), Some("24.0.9")));
+    let ratio = c["ratio"].as_f64().expect("ratio");
+    assert!((ratio - 1.1).abs() < 1e-6, "{ratio}");
+    let (lo, hi) = (c["ci_low"].as_f64().expect("lo"), c["ci_high"].as_f64().expect("hi"));
+    assert!(lo > 1.0 && lo < ratio && hi > ratio, "{lo} {hi}");
+    // Filters: by GPU and vendor; an unknown GPU is a 404.
+    assert_eq!(json(&db, "/api/v1/changes?vendor=NVIDIA").await["changes"], serde_json::json!([]));
+    assert_eq!(json(&db, &format!("/api/v1/changes?gpu={rx}")).await["changes"].as_array().map(Vec::len), Some(1));
+    assert_eq!(get(&db, "/api/v1/changes?gpu=nope").await.0, StatusCode::NOT_FOUND);
+    assert_eq!(get(&db, "/api/v1/changes?limit=0").await.0, StatusCode::UNPROCESSABLE_ENTITY);
+
+    // The page lists it, and so does the GPU page.
+    let (status, html) = get(&db, "/changes").await;
+    assert_eq!(status, StatusCode::OK);
+    assert_eq!(html.matches("<tr data-gpu=").count(), 1);
+    assert!(html.contains("+10.0%") && html.contains("24.0.9"), "{html}");
+    let (_, html) = get(&db, "/changes?vendor=Intel").await;
+    assert_eq!(html.matches("<tr data-gpu=").count(), 0);
+    assert_eq!(get(&db, "/changes?gpu=nope").await.0, StatusCode::NOT_FOUND);
+    let (_, html) = get(&db, &format!("/gpus/{rx}")).await;
+    let section = &html[html.find("id=\"changes\"").expect("changes section")..];
+    assert!(section.contains("data-scene=\"2\" data-ratio="), "{section}");
+
+    // A new run that arrives later is seen by the next read (the cache follows the run count).
+    let m = machine(RX6800, "AMD", "25.0.0");
+    for k in 0..3 {
+        let fps: Vec<f64> = CATALOGUE.iter().map(|s| 100.0 * f64::from(s.id) * (1.0 + 0.001 * f64::from(k))).collect();
+        insert(&db, &run_at(&m, &fps, Utc::now() - Duration::hours(1))).await;
+    }
+    let v = json(&db, "/api/v1/changes").await;
+    let changes = v["changes"].as_array().expect("changes");
+    // 24.0.9 → 25.0.0 in scene 2 is a 10% drop; newest first.
+    assert_eq!(changes.len(), 2, "{v}");
+    assert_eq!(changes[0]["to_driver"], "25.0.0");
+    assert!(changes[0]["ratio"].as_f64().expect("ratio") < 0.95);
+}
+
+/// Ten runs of one driver around 10 ms in scene 1; in two of them the interval is too narrow to
+/// reach the median.
+async fn seed_audit(db: &Store) -> Vec<Run> {
+    let m = machine(RX6800, "AMD", "23.1.9");
+    let t0 = Utc::now() - Duration::days(1);
+    let mut runs = Vec::new();
+    for i in 0..10 {
+        let fps = 100.0 * (1.0 + 0.001 * (f64::from(i) - 4.5));
+        let mut r = run_at(&m, &[fps, 200.0, 300.0, 400.0, 500.0, 600.0, 700.0], t0 + Duration::minutes(i.into()));
+        let s = &mut r.scenes[0];
+        if i == 0 || i == 9 {
+            // Far from the median, with a bar of ±0.01 ms.
+            let ms = if i == 0 { 11.0 } else { 9.0 };
+            s.fps = 1000.0 / ms;
+            if let Some(f) = s.frame_ms.as_mut() {
+                *f = glperf_shared::FrameStats { mean: ms, median: ms, p1: ms * 0.9, p99: ms * 1.3, min: ms * 0.8, max: ms * 1.5, stddev: ms * 0.05 };
+            }
+            s.fps_1pct_low = 1000.0 / (ms * 1.3);
+            s.ci95_ms = 0.01;
+            s.rel_ci95 = 0.01 / ms;
+        } else {
+            // ±0.2 ms around 10 ms: holds the median.
+            s.ci95_ms = 0.2;
+            s.rel_ci95 = 0.2 / s.frame_ms.map_or(10.0, |f| f.mean);
+        }
+        insert(db, &r).await;
+        runs.push(r);
+    }
+    runs
+}
+
+both_engines!(error_bars_audit_themselves_on_the_pages_and_in_the_api);
+async fn error_bars_audit_themselves_on_the_pages_and_in_the_api(db: Store) {
+    seed_audit(&db).await;
+    let rx = slug(&db, RX6800).await;
+    let v = json(&db, &format!("/api/v1/gpus/{rx}/scenes")).await;
+    let audits = v["suites"][0]["ci_audits"].as_array().expect("audits");
+    let s1 = audits.iter().find(|a| a["scene"] == 1).expect("scene 1 audited");
+    assert_eq!((s1["runs"].as_u64(), s1["holding"].as_u64()), (Some(10), Some(8)));
+    assert_eq!(s1["driver_version"], "23.1.9");
+    assert_eq!(s1["sentence"], "error bars hold for 8 of 10 runs");
+    // Scene 2's bars (±1% of 5 ms) all hold its identical runs.
+    let s2 = audits.iter().find(|a| a["scene"] == 2).expect("scene 2 audited");
+    assert_eq!(s2["holding"], 10);
+    let v = json(&db, "/api/v1/scenes/1/results").await;
+    let a = &v["results"][0]["ci_audits"][0];
+    assert_eq!((a["runs"].as_u64(), a["holding"].as_u64()), (Some(10), Some(8)));
+    let (_, html) = get(&db, &format!("/gpus/{rx}")).await;
+    assert!(html.contains("error bars hold for 8 of 10 runs"));
+    // 8 of 10 is below what honest 95% intervals give: flagged.
+    assert!(html.contains("class=\"audit audit-low\""));
+    let (_, html) = get(&db, "/scenes/1").await;
+    assert!(html.contains("error bars hold for 8 of 10 runs"), "scene page");
+    let (_, html) = get(&db, "/scenes/2").await;
+    assert!(html.contains("error bars hold for 10 of 10 runs"));
+}
+
+both_engines!(a_busy_run_is_flagged_on_its_page_and_in_the_api);
+async fn a_busy_run_is_flagged_on_its_page_and_in_the_api(db: Store) {
+    let m = machine(RX6800, "AMD", "23.1.9");
+    let quiet = run_at(&m, &[100.0; 7], Utc::now() - Duration::hours(2));
+    let mut busy = run_at(&m, &[100.0; 7], Utc::now() - Duration::hours(1));
+    let load = |busy: bool| LoadInfo {
+        steal_frac: Some(0.12),
+        other_busy_frac: Some(if busy { 0.45 } else { 0.01 }),
+        loadavg_1m: Some(3.5),
+        cpu_mhz_min: Some(1800.0),
+        cpu_mhz_max: Some(3400.0),
+        busy,
+    };
+    let mark = |s: &mut SceneResult, b: bool| s.diagnostics.load = Some(load(b));
+    mark(&mut busy.scenes[1], true);
+    mark(&mut busy.scenes[3], true);
+    mark(&mut busy.scenes[0], false);
+    insert(&db, &quiet).await;
+    insert(&db, &busy).await;
+    let (_, html) = get(&db, &format!("/runs/{}", busy.id)).await;
+    assert!(html.contains("The machine was busy"), "{html}");
+    assert!(html.contains("scenes 2, 4 were measured"), "{html}");
+    assert!(html.contains("other processes 45.0% of the CPUs"), "{html}");
+    let (_, html) = get(&db, &format!("/runs/{}", quiet.id)).await;
+    assert!(!html.contains("The machine was busy"));
+    let list = json(&db, "/api/v1/runs").await;
+    let flag = |id: &uuid::Uuid| {
+        list["runs"]
+            .as_array()
+            .expect("runs")
+            .iter()
+            .find(|r| r["id"] == id.to_string())
+            .map(|r| r["busy"].clone())
+    };
+    assert_eq!(flag(&busy.id), Some(Value::Bool(true)));
+    assert_eq!(flag(&quiet.id), Some(Value::Bool(false)));
+    assert_eq!(json(&db, &format!("/api/v1/runs/{}", busy.id)).await["busy"], true);
+    assert_eq!(json(&db, &format!("/api/v1/runs/{}", quiet.id)).await["busy"], false);
+}
+
+fn llvmpipe(cpu: &str, threads: u32) -> Machine {
+    Machine {
+        cpu: cpu.to_owned(),
+        cpu_cores: threads,
+        ..machine(fixtures::LLVMPIPE, "Mesa", "24.0.9")
+    }
+}
+
+both_engines!(software_renderers_are_one_gpu_per_cpu);
+async fn software_renderers_are_one_gpu_per_cpu(db: Store) {
+    let t = Utc::now() - Duration::hours(3);
+    insert(&db, &run_at(&llvmpipe("AMD EPYC 7B13", 2), &[1.0; 7], t)).await;
+    insert(&db, &run_at(&llvmpipe("AMD EPYC 7B13", 96), &[40.0; 7], t)).await;
+    insert(&db, &run_at(&llvmpipe("AMD EPYC 7B13", 2), &[1.2; 7], t)).await;
+    let gpus = json(&db, "/api/v1/gpus").await;
+    let names: Vec<&str> = gpus["gpus"]
+        .as_array()
+        .expect("gpus")
+        .iter()
+        .filter_map(|g| g["name"].as_str())
+        .collect();
+    assert_eq!(
+        names,
+        ["llvmpipe · AMD EPYC 7B13 · 2 threads", "llvmpipe · AMD EPYC 7B13 · 96 threads"]
+    );
+    let small = &gpus["gpus"][0];
+    assert_eq!(small["runs"], 2);
+    assert!((small["scenes"][0]["median_fps"].as_f64().expect("median") - 1.1).abs() < 1e-9);
+}
+
+both_engines!(the_migration_regroups_stored_software_runs_by_cpu);
+async fn the_migration_regroups_stored_software_runs_by_cpu(db: Store) {
+    let t = Utc::now() - Duration::hours(3);
+    let gtx = run_at(&machine(fixtures::GTX480, "NVIDIA Corporation", "23.1.9"), &[50.0; 7], t);
+    insert(&db, &gtx).await;
+    for (cpu, threads, fps) in [("AMD EPYC 7B13", 2, 1.0), ("AMD EPYC 7B13", 96, 40.0), ("AMD EPYC 7B13", 2, 1.2)] {
+        insert(&db, &run_at(&llvmpipe(cpu, threads), &[fps; 7], t)).await;
+    }
+    // As a database written before the migration holds them: every llvmpipe run under one
+    // `llvmpipe` GPU row, with its summaries; and the task the migration queues.
+    with_pool!(&db, p => {
+        let old: i64 = sqlx::query_scalar(
+            "INSERT INTO gpus (slug, name, vendor, software, first_seen, runs)
+             VALUES ('llvmpipe', 'llvmpipe', 'Mesa', $1, '2026-01-01T00:00:00Z', 3) RETURNING id",
+        )
+        .bind(true)
+        .fetch_one(p)
+        .await
+        .expect("old GPU row");
+        for sql in [
+            "UPDATE runs SET gpu_id = $1 WHERE gpu_id IN (SELECT id FROM gpus WHERE software AND slug <> 'llvmpipe')",
+            "UPDATE scene_results SET gpu_id = $1 WHERE gpu_id IN (SELECT id FROM gpus WHERE software AND slug <> 'llvmpipe')",
+        ] {
+            sqlx::query(sql).bind(old).execute(p).await.expect("move to the old row");
+        }
+        sqlx::query("DELETE FROM gpu_scene_summary WHERE gpu_id IN (SELECT id FROM gpus WHERE software AND slug <> 'llvmpipe')")
+            .execute(p).await.expect("old summaries");
+        sqlx::query("DELETE FROM gpus WHERE software AND slug <> 'llvmpipe'").execute(p).await.expect("old rows");
+        sqlx::query("INSERT INTO maintenance (task) VALUES ('regroup_software_by_cpu')").execute(p).await.expect("task");
+    });
+    glperf_server::db::ingest::rebuild_summaries(&db).await.expect("old summaries");
+    let before = json(&db, "/api/v1/gpus").await;
+    assert_eq!(before["gpus"].as_array().map(Vec::len), Some(2), "{before}");
+
+    glperf_server::db::regroup::run_pending(&db).await.expect("regroup");
+    let after = json(&db, "/api/v1/gpus").await;
+    let gpus = after["gpus"].as_array().expect("gpus");
+    let slugs: Vec<&str> = gpus.iter().filter_map(|g| g["slug"].as_str()).collect();
+    assert_eq!(
+        slugs,
+        ["llvmpipe-amd-epyc-7b13-2-threads", "llvmpipe-amd-epyc-7b13-96-threads", "nvidia-geforce-gtx-480"]
+    );
+    assert_eq!(gpus[0]["runs"], 2);
+    assert!((gpus[0]["scenes"][0]["median_fps"].as_f64().expect("median") - 1.1).abs() < 1e-9);
+    assert!((gpus[1]["scenes"][0]["median_fps"].as_f64().expect("median") - 40.0).abs() < 1e-9);
+    assert_eq!(get(&db, "/gpus/llvmpipe").await.0, StatusCode::NOT_FOUND);
+    // The task is done once: running again changes nothing.
+    glperf_server::db::regroup::run_pending(&db).await.expect("nothing pending");
+    assert_eq!(json(&db, "/api/v1/gpus").await, after);
+}
+
+both_engines!(every_scene_of_the_catalogue_has_its_pages_and_nothing_else_does);
+async fn every_scene_of_the_catalogue_has_its_pages_and_nothing_else_does(db: Store) {
+    let m = machine(RX6800, "AMD", "23.1.9");
+    let fps: Vec<f64> = CATALOGUE.iter().map(|s| 10.0 * f64::from(s.id)).collect();
+    insert(&db, &run_at(&m, &fps, Utc::now() - Duration::hours(1))).await;
+    let (_, index) = get(&db, "/").await;
+    for s in CATALOGUE {
+        let (status, html) = get(&db, &format!("/scenes/{}", s.id)).await;
+        assert_eq!(status, StatusCode::OK, "scene {}", s.id);
+        assert!(html.contains(&s.title()), "scene {}", s.id);
+        assert!(index.contains(&format!("href=\"/scenes/{}\"", s.id)));
+        assert!(index.contains(&format!("id=\"chart-scene-{}\"", s.id)));
+        let v = json(&db, &format!("/api/v1/scenes/{}/results", s.id)).await;
+        assert_eq!(v["results"].as_array().map(Vec::len), Some(1));
+    }
+    let beyond = LAST_SCENE + 1;
+    assert_eq!(get(&db, &format!("/scenes/{beyond}")).await.0, StatusCode::NOT_FOUND);
+    assert_eq!(get(&db, &format!("/api/v1/scenes/{beyond}/results")).await.0, StatusCode::NOT_FOUND);
+    assert!(!index.contains(&format!("href=\"/scenes/{beyond}\"")));
+    let mut bad = run_at(&m, &fps, Utc::now());
+    bad.scenes.push(fixtures::measured_scene(beyond, 10.0, Vec::new()));
+    let problems = glperf_shared::validate::validate(&bad).expect_err("an unknown scene");
+    assert!(problems.iter().any(|p| p.field == format!("scenes[{}].scene", CATALOGUE.len())));
+}
