@@ -660,10 +660,24 @@ async fn openapi_document_lists_every_endpoint(pool: Store) {
         "/api/v1/gpus",
         "/api/v1/gpus/{slug}/scenes",
         "/api/v1/scenes/{n}/results",
+        "/api/v1/changes",
         "/healthz",
     ] {
         assert!(paths.contains_key(p), "{p} missing from {:?}", paths.keys());
     }
+    // The additive fields of issue 11 and issue 8 are documented.
+    let props = |schema: &str| r.json["components"]["schemas"][schema]["properties"].clone();
+    assert!(props("RunSummary")["busy"].is_object());
+    assert!(props("RunDetail")["busy"].is_object());
+    assert!(props("SuiteScenes")["ci_audits"].is_object());
+    assert!(props("SceneGpuResult")["ci_audits"].is_object() || r.json["components"]["schemas"]["SceneGpuResult"].to_string().contains("ci_audits"));
+    assert!(props("GpuScenes")["drivers"].is_object());
+    let driver_param = paths["/api/v1/gpus/{slug}/scenes"]["get"]["parameters"]
+        .as_array()
+        .expect("parameters")
+        .iter()
+        .any(|p| p["name"] == "driver");
+    assert!(driver_param, "?driver= is documented");
     assert!(paths["/api/v1/runs"]["post"].is_object());
     assert!(paths["/api/v1/runs"]["get"].is_object());
     let schemas = r.json["components"]["schemas"]

@@ -1,5 +1,6 @@
 //! The pages in a real browser: headless Chromium (Debian's package) loads `/`, `/scenes/1`,
-//! `/compare?...`, a GPU's page and the 2012 reference from the real server on a seeded SQLite file, with JavaScript on. The test
+//! `/compare?...` (linear and log axis, ratios with their intervals), `/changes`, a GPU's page
+//! and the 2012 reference from the real server on a seeded SQLite file, with JavaScript on. The test
 //! asserts that the DOM after scripts ran has the SVG charts with the expected number of bars,
 //! that the browser logged no console message (a CSP violation or a script error is logged
 //! there), that every request the page made succeeded, and saves a screenshot of each page in
@@ -123,6 +124,7 @@ async fn pages_render_in_headless_chromium() {
     let url = format!("sqlite://{}", dir.path().join("glperf.db").display());
     let db = open_database(&url).await.expect("open database");
     seed_many(&db).await;
+    seed_driver_step(&db).await;
     let gtx = slug_of(&db, GTX480).await;
     let rx = slug_of(&db, RX6800).await;
     let llvm = slug_of(&db, LLVMPIPE).await;
@@ -180,6 +182,12 @@ async fn pages_render_in_headless_chromium() {
                 .map(|n| (format!("chart-scene-{n}"), if n == 3 { 2 } else { 3 }))
                 .collect(),
         ),
+        (
+            "compare-log",
+            format!("/compare?gpu={gtx}&gpu={rx}&gpu={llvm}&scale=log"),
+            Vec::new(),
+        ),
+        ("changes", "/changes".to_owned(), Vec::new()),
         ("gpu-rx6800", format!("/gpus/{rx}"), Vec::new()),
         (
             "thesis-2012",
@@ -208,7 +216,20 @@ async fn pages_render_in_headless_chromium() {
         for (id, expected) in &charts {
             assert_eq!(svg_bars(&dom.stdout, id), *expected, "{name}: bars in {id}");
         }
+        if name.starts_with("compare") {
+            assert!(dom.stdout.contains("95% CI"), "{name}: ratios with intervals");
+        }
+        if name == "compare-log" {
+            assert!(dom.stdout.contains("data-scale=\"log\""), "log axis shown");
+        }
+        if name == "changes" {
+            assert!(
+                dom.stdout.matches("<tr data-gpu=").count() >= 1,
+                "the seeded driver step is listed"
+            );
+        }
         if name == "gpu-rx6800" {
+            assert!(dom.stdout.contains("id=\"chart-drivers\""), "per-driver chart");
             assert!(
                 dom.stdout.contains("id=\"chart-quality-4\""),
                 "quality chart"
@@ -249,6 +270,24 @@ async fn pages_render_in_headless_chromium() {
 
     let _ = stop.send(());
     server.await.expect("server task").expect("server");
+}
+
+/// Six more runs of the RX 6800 in the new suite: three on Mesa 24.0.9 and three on 24.1.0,
+/// 15% faster, both with a tight spread, so `/changes` has a step to show.
+async fn seed_driver_step(db: &glperf_server::db::Store) {
+    let t0 = chrono::Utc::now() - chrono::Duration::days(1);
+    let mut k = 0;
+    for (mesa, gain) in [("24.0.9", 1.0), ("24.1.0", 1.15)] {
+        for f in [0.995, 1.0, 1.005] {
+            k += 1;
+            let scenes = (1..=5u8)
+                .map(|n| ok_scene(n, RX6800_FPS[usize::from(n) - 1] * gain * f))
+                .collect();
+            let mut r = run(RX6800, "AMD", SUITE_NEW, scenes, t0 + chrono::Duration::hours(k));
+            r.machine.gl_version = format!("4.6 (Core Profile) Mesa {mesa}");
+            insert(db, &r).await;
+        }
+    }
 }
 
 /// Expected bars of each scene chart on `/`: every GPU with a median in that scene.

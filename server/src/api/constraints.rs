@@ -60,7 +60,8 @@ fn rules() -> Vec<(&'static str, &'static str, Rule)> {
         min: 1,
         max: i64::from(MAX_SIZE),
     };
-    let scene = || Rule::Int { min: 1, max: 5 };
+    let last = i64::from(glperf_shared::scenes::LAST_SCENE);
+    let scene = || Rule::Int { min: 1, max: last };
     let non_negative = || at_least(0.0);
     let schema_version = i64::from(SCHEMA_VERSION);
     vec![
@@ -74,7 +75,14 @@ fn rules() -> Vec<(&'static str, &'static str, Rule)> {
         ),
         ("Run", "agent_version", Rule::Line(MAX_SHORT_STRING, true)),
         ("Run", "suite_version", Rule::Line(MAX_SUITE_VERSION, true)),
-        ("Run", "scenes", Rule::Items { min: 1, max: 5 }),
+        (
+            "Run",
+            "scenes",
+            Rule::Items {
+                min: 1,
+                max: glperf_shared::scenes::SCENE_COUNT,
+            },
+        ),
         ("Machine", "gl_vendor", gl()),
         ("Machine", "gl_renderer", gl()),
         ("Machine", "gl_version", gl()),
@@ -363,7 +371,10 @@ mod tests {
         );
         assert_eq!(property(&doc, "Settings", "width")["maximum"], MAX_SIZE);
         assert_eq!(property(&doc, "Settings", "width")["minimum"], 1);
-        assert_eq!(property(&doc, "Run", "scenes")["maxItems"], 5);
+        assert_eq!(
+            property(&doc, "Run", "scenes")["maxItems"],
+            glperf_shared::scenes::SCENE_COUNT
+        );
         assert_eq!(property(&doc, "Run", "scenes")["minItems"], 1);
         assert_eq!(
             property(&doc, "SceneResult", "error_vs_time")["maxItems"],
