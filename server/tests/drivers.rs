@@ -400,5 +400,8 @@ async fn every_scene_of_the_catalogue_has_its_pages_and_nothing_else_does(db: St
     let mut bad = run_at(&m, &fps, Utc::now());
     bad.scenes.push(fixtures::measured_scene(beyond, 10.0, Vec::new()));
     let problems = glperf_shared::validate::validate(&bad).expect_err("an unknown scene");
-    assert!(problems.iter().any(|p| p.field == format!("scenes[{}].scene", CATALOGUE.len())));
+    assert!(problems
+        .errors()
+        .iter()
+        .any(|p| p.field == format!("scenes[{}].scene", CATALOGUE.len())));
 }

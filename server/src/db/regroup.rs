@@ -44,6 +44,7 @@ pub async fn run_pending(store: &Store) -> anyhow::Result<()> {
                 .bind(&task)
                 .execute(pool)
                 .await
+                .map(|_| ())
         })?;
     }
     Ok(())
