@@ -134,7 +134,14 @@ pub fn fmt_sig(v: f64) -> String {
     }
     let digits = v.abs().log10().floor() as i32 + 1;
     let decimals = (3 - digits).clamp(0, 6) as usize;
-    format!("{:.*}", decimals, v)
+    let s = format!("{:.*}", decimals, v);
+    // 9.9996 rounds up to "10.000": one digit too many, so one decimal fewer.
+    let rounded_up = s.parse::<f64>().is_ok_and(|r| r.abs() >= 10f64.powi(digits));
+    if rounded_up && decimals > 0 {
+        format!("{:.*}", decimals - 1, v)
+    } else {
+        s
+    }
 }
 
 /// A tick label: short, exact for nice numbers, scientific for very small or large ones.
@@ -805,6 +812,9 @@ mod tests {
         assert_eq!(fmt_sig(0.8123), "0.812");
         assert_eq!(fmt_sig(0.0), "0");
         assert_eq!(fmt_sig(f64::NAN), "–");
+        assert_eq!(fmt_sig(9.9996), "10.0");
+        assert_eq!(fmt_sig(99.97), "100");
+        assert_eq!(fmt_sig(-0.99999), "-1.00");
         assert_eq!(fmt_tick(0.001), "0.001");
         assert_eq!(fmt_tick(1000.0), "1000");
         assert_eq!(fmt_tick(2.5), "2.5");

@@ -4,13 +4,13 @@
 use glperf_shared::audit::CiAudit;
 use maud::{html, Markup};
 
-/// Below this fraction of holding intervals the audit is flagged: honest 95% intervals hold for
-/// about 19 of 20 runs, and 8 of 10 is already unlikely for them.
+/// At or below this fraction of holding intervals the audit is flagged: honest 95% intervals
+/// hold for about 19 of 20 runs, and 8 of 10 or fewer happens to them less than one time in ten.
 pub const LOW_FRACTION: f64 = 0.8;
 
 /// The audit sentence, flagged when the intervals hold too rarely.
 pub fn audit_badge(a: &CiAudit) -> Markup {
-    let low = a.fraction() < LOW_FRACTION;
+    let low = a.fraction() <= LOW_FRACTION;
     html! {
         span.audit.audit-low[low] title="Runs whose 95% interval of the mean frame time contains the median of the group (GPU × driver × scene, at least 5 runs). Honest intervals hold for about 19 of 20." {
             (a.sentence())
