@@ -107,8 +107,8 @@ async fn deleting_a_run_leaves_what_a_server_without_it_shows(db: Store) {
         let r = post_as(&app, run, Some(SUBMIT)).await;
         assert_eq!(r.status, StatusCode::CREATED, "{}", r.text);
     }
-    let gtx = glperf_shared::gpu::identify("", GTX480, "").slug;
-    let llvm = glperf_shared::gpu::identify("", LLVMPIPE, "").slug;
+    let slug = |run: &Run| glperf_server::db::gpu_identity(&run.machine).slug;
+    let (gtx, llvm) = (slug(&runs[0]), slug(&runs[3]));
     let victim = runs[1].id.to_string();
 
     // Who may delete.

@@ -267,8 +267,11 @@ async fn gpu_page_shows_strings_spread_history_failures_check_and_quality(db: St
     let html = page(&db, &format!("/gpus/{gtx}")).await;
     assert!(html.contains(GTX480), "raw renderer string");
     assert!(html.contains("NVIDIA Corporation"));
-    // Per-scene results of the newest suite: 3 runs each, median as stored.
-    assert_eq!(html.matches("<tr data-scene=").count(), 5);
+    // Per-scene results of the newest suite: 3 runs each, median as stored (the table before
+    // the per-driver section, whose rows carry the driver as well).
+    let per_scene = &html[..html.find("id=\"drivers\"").expect("per-driver section")];
+    assert_eq!(per_scene.matches("<tr data-scene=").count(), 5);
+    assert_eq!(html.matches("<tr data-scene=").count(), 10, "and one driver × 5 scenes");
     assert!(html.contains("<strong>2800</strong>"));
     // History: 3 runs in the new suite, one point per run and scene.
     let hist = svg(&html, "chart-history");
