@@ -24,9 +24,9 @@ use axum::body::Body;
 use axum::http::{Request, StatusCode};
 use chrono::{DateTime, Duration as TimeDelta, SecondsFormat, TimeZone, Utc};
 use glperf_server::db::api::SceneSummary;
-use glperf_server::db::{derived, gpu_identity};
 use glperf_server::db::ingest::{insert_run, rebuild_summaries};
 use glperf_server::db::Store;
+use glperf_server::db::{derived, gpu_identity};
 use glperf_server::{app, open_database, AppState};
 use glperf_shared::{
     ErrorPoint, FrameStats, ImageInfo, Machine, Run, SceneResult, SceneStatus, TimingSource,
@@ -201,7 +201,8 @@ fn make_run(
                 SceneStatus::Ok
             };
             let noise = 0.99 + 0.02 * rng.next();
-            let fps = BASE_FPS[usize::from(n) - 1] * scale * noise * driver_gain(g, r, runs_per_gpu);
+            let fps =
+                BASE_FPS[usize::from(n) - 1] * scale * noise * driver_gain(g, r, runs_per_gpu);
             scene(n, fps, status)
         })
         .collect();
@@ -547,7 +548,10 @@ async fn main() -> anyhow::Result<()> {
         ("page  /scenes/5", "/scenes/5".to_owned()),
         ("page  /gpus/{slug} (10 drivers)", format!("/gpus/{slug}")),
         ("page  /changes", "/changes".to_owned()),
-        ("page  /changes?vendor=AMD", "/changes?vendor=AMD".to_owned()),
+        (
+            "page  /changes?vendor=AMD",
+            "/changes?vendor=AMD".to_owned(),
+        ),
         ("page  /runs/{id}", format!("/runs/{run_id}")),
         ("page  /compare (4 GPUs)", compare),
         (
@@ -561,7 +565,10 @@ async fn main() -> anyhow::Result<()> {
         ),
         (
             "api   /api/v1/gpus/{slug}/scenes?driver=",
-            format!("/api/v1/gpus/{slug}/scenes?driver={}", driver_of(runs_per_gpu - 1, runs_per_gpu)),
+            format!(
+                "/api/v1/gpus/{slug}/scenes?driver={}",
+                driver_of(runs_per_gpu - 1, runs_per_gpu)
+            ),
         ),
         ("api   /api/v1/changes", "/api/v1/changes".to_owned()),
         (

@@ -119,8 +119,7 @@ pub fn ratio_ci(before: &[f64], after: &[f64]) -> Option<RatioCi> {
         });
     }
     // Welch–Satterthwaite degrees of freedom.
-    let df = se2 * se2
-        / (sa * sa / (a.len() as f64 - 1.0) + sb * sb / (b.len() as f64 - 1.0));
+    let df = se2 * se2 / (sa * sa / (a.len() as f64 - 1.0) + sb * sb / (b.len() as f64 - 1.0));
     let half = t_critical_95(df) * se2.sqrt();
     Some(RatioCi {
         ratio: d.exp(),

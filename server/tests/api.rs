@@ -670,7 +670,12 @@ async fn openapi_document_lists_every_endpoint(pool: Store) {
     assert!(props("RunSummary")["busy"].is_object());
     assert!(props("RunDetail")["busy"].is_object());
     assert!(props("SuiteScenes")["ci_audits"].is_object());
-    assert!(props("SceneGpuResult")["ci_audits"].is_object() || r.json["components"]["schemas"]["SceneGpuResult"].to_string().contains("ci_audits"));
+    assert!(
+        props("SceneGpuResult")["ci_audits"].is_object()
+            || r.json["components"]["schemas"]["SceneGpuResult"]
+                .to_string()
+                .contains("ci_audits")
+    );
     assert!(props("GpuScenes")["drivers"].is_object());
     let driver_param = paths["/api/v1/gpus/{slug}/scenes"]["get"]["parameters"]
         .as_array()

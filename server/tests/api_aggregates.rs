@@ -37,7 +37,8 @@ impl Rng {
 
 async fn summary(pool: &Store, renderer: &str, scene: i64) -> SceneSummary {
     // The identity of the machine the runs came from (a software renderer's includes its CPU).
-    let slug = glperf_server::db::gpu_identity(&run_with(renderer, SUITE_A, Vec::new()).machine).slug;
+    let slug =
+        glperf_server::db::gpu_identity(&run_with(renderer, SUITE_A, Vec::new()).machine).slug;
     glperf_server::with_pool!(pool, p => sqlx::query_as(
         "SELECT s.scene, s.runs, s.failed_runs, s.median_fps, s.q1_fps, s.q3_fps, s.best_fps,
                 s.best_run_id, s.median_frame_ms

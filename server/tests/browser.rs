@@ -217,7 +217,10 @@ async fn pages_render_in_headless_chromium() {
             assert_eq!(svg_bars(&dom.stdout, id), *expected, "{name}: bars in {id}");
         }
         if name.starts_with("compare") {
-            assert!(dom.stdout.contains("95% CI"), "{name}: ratios with intervals");
+            assert!(
+                dom.stdout.contains("95% CI"),
+                "{name}: ratios with intervals"
+            );
         }
         if name == "compare-log" {
             assert!(dom.stdout.contains("data-scale=\"log\""), "log axis shown");
@@ -229,7 +232,10 @@ async fn pages_render_in_headless_chromium() {
             );
         }
         if name == "gpu-rx6800" {
-            assert!(dom.stdout.contains("id=\"chart-drivers\""), "per-driver chart");
+            assert!(
+                dom.stdout.contains("id=\"chart-drivers\""),
+                "per-driver chart"
+            );
             assert!(
                 dom.stdout.contains("id=\"chart-quality-4\""),
                 "quality chart"
@@ -283,7 +289,13 @@ async fn seed_driver_step(db: &glperf_server::db::Store) {
             let scenes = (1..=5u8)
                 .map(|n| ok_scene(n, RX6800_FPS[usize::from(n) - 1] * gain * f))
                 .collect();
-            let mut r = run(RX6800, "AMD", SUITE_NEW, scenes, t0 + chrono::Duration::hours(k));
+            let mut r = run(
+                RX6800,
+                "AMD",
+                SUITE_NEW,
+                scenes,
+                t0 + chrono::Duration::hours(k),
+            );
             r.machine.gl_version = format!("4.6 (Core Profile) Mesa {mesa}");
             insert(db, &r).await;
         }

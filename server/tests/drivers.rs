@@ -148,7 +148,12 @@ async fn per_driver_results_in_the_api_and_on_the_gpu_page(db: Store) {
     );
     let needle = "data-gpu=\"s2-24.0.9\" data-fps=\"";
     let at = chart.find(needle).expect("bar of scene 2 on 24.0.9") + needle.len();
-    let fps: f64 = chart[at..].split('"').next().expect("fps").parse().expect("number");
+    let fps: f64 = chart[at..]
+        .split('"')
+        .next()
+        .expect("fps")
+        .parse()
+        .expect("number");
     assert!((fps - 220.0).abs() < 1e-9, "{fps}");
 }
 
@@ -163,16 +168,36 @@ async fn a_driver_step_is_listed_and_no_step_is_not(db: Store) {
     let c = &changes[0];
     assert_eq!(c["gpu"]["slug"], rx.as_str());
     assert_eq!(c["scene"], 2);
-    assert_eq!((c["from_driver"].as_str(), c["to_driver"].as_str()), (Some("22.3.6"), Some("24.0.9")));
+    assert_eq!(
+        (c["from_driver"].as_str(), c["to_driver"].as_str()),
+        (Some("22.3.6"), Some("24.0.9"))
+    );
     let ratio = c["ratio"].as_f64().expect("ratio");
     assert!((ratio - 1.1).abs() < 1e-6, "{ratio}");
-    let (lo, hi) = (c["ci_low"].as_f64().expect("lo"), c["ci_high"].as_f64().expect("hi"));
+    let (lo, hi) = (
+        c["ci_low"].as_f64().expect("lo"),
+        c["ci_high"].as_f64().expect("hi"),
+    );
     assert!(lo > 1.0 && lo < ratio && hi > ratio, "{lo} {hi}");
     // Filters: by GPU and vendor; an unknown GPU is a 404.
-    assert_eq!(json(&db, "/api/v1/changes?vendor=NVIDIA").await["changes"], serde_json::json!([]));
-    assert_eq!(json(&db, &format!("/api/v1/changes?gpu={rx}")).await["changes"].as_array().map(Vec::len), Some(1));
-    assert_eq!(get(&db, "/api/v1/changes?gpu=nope").await.0, StatusCode::NOT_FOUND);
-    assert_eq!(get(&db, "/api/v1/changes?limit=0").await.0, StatusCode::UNPROCESSABLE_ENTITY);
+    assert_eq!(
+        json(&db, "/api/v1/changes?vendor=NVIDIA").await["changes"],
+        serde_json::json!([])
+    );
+    assert_eq!(
+        json(&db, &format!("/api/v1/changes?gpu={rx}")).await["changes"]
+            .as_array()
+            .map(Vec::len),
+        Some(1)
+    );
+    assert_eq!(
+        get(&db, "/api/v1/changes?gpu=nope").await.0,
+        StatusCode::NOT_FOUND
+    );
+    assert_eq!(
+        get(&db, "/api/v1/changes?limit=0").await.0,
+        StatusCode::UNPROCESSABLE_ENTITY
+    );
 
     // The page lists it, and so does the GPU page.
     let (status, html) = get(&db, "/changes").await;
@@ -184,12 +209,18 @@ async fn a_driver_step_is_listed_and_no_step_is_not(db: Store) {
     assert_eq!(get(&db, "/changes?gpu=nope").await.0, StatusCode::NOT_FOUND);
     let (_, html) = get(&db, &format!("/gpus/{rx}")).await;
     let section = &html[html.find("id=\"changes\"").expect("changes section")..];
-    assert!(section.contains("data-scene=\"2\" data-ratio="), "{section}");
+    assert!(
+        section.contains("data-scene=\"2\" data-ratio="),
+        "{section}"
+    );
 
     // A new run that arrives later is seen by the next read (the cache follows the run count).
     let m = machine(RX6800, "AMD", "25.0.0");
     for k in 0..3 {
-        let fps: Vec<f64> = CATALOGUE.iter().map(|s| 100.0 * f64::from(s.id) * (1.0 + 0.001 * f64::from(k))).collect();
+        let fps: Vec<f64> = CATALOGUE
+            .iter()
+            .map(|s| 100.0 * f64::from(s.id) * (1.0 + 0.001 * f64::from(k)))
+            .collect();
         insert(&db, &run_at(&m, &fps, Utc::now() - Duration::hours(1))).await;
     }
     let v = json(&db, "/api/v1/changes").await;
@@ -208,14 +239,26 @@ async fn seed_audit(db: &Store) -> Vec<Run> {
     let mut runs = Vec::new();
     for i in 0..10 {
         let fps = 100.0 * (1.0 + 0.001 * (f64::from(i) - 4.5));
-        let mut r = run_at(&m, &[fps, 200.0, 300.0, 400.0, 500.0, 600.0, 700.0], t0 + Duration::minutes(i.into()));
+        let mut r = run_at(
+            &m,
+            &[fps, 200.0, 300.0, 400.0, 500.0, 600.0, 700.0],
+            t0 + Duration::minutes(i.into()),
+        );
         let s = &mut r.scenes[0];
         if i == 0 || i == 9 {
             // Far from the median, with a bar of ±0.01 ms.
             let ms = if i == 0 { 11.0 } else { 9.0 };
             s.fps = 1000.0 / ms;
             if let Some(f) = s.frame_ms.as_mut() {
-                *f = glperf_shared::FrameStats { mean: ms, median: ms, p1: ms * 0.9, p99: ms * 1.3, min: ms * 0.8, max: ms * 1.5, stddev: ms * 0.05 };
+                *f = glperf_shared::FrameStats {
+                    mean: ms,
+                    median: ms,
+                    p1: ms * 0.9,
+                    p99: ms * 1.3,
+                    min: ms * 0.8,
+                    max: ms * 1.5,
+                    stddev: ms * 0.05,
+                };
             }
             s.fps_1pct_low = 1000.0 / (ms * 1.3);
             s.ci95_ms = 0.01;
@@ -237,22 +280,37 @@ async fn error_bars_audit_themselves_on_the_pages_and_in_the_api(db: Store) {
     let rx = slug(&db, RX6800).await;
     let v = json(&db, &format!("/api/v1/gpus/{rx}/scenes")).await;
     let audits = v["suites"][0]["ci_audits"].as_array().expect("audits");
-    let s1 = audits.iter().find(|a| a["scene"] == 1).expect("scene 1 audited");
-    assert_eq!((s1["runs"].as_u64(), s1["holding"].as_u64()), (Some(10), Some(8)));
+    let s1 = audits
+        .iter()
+        .find(|a| a["scene"] == 1)
+        .expect("scene 1 audited");
+    assert_eq!(
+        (s1["runs"].as_u64(), s1["holding"].as_u64()),
+        (Some(10), Some(8))
+    );
     assert_eq!(s1["driver_version"], "23.1.9");
     assert_eq!(s1["sentence"], "error bars hold for 8 of 10 runs");
     // Scene 2's bars (±1% of 5 ms) all hold its identical runs.
-    let s2 = audits.iter().find(|a| a["scene"] == 2).expect("scene 2 audited");
+    let s2 = audits
+        .iter()
+        .find(|a| a["scene"] == 2)
+        .expect("scene 2 audited");
     assert_eq!(s2["holding"], 10);
     let v = json(&db, "/api/v1/scenes/1/results").await;
     let a = &v["results"][0]["ci_audits"][0];
-    assert_eq!((a["runs"].as_u64(), a["holding"].as_u64()), (Some(10), Some(8)));
+    assert_eq!(
+        (a["runs"].as_u64(), a["holding"].as_u64()),
+        (Some(10), Some(8))
+    );
     let (_, html) = get(&db, &format!("/gpus/{rx}")).await;
     assert!(html.contains("error bars hold for 8 of 10 runs"));
     // 8 of 10 is below what honest 95% intervals give: flagged.
     assert!(html.contains("class=\"audit audit-low\""));
     let (_, html) = get(&db, "/scenes/1").await;
-    assert!(html.contains("error bars hold for 8 of 10 runs"), "scene page");
+    assert!(
+        html.contains("error bars hold for 8 of 10 runs"),
+        "scene page"
+    );
     let (_, html) = get(&db, "/scenes/2").await;
     assert!(html.contains("error bars hold for 10 of 10 runs"));
 }
@@ -293,8 +351,14 @@ async fn a_busy_run_is_flagged_on_its_page_and_in_the_api(db: Store) {
     };
     assert_eq!(flag(&busy.id), Some(Value::Bool(true)));
     assert_eq!(flag(&quiet.id), Some(Value::Bool(false)));
-    assert_eq!(json(&db, &format!("/api/v1/runs/{}", busy.id)).await["busy"], true);
-    assert_eq!(json(&db, &format!("/api/v1/runs/{}", quiet.id)).await["busy"], false);
+    assert_eq!(
+        json(&db, &format!("/api/v1/runs/{}", busy.id)).await["busy"],
+        true
+    );
+    assert_eq!(
+        json(&db, &format!("/api/v1/runs/{}", quiet.id)).await["busy"],
+        false
+    );
 }
 
 fn llvmpipe(cpu: &str, threads: u32) -> Machine {
@@ -320,7 +384,10 @@ async fn software_renderers_are_one_gpu_per_cpu(db: Store) {
         .collect();
     assert_eq!(
         names,
-        ["llvmpipe · AMD EPYC 7B13 · 2 threads", "llvmpipe · AMD EPYC 7B13 · 96 threads"]
+        [
+            "llvmpipe · AMD EPYC 7B13 · 2 threads",
+            "llvmpipe · AMD EPYC 7B13 · 96 threads"
+        ]
     );
     let small = &gpus["gpus"][0];
     assert_eq!(small["runs"], 2);
@@ -330,9 +397,17 @@ async fn software_renderers_are_one_gpu_per_cpu(db: Store) {
 both_engines!(the_migration_regroups_stored_software_runs_by_cpu);
 async fn the_migration_regroups_stored_software_runs_by_cpu(db: Store) {
     let t = Utc::now() - Duration::hours(3);
-    let gtx = run_at(&machine(fixtures::GTX480, "NVIDIA Corporation", "23.1.9"), &[50.0; 7], t);
+    let gtx = run_at(
+        &machine(fixtures::GTX480, "NVIDIA Corporation", "23.1.9"),
+        &[50.0; 7],
+        t,
+    );
     insert(&db, &gtx).await;
-    for (cpu, threads, fps) in [("AMD EPYC 7B13", 2, 1.0), ("AMD EPYC 7B13", 96, 40.0), ("AMD EPYC 7B13", 2, 1.2)] {
+    for (cpu, threads, fps) in [
+        ("AMD EPYC 7B13", 2, 1.0),
+        ("AMD EPYC 7B13", 96, 40.0),
+        ("AMD EPYC 7B13", 2, 1.2),
+    ] {
         insert(&db, &run_at(&llvmpipe(cpu, threads), &[fps; 7], t)).await;
     }
     // As a database written before the migration holds them: every llvmpipe run under one
@@ -357,24 +432,34 @@ async fn the_migration_regroups_stored_software_runs_by_cpu(db: Store) {
         sqlx::query("DELETE FROM gpus WHERE software AND slug <> 'llvmpipe'").execute(p).await.expect("old rows");
         sqlx::query("INSERT INTO maintenance (task) VALUES ('regroup_software_by_cpu')").execute(p).await.expect("task");
     });
-    glperf_server::db::ingest::rebuild_summaries(&db).await.expect("old summaries");
+    glperf_server::db::ingest::rebuild_summaries(&db)
+        .await
+        .expect("old summaries");
     let before = json(&db, "/api/v1/gpus").await;
     assert_eq!(before["gpus"].as_array().map(Vec::len), Some(2), "{before}");
 
-    glperf_server::db::regroup::run_pending(&db).await.expect("regroup");
+    glperf_server::db::regroup::run_pending(&db)
+        .await
+        .expect("regroup");
     let after = json(&db, "/api/v1/gpus").await;
     let gpus = after["gpus"].as_array().expect("gpus");
     let slugs: Vec<&str> = gpus.iter().filter_map(|g| g["slug"].as_str()).collect();
     assert_eq!(
         slugs,
-        ["llvmpipe-amd-epyc-7b13-2-threads", "llvmpipe-amd-epyc-7b13-96-threads", "nvidia-geforce-gtx-480"]
+        [
+            "llvmpipe-amd-epyc-7b13-2-threads",
+            "llvmpipe-amd-epyc-7b13-96-threads",
+            "nvidia-geforce-gtx-480"
+        ]
     );
     assert_eq!(gpus[0]["runs"], 2);
     assert!((gpus[0]["scenes"][0]["median_fps"].as_f64().expect("median") - 1.1).abs() < 1e-9);
     assert!((gpus[1]["scenes"][0]["median_fps"].as_f64().expect("median") - 40.0).abs() < 1e-9);
     assert_eq!(get(&db, "/gpus/llvmpipe").await.0, StatusCode::NOT_FOUND);
     // The task is done once: running again changes nothing.
-    glperf_server::db::regroup::run_pending(&db).await.expect("nothing pending");
+    glperf_server::db::regroup::run_pending(&db)
+        .await
+        .expect("nothing pending");
     assert_eq!(json(&db, "/api/v1/gpus").await, after);
 }
 
@@ -394,11 +479,20 @@ async fn every_scene_of_the_catalogue_has_its_pages_and_nothing_else_does(db: St
         assert_eq!(v["results"].as_array().map(Vec::len), Some(1));
     }
     let beyond = LAST_SCENE + 1;
-    assert_eq!(get(&db, &format!("/scenes/{beyond}")).await.0, StatusCode::NOT_FOUND);
-    assert_eq!(get(&db, &format!("/api/v1/scenes/{beyond}/results")).await.0, StatusCode::NOT_FOUND);
+    assert_eq!(
+        get(&db, &format!("/scenes/{beyond}")).await.0,
+        StatusCode::NOT_FOUND
+    );
+    assert_eq!(
+        get(&db, &format!("/api/v1/scenes/{beyond}/results"))
+            .await
+            .0,
+        StatusCode::NOT_FOUND
+    );
     assert!(!index.contains(&format!("href=\"/scenes/{beyond}\"")));
     let mut bad = run_at(&m, &fps, Utc::now());
-    bad.scenes.push(fixtures::measured_scene(beyond, 10.0, Vec::new()));
+    bad.scenes
+        .push(fixtures::measured_scene(beyond, 10.0, Vec::new()));
     let problems = glperf_shared::validate::validate(&bad).expect_err("an unknown scene");
     assert!(problems
         .errors()

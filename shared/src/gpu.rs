@@ -108,7 +108,11 @@ pub fn identify_machine(machine: &crate::Machine) -> GpuIdentity {
     if id.software {
         let threads = machine.cpu_cores;
         let unit = if threads == 1 { "thread" } else { "threads" };
-        id.name = format!("{} · {} · {threads} {unit}", id.name, cpu_label(&machine.cpu));
+        id.name = format!(
+            "{} · {} · {threads} {unit}",
+            id.name,
+            cpu_label(&machine.cpu)
+        );
         id.slug = slug(&id.name);
     }
     id
@@ -119,7 +123,10 @@ pub fn identify_machine(machine: &crate::Machine) -> GpuIdentity {
 pub fn cpu_label(cpu: &str) -> String {
     let s = drop_trademarks(cpu);
     let mut words: Vec<&str> = s.split_whitespace().collect();
-    if words.last().is_some_and(|w| w.eq_ignore_ascii_case("processor")) {
+    if words
+        .last()
+        .is_some_and(|w| w.eq_ignore_ascii_case("processor"))
+    {
         words.pop();
         if words.last().is_some_and(|w| {
             w.to_ascii_lowercase()

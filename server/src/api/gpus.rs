@@ -196,7 +196,11 @@ fn check_driver(slug: &str, driver: &str, known: &[String]) -> Result<()> {
     if !known.iter().any(|k| k == driver) {
         return Err(Error::NotFound(format!(
             "GPU {slug:?} has no runs with driver {driver:?}; its drivers: {}",
-            if known.is_empty() { "none reported".to_owned() } else { known.join(", ") }
+            if known.is_empty() {
+                "none reported".to_owned()
+            } else {
+                known.join(", ")
+            }
         )));
     }
     Ok(())
@@ -227,7 +231,10 @@ pub async fn scenes(
     let mut rows = derived::gpu_results(&state.db, gpu.id).await?;
     let drivers = drivers_of(&rows);
     let (runs, mut suites) = match params.driver.as_deref() {
-        None => (gpu.runs, stored_summaries(&state, gpu.id, params.suite.as_deref()).await?),
+        None => (
+            gpu.runs,
+            stored_summaries(&state, gpu.id, params.suite.as_deref()).await?,
+        ),
         Some(driver) => {
             check_driver(&slug, driver, &drivers)?;
             rows.retain(|r| r.driver_version == driver);

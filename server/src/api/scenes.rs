@@ -4,13 +4,13 @@ use super::extract::ApiQuery;
 use super::gpus::resolve_suite;
 use crate::db::api::{self as q, GpuRef, SceneSummary};
 use crate::db::derived;
-use glperf_shared::scenes;
-use std::collections::BTreeMap;
 use crate::error::{Error, ErrorBody, Result};
 use crate::AppState;
 use axum::extract::{Path, State};
 use axum::Json;
+use glperf_shared::scenes;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use utoipa::{IntoParams, ToSchema};
 
 #[derive(Debug, Deserialize, IntoParams)]

@@ -146,7 +146,10 @@ pub fn changes(rows: &[GpuResult]) -> Vec<Change> {
         if driver.is_empty() || rs.len() < stats::MIN_CHANGE_RUNS {
             continue;
         }
-        by_scene.entry((suite, scene)).or_default().push((driver, rs));
+        by_scene
+            .entry((suite, scene))
+            .or_default()
+            .push((driver, rs));
     }
     let mut out = Vec::new();
     for ((suite, scene), mut drivers) in by_scene {
@@ -171,7 +174,11 @@ pub fn changes(rows: &[GpuResult]) -> Vec<Change> {
             }
         }
     }
-    out.sort_by(|a, b| b.to_first_seq.cmp(&a.to_first_seq).then(a.scene.cmp(&b.scene)));
+    out.sort_by(|a, b| {
+        b.to_first_seq
+            .cmp(&a.to_first_seq)
+            .then(a.scene.cmp(&b.scene))
+    });
     out
 }
 
@@ -450,7 +457,10 @@ mod tests {
         assert_eq!(drivers, ["9.0", "22.3.6", "24.0.9", "100.0.0"]);
         let c = changes(&rows);
         assert_eq!(c.len(), 1, "{c:?}");
-        assert_eq!((c[0].from_driver.as_str(), c[0].to_driver.as_str()), ("22.3.6", "24.0.9"));
+        assert_eq!(
+            (c[0].from_driver.as_str(), c[0].to_driver.as_str()),
+            ("22.3.6", "24.0.9")
+        );
         assert!((c[0].ratio.ratio - 1.1).abs() < 1e-9);
         assert_eq!((c[0].from_runs, c[0].to_runs), (4, 4));
     }
@@ -465,13 +475,21 @@ mod tests {
         rows[9].mean_ms = Some(9.0);
         let d = per_driver(&rows);
         assert_eq!(d.len(), 1);
-        assert_eq!(d[0].ci_audit, Some(CiAudit { runs: 10, holding: 8 }));
+        assert_eq!(
+            d[0].ci_audit,
+            Some(CiAudit {
+                runs: 10,
+                holding: 8
+            })
+        );
         assert_eq!(per_driver(&rows[..4])[0].ci_audit, None, "below five runs");
     }
 
     #[test]
     fn summaries_match_ingest_rules() {
-        let mut rows: Vec<GpuResult> = (1..=4).map(|i| row(i, "1.0", 3, i as f64 * 10.0, 1.0, 0.1)).collect();
+        let mut rows: Vec<GpuResult> = (1..=4)
+            .map(|i| row(i, "1.0", 3, i as f64 * 10.0, 1.0, 0.1))
+            .collect();
         rows.push(GpuResult {
             status: "compile_failed".to_owned(),
             ..row(5, "1.0", 3, 0.0, 0.0, 0.0)

@@ -136,7 +136,9 @@ pub fn fmt_sig(v: f64) -> String {
     let decimals = (3 - digits).clamp(0, 6) as usize;
     let s = format!("{:.*}", decimals, v);
     // 9.9996 rounds up to "10.000": one digit too many, so one decimal fewer.
-    let rounded_up = s.parse::<f64>().is_ok_and(|r| r.abs() >= 10f64.powi(digits));
+    let rounded_up = s
+        .parse::<f64>()
+        .is_ok_and(|r| r.abs() >= 10f64.powi(digits));
     if rounded_up && decimals > 0 {
         format!("{:.*}", decimals - 1, v)
     } else {
@@ -223,8 +225,13 @@ pub const LOG_SPAN: f64 = 30.0;
 impl BarChart {
     /// Largest over smallest positive value (1 when there are fewer than two).
     pub fn span(bars: &[Bar]) -> f64 {
-        let vals = bars.iter().map(|b| b.value).filter(|v| v.is_finite() && *v > 0.0);
-        let (lo, hi) = vals.fold((f64::INFINITY, 0.0f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
+        let vals = bars
+            .iter()
+            .map(|b| b.value)
+            .filter(|v| v.is_finite() && *v > 0.0);
+        let (lo, hi) = vals.fold((f64::INFINITY, 0.0f64), |(lo, hi), v| {
+            (lo.min(v), hi.max(v))
+        });
         if hi > 0.0 && lo.is_finite() {
             hi / lo
         } else {
@@ -301,7 +308,11 @@ pub fn bar_chart(chart: &BarChart) -> Markup {
         linear_ticks(0.0, if max > 0.0 { max } else { 1.0 }, 5)
     };
     let scale = Scale {
-        min: if chart.log && min.is_finite() { ticks[0] } else { 0.0 },
+        min: if chart.log && min.is_finite() {
+            ticks[0]
+        } else {
+            0.0
+        },
         max: ticks.last().copied().unwrap_or(1.0),
         log: chart.log && min.is_finite(),
         px0: plot_x0,
@@ -922,8 +933,17 @@ mod tests {
     fn notes_fit(svg: &str) {
         for part in svg.split("<text class=\"value\" x=\"").skip(1) {
             let x: f64 = part.split('"').next().expect("x").parse().expect("number");
-            let text = part.split('>').nth(1).expect("text").split('<').next().expect("text");
-            assert!(x + text_width(text) <= WIDTH, "{x} + {text:?} leaves the chart");
+            let text = part
+                .split('>')
+                .nth(1)
+                .expect("text")
+                .split('<')
+                .next()
+                .expect("text");
+            assert!(
+                x + text_width(text) <= WIDTH,
+                "{x} + {text:?} leaves the chart"
+            );
         }
     }
 
@@ -949,7 +969,12 @@ mod tests {
             let at = s.find(&format!("data-gpu=\"{gpu}\"")).expect("bar");
             let head = &s[..at];
             let w = head.rfind("width=\"").expect("width") + 7;
-            head[w..].split('"').next().expect("w").parse().expect("num")
+            head[w..]
+                .split('"')
+                .next()
+                .expect("w")
+                .parse()
+                .expect("num")
         };
         // The 500× slower bar is a sliver on the linear axis, a real bar on the log one.
         assert!(width(&linear, "gpu-2") < 2.0, "{}", width(&linear, "gpu-2"));

@@ -91,9 +91,11 @@ async fn chosen_gpus(db: &Store, params: &Params) -> Result<Vec<Gpu>> {
     }
     let mut gpus = Vec::new();
     for s in slugs {
-        gpus.push(pages::gpu_by_slug(db, s).await?.ok_or_else(|| {
-            WebError::NotFound(format!("No GPU “{s}” has submitted results."))
-        })?);
+        gpus.push(
+            pages::gpu_by_slug(db, s).await?.ok_or_else(|| {
+                WebError::NotFound(format!("No GPU “{s}” has submitted results."))
+            })?,
+        );
     }
     Ok(gpus)
 }
@@ -173,7 +175,11 @@ pub fn export(d: &CompareData) -> Table {
             "distinguishable",
         ],
     );
-    let suite = d.suite.as_ref().map(|s| s.suite_version.clone()).unwrap_or_default();
+    let suite = d
+        .suite
+        .as_ref()
+        .map(|s| s.suite_version.clone())
+        .unwrap_or_default();
     for n in scenes::ids().map(i64::from) {
         for g in &d.gpus {
             let c = d.cell(g, n);
@@ -190,7 +196,8 @@ pub fn export(d: &CompareData) -> Table {
                 d.ratio(g, n).into(),
                 ci.map(|r| r.low).into(),
                 ci.map(|r| r.high).into(),
-                ci.map_or(String::new(), |r| r.distinguishable().to_string()).into(),
+                ci.map_or(String::new(), |r| r.distinguishable().to_string())
+                    .into(),
             ]);
         }
     }

@@ -3,7 +3,9 @@
 //! audits, its history, frame-time percentiles, failures with their logs, which extreme cases
 //! its driver failed, and its image error against cost.
 
-use super::charts::{bar_chart, fmt_sig, fps_note, xy_chart, Axis, Bar, BarChart, Mark, Series, XyChart};
+use super::charts::{
+    bar_chart, fmt_sig, fps_note, xy_chart, Axis, Bar, BarChart, Mark, Series, XyChart,
+};
 use super::components::audit::audit_badge;
 use super::components::bars::{log_scale, scale_switch};
 use super::components::changes::changes_table;
@@ -312,7 +314,9 @@ fn driver_bars(drivers: &[DriverSummary]) -> Vec<Bar> {
         .iter()
         .filter_map(|d| {
             let fps = d.median_fps?;
-            let audit = d.ci_audit.map_or_else(String::new, |a| format!(", {}", a.sentence()));
+            let audit = d
+                .ci_audit
+                .map_or_else(String::new, |a| format!(", {}", a.sentence()));
             Some(Bar {
                 label: format!("scene {} · driver {}", d.scene, driver(&d.driver_version)),
                 key: format!("s{}-{}", d.scene, d.driver_version),
@@ -331,7 +335,11 @@ fn drivers_section(d: &GpuData) -> Markup {
     let bars = driver_bars(&d.drivers);
     let path = format!("/gpus/{}", d.gpu.slug);
     let versions: Vec<&str> = {
-        let mut v: Vec<&str> = d.drivers.iter().map(|x| x.driver_version.as_str()).collect();
+        let mut v: Vec<&str> = d
+            .drivers
+            .iter()
+            .map(|x| x.driver_version.as_str())
+            .collect();
         v.dedup();
         v
     };

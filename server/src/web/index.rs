@@ -163,7 +163,12 @@ pub fn export(lines: &[GpuLine], suite: &str) -> Table {
 
 /// The bars of scene `i` (0-based) over `lines`, fastest first, at most `limit`; and how many
 /// GPUs measured it.
-pub fn scene_bars(lines: &[GpuLine], i: usize, best: Option<f64>, limit: usize) -> (Vec<Bar>, usize) {
+pub fn scene_bars(
+    lines: &[GpuLine],
+    i: usize,
+    best: Option<f64>,
+    limit: usize,
+) -> (Vec<Bar>, usize) {
     let mut with: Vec<&GpuLine> = lines.iter().filter(|l| l.fps(i).is_some()).collect();
     with.sort_by(|a, b| b.fps(i).unwrap_or(0.0).total_cmp(&a.fps(i).unwrap_or(0.0)));
     let bars = with

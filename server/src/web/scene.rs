@@ -113,7 +113,12 @@ impl SceneData {
 fn chosen<'a>(measured: &[&'a SummaryRow], asked: &[&str]) -> Vec<&'a SummaryRow> {
     let mut chosen: Vec<&SummaryRow> = if asked.is_empty() {
         let mut by_runs = measured.to_vec();
-        by_runs.sort_by(|a, b| b.summary.runs.cmp(&a.summary.runs).then(a.name.cmp(&b.name)));
+        by_runs.sort_by(|a, b| {
+            b.summary
+                .runs
+                .cmp(&a.summary.runs)
+                .then(a.name.cmp(&b.name))
+        });
         by_runs.truncate(ERROR_LINES);
         by_runs
     } else {
@@ -172,7 +177,8 @@ pub async fn load(db: &Store, n: u8, params: Params) -> Result<SceneData> {
         let Some(report) = stored.run.quality else {
             continue;
         };
-        let mut pts: Vec<QualityPoint> = report.points.into_iter().filter(|p| p.scene == n).collect();
+        let mut pts: Vec<QualityPoint> =
+            report.points.into_iter().filter(|p| p.scene == n).collect();
         techniques.extend(pts.iter().map(|p| p.technique.clone()));
         pts.retain(|p| p.technique == data.technique);
         pts.sort_by_key(|p| p.layers);
@@ -258,7 +264,8 @@ pub fn render(d: &SceneData) -> Markup {
 }
 
 fn results_table(d: &SceneData, best: Option<f64>) -> Markup {
-    let audits_of = |slug: &str| -> Vec<&AuditRow> { d.audits.iter().filter(|a| a.slug == slug).collect() };
+    let audits_of =
+        |slug: &str| -> Vec<&AuditRow> { d.audits.iter().filter(|a| a.slug == slug).collect() };
     html! {
         p.note {
             "Error bars: of each GPU × driver version with at least 5 runs, how many runs' 95% "

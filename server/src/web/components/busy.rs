@@ -28,7 +28,13 @@ pub fn busy_warning(run: &Run) -> Markup {
     let busy: Vec<(u8, &LoadInfo)> = run
         .scenes
         .iter()
-        .filter_map(|s| s.diagnostics.load.as_ref().filter(|l| l.busy).map(|l| (s.scene, l)))
+        .filter_map(|s| {
+            s.diagnostics
+                .load
+                .as_ref()
+                .filter(|l| l.busy)
+                .map(|l| (s.scene, l))
+        })
         .collect();
     if busy.is_empty() {
         return html! {};

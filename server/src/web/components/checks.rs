@@ -68,4 +68,3 @@ fn cases_table(cases: &[&glperf_shared::CheckCase]) -> Markup {
         } }
     }
 }
-

@@ -74,4 +74,3 @@ pub fn points_of(run: &StoredRun, n: u8) -> Vec<ErrorPoint> {
         .map(|s| s.error_vs_time.clone())
         .unwrap_or_default()
 }
-

@@ -133,4 +133,3 @@ pub fn quality_section(gpu: &Gpu, run: Option<&StoredRun>) -> Markup {
         }
     }
 }
-
