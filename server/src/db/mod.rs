@@ -19,6 +19,7 @@ pub mod pages;
 pub mod postgres;
 pub mod regroup;
 pub mod sqlite;
+pub mod summary_cache;
 
 use glperf_shared::Machine;
 
