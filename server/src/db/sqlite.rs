@@ -53,9 +53,13 @@ pub async fn open(url: &str) -> anyhow::Result<SqliteStore> {
         crate::db::summary_cache::SummaryCache::new(),
     ));
     let commits = crate::db::ingest::CommitQueue::start(pool.clone(), write_lock.clone());
-    Ok(SqliteStore {
+    let store = SqliteStore {
         pool,
         commits,
         write_lock,
-    })
+    };
+    crate::db::regroup::run_pending(&crate::db::Store::Sqlite(store.clone()))
+        .await
+        .with_context(|| format!("cannot finish migrating database {url}"))?;
+    Ok(store)
 }
