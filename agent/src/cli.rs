@@ -7,6 +7,7 @@ use std::process::ExitCode;
 use anyhow::Context as _;
 use clap::error::ErrorKind;
 use clap::{Args, CommandFactory, Parser, Subcommand};
+use glperf_agent::frame::Frame;
 use glperf_agent::gl::context::{list_devices, GlContext};
 use glperf_agent::measure::{
     self, MeasureOptions, DEFAULT_MAX_TIME_S, DEFAULT_MIN_TIME_S, DEFAULT_TARGET_REL_ERROR,
@@ -66,6 +67,10 @@ pub struct RunArgs {
     /// Write the run JSON (exactly the body that is, or would be, POSTed) to FILE.
     #[arg(long, value_name = "FILE")]
     pub output: Option<PathBuf>,
+    /// Also write each scene's frame (the one `image.sha256` hashes) to DIR as
+    /// `scene-N-SHA256.png`.
+    #[arg(long, value_name = "DIR")]
+    pub frames: Option<PathBuf>,
     /// Scenes to run, comma-separated.
     #[arg(long, value_name = "LIST", value_delimiter = ',', default_value = "1,2,3,4,5",
           value_parser = clap::value_parser!(u8).range(1..=5))]
@@ -111,6 +116,10 @@ pub struct RunArgs {
     #[arg(long, value_name = "LIST", value_delimiter = ',', hide = true,
           value_parser = clap::value_parser!(u8).range(1..=5))]
     pub force_compile_error: Vec<u8>,
+    /// Testing aid: multiply every scene's parallax height scale by F, so its frames differ
+    /// from the suite's (the server's image comparison then flags them).
+    #[arg(long, value_name = "F", hide = true)]
+    pub height_scale_factor: Option<f32>,
 }
 
 #[derive(Debug, Args)]
@@ -214,11 +223,37 @@ fn upload(args: &UploadArgs) -> anyhow::Result<ExitCode> {
         s.kept,
         spool.dir().display()
     );
+    // Frames go after the runs, and whether they arrive never changes the exit status.
+    report_images(&submit::send_spooled_images(&submitter, &spool), false);
     Ok(ExitCode::from(if s.rejected == 0 && s.kept == 0 {
         EXIT_OK
     } else {
         EXIT_FATAL
     }))
+}
+
+/// One line about the frames sent, and their problems (warnings: frames never fail a run).
+fn report_images(s: &submit::ImageSummary, quiet: bool) {
+    for p in &s.problems {
+        eprintln!("warning: {p}");
+    }
+    if !quiet && s.sent + s.already_stored + s.refused + s.kept > 0 {
+        eprintln!(
+            "frames: {} uploaded, {} already on the server, {} refused, {} kept in the spool",
+            s.sent, s.already_stored, s.refused, s.kept
+        );
+    }
+}
+
+/// `--frames DIR`: each frame as `scene-N-SHA256.png`.
+fn write_frames(dir: &std::path::Path, frames: &[Frame]) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    for f in frames {
+        let path = dir.join(format!("scene-{}-{}.png", f.scene, f.sha256));
+        submit::write_atomic(&path, &f.png()?)
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
 }
 
 fn print_devices() -> anyhow::Result<ExitCode> {
@@ -271,6 +306,9 @@ fn run_benchmark(args: &RunArgs) -> anyhow::Result<ExitCode> {
         let desc = scene::scene(id).with_context(|| format!("scene {id} is not in the suite"))?;
         let overrides = Overrides {
             force_compile_error: args.force_compile_error.contains(&id),
+            height_scale: args
+                .height_scale_factor
+                .map(|f| f * scene::params::HEIGHT_SCALE),
             ..Overrides::default()
         };
         jobs.push(measure::SceneJob {
@@ -279,10 +317,12 @@ fn run_benchmark(args: &RunArgs) -> anyhow::Result<ExitCode> {
         });
     }
     let progress = RunProgressBar::start(args.quiet);
-    let results: Vec<_> = measure::measure_scenes(&ctx, &jobs, width, height, &opts, &progress)
-        .into_iter()
-        .map(|m| m.result)
-        .collect();
+    let (results, frames): (Vec<_>, Vec<_>) =
+        measure::measure_scenes(&ctx, &jobs, width, height, &opts, &progress)
+            .into_iter()
+            .map(|m| (m.result, m.frame))
+            .unzip();
+    let frames: Vec<Frame> = frames.into_iter().flatten().collect();
     progress.finish();
 
     let check = if args.no_check {
@@ -358,6 +398,10 @@ fn run_benchmark(args: &RunArgs) -> anyhow::Result<ExitCode> {
         }
     }
 
+    if let Some(dir) = &args.frames {
+        write_frames(dir, &frames)?;
+    }
+
     let all_ok = run.scenes.iter().all(|s| s.status == SceneStatus::Ok);
     let scene_code = if all_ok { EXIT_OK } else { EXIT_SCENE_FAILED };
     if args.no_submit {
@@ -366,9 +410,12 @@ fn run_benchmark(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let spool = spool_of(args.spool_dir.as_ref());
     let config = SubmitConfig::new(&args.server).with_token(args.token.as_deref());
     let submitter = Submitter::new(config)?;
+    // Spooled first, like the run: a crash or a lost server keeps them for `upload`.
+    let spooled_frames = spool.save_frames(&frames.iter().collect::<Vec<_>>());
     match submit::submit_run(&submitter, &spool, run.id, &body)? {
         SubmitOutcome::Sent(accepted) => {
             println!("submitted: {}", accepted.url);
+            report_images(&submit::send_spooled_images(&submitter, &spool), args.quiet);
             Ok(ExitCode::from(scene_code))
         }
         SubmitOutcome::Spooled { path, error } => {
@@ -380,6 +427,10 @@ fn run_benchmark(args: &RunArgs) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::from(scene_code))
         }
         SubmitOutcome::Rejected { path, error } => {
+            // The frames of a refused run would only fill the spool.
+            for frame in &spooled_frames {
+                let _ = spool.remove(frame);
+            }
             eprintln!(
                 "not submitted: {error}\nthe run is kept in {}",
                 path.display()

@@ -4,12 +4,13 @@
 //! - [`scene`]: the five scene declarations ([`scene::REGISTRY`]) and their geometry and lights.
 //! - [`measure`]: the frame loop, the stopping rule and the statistics.
 //! - [`assets`]: the procedural textures, their generator and the embedded PNGs.
-//! - [`submit`]: sending a run to the server, retries and the spool.
+//! - [`submit`]: sending a run (and its frames, [`frame`]) to the server, retries and the spool.
 //! - [`stability`]: `glperf-agent check`, extreme cases rendered into float targets.
 //! - [`quality`]: `glperf-agent quality`, image error of each technique against its cost.
 //! - [`reference`]: f64 CPU reference of the parallax and shadow functions.
 
 pub mod assets;
+pub mod frame;
 pub mod gl;
 pub mod measure;
 pub mod quality;

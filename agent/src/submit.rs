@@ -5,8 +5,9 @@
 //! first attempt and deletes it only after the server acknowledged it with a 2xx. A retry is
 //! safe because the run carries its own `id`: the server answers 200 (not a duplicate) when the
 //! same id arrives again with the same body. `glperf-agent upload` ([`upload_spool`]) sends
-//! whatever is still spooled.
+//! whatever is still spooled. A run's frames follow it ([`images`]) and never make it fail.
 
+pub mod images;
 pub mod spool;
 
 use std::collections::hash_map::RandomState;
@@ -19,6 +20,7 @@ use reqwest::blocking::{Client, Response};
 use reqwest::StatusCode;
 use uuid::Uuid;
 
+pub use images::{send_spooled_images, ImageSummary};
 pub use spool::{write_atomic, Spool};
 
 /// Default `--server`.

@@ -12,6 +12,12 @@
 //! bench checks every summary row against its own computation from the generated results
 //! (type-7 quantiles, best = highest FPS then newest run), then sends one more run of GPU 0
 //! through the real `insert_run` (the incremental path) and checks those rows again.
+//!
+//! Frames: every GPU draws 2 distinct frames per scene (alternate runs), so the image store
+//! holds `gpus × 5 × 2` PNGs however many runs there are; the bench prints its size and the mean
+//! run body (which carries only each frame's sha256). The PNG payload is a real frame per scene
+//! when `GLPERF_BENCH_FRAMES` names a folder of `glperf-agent --frames` output
+//! (`scene-N-*.png`), else a synthetic 700×700 stand-in.
 // Without `harness = false` for this bench in Cargo.toml, it is built as a test and `main` is
 // never called; keep that build warning-free.
 #![cfg_attr(test, allow(dead_code, unused_imports))]
@@ -86,7 +92,12 @@ fn machine(g: usize) -> Machine {
     }
 }
 
-fn scene(n: u8, fps: f64, status: SceneStatus) -> SceneResult {
+/// The sha256 of bench GPU `g`'s frame `variant` (0 or 1) of scene `n`.
+fn frame_sha(g: usize, n: u8, variant: usize) -> String {
+    glperf_shared::image::pixels_sha256(format!("bench frame {g} {n} {variant}").as_bytes())
+}
+
+fn scene(n: u8, fps: f64, status: SceneStatus, image: String) -> SceneResult {
     if status != SceneStatus::Ok {
         return SceneResult {
             compile_ms: 2.0,
@@ -126,7 +137,7 @@ fn scene(n: u8, fps: f64, status: SceneStatus) -> SceneResult {
             })
             .collect(),
         image: Some(ImageInfo {
-            sha256: "c0ffee".repeat(10) + "abcd",
+            sha256: image,
             nonfinite_pixels: 0,
         }),
         diagnostics: Default::default(),
@@ -201,13 +212,71 @@ fn make_run(
                 SceneStatus::Ok
             };
             let noise = 0.95 + 0.1 * rng.next();
-            scene(n, BASE_FPS[usize::from(n) - 1] * scale * noise, status)
+            let image = frame_sha(g, n, r % 2);
+            scene(n, BASE_FPS[usize::from(n) - 1] * scale * noise, status, image)
         })
         .collect();
     fixtures::run(machine(g), suite, scenes, t)
 }
 
 type Groups = BTreeMap<(i64, String, i64), Vec<Cell>>;
+
+/// One PNG per scene: `GLPERF_BENCH_FRAMES/scene-N-*.png` (real frames), else synthetic:
+/// smooth shading plus ±6 levels of texture-like noise, which compresses about as badly as a
+/// rendered, textured frame.
+fn frame_payloads() -> anyhow::Result<Vec<Vec<u8>>> {
+    if let Ok(dir) = std::env::var("GLPERF_BENCH_FRAMES") {
+        let mut out = Vec::new();
+        for n in 1..=5 {
+            let prefix = format!("scene-{n}-");
+            let path = std::fs::read_dir(&dir)?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .find(|p| {
+                    p.file_name()
+                        .and_then(|f| f.to_str())
+                        .is_some_and(|f| f.starts_with(&prefix) && f.ends_with(".png"))
+                })
+                .with_context(|| format!("no {prefix}*.png in {dir}"))?;
+            out.push(std::fs::read(path)?);
+        }
+        return Ok(out);
+    }
+    let mut rng = Rng(7);
+    (1..=5u32)
+        .map(|n| {
+            let img = image::RgbaImage::from_fn(700, 700, |x, y| {
+                let base = ((x * n + y * 2) % 200) as f64 + 30.0;
+                let mut c = |k: f64| (base * k + (rng.next() - 0.5) * 12.0).clamp(0.0, 255.0) as u8;
+                image::Rgba([c(1.0), c(0.8), c(0.6), 255])
+            });
+            Ok(glperf_server::images::png::encode(&img)?)
+        })
+        .collect()
+}
+
+/// Stores every GPU's two frames of every scene (as the agents' uploads would).
+async fn seed_images(db: &SqlitePool, gpus: usize) -> anyhow::Result<()> {
+    let payloads = frame_payloads()?;
+    let mut tx = db.begin().await?;
+    for g in 0..gpus {
+        for n in 1..=5u8 {
+            for variant in 0..2 {
+                let png = &payloads[usize::from(n) - 1];
+                sqlx::query(
+                    "INSERT INTO images (sha256, width, height, png, bytes, created)
+                     VALUES (?, 700, 700, ?, ?, '2026-01-01T00:00:00Z')",
+                )
+                .bind(frame_sha(g, n, variant))
+                .bind(png)
+                .bind(png.len() as i64)
+                .execute(&mut *tx)
+                .await?;
+            }
+        }
+    }
+    tx.commit().await?;
+    Ok(())
+}
 
 async fn seed(store: &Store, gpus: usize, runs_per_gpu: usize) -> anyhow::Result<Groups> {
     let db = store.as_sqlite().context("the page bench seeds SQLite")?;
@@ -474,6 +543,20 @@ async fn main() -> anyhow::Result<()> {
         groups.len(),
         start.elapsed().as_secs_f64()
     );
+    let start = Instant::now();
+    seed_images(&db, gpus).await?;
+    let size = glperf_server::images::store::size(&store).await?;
+    let body: f64 = sqlx::query_scalar("SELECT AVG(length(body)) FROM runs")
+        .fetch_one(&db)
+        .await?;
+    println!(
+        "image store: {} distinct frames (2 per scene per GPU), {:.1} MB of PNG          ({:.0} kB each), seeded in {:.1} s; mean run body {:.1} kB (frames are not in it)",
+        size.images,
+        size.bytes as f64 / 1e6,
+        size.bytes as f64 / size.images.max(1) as f64 / 1e3,
+        start.elapsed().as_secs_f64(),
+        body / 1e3
+    );
     sqlx::query("ANALYZE").execute(&db).await?;
     for ((gpu_id, suite, scene), cells) in &groups {
         let theirs = stored_summary(&db, *gpu_id, suite, *scene).await?;
@@ -515,6 +598,10 @@ async fn main() -> anyhow::Result<()> {
         ("page  /scenes/1", "/scenes/1".to_owned()),
         ("page  /scenes/5", "/scenes/5".to_owned()),
         ("page  /gpus/{slug}", format!("/gpus/{slug}")),
+        (
+            "page  /images/{sha}/thumb",
+            format!("/images/{}/thumb", frame_sha(0, 3, 0)),
+        ),
         ("page  /runs/{id}", format!("/runs/{run_id}")),
         ("page  /compare (4 GPUs)", compare),
         (
@@ -529,6 +616,10 @@ async fn main() -> anyhow::Result<()> {
         (
             "api   /api/v1/scenes/1/results",
             "/api/v1/scenes/1/results".to_owned(),
+        ),
+        (
+            "api   /api/v1/scenes/3/images",
+            "/api/v1/scenes/3/images".to_owned(),
         ),
         ("api   /api/v1/runs/{id}", format!("/api/v1/runs/{run_id}")),
         (
@@ -560,5 +651,14 @@ async fn main() -> anyhow::Result<()> {
         }
     }
     ensure!(failures.is_empty(), "endpoints failed: {failures:?}");
+    let size = glperf_server::images::store::size(&store).await?;
+    println!(
+        "\nimage store after the requests: {} frames, {:.1} MB; thumbnail cache {} \
+         thumbnails, {:.2} MB",
+        size.images,
+        size.bytes as f64 / 1e6,
+        size.thumbnails,
+        size.thumbnail_bytes as f64 / 1e6
+    );
     Ok(())
 }

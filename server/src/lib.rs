@@ -3,6 +3,7 @@
 //! - [`api`]: the REST API under `/api/v1` (JSON), with its OpenAPI document.
 //! - [`web`]: server-rendered HTML pages and SVG charts.
 //! - [`db`]: everything that touches the database: ingest and the queries pages and API use.
+//! - [`images`]: scene frames stored once per distinct picture, thumbnails, comparisons.
 //! - [`error`]: the one error type, and how it becomes a JSON response.
 //! - [`auth`], [`limits`]: tokens, and what keeps one client from taking the server.
 
@@ -11,6 +12,7 @@ pub mod auth;
 pub mod config;
 pub mod db;
 pub mod error;
+pub mod images;
 pub mod limits;
 pub mod web;
 

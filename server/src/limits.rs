@@ -154,7 +154,8 @@ pub async fn limit_post_rate(
     request: Request,
     next: Next,
 ) -> Response {
-    if request.method() == Method::POST {
+    // PUT too: frame uploads are writes, as runs are.
+    if request.method() == Method::POST || request.method() == Method::PUT {
         if let Some(ConnectInfo(peer)) = request.extensions().get::<ConnectInfo<SocketAddr>>() {
             if let Err(wait) = rate.take(peer.ip(), Instant::now()) {
                 let secs = wait.as_secs_f64().ceil().max(1.0) as u64;

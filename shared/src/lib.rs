@@ -4,9 +4,11 @@
 //! - [`run`]: the serde types of a run as POSTed to `/api/v1/runs`.
 //! - [`validate`]: every check the server applies before storing a run.
 //! - [`gpu`]: canonical GPU name, slug, vendor and driver version from the GL strings.
+//! - [`image`]: what `image.sha256` hashes, and the limits on uploaded frames.
 
 pub mod audit;
 pub mod gpu;
+pub mod image;
 pub mod quality;
 pub mod run;
 pub mod validate;

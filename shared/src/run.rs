@@ -126,11 +126,13 @@ pub struct ErrorPoint {
     pub rel_ci95: f64,
 }
 
-/// The scene's final frame.
+/// The scene's frame at the agent's fixed frame index (`IMAGE_FRAME`, not the last frame
+/// drawn), so every run of the suite on any machine hashes the same frame.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct ImageInfo {
-    /// SHA-256 (hex) of the RGBA8 pixels of the final frame, rows bottom to top as GL reads them.
+    /// SHA-256 (lowercase hex) of the frame's RGBA8 pixels, rows top to bottom, as a PNG of it
+    /// decodes to (see [`crate::image`]); the PNG itself is `PUT /api/v1/images/{sha256}`.
     pub sha256: String,
     pub nonfinite_pixels: u64,
 }

@@ -402,7 +402,7 @@ fn scene_result(v: &mut Validator, p: &str, s: &SceneResult, pixels: u64) {
     diagnostics(v, p, &s.diagnostics);
     if let Some(image) = &s.image {
         let sha = &image.sha256;
-        if sha.len() != 64 || !sha.bytes().all(|b| matches!(b, b'0'..=b'9' | b'a'..=b'f')) {
+        if !crate::image::is_sha256_hex(sha) {
             v.push(
                 format!("{p}.image.sha256"),
                 "must be 64 lower-case hex digits",

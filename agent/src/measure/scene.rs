@@ -1,8 +1,6 @@
 //! Measuring the scenes of a run: renderers, warm-up and clock choice per scene, the
 //! interleaved rounds, statistics, the image at a fixed frame.
 
-use sha2::{Digest, Sha256};
-
 use glperf_shared::{
     ClockTotals, ImageInfo, SceneDiagnostics, SceneResult, SceneStatus, TimingSource,
 };
@@ -12,6 +10,7 @@ use super::rounds::{measure_rounds, SceneTiming, Slot};
 use super::{
     stats, warm_up, FrameSource, FrameTimer, MeasureOptions, ProgressSink, WallClock, WarmUp,
 };
+use crate::frame::Frame;
 use crate::gl::context::GlContext;
 use crate::gl::timer::{TimerRing, DEFAULT_RING};
 use crate::scene::{Overrides, SceneDesc, SceneError, SceneRenderer, TargetFormat};
@@ -46,6 +45,9 @@ pub struct SceneMeasurement {
     /// Relative half-width of the within-run batch means alone (the estimator before rounds),
     /// for the reproducibility benchmark's comparison.
     pub within_rel: f64,
+    /// The frame `result.image.sha256` names, for the server's picture of it (`None` when the
+    /// job did not check its image or the scene failed before drawing it).
+    pub frame: Option<Frame>,
 }
 
 impl SceneMeasurement {
@@ -77,6 +79,7 @@ impl SceneMeasurement {
             reached_target: false,
             rounds: 0,
             within_rel: f64::NAN,
+            frame: None,
         }
     }
 
@@ -119,7 +122,9 @@ fn truncate_log(mut log: String) -> String {
 }
 
 /// The frame whose image is hashed and checked for NaN/Inf: a fixed index, so that two runs on
-/// the same driver give the same `image.sha256` however long each scene ran.
+/// the same driver give the same `image.sha256` however long each scene ran. The server compares
+/// the frames of one suite version as frames of the same index: changing this constant must
+/// change [`crate::scene::suite_version`] as well.
 pub const IMAGE_FRAME: u64 = 0;
 
 /// A scene to measure: its declaration and the changes tests make to it.
@@ -292,9 +297,9 @@ fn finish_scene(
         renderer.bind_state();
         renderer.draw(IMAGE_FRAME);
         renderer.finish();
-        let sha256 = hex::encode(Sha256::digest(renderer.read_rgba8()));
+        let frame = Frame::new(id, width, height, renderer.read_rgba8());
         match count_nonfinite(ctx, job.desc, width, height, &job.overrides, IMAGE_FRAME) {
-            Ok(n) => Some((sha256, n)),
+            Ok(n) => Some((frame, n)),
             Err(e) => {
                 m.result.status = SceneStatus::Failed;
                 m.result.error = Some(format!("rendering the float check frame failed: {e}"));
@@ -335,9 +340,9 @@ fn finish_scene(
     r.effective_samples = eff;
     r.fps_1pct_low = summary.fps_1pct_low;
     r.error_vs_time = t.error_vs_time;
-    r.image = image.map(|(sha256, nonfinite_pixels)| ImageInfo {
-        sha256,
-        nonfinite_pixels,
+    r.image = image.as_ref().map(|(frame, nonfinite_pixels)| ImageInfo {
+        sha256: frame.sha256.clone(),
+        nonfinite_pixels: *nonfinite_pixels,
     });
     r.diagnostics = SceneDiagnostics {
         bound: t.verdict.bound,
@@ -352,6 +357,7 @@ fn finish_scene(
         }),
         load: t.load,
     };
+    m.frame = image.map(|(frame, _)| frame);
     m
 }
 

@@ -10,6 +10,7 @@ pub mod constraints;
 pub mod extract;
 pub mod gpus;
 pub mod health;
+pub mod images;
 pub mod runs;
 pub mod scenes;
 
@@ -40,6 +41,7 @@ use utoipa_axum::routes;
         (name = "runs", description = "Submitting and reading runs"),
         (name = "gpus", description = "GPUs and their per-scene aggregates"),
         (name = "scenes", description = "One scene across GPUs"),
+        (name = "images", description = "Scene frames, stored once per distinct picture"),
         (name = "health", description = "Liveness"),
     )
 )]
@@ -59,6 +61,7 @@ fn parts() -> (Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(gpus::scenes))
         .routes(routes!(scenes::results))
         .routes(routes!(health::healthz))
+        .merge(images::router())
         .split_for_parts();
     if let Err(e) = constraints::apply(&mut doc) {
         // A test fails on this; a release never gets here.

@@ -326,6 +326,7 @@ pub async fn page(
         None => Vec::new(),
     };
     let failures = pages::gpu_failures(&state.db, gpu.id, FAILURES).await?;
+    let frames = super::images::load_gpu(&state, gpu.id, suite.map(|s| s.suite_version.as_str())).await?;
     let checked = pages::latest_checked_run(&state.db, gpu.id).await?;
     let quality = pages::latest_quality_run(&state.db, gpu.id).await?;
 
@@ -396,6 +397,8 @@ pub async fn page(
                     }
                 }
             } }
+            h2 id="frames" { "Frames, drivers grouped by identical images" }
+            (super::images::gpu_groups(&frames))
             h2 { "Frame-time percentiles" }
             p.note { "Median across the GPU's runs of each run's percentile; 1% low is 1000 / p99." }
             div.table-wrap { table.percentiles {

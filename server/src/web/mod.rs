@@ -2,7 +2,8 @@
 //! thesis's chapter 6, live from the database.
 //!
 //! One module per page (`index`, `scene`, `gpu`, `run`, `compare`, `reference`), the page shell
-//! in [`layout`], the SVG in [`charts`] and the CSV/JSON exports in [`table`]. Pages work
+//! in [`layout`], the SVG in [`charts`] and the CSV/JSON exports in [`table`]; scene frames
+//! (their routes and the markup the pages place) in `images`. Pages work
 //! without JavaScript (charts are SVG made here, sorting and filtering are links and forms);
 //! `static/app.js` only makes sorting instant. Every submitted string goes through maud, which
 //! escapes it, and every response carries a Content-Security-Policy that allows no inline
@@ -11,6 +12,7 @@
 pub mod charts;
 mod compare;
 mod gpu;
+mod images;
 mod index;
 pub mod layout;
 pub mod params;
@@ -41,6 +43,7 @@ pub fn router() -> Router<AppState> {
         .route("/runs/{id}", get(run::page))
         .route("/compare", get(compare::page))
         .route("/reference/thesis-2012", get(reference::page))
+        .merge(images::router())
         .route("/static/app.css", get(css))
         .route("/static/app.js", get(js))
         .route("/static/favicon.svg", get(favicon))

@@ -85,6 +85,7 @@ pub async fn page(
         return Ok(export(&stored).response(params.format()));
     }
     let run = &stored.run;
+    let frames_stored = super::images::load_run(&state, run).await?;
     let m = &run.machine;
     let st = &run.settings;
     let lines = run
@@ -135,6 +136,8 @@ pub async fn page(
                 } }
             }
         }
+        h2 { "Frames" }
+        (super::images::run_frames(run, &frames_stored))
         h2 { "Scenes" }
         (layout::export_links(&format!("/runs/{}", run.id), &params))
         div.table-wrap { table.results.run-scenes {

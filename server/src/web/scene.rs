@@ -290,13 +290,15 @@ pub async fn page(
         })
         .collect();
 
+    let frames = super::images::load_scene(&state, &suite.suite_version, n, &params).await?;
+
     let technique = params.get("technique").unwrap_or("pom");
     let quality = quality_across_gpus(&state, &chosen, n, technique).await?;
 
     let body = html! {
         h1 { (layout::scene_title(n)) }
         h2 { "What the scene uses" }
-        (spec_row(n))
+        (super::images::beside_spec(&spec_row(n), &frames))
         form.filters method="get" action={ "/scenes/" (n) } {
             (layout::suite_select(&suites, &suite.suite_version))
             button type="submit" { "Apply" }
@@ -311,6 +313,8 @@ pub async fn page(
             bars,
             caption: Some("Bars: median FPS across runs; whiskers: interquartile range. ★ fastest.".to_owned()),
         }))
+        h2 id="frames" { "What it looks like on each driver" }
+        (super::images::scene_differences(n, &frames))
         h2 { "Error against run time" }
         @if lines.len() < measured.len() {
             p.note {

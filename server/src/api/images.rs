@@ -1,0 +1,262 @@
+//! `/api/v1/images`: the frames runs name by `image.sha256`, stored once each, and per scene
+//! which GPUs × drivers draw it visibly differently.
+//!
+//! `PUT` is idempotent and content-addressed: the body must be a PNG whose RGBA8 pixels hash to
+//! the sha256 in the path (see [`glperf_shared::image`]); sending it again answers 200 and
+//! stores nothing. `HEAD` lets an agent skip the upload of a frame the server already has. The
+//! same submit-token rules as for runs apply to `PUT`; reading is public, like the pages.
+
+use super::extract::ApiQuery;
+use super::gpus::resolve_suite;
+use crate::auth::MaySubmit;
+use crate::error::{Error, ErrorBody, Result};
+use crate::images::store::{self, StoreSize};
+use crate::images::view::{scene_images, ReferenceChoice, SceneImages};
+use crate::images::{png, thumb};
+use crate::AppState;
+use axum::body::Bytes;
+use axum::extract::{DefaultBodyLimit, FromRequest, Path, Request, State};
+use axum::http::{header, StatusCode};
+use axum::response::{IntoResponse, Response};
+use axum::Json;
+use glperf_shared::image::{is_sha256_hex, MAX_IMAGE_BYTES};
+use serde::{Deserialize, Serialize};
+use utoipa::{IntoParams, ToSchema};
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
+
+/// The image routes, with their own body limit: a PNG may be larger than a run
+/// ([`glperf_shared::MAX_BODY_BYTES`]), up to [`MAX_IMAGE_BYTES`].
+pub fn router() -> OpenApiRouter<AppState> {
+    OpenApiRouter::new()
+        .routes(routes!(put, head, get))
+        .routes(routes!(store_size))
+        .routes(routes!(scene))
+        .layer(DefaultBodyLimit::max(MAX_IMAGE_BYTES))
+}
+
+/// A PNG body: 413 over [`MAX_IMAGE_BYTES`] (from `Content-Length` before reading, or while
+/// reading).
+pub struct PngBody(pub Bytes);
+
+impl<S: Send + Sync> FromRequest<S> for PngBody {
+    type Rejection = Error;
+
+    async fn from_request(req: Request, state: &S) -> Result<Self, Error> {
+        let too_large = Error::PayloadTooLarge {
+            limit: MAX_IMAGE_BYTES,
+        };
+        let declared = req
+            .headers()
+            .get(header::CONTENT_LENGTH)
+            .and_then(|v| v.to_str().ok())
+            .and_then(|v| v.parse::<u64>().ok());
+        if declared.is_some_and(|n| n > MAX_IMAGE_BYTES as u64) {
+            return Err(too_large);
+        }
+        let bytes = Bytes::from_request(req, state).await.map_err(|e| {
+            if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
+                too_large
+            } else {
+                Error::BadRequest {
+                    code: "unreadable_body",
+                    message: "the request body could not be read".to_owned(),
+                }
+            }
+        })?;
+        Ok(PngBody(bytes))
+    }
+}
+
+#[derive(Debug, Deserialize, IntoParams)]
+pub struct PutParams {
+    /// The frame's width as the run reports it; the PNG must match (422 otherwise).
+    pub width: Option<u32>,
+    /// The frame's height; the PNG must match.
+    pub height: Option<u32>,
+}
+
+/// Answer to an uploaded frame.
+#[derive(Debug, Serialize, Deserialize, ToSchema)]
+pub struct StoredImage {
+    pub sha256: String,
+    pub width: u32,
+    pub height: u32,
+    /// PNG bytes as stored.
+    pub bytes: usize,
+    /// False when it was already stored (nothing written).
+    pub created: bool,
+    /// Where the PNG is served.
+    pub url: String,
+}
+
+/// Upload a scene's frame as PNG, under the `image.sha256` a run reports for it.
+///
+/// Content-addressed and idempotent: the PNG's pixels, decoded to RGBA8 rows top to bottom,
+/// must hash to `sha256`; the same frame sent again is answered 200 and stored once. Nothing is
+/// stored unless the answer is 2xx.
+#[utoipa::path(
+    put, path = "/api/v1/images/{sha256}", tag = "images",
+    params(("sha256" = String, Path, description = "SHA-256 (hex) of the frame's RGBA8 pixels"), PutParams),
+    request_body(content = Vec<u8>, content_type = "image/png"),
+    security((), ("bearer" = [])),
+    responses(
+        (status = 201, description = "Stored", body = StoredImage),
+        (status = 200, description = "Already stored", body = StoredImage),
+        (status = 400, description = "Not a PNG", body = ErrorBody),
+        (status = 401, description = "The server takes uploads only with a submit token", body = ErrorBody),
+        (status = 409, description = "The same pixel bytes are stored with other dimensions", body = ErrorBody),
+        (status = 413, description = "Body over 8 MiB", body = ErrorBody),
+        (status = 422, description = "The pixels do not hash to sha256, the size is not the one given, or the frame is over 2048×2048 pixels", body = ErrorBody),
+    )
+)]
+pub async fn put(
+    State(state): State<AppState>,
+    Path(sha256): Path<String>,
+    _may: MaySubmit,
+    ApiQuery(params): ApiQuery<PutParams>,
+    PngBody(body): PngBody,
+) -> Result<(StatusCode, Json<StoredImage>)> {
+    let checked = {
+        let (sha, body) = (sha256.clone(), body.clone());
+        tokio::task::spawn_blocking(move || {
+            png::verify(&sha, &body, (params.width, params.height)).map(|i| i.dimensions())
+        })
+        .await
+        .map_err(|e| anyhow::anyhow!("verifying a PNG panicked: {e}"))??
+    };
+    let (width, height) = checked;
+    let created = store::put(&state.db, &sha256, width, height, &body).await?;
+    if created {
+        tracing::info!(image = %sha256, bytes = body.len(), "image stored");
+    }
+    let status = if created {
+        StatusCode::CREATED
+    } else {
+        StatusCode::OK
+    };
+    Ok((
+        status,
+        Json(StoredImage {
+            url: format!("/api/v1/images/{sha256}"),
+            sha256,
+            width,
+            height,
+            bytes: body.len(),
+            created,
+        }),
+    ))
+}
+
+/// Whether a frame is stored (200) or not (404), without its bytes: an agent skips the upload
+/// of a frame the server already has.
+#[utoipa::path(
+    head, path = "/api/v1/images/{sha256}", tag = "images",
+    params(("sha256" = String, Path, description = "SHA-256 (hex) of the frame's RGBA8 pixels")),
+    responses(
+        (status = 200, description = "Stored"),
+        (status = 404, description = "Not stored"),
+    )
+)]
+pub async fn head(State(state): State<AppState>, Path(sha256): Path<String>) -> Result<StatusCode> {
+    if is_sha256_hex(&sha256) && store::exists(&state.db, &sha256).await? {
+        Ok(StatusCode::OK)
+    } else {
+        Ok(StatusCode::NOT_FOUND)
+    }
+}
+
+/// The PNG of a stored frame, as uploaded.
+#[utoipa::path(
+    get, path = "/api/v1/images/{sha256}", tag = "images",
+    params(("sha256" = String, Path, description = "SHA-256 (hex) of the frame's RGBA8 pixels")),
+    responses(
+        (status = 200, description = "The PNG", content_type = "image/png", body = Vec<u8>),
+        (status = 404, description = "Not stored", body = ErrorBody),
+    )
+)]
+pub async fn get(State(state): State<AppState>, Path(sha256): Path<String>) -> Result<Response> {
+    let not_found = || Error::NotFound(format!("no image {sha256:?}"));
+    if !is_sha256_hex(&sha256) {
+        return Err(not_found());
+    }
+    let png = store::png(&state.db, &sha256).await?.ok_or_else(not_found)?;
+    Ok(png_response(png))
+}
+
+/// A PNG answer. Content-addressed, so it never changes: cacheable for good.
+pub fn png_response(png: Vec<u8>) -> Response {
+    (
+        [
+            (header::CONTENT_TYPE, "image/png"),
+            (header::CACHE_CONTROL, "public, max-age=31536000, immutable"),
+        ],
+        png,
+    )
+        .into_response()
+}
+
+/// How large the image store is: distinct frames, their PNG bytes, and the thumbnail cache.
+#[utoipa::path(
+    get, path = "/api/v1/images", tag = "images",
+    responses((status = 200, body = StoreSize))
+)]
+pub async fn store_size(State(state): State<AppState>) -> Result<Json<StoreSize>> {
+    Ok(Json(store::size(&state.db).await?))
+}
+
+#[derive(Debug, Deserialize, IntoParams)]
+pub struct SceneImagesParams {
+    /// Suite version (default: the newest).
+    pub suite: Option<String>,
+    /// Slug of the reference GPU (default: the most common frame is the reference).
+    pub reference: Option<String>,
+    /// With `reference`: only that driver version's frames.
+    pub driver: Option<String>,
+}
+
+/// Scene `n`'s distinct frames, each compared with the reference frame (PSNR, largest channel
+/// difference, pixels differing by more than `diff_level`), and the GPUs × drivers whose frame
+/// is visibly different (PSNR below `psnr_threshold_db`).
+#[utoipa::path(
+    get, path = "/api/v1/scenes/{n}/images", tag = "scenes",
+    params(("n" = u8, Path, description = "Scene, 1 to 5"), SceneImagesParams),
+    responses(
+        (status = 200, body = SceneImages),
+        (status = 404, description = "No such scene or suite version", body = ErrorBody),
+    )
+)]
+pub async fn scene(
+    State(state): State<AppState>,
+    Path(n): Path<String>,
+    ApiQuery(params): ApiQuery<SceneImagesParams>,
+) -> Result<Json<SceneImages>> {
+    let scene = match n.parse::<u8>() {
+        Ok(s @ 1..=5) => s,
+        _ => {
+            return Err(Error::NotFound(format!(
+                "no scene {n:?}; scenes are 1 to 5"
+            )))
+        }
+    };
+    let suite = resolve_suite(&state, params.suite.as_deref()).await?;
+    let choice = ReferenceChoice {
+        gpu: params.reference,
+        driver: params.driver,
+    };
+    Ok(Json(
+        scene_images(&state.db, suite.as_deref(), scene, &choice).await?,
+    ))
+}
+
+/// A thumbnail answer (for the pages), made and cached on first request.
+pub async fn thumbnail_response(state: &AppState, sha256: &str) -> Result<Response> {
+    let not_found = || Error::NotFound(format!("no image {sha256:?}"));
+    if !is_sha256_hex(sha256) {
+        return Err(not_found());
+    }
+    let t = store::thumbnail(&state.db, sha256, thumb::THUMB_SIDE)
+        .await?
+        .ok_or_else(not_found)?;
+    Ok(png_response(t))
+}

@@ -1,0 +1,273 @@
+//! The image tables: `images` (each distinct frame's PNG, once), `image_thumbs` (the thumbnail
+//! cache), `image_usage` (which GPU × driver drew which frame, kept by triggers on `runs`) and
+//! `image_comparisons` (each frame against a reference, computed once: both are immutable).
+//!
+//! The PNGs live in the database, not in files beside it: `glperf-server backup` then copies
+//! them with the runs in one consistent snapshot, PostgreSQL sites share them between server
+//! processes, and a frame and its row can never disagree.
+
+use super::diff::Comparison;
+use crate::db::{Engine, Store};
+use crate::error::Error;
+use crate::with_pool;
+use chrono::{SecondsFormat, Utc};
+use serde::{Deserialize, Serialize};
+use std::collections::{HashMap, HashSet};
+
+/// How much the image store holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, utoipa::ToSchema)]
+pub struct StoreSize {
+    /// Distinct frames stored.
+    pub images: i64,
+    /// Their PNGs, bytes.
+    pub bytes: i64,
+    /// Cached thumbnails and their bytes.
+    pub thumbnails: i64,
+    pub thumbnail_bytes: i64,
+}
+
+/// Holds SQLite's writer lock for a write outside ingest (see `SqliteStore::write_lock`):
+/// writers queue here instead of in SQLite's busy handler.
+async fn write_guard(db: &Store) -> Option<tokio::sync::MutexGuard<'_, ()>> {
+    match db {
+        Store::Sqlite(s) => Some(s.write_lock.lock().await),
+        Store::Postgres(_) => None,
+    }
+}
+
+/// SQL for "`col` is one of the strings of the JSON array bound at `param`".
+fn in_strings(db: &Store, param: &str) -> String {
+    match db.engine() {
+        Engine::Sqlite => format!("IN (SELECT value FROM json_each({param}))"),
+        Engine::Postgres => format!("IN (SELECT jsonb_array_elements_text({param}::jsonb))"),
+    }
+}
+
+pub async fn exists(db: &Store, sha: &str) -> sqlx::Result<bool> {
+    let found: Option<i64> = with_pool!(db, pool => {
+        sqlx::query_scalar("SELECT width FROM images WHERE sha256 = $1")
+            .bind(sha)
+            .fetch_optional(pool)
+            .await
+    })?;
+    Ok(found.is_some())
+}
+
+/// Stores a verified frame. `Ok(true)` when it is new, `Ok(false)` when it was already stored
+/// (an idempotent retry, or another run's identical frame); 409 when the same pixel bytes were
+/// stored with other dimensions (the hash does not cover the shape).
+pub async fn put(db: &Store, sha: &str, width: u32, height: u32, png: &[u8]) -> Result<bool, Error> {
+    let now = Utc::now().to_rfc3339_opts(SecondsFormat::Millis, true);
+    let inserted = {
+        let _guard = write_guard(db).await;
+        with_pool!(db, pool => {
+            sqlx::query(
+                "INSERT INTO images (sha256, width, height, png, bytes, created)
+                 VALUES ($1, $2, $3, $4, $5, $6) ON CONFLICT (sha256) DO NOTHING",
+            )
+            .bind(sha)
+            .bind(i64::from(width))
+            .bind(i64::from(height))
+            .bind(png)
+            .bind(png.len() as i64)
+            .bind(&now)
+            .execute(pool)
+            .await
+            .map(|r| r.rows_affected())
+        })?
+    };
+    if inserted == 1 {
+        return Ok(true);
+    }
+    let stored: Option<(i64, i64)> = with_pool!(db, pool => {
+        sqlx::query_as("SELECT width, height FROM images WHERE sha256 = $1")
+            .bind(sha)
+            .fetch_optional(pool)
+            .await
+    })?;
+    match stored {
+        Some((w, h)) if (w, h) == (i64::from(width), i64::from(height)) => Ok(false),
+        Some((w, h)) => Err(Error::Conflict(format!(
+            "image {sha} is stored as {w}×{h}, not {width}×{height}"
+        ))),
+        None => Err(anyhow::anyhow!("image {sha} neither inserted nor found").into()),
+    }
+}
+
+/// The PNG of a stored frame.
+pub async fn png(db: &Store, sha: &str) -> sqlx::Result<Option<Vec<u8>>> {
+    with_pool!(db, pool => {
+        sqlx::query_scalar("SELECT png FROM images WHERE sha256 = $1")
+            .bind(sha)
+            .fetch_optional(pool)
+            .await
+    })
+}
+
+/// Which of `shas` are stored.
+pub async fn stored(db: &Store, shas: &[&str]) -> sqlx::Result<HashSet<String>> {
+    if shas.is_empty() {
+        return Ok(HashSet::new());
+    }
+    let list = serde_json::to_string(shas).unwrap_or_else(|_| "[]".to_owned());
+    let sql = format!(
+        "SELECT sha256 FROM images WHERE sha256 {}",
+        in_strings(db, "$1")
+    );
+    let rows: Vec<String> = with_pool!(db, pool => {
+        sqlx::query_scalar(&sql).bind(&list).fetch_all(pool).await
+    })?;
+    Ok(rows.into_iter().collect())
+}
+
+/// The thumbnail of a stored frame, made and cached on first request; `None` when the frame
+/// is not stored.
+pub async fn thumbnail(db: &Store, sha: &str, side: u32) -> Result<Option<Vec<u8>>, Error> {
+    let cached: Option<Vec<u8>> = with_pool!(db, pool => {
+        sqlx::query_scalar("SELECT png FROM image_thumbs WHERE sha256 = $1 AND side = $2")
+            .bind(sha)
+            .bind(i64::from(side))
+            .fetch_optional(pool)
+            .await
+    })?;
+    if let Some(t) = cached {
+        return Ok(Some(t));
+    }
+    let Some(full) = png(db, sha).await? else {
+        return Ok(None);
+    };
+    let thumb = super::thumb::make(&full, side)?;
+    let _guard = write_guard(db).await;
+    with_pool!(db, pool => {
+        sqlx::query(
+            "INSERT INTO image_thumbs (sha256, side, png) VALUES ($1, $2, $3)
+             ON CONFLICT (sha256, side) DO NOTHING",
+        )
+        .bind(sha)
+        .bind(i64::from(side))
+        .bind(&thumb)
+        .execute(pool)
+        .await
+    })?;
+    Ok(Some(thumb))
+}
+
+/// Size of the image store and its thumbnail cache.
+pub async fn size(db: &Store) -> sqlx::Result<StoreSize> {
+    let (images, bytes, thumbnails, thumbnail_bytes): (i64, i64, i64, i64) =
+        with_pool!(db, pool => {
+            sqlx::query_as(
+                "SELECT (SELECT COUNT(*) FROM images),
+                        (SELECT CAST(COALESCE(SUM(bytes), 0) AS BIGINT) FROM images),
+                        (SELECT COUNT(*) FROM image_thumbs),
+                        (SELECT CAST(COALESCE(SUM(length(png)), 0) AS BIGINT) FROM image_thumbs)",
+            )
+            .fetch_one(pool)
+            .await
+        })?;
+    Ok(StoreSize {
+        images,
+        bytes,
+        thumbnails,
+        thumbnail_bytes,
+    })
+}
+
+/// One row of `image_usage` with its GPU's name: this GPU × driver drew this frame in `runs`
+/// runs.
+#[derive(Debug, Clone, PartialEq, Eq, sqlx::FromRow)]
+pub struct Usage {
+    pub scene: i64,
+    pub width: i64,
+    pub height: i64,
+    pub gpu_id: i64,
+    pub slug: String,
+    pub name: String,
+    /// `''` in the table: no driver version could be parsed from `GL_VERSION`.
+    pub driver_version: String,
+    pub sha256: String,
+    pub runs: i64,
+    /// Whether the PNG has been uploaded.
+    pub stored: bool,
+}
+
+const USAGE_SELECT: &str = "SELECT u.scene, u.width, u.height, u.gpu_id, g.slug, g.name,
+        u.driver_version, u.sha256, u.runs, (i.sha256 IS NOT NULL) AS stored
+    FROM image_usage u
+    JOIN gpus g ON g.id = u.gpu_id
+    LEFT JOIN images i ON i.sha256 = u.sha256";
+
+/// Every GPU × driver × frame of scene `scene` in `suite`.
+pub async fn scene_usage(db: &Store, suite: &str, scene: u8) -> sqlx::Result<Vec<Usage>> {
+    let sql = format!(
+        "{USAGE_SELECT} WHERE u.suite_version = $1 AND u.scene = $2
+         ORDER BY u.width, u.height, u.sha256, g.slug, u.driver_version"
+    );
+    with_pool!(db, pool => {
+        sqlx::query_as(&sql).bind(suite).bind(i64::from(scene)).fetch_all(pool).await
+    })
+}
+
+/// Every frame one GPU drew in `suite`, per scene and driver.
+pub async fn gpu_usage(db: &Store, gpu_id: i64, suite: &str) -> sqlx::Result<Vec<Usage>> {
+    let sql = format!(
+        "{USAGE_SELECT} WHERE u.gpu_id = $1 AND u.suite_version = $2
+         ORDER BY u.scene, u.width, u.height, u.sha256, u.driver_version"
+    );
+    with_pool!(db, pool => {
+        sqlx::query_as(&sql).bind(gpu_id).bind(suite).fetch_all(pool).await
+    })
+}
+
+/// Every stored comparison against `reference`, by the compared frame's sha256.
+pub async fn comparisons_with(
+    db: &Store,
+    reference: &str,
+) -> sqlx::Result<HashMap<String, Comparison>> {
+    let rows: Vec<(String, Option<f64>, i64, i64, i64)> = with_pool!(db, pool => {
+        sqlx::query_as(
+            "SELECT sha256, psnr_db, max_diff, diff_pixels, pixels FROM image_comparisons
+             WHERE reference = $1",
+        )
+        .bind(reference)
+        .fetch_all(pool)
+        .await
+    })?;
+    Ok(rows
+        .into_iter()
+        .map(|(sha, psnr_db, max_diff, diff_pixels, pixels)| {
+            let c = Comparison {
+                psnr_db,
+                max_diff: u8::try_from(max_diff).unwrap_or(u8::MAX),
+                diff_pixels: u64::try_from(diff_pixels).unwrap_or(0),
+                pixels: u64::try_from(pixels).unwrap_or(0),
+            };
+            (sha, c)
+        })
+        .collect())
+}
+
+pub async fn save_comparison(
+    db: &Store,
+    sha: &str,
+    reference: &str,
+    c: &Comparison,
+) -> sqlx::Result<()> {
+    let _guard = write_guard(db).await;
+    with_pool!(db, pool => {
+        sqlx::query(
+            "INSERT INTO image_comparisons (sha256, reference, psnr_db, max_diff, diff_pixels,
+                                            pixels)
+             VALUES ($1, $2, $3, $4, $5, $6) ON CONFLICT (sha256, reference) DO NOTHING",
+        )
+        .bind(sha)
+        .bind(reference)
+        .bind(c.psnr_db)
+        .bind(i64::from(c.max_diff))
+        .bind(i64::try_from(c.diff_pixels).unwrap_or(i64::MAX))
+        .bind(i64::try_from(c.pixels).unwrap_or(i64::MAX))
+        .execute(pool)
+        .await
+    })?;
+    Ok(())
+}

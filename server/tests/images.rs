@@ -1,0 +1,368 @@
+//! Scene frames: content-addressed upload (`PUT`/`HEAD`/`GET /api/v1/images/{sha256}`), what
+//! bad uploads are answered (and that nothing is stored then), the counts of which GPU × driver
+//! drew which frame (kept through run deletion), the comparison against the reference frame,
+//! and the frames on the scene, run and GPU pages. Every test runs on SQLite and PostgreSQL.
+
+mod api_support;
+mod engines;
+
+use api_support::*;
+use axum::body::Body;
+use axum::http::{header, Method, Request, StatusCode};
+use glperf_server::auth::Tokens;
+use glperf_server::db::Store;
+use glperf_server::images::png::encode;
+use glperf_server::images::store;
+use glperf_server::Options;
+use glperf_shared::image::pixels_sha256;
+use glperf_shared::{ImageInfo, Run};
+use image::{ImageEncoder, Rgba, RgbaImage};
+
+const SIZE: u32 = 48;
+const ADMIN: &str = "admin-token-9876543210";
+const SUBMIT: &str = "submit-token-0123456789";
+
+/// A smooth picture; `shift` moves it sideways by that many pixels (a changed parallax offset
+/// in miniature), `noise` adds one level to every seventh pixel (another driver's rounding).
+fn picture(shift: u32, noise: bool) -> RgbaImage {
+    RgbaImage::from_fn(SIZE, SIZE, |x, y| {
+        let x = (x + shift).min(SIZE - 1);
+        let mut p = Rgba([(x * 5) as u8, (y * 5) as u8, ((x + y) * 2) as u8, 255]);
+        if noise && (x + y * SIZE) % 7 == 0 {
+            p[1] = p[1].saturating_add(1);
+        }
+        p
+    })
+}
+
+struct Upload {
+    sha: String,
+    png: Vec<u8>,
+}
+
+fn upload_of(img: &RgbaImage) -> Upload {
+    Upload {
+        sha: pixels_sha256(img.as_raw()),
+        png: encode(img).expect("png"),
+    }
+}
+
+async fn put(app: &axum::Router, uri: &str, body: Vec<u8>, token: Option<&str>) -> Reply {
+    let mut r = Request::builder()
+        .method(Method::PUT)
+        .uri(uri)
+        .header(header::CONTENT_TYPE, "image/png");
+    if let Some(t) = token {
+        r = r.header(header::AUTHORIZATION, format!("Bearer {t}"));
+    }
+    send(app, r.body(Body::from(body)).expect("request")).await
+}
+
+async fn head(app: &axum::Router, sha: &str) -> StatusCode {
+    let r = Request::builder()
+        .method(Method::HEAD)
+        .uri(format!("/api/v1/images/{sha}"))
+        .body(Body::empty())
+        .expect("request");
+    send(app, r).await.status
+}
+
+async fn images_stored(db: &Store) -> i64 {
+    store::size(db).await.expect("size").images
+}
+
+/// A run of `renderer` at SIZE×SIZE whose scene 2 names `sha`.
+fn run_drawing(renderer: &str, sha: &str) -> Run {
+    let mut run = run_fps(renderer, SUITE_A, [25.0, 2800.0, 1900.0, 1800.0, 280.0]);
+    run.settings.width = SIZE;
+    run.settings.height = SIZE;
+    for s in &mut run.scenes {
+        s.image = (s.scene == 2).then(|| ImageInfo {
+            sha256: sha.to_owned(),
+            nonfinite_pixels: 0,
+        });
+    }
+    run.id = uuid::Uuid::new_v4();
+    run
+}
+
+both_engines!(
+    upload_is_content_addressed_and_idempotent,
+    bad_uploads_are_refused_and_store_nothing,
+    uploads_follow_the_submit_token_rules,
+    shifted_frames_are_flagged_identical_ones_are_not,
+    usage_follows_runs_through_deletion,
+    pages_show_the_frames,
+);
+
+async fn upload_is_content_addressed_and_idempotent(db: Store) {
+    let app = router(&db);
+    let u = upload_of(&picture(0, false));
+    let uri = format!("/api/v1/images/{}", u.sha);
+    assert_eq!(head(&app, &u.sha).await, StatusCode::NOT_FOUND);
+    let first = put(&app, &format!("{uri}?width={SIZE}&height={SIZE}"), u.png.clone(), None).await;
+    assert_eq!(first.status, StatusCode::CREATED, "{}", first.text);
+    assert_eq!(first.json["created"], true);
+    assert_eq!(first.json["width"], SIZE);
+    assert_eq!(head(&app, &u.sha).await, StatusCode::OK);
+
+    // Again, and the same pixels compressed differently: one row, 200.
+    let again = put(&app, &uri, u.png.clone(), None).await;
+    assert_eq!((again.status, again.json["created"].clone()), (StatusCode::OK, false.into()));
+    let mut other_encoding = Vec::new();
+    image::codecs::png::PngEncoder::new_with_quality(
+        &mut other_encoding,
+        image::codecs::png::CompressionType::Best,
+        image::codecs::png::FilterType::NoFilter,
+    )
+    .write_image(picture(0, false).as_raw(), SIZE, SIZE, image::ExtendedColorType::Rgba8)
+    .expect("png");
+    assert_ne!(other_encoding, u.png);
+    assert_eq!(put(&app, &uri, other_encoding, None).await.status, StatusCode::OK);
+    assert_eq!(images_stored(&db).await, 1);
+
+    let got = get(&app, &uri).await;
+    assert_eq!(got.status, StatusCode::OK);
+    assert_eq!(got.headers[header::CONTENT_TYPE], "image/png");
+    let size = get(&app, "/api/v1/images").await;
+    assert_eq!(size.json["images"], 1);
+    assert_eq!(size.json["bytes"], u.png.len());
+
+    // Documented.
+    let doc = get(&app, "/api/openapi.json").await.json;
+    let item = &doc["paths"]["/api/v1/images/{sha256}"];
+    for method in ["put", "head", "get"] {
+        assert!(item[method].is_object(), "{method} missing: {item}");
+    }
+    assert!(item["put"]["responses"]["413"].is_object());
+    assert!(doc["paths"]["/api/v1/scenes/{n}/images"]["get"].is_object());
+    assert!(doc["components"]["schemas"]["SceneImages"].is_object());
+}
+
+async fn bad_uploads_are_refused_and_store_nothing(db: Store) {
+    let app = router(&db);
+    let u = upload_of(&picture(0, false));
+    let cases: Vec<(String, Vec<u8>, u16, &str)> = vec![
+        // Wrong hash: the pixels of another picture.
+        (
+            format!("/api/v1/images/{}", upload_of(&picture(3, false)).sha),
+            u.png.clone(),
+            422,
+            "sha256",
+        ),
+        // Not a hash at all.
+        ("/api/v1/images/not-a-hash".to_owned(), u.png.clone(), 422, "sha256"),
+        // Not a PNG.
+        (format!("/api/v1/images/{}", u.sha), b"GIF89a...".to_vec(), 400, ""),
+        // Wrong dimensions for what the run says.
+        (format!("/api/v1/images/{}?width=700&height={SIZE}", u.sha), u.png.clone(), 422, "width"),
+        // Larger than the limit (a 700×700 frame fits: 1.9 MB even uncompressed).
+        (
+            format!("/api/v1/images/{}", u.sha),
+            vec![0u8; glperf_shared::image::MAX_IMAGE_BYTES + 1],
+            413,
+            "",
+        ),
+    ];
+    for (uri, body, status, field) in cases {
+        let r = put(&app, &uri, body, None).await;
+        assert_eq!(r.status.as_u16(), status, "{uri}: {}", r.text);
+        assert!(r.json["error"]["code"].is_string(), "{uri}: JSON error {}", r.text);
+        if !field.is_empty() {
+            assert_eq!(r.json["error"]["field"], field, "{uri}: {}", r.text);
+        }
+    }
+    // A frame with too many pixels (compresses to almost nothing, would inflate to 64 MiB).
+    let giant = encode(&RgbaImage::new(4096, 4097)).expect("png");
+    let sha = pixels_sha256(RgbaImage::new(4096, 4097).as_raw());
+    let r = put(&app, &format!("/api/v1/images/{sha}"), giant, None).await;
+    assert_eq!(r.status.as_u16(), 422, "{}", r.text);
+    assert_eq!(images_stored(&db).await, 0, "nothing stored by a refused upload");
+    assert_eq!(head(&app, &u.sha).await, StatusCode::NOT_FOUND);
+}
+
+async fn uploads_follow_the_submit_token_rules(db: Store) {
+    let app = router_with(
+        &db,
+        &Options {
+            tokens: Tokens {
+                submit: vec![SUBMIT.parse().expect("token")],
+                admin: Some(ADMIN.parse().expect("token")),
+            },
+            ..Options::default()
+        },
+    );
+    let u = upload_of(&picture(0, false));
+    let uri = format!("/api/v1/images/{}", u.sha);
+    assert_eq!(put(&app, &uri, u.png.clone(), None).await.status, StatusCode::UNAUTHORIZED);
+    assert_eq!(
+        put(&app, &uri, u.png.clone(), Some("unknown-token-0000000")).await.status,
+        StatusCode::UNAUTHORIZED
+    );
+    assert_eq!(images_stored(&db).await, 0);
+    assert_eq!(put(&app, &uri, u.png.clone(), Some(SUBMIT)).await.status, StatusCode::CREATED);
+    // Reading needs no token, like the pages.
+    assert_eq!(head(&app, &u.sha).await, StatusCode::OK);
+}
+
+async fn shifted_frames_are_flagged_identical_ones_are_not(db: Store) {
+    let app = router(&db);
+    let reference = upload_of(&picture(0, false));
+    let noisy = upload_of(&picture(0, true));
+    let shifted = upload_of(&picture(3, false));
+    for u in [&reference, &noisy, &shifted] {
+        let r = put(&app, &format!("/api/v1/images/{}", u.sha), u.png.clone(), None).await;
+        assert_eq!(r.status, StatusCode::CREATED, "{}", r.text);
+    }
+    // Two runs of one driver and one of another GPU draw the reference; a third GPU's driver
+    // rounds differently; a fourth draws the parallax offset shifted.
+    for (renderer, sha) in [
+        (LLVMPIPE, &reference.sha),
+        (LLVMPIPE, &reference.sha),
+        (GTX480, &reference.sha),
+        ("Mesa Intel(R) UHD Graphics 620 (KBL GT2)", &noisy.sha),
+        ("AMD Radeon RX 6600 (radeonsi, navi23, LLVM 17.0.6, DRM 3.54)", &shifted.sha),
+    ] {
+        let r = post_run(&app, &run_drawing(renderer, sha)).await;
+        assert_eq!(r.status, StatusCode::CREATED, "{}", r.text);
+    }
+    let v = get(&app, "/api/v1/scenes/2/images").await;
+    assert_eq!(v.status, StatusCode::OK, "{}", v.text);
+    let g = &v.json["sizes"][0];
+    assert_eq!((g["width"].clone(), g["runs"].clone()), (SIZE.into(), 5.into()), "{}", v.text);
+    assert_eq!(g["reference"]["sha256"], reference.sha.as_str());
+    assert_eq!(g["reference"]["chosen_by"], "most_common");
+    let flagged = g["visibly_different"].as_array().expect("list");
+    assert_eq!(flagged.len(), 1, "{}", v.text);
+    assert_eq!(flagged[0]["sha256"], shifted.sha.as_str());
+    assert!(flagged[0]["psnr_db"].as_f64().expect("psnr") < 40.0);
+    assert!(flagged[0]["diff_pixels"].as_u64().expect("count") > 100);
+
+    let images = g["images"].as_array().expect("images");
+    let of = |sha: &str| images.iter().find(|e| e["sha256"] == sha).expect("listed").clone();
+    let r = of(&reference.sha);
+    assert_eq!((r["identical"].clone(), r["runs"].clone()), (true.into(), 3.into()));
+    assert_eq!(r["drivers"].as_array().expect("drivers").len(), 2, "llvmpipe (2 runs) and GTX 480");
+    let n = of(&noisy.sha);
+    assert_eq!(n["visibly_different"], false, "rounding noise is not a visible difference");
+    assert!(n["comparison"]["psnr_db"].as_f64().expect("finite") > 50.0);
+    assert_eq!(n["comparison"]["max_diff"], 1);
+    // The comparisons are stored: a second request computes nothing and answers the same.
+    let again = get(&app, "/api/v1/scenes/2/images").await;
+    assert_eq!(again.json, v.json);
+
+    // A chosen reference GPU: the shifted driver's frame is then the reference, and every other
+    // frame differs from it.
+    let slug = flagged[0]["gpu"].as_str().expect("slug").to_owned();
+    let v = get(&app, &format!("/api/v1/scenes/2/images?reference={slug}")).await;
+    let g = &v.json["sizes"][0];
+    assert_eq!(g["reference"]["sha256"], shifted.sha.as_str(), "{}", v.text);
+    assert_eq!(g["reference"]["chosen_by"], "gpu");
+    assert_eq!(g["visibly_different"].as_array().expect("list").len(), 3, "{}", v.text);
+
+    assert_eq!(get(&app, "/api/v1/scenes/9/images").await.status, StatusCode::NOT_FOUND);
+}
+
+async fn usage_follows_runs_through_deletion(db: Store) {
+    let app = router_with(
+        &db,
+        &Options {
+            tokens: Tokens {
+                submit: Vec::new(),
+                admin: Some(ADMIN.parse().expect("token")),
+            },
+            ..Options::default()
+        },
+    );
+    let a = upload_of(&picture(0, false));
+    let b = upload_of(&picture(2, false));
+    let runs = [run_drawing(LLVMPIPE, &a.sha), run_drawing(LLVMPIPE, &a.sha), run_drawing(LLVMPIPE, &b.sha)];
+    for run in &runs {
+        assert_eq!(post_run(&app, run).await.status, StatusCode::CREATED);
+    }
+    // A retry of a stored run counts nothing twice.
+    assert_eq!(post_run(&app, &runs[0]).await.status, StatusCode::OK);
+    let suite = format!("{SUITE_A}@{SIZE}x{SIZE}");
+    let runs_of = |u: &[store::Usage], sha: &str| -> i64 {
+        u.iter().filter(|x| x.sha256 == sha).map(|x| x.runs).sum()
+    };
+    let u = store::scene_usage(&db, &suite, 2).await.expect("usage");
+    assert_eq!((runs_of(&u, &a.sha), runs_of(&u, &b.sha)), (2, 1), "{u:?}");
+    assert!(u.iter().all(|x| !x.stored), "no PNG uploaded yet");
+
+    for run in &runs[1..] {
+        let r = send(
+            &app,
+            Request::builder()
+                .method(Method::DELETE)
+                .uri(format!("/api/v1/runs/{}", run.id))
+                .header(header::AUTHORIZATION, format!("Bearer {ADMIN}"))
+                .body(Body::empty())
+                .expect("request"),
+        )
+        .await;
+        assert_eq!(r.status, StatusCode::OK, "{}", r.text);
+    }
+    let u = store::scene_usage(&db, &suite, 2).await.expect("usage");
+    assert_eq!(u.len(), 1, "the frame no run names any more is gone: {u:?}");
+    assert_eq!((u[0].sha256.as_str(), u[0].runs), (a.sha.as_str(), 1));
+
+    // A stored run regrouped (another driver, as a migration re-keying runs would): its frame
+    // moves with it.
+    glperf_server::with_pool!(&db, pool => {
+        sqlx::query("UPDATE runs SET driver_version = '99.1' WHERE id = $1")
+            .bind(runs[0].id.to_string())
+            .execute(pool)
+            .await
+    })
+    .expect("update");
+    let u = store::scene_usage(&db, &suite, 2).await.expect("usage");
+    assert_eq!(u.len(), 1, "{u:?}");
+    assert_eq!((u[0].driver_version.as_str(), u[0].runs), ("99.1", 1));
+}
+
+async fn pages_show_the_frames(db: Store) {
+    let app = router(&db);
+    let a = upload_of(&picture(0, false));
+    let shifted = upload_of(&picture(3, false));
+    for u in [&a, &shifted] {
+        put(&app, &format!("/api/v1/images/{}", u.sha), u.png.clone(), None).await;
+    }
+    let run = run_drawing(LLVMPIPE, &a.sha);
+    for r in [&run, &run_drawing(GTX480, &a.sha), &run_drawing(LLVMPIPE, &shifted.sha)] {
+        assert_eq!(post_run(&app, r).await.status, StatusCode::CREATED);
+    }
+
+    let scene = get(&app, "/scenes/2").await;
+    assert_eq!(scene.status, StatusCode::OK);
+    assert!(scene.text.contains("spec-with-frame"), "the picture sits beside the SPEC row");
+    assert!(scene.text.contains(&format!("/images/{}/thumb", a.sha)));
+    assert!(scene.text.contains(&format!("/images/{}/diff/{}", shifted.sha, a.sha)));
+
+    let page = get(&app, &format!("/runs/{}", run.id)).await;
+    assert_eq!(page.status, StatusCode::OK);
+    assert!(page.text.contains(&format!("/images/{}/thumb", a.sha)), "the run's frame");
+    assert_eq!(page.text.matches("frame not uploaded").count(), 0);
+
+    // The llvmpipe page: its two drivers' frames... one GPU, one driver, two frames here.
+    let slug = get(&app, "/api/v1/gpus").await.json["gpus"]
+        .as_array()
+        .expect("gpus")
+        .iter()
+        .find(|g| g["name"].as_str().is_some_and(|n| n.contains("llvmpipe")))
+        .map(|g| g["slug"].as_str().expect("slug").to_owned())
+        .expect("llvmpipe listed");
+    let gpu = get(&app, &format!("/gpus/{slug}")).await;
+    assert!(gpu.text.contains("frame-groups"), "{}", gpu.text);
+    assert!(gpu.text.contains(&format!("/images/{}/thumb", shifted.sha)));
+
+    // Thumbnails: made once, then served from the cache.
+    for _ in 0..2 {
+        let t = get(&app, &format!("/images/{}/thumb", a.sha)).await;
+        assert_eq!(t.status, StatusCode::OK);
+        assert_eq!(t.headers[header::CONTENT_TYPE], "image/png");
+    }
+    assert_eq!(store::size(&db).await.expect("size").thumbnails, 1);
+    let missing = get(&app, &format!("/images/{}/thumb", "0".repeat(64))).await;
+    assert_eq!(missing.status, StatusCode::NOT_FOUND);
+}
