@@ -399,7 +399,10 @@ fn run_benchmark(args: &RunArgs) -> anyhow::Result<ExitCode> {
     }
 
     if let Some(dir) = &args.frames {
-        write_frames(dir, &frames)?;
+        // A frame never costs the run: the measurement is still reported and submitted.
+        if let Err(e) = write_frames(dir, &frames) {
+            eprintln!("warning: the frames were not written: {e:#}");
+        }
     }
 
     let all_ok = run.scenes.iter().all(|s| s.status == SceneStatus::Ok);

@@ -314,6 +314,7 @@ async fn usage_follows_runs_through_deletion(db: Store) {
             .bind(runs[0].id.to_string())
             .execute(pool)
             .await
+            .map(|_| ())
     })
     .expect("update");
     let u = store::scene_usage(&db, &suite, 2).await.expect("usage");

@@ -148,6 +148,7 @@ pub async fn thumbnail(db: &Store, sha: &str, side: u32) -> Result<Option<Vec<u8
         .bind(&thumb)
         .execute(pool)
         .await
+        .map(|_| ())
     })?;
     Ok(Some(thumb))
 }
@@ -268,6 +269,7 @@ pub async fn save_comparison(
         .bind(i64::try_from(c.pixels).unwrap_or(i64::MAX))
         .execute(pool)
         .await
+        .map(|_| ())
     })?;
     Ok(())
 }
