@@ -71,14 +71,20 @@ async fn images_stored(db: &Store) -> i64 {
     store::size(db).await.expect("size").images
 }
 
-/// A run of `renderer` at SIZE×SIZE whose scene 2 names `sha`.
+/// A run of `renderer` at SIZE×SIZE whose scene 2 names `sha` (the other scenes name frames
+/// of their own that are never uploaded).
 fn run_drawing(renderer: &str, sha: &str) -> Run {
     let mut run = run_fps(renderer, SUITE_A, [25.0, 2800.0, 1900.0, 1800.0, 280.0]);
     run.settings.width = SIZE;
     run.settings.height = SIZE;
     for s in &mut run.scenes {
-        s.image = (s.scene == 2).then(|| ImageInfo {
-            sha256: sha.to_owned(),
+        let sha = if s.scene == 2 {
+            sha.to_owned()
+        } else {
+            pixels_sha256(format!("scene {}", s.scene).as_bytes())
+        };
+        s.image = Some(ImageInfo {
+            sha256: sha,
             nonfinite_pixels: 0,
         });
     }
@@ -343,7 +349,11 @@ async fn pages_show_the_frames(db: Store) {
     let page = get(&app, &format!("/runs/{}", run.id)).await;
     assert_eq!(page.status, StatusCode::OK);
     assert!(page.text.contains(&format!("/images/{}/thumb", a.sha)), "the run's frame");
-    assert_eq!(page.text.matches("frame not uploaded").count(), 0);
+    assert_eq!(
+        page.text.matches("frame not uploaded").count(),
+        4,
+        "scenes 1, 3, 4, 5 name frames the server lacks"
+    );
 
     // The llvmpipe page: its two drivers' frames... one GPU, one driver, two frames here.
     let slug = get(&app, "/api/v1/gpus").await.json["gpus"]
