@@ -44,7 +44,11 @@ fn the_measured_frame_is_the_hashed_one_and_its_png_decodes_to_the_hash() {
     };
     let m = measure::measure_scenes(&ctx, &[SceneJob::new(desc)], SIZE, SIZE, &opts, &NoProgress);
     let m = &m[0];
-    let image = m.result.image.as_ref().expect("the run reports the frame's hash");
+    let image = m
+        .result
+        .image
+        .as_ref()
+        .expect("the run reports the frame's hash");
     let frame = m.frame.as_ref().expect("the frame is kept");
     assert_eq!(frame.sha256, image.sha256);
     assert_eq!((frame.width, frame.height), (SIZE, SIZE));
@@ -52,7 +56,10 @@ fn the_measured_frame_is_the_hashed_one_and_its_png_decodes_to_the_hash() {
     let decoded = image::load_from_memory_with_format(&png, image::ImageFormat::Png)
         .expect("decodes")
         .to_rgba8();
-    assert_eq!(glperf_shared::image::pixels_sha256(decoded.as_raw()), image.sha256);
+    assert_eq!(
+        glperf_shared::image::pixels_sha256(decoded.as_raw()),
+        image.sha256
+    );
     // The same frame drawn again by a new renderer: bit for bit the same.
     assert_eq!(render(&Overrides::default()).sha256, image.sha256);
 }
@@ -84,7 +91,10 @@ fn a_shifted_parallax_offset_is_flagged_and_another_run_of_the_driver_is_not() {
         ..Overrides::default()
     });
     assert_eq!(again.sha256, normal.sha256, "same driver, same frame");
-    assert_ne!(shifted.sha256, normal.sha256, "the offset changes the picture");
+    assert_ne!(
+        shifted.sha256, normal.sha256,
+        "the offset changes the picture"
+    );
 
     let server = Server::start();
     let submitter = Submitter::new(SubmitConfig {
@@ -97,10 +107,38 @@ fn a_shifted_parallax_offset_is_flagged_and_another_run_of_the_driver_is_not() {
     let dir = tempfile::tempdir().expect("tempdir");
     let spool = Spool::new(dir.path());
     let runs = [
-        (run_drawing("llvmpipe (LLVM 19.1.1, 256 bits)", "4.5 (Core Profile) Mesa 24.2.8", &normal), &normal),
-        (run_drawing("llvmpipe (LLVM 19.1.1, 256 bits)", "4.5 (Core Profile) Mesa 24.2.8", &again), &again),
-        (run_drawing("Mesa Intel(R) UHD Graphics 620 (KBL GT2)", "4.6 (Core Profile) Mesa 24.2.8", &normal), &normal),
-        (run_drawing("AMD Radeon RX 6600 (radeonsi, navi23, LLVM 17.0.6, DRM 3.54)", "4.6 (Core Profile) Mesa 23.3.1", &shifted), &shifted),
+        (
+            run_drawing(
+                "llvmpipe (LLVM 19.1.1, 256 bits)",
+                "4.5 (Core Profile) Mesa 24.2.8",
+                &normal,
+            ),
+            &normal,
+        ),
+        (
+            run_drawing(
+                "llvmpipe (LLVM 19.1.1, 256 bits)",
+                "4.5 (Core Profile) Mesa 24.2.8",
+                &again,
+            ),
+            &again,
+        ),
+        (
+            run_drawing(
+                "Mesa Intel(R) UHD Graphics 620 (KBL GT2)",
+                "4.6 (Core Profile) Mesa 24.2.8",
+                &normal,
+            ),
+            &normal,
+        ),
+        (
+            run_drawing(
+                "AMD Radeon RX 6600 (radeonsi, navi23, LLVM 17.0.6, DRM 3.54)",
+                "4.6 (Core Profile) Mesa 23.3.1",
+                &shifted,
+            ),
+            &shifted,
+        ),
     ];
     let mut uploaded = 0;
     for (run, frame) in &runs {
@@ -110,9 +148,15 @@ fn a_shifted_parallax_offset_is_flagged_and_another_run_of_the_driver_is_not() {
         let s = send_spooled_images(&submitter, &spool);
         assert!(s.problems.is_empty(), "{:?}", s.problems);
         uploaded += s.sent;
-        assert!(spool.images().expect("list").is_empty(), "sent frames leave the spool");
+        assert!(
+            spool.images().expect("list").is_empty(),
+            "sent frames leave the spool"
+        );
     }
-    assert_eq!(uploaded, 2, "two distinct frames, each uploaded once; the rest skipped by HEAD");
+    assert_eq!(
+        uploaded, 2,
+        "two distinct frames, each uploaded once; the rest skipped by HEAD"
+    );
 
     let v: serde_json::Value =
         reqwest::blocking::get(format!("{}/api/v1/scenes/{SCENE}/images", server.url()))
@@ -121,27 +165,46 @@ fn a_shifted_parallax_offset_is_flagged_and_another_run_of_the_driver_is_not() {
             .expect("json");
     let group = &v["sizes"][0];
     assert_eq!(group["width"], SIZE);
-    assert_eq!(group["reference"]["sha256"], normal.sha256.as_str(), "{v:#}");
+    assert_eq!(
+        group["reference"]["sha256"],
+        normal.sha256.as_str(),
+        "{v:#}"
+    );
     assert_eq!(group["reference"]["runs"], 3);
     let flagged = group["visibly_different"].as_array().expect("list");
     assert_eq!(flagged.len(), 1, "{v:#}");
     assert_eq!(flagged[0]["sha256"], shifted.sha256.as_str());
-    assert!(flagged[0]["gpu"].as_str().expect("slug").contains("radeon"), "{v:#}");
+    assert!(
+        flagged[0]["gpu"].as_str().expect("slug").contains("radeon"),
+        "{v:#}"
+    );
     let psnr = flagged[0]["psnr_db"].as_f64().expect("finite PSNR");
-    assert!(psnr < v["psnr_threshold_db"].as_f64().expect("threshold"), "{psnr}");
+    assert!(
+        psnr < v["psnr_threshold_db"].as_f64().expect("threshold"),
+        "{psnr}"
+    );
     let images = group["images"].as_array().expect("images");
     assert_eq!(images.len(), 2);
     assert_eq!(images[0]["identical"], true);
     assert_eq!(images[0]["visibly_different"], false);
-    assert_eq!(images[0]["runs"], 3, "both llvmpipe runs and the Intel run drew it");
+    assert_eq!(
+        images[0]["runs"], 3,
+        "both llvmpipe runs and the Intel run drew it"
+    );
 
     // The scene page shows the picture and names the GPU that draws it differently.
     let page = reqwest::blocking::get(format!("{}/scenes/{SCENE}", server.url()))
         .expect("page")
         .text()
         .expect("html");
-    assert!(page.contains(&format!("/images/{}/thumb", normal.sha256)), "scene picture");
-    assert!(page.contains(&format!("/images/{}/diff/{}", shifted.sha256, normal.sha256)));
+    assert!(
+        page.contains(&format!("/images/{}/thumb", normal.sha256)),
+        "scene picture"
+    );
+    assert!(page.contains(&format!(
+        "/images/{}/diff/{}",
+        shifted.sha256, normal.sha256
+    )));
     let diff = reqwest::blocking::get(format!(
         "{}/images/{}/diff/{}",
         server.url(),

@@ -213,7 +213,12 @@ fn make_run(
             };
             let noise = 0.95 + 0.1 * rng.next();
             let image = frame_sha(g, n, r % 2);
-            scene(n, BASE_FPS[usize::from(n) - 1] * scale * noise, status, image)
+            scene(
+                n,
+                BASE_FPS[usize::from(n) - 1] * scale * noise,
+                status,
+                image,
+            )
         })
         .collect();
     fixtures::run(machine(g), suite, scenes, t)

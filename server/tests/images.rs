@@ -106,7 +106,13 @@ async fn upload_is_content_addressed_and_idempotent(db: Store) {
     let u = upload_of(&picture(0, false));
     let uri = format!("/api/v1/images/{}", u.sha);
     assert_eq!(head(&app, &u.sha).await, StatusCode::NOT_FOUND);
-    let first = put(&app, &format!("{uri}?width={SIZE}&height={SIZE}"), u.png.clone(), None).await;
+    let first = put(
+        &app,
+        &format!("{uri}?width={SIZE}&height={SIZE}"),
+        u.png.clone(),
+        None,
+    )
+    .await;
     assert_eq!(first.status, StatusCode::CREATED, "{}", first.text);
     assert_eq!(first.json["created"], true);
     assert_eq!(first.json["width"], SIZE);
@@ -114,17 +120,28 @@ async fn upload_is_content_addressed_and_idempotent(db: Store) {
 
     // Again, and the same pixels compressed differently: one row, 200.
     let again = put(&app, &uri, u.png.clone(), None).await;
-    assert_eq!((again.status, again.json["created"].clone()), (StatusCode::OK, false.into()));
+    assert_eq!(
+        (again.status, again.json["created"].clone()),
+        (StatusCode::OK, false.into())
+    );
     let mut other_encoding = Vec::new();
     image::codecs::png::PngEncoder::new_with_quality(
         &mut other_encoding,
         image::codecs::png::CompressionType::Best,
         image::codecs::png::FilterType::NoFilter,
     )
-    .write_image(picture(0, false).as_raw(), SIZE, SIZE, image::ExtendedColorType::Rgba8)
+    .write_image(
+        picture(0, false).as_raw(),
+        SIZE,
+        SIZE,
+        image::ExtendedColorType::Rgba8,
+    )
     .expect("png");
     assert_ne!(other_encoding, u.png);
-    assert_eq!(put(&app, &uri, other_encoding, None).await.status, StatusCode::OK);
+    assert_eq!(
+        put(&app, &uri, other_encoding, None).await.status,
+        StatusCode::OK
+    );
     assert_eq!(images_stored(&db).await, 1);
 
     let got = get(&app, &uri).await;
@@ -157,11 +174,26 @@ async fn bad_uploads_are_refused_and_store_nothing(db: Store) {
             "sha256",
         ),
         // Not a hash at all.
-        ("/api/v1/images/not-a-hash".to_owned(), u.png.clone(), 422, "sha256"),
+        (
+            "/api/v1/images/not-a-hash".to_owned(),
+            u.png.clone(),
+            422,
+            "sha256",
+        ),
         // Not a PNG.
-        (format!("/api/v1/images/{}", u.sha), b"GIF89a...".to_vec(), 400, ""),
+        (
+            format!("/api/v1/images/{}", u.sha),
+            b"GIF89a...".to_vec(),
+            400,
+            "",
+        ),
         // Wrong dimensions for what the run says.
-        (format!("/api/v1/images/{}?width=700&height={SIZE}", u.sha), u.png.clone(), 422, "width"),
+        (
+            format!("/api/v1/images/{}?width=700&height={SIZE}", u.sha),
+            u.png.clone(),
+            422,
+            "width",
+        ),
         // Larger than the limit (a 700×700 frame fits: 1.9 MB even uncompressed).
         (
             format!("/api/v1/images/{}", u.sha),
@@ -173,7 +205,11 @@ async fn bad_uploads_are_refused_and_store_nothing(db: Store) {
     for (uri, body, status, field) in cases {
         let r = put(&app, &uri, body, None).await;
         assert_eq!(r.status.as_u16(), status, "{uri}: {}", r.text);
-        assert!(r.json["error"]["code"].is_string(), "{uri}: JSON error {}", r.text);
+        assert!(
+            r.json["error"]["code"].is_string(),
+            "{uri}: JSON error {}",
+            r.text
+        );
         if !field.is_empty() {
             assert_eq!(r.json["error"]["field"], field, "{uri}: {}", r.text);
         }
@@ -183,7 +219,11 @@ async fn bad_uploads_are_refused_and_store_nothing(db: Store) {
     let sha = pixels_sha256(RgbaImage::new(4096, 4097).as_raw());
     let r = put(&app, &format!("/api/v1/images/{sha}"), giant, None).await;
     assert_eq!(r.status.as_u16(), 422, "{}", r.text);
-    assert_eq!(images_stored(&db).await, 0, "nothing stored by a refused upload");
+    assert_eq!(
+        images_stored(&db).await,
+        0,
+        "nothing stored by a refused upload"
+    );
     assert_eq!(head(&app, &u.sha).await, StatusCode::NOT_FOUND);
 }
 
@@ -200,13 +240,21 @@ async fn uploads_follow_the_submit_token_rules(db: Store) {
     );
     let u = upload_of(&picture(0, false));
     let uri = format!("/api/v1/images/{}", u.sha);
-    assert_eq!(put(&app, &uri, u.png.clone(), None).await.status, StatusCode::UNAUTHORIZED);
     assert_eq!(
-        put(&app, &uri, u.png.clone(), Some("unknown-token-0000000")).await.status,
+        put(&app, &uri, u.png.clone(), None).await.status,
+        StatusCode::UNAUTHORIZED
+    );
+    assert_eq!(
+        put(&app, &uri, u.png.clone(), Some("unknown-token-0000000"))
+            .await
+            .status,
         StatusCode::UNAUTHORIZED
     );
     assert_eq!(images_stored(&db).await, 0);
-    assert_eq!(put(&app, &uri, u.png.clone(), Some(SUBMIT)).await.status, StatusCode::CREATED);
+    assert_eq!(
+        put(&app, &uri, u.png.clone(), Some(SUBMIT)).await.status,
+        StatusCode::CREATED
+    );
     // Reading needs no token, like the pages.
     assert_eq!(head(&app, &u.sha).await, StatusCode::OK);
 }
@@ -217,7 +265,13 @@ async fn shifted_frames_are_flagged_identical_ones_are_not(db: Store) {
     let noisy = upload_of(&picture(0, true));
     let shifted = upload_of(&picture(3, false));
     for u in [&reference, &noisy, &shifted] {
-        let r = put(&app, &format!("/api/v1/images/{}", u.sha), u.png.clone(), None).await;
+        let r = put(
+            &app,
+            &format!("/api/v1/images/{}", u.sha),
+            u.png.clone(),
+            None,
+        )
+        .await;
         assert_eq!(r.status, StatusCode::CREATED, "{}", r.text);
     }
     // Two runs of one driver and one of another GPU draw the reference; a third GPU's driver
@@ -227,7 +281,10 @@ async fn shifted_frames_are_flagged_identical_ones_are_not(db: Store) {
         (LLVMPIPE, &reference.sha),
         (GTX480, &reference.sha),
         ("Mesa Intel(R) UHD Graphics 620 (KBL GT2)", &noisy.sha),
-        ("AMD Radeon RX 6600 (radeonsi, navi23, LLVM 17.0.6, DRM 3.54)", &shifted.sha),
+        (
+            "AMD Radeon RX 6600 (radeonsi, navi23, LLVM 17.0.6, DRM 3.54)",
+            &shifted.sha,
+        ),
     ] {
         let r = post_run(&app, &run_drawing(renderer, sha)).await;
         assert_eq!(r.status, StatusCode::CREATED, "{}", r.text);
@@ -235,7 +292,12 @@ async fn shifted_frames_are_flagged_identical_ones_are_not(db: Store) {
     let v = get(&app, "/api/v1/scenes/2/images").await;
     assert_eq!(v.status, StatusCode::OK, "{}", v.text);
     let g = &v.json["sizes"][0];
-    assert_eq!((g["width"].clone(), g["runs"].clone()), (SIZE.into(), 5.into()), "{}", v.text);
+    assert_eq!(
+        (g["width"].clone(), g["runs"].clone()),
+        (SIZE.into(), 5.into()),
+        "{}",
+        v.text
+    );
     assert_eq!(g["reference"]["sha256"], reference.sha.as_str());
     assert_eq!(g["reference"]["chosen_by"], "most_common");
     let flagged = g["visibly_different"].as_array().expect("list");
@@ -245,12 +307,28 @@ async fn shifted_frames_are_flagged_identical_ones_are_not(db: Store) {
     assert!(flagged[0]["diff_pixels"].as_u64().expect("count") > 100);
 
     let images = g["images"].as_array().expect("images");
-    let of = |sha: &str| images.iter().find(|e| e["sha256"] == sha).expect("listed").clone();
+    let of = |sha: &str| {
+        images
+            .iter()
+            .find(|e| e["sha256"] == sha)
+            .expect("listed")
+            .clone()
+    };
     let r = of(&reference.sha);
-    assert_eq!((r["identical"].clone(), r["runs"].clone()), (true.into(), 3.into()));
-    assert_eq!(r["drivers"].as_array().expect("drivers").len(), 2, "llvmpipe (2 runs) and GTX 480");
+    assert_eq!(
+        (r["identical"].clone(), r["runs"].clone()),
+        (true.into(), 3.into())
+    );
+    assert_eq!(
+        r["drivers"].as_array().expect("drivers").len(),
+        2,
+        "llvmpipe (2 runs) and GTX 480"
+    );
     let n = of(&noisy.sha);
-    assert_eq!(n["visibly_different"], false, "rounding noise is not a visible difference");
+    assert_eq!(
+        n["visibly_different"], false,
+        "rounding noise is not a visible difference"
+    );
     assert!(n["comparison"]["psnr_db"].as_f64().expect("finite") > 50.0);
     assert_eq!(n["comparison"]["max_diff"], 1);
     // The comparisons are stored: a second request computes nothing and answers the same.
@@ -264,9 +342,17 @@ async fn shifted_frames_are_flagged_identical_ones_are_not(db: Store) {
     let g = &v.json["sizes"][0];
     assert_eq!(g["reference"]["sha256"], shifted.sha.as_str(), "{}", v.text);
     assert_eq!(g["reference"]["chosen_by"], "gpu");
-    assert_eq!(g["visibly_different"].as_array().expect("list").len(), 3, "{}", v.text);
+    assert_eq!(
+        g["visibly_different"].as_array().expect("list").len(),
+        3,
+        "{}",
+        v.text
+    );
 
-    assert_eq!(get(&app, "/api/v1/scenes/9/images").await.status, StatusCode::NOT_FOUND);
+    assert_eq!(
+        get(&app, "/api/v1/scenes/9/images").await.status,
+        StatusCode::NOT_FOUND
+    );
 }
 
 async fn usage_follows_runs_through_deletion(db: Store) {
@@ -282,7 +368,11 @@ async fn usage_follows_runs_through_deletion(db: Store) {
     );
     let a = upload_of(&picture(0, false));
     let b = upload_of(&picture(2, false));
-    let runs = [run_drawing(LLVMPIPE, &a.sha), run_drawing(LLVMPIPE, &a.sha), run_drawing(LLVMPIPE, &b.sha)];
+    let runs = [
+        run_drawing(LLVMPIPE, &a.sha),
+        run_drawing(LLVMPIPE, &a.sha),
+        run_drawing(LLVMPIPE, &b.sha),
+    ];
     for run in &runs {
         assert_eq!(post_run(&app, run).await.status, StatusCode::CREATED);
     }
@@ -333,22 +423,40 @@ async fn pages_show_the_frames(db: Store) {
     let a = upload_of(&picture(0, false));
     let shifted = upload_of(&picture(3, false));
     for u in [&a, &shifted] {
-        put(&app, &format!("/api/v1/images/{}", u.sha), u.png.clone(), None).await;
+        put(
+            &app,
+            &format!("/api/v1/images/{}", u.sha),
+            u.png.clone(),
+            None,
+        )
+        .await;
     }
     let run = run_drawing(LLVMPIPE, &a.sha);
-    for r in [&run, &run_drawing(GTX480, &a.sha), &run_drawing(LLVMPIPE, &shifted.sha)] {
+    for r in [
+        &run,
+        &run_drawing(GTX480, &a.sha),
+        &run_drawing(LLVMPIPE, &shifted.sha),
+    ] {
         assert_eq!(post_run(&app, r).await.status, StatusCode::CREATED);
     }
 
     let scene = get(&app, "/scenes/2").await;
     assert_eq!(scene.status, StatusCode::OK);
-    assert!(scene.text.contains("spec-with-frame"), "the picture sits beside the SPEC row");
+    assert!(
+        scene.text.contains("spec-with-frame"),
+        "the picture sits beside the SPEC row"
+    );
     assert!(scene.text.contains(&format!("/images/{}/thumb", a.sha)));
-    assert!(scene.text.contains(&format!("/images/{}/diff/{}", shifted.sha, a.sha)));
+    assert!(scene
+        .text
+        .contains(&format!("/images/{}/diff/{}", shifted.sha, a.sha)));
 
     let page = get(&app, &format!("/runs/{}", run.id)).await;
     assert_eq!(page.status, StatusCode::OK);
-    assert!(page.text.contains(&format!("/images/{}/thumb", a.sha)), "the run's frame");
+    assert!(
+        page.text.contains(&format!("/images/{}/thumb", a.sha)),
+        "the run's frame"
+    );
     assert_eq!(
         page.text.matches("frame not uploaded").count(),
         4,

@@ -60,8 +60,8 @@ impl Spool {
                 }
             };
             let path = self.images_dir().join(format!("{}.png", frame.sha256));
-            let written =
-                std::fs::create_dir_all(self.images_dir()).and_then(|()| super::write_atomic(&path, &png));
+            let written = std::fs::create_dir_all(self.images_dir())
+                .and_then(|()| super::write_atomic(&path, &png));
             match written {
                 Ok(()) => saved.push(path),
                 Err(e) => tracing::warn!(scene = frame.scene, "cannot spool the frame: {e}"),

@@ -180,7 +180,9 @@ pub async fn get(State(state): State<AppState>, Path(sha256): Path<String>) -> R
     if !is_sha256_hex(&sha256) {
         return Err(not_found());
     }
-    let png = store::png(&state.db, &sha256).await?.ok_or_else(not_found)?;
+    let png = store::png(&state.db, &sha256)
+        .await?
+        .ok_or_else(not_found)?;
     Ok(png_response(png))
 }
 

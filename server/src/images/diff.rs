@@ -102,7 +102,9 @@ mod tests {
     use super::*;
 
     fn gradient() -> RgbaImage {
-        RgbaImage::from_fn(32, 32, |x, y| Rgba([(x * 8) as u8, (y * 8) as u8, 100, 255]))
+        RgbaImage::from_fn(32, 32, |x, y| {
+            Rgba([(x * 8) as u8, (y * 8) as u8, 100, 255])
+        })
     }
 
     #[test]

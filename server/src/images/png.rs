@@ -33,8 +33,8 @@ pub fn decode(png: &[u8]) -> Result<RgbaImage, Error> {
     let mut limits = image::Limits::default();
     // 16-bit RGBA at the largest frame, and no more.
     limits.max_alloc = Some(MAX_IMAGE_PIXELS * 8 + (1 << 20));
-    let decoder = PngDecoder::with_limits(Cursor::new(png), limits)
-        .map_err(|e| not_png(e.to_string()))?;
+    let decoder =
+        PngDecoder::with_limits(Cursor::new(png), limits).map_err(|e| not_png(e.to_string()))?;
     Ok(DynamicImage::from_decoder(decoder)
         .map_err(|e| not_png(e.to_string()))?
         .to_rgba8())
@@ -104,7 +104,9 @@ mod tests {
     use super::*;
 
     fn sample() -> RgbaImage {
-        RgbaImage::from_fn(5, 3, |x, y| image::Rgba([x as u8 * 40, y as u8 * 80, 7, 255]))
+        RgbaImage::from_fn(5, 3, |x, y| {
+            image::Rgba([x as u8 * 40, y as u8 * 80, 7, 255])
+        })
     }
 
     #[test]

@@ -56,7 +56,13 @@ pub async fn exists(db: &Store, sha: &str) -> sqlx::Result<bool> {
 /// Stores a verified frame. `Ok(true)` when it is new, `Ok(false)` when it was already stored
 /// (an idempotent retry, or another run's identical frame); 409 when the same pixel bytes were
 /// stored with other dimensions (the hash does not cover the shape).
-pub async fn put(db: &Store, sha: &str, width: u32, height: u32, png: &[u8]) -> Result<bool, Error> {
+pub async fn put(
+    db: &Store,
+    sha: &str,
+    width: u32,
+    height: u32,
+    png: &[u8],
+) -> Result<bool, Error> {
     let now = Utc::now().to_rfc3339_opts(SecondsFormat::Millis, true);
     let inserted = {
         let _guard = write_guard(db).await;
@@ -155,17 +161,16 @@ pub async fn thumbnail(db: &Store, sha: &str, side: u32) -> Result<Option<Vec<u8
 
 /// Size of the image store and its thumbnail cache.
 pub async fn size(db: &Store) -> sqlx::Result<StoreSize> {
-    let (images, bytes, thumbnails, thumbnail_bytes): (i64, i64, i64, i64) =
-        with_pool!(db, pool => {
-            sqlx::query_as(
-                "SELECT (SELECT COUNT(*) FROM images),
+    let (images, bytes, thumbnails, thumbnail_bytes): (i64, i64, i64, i64) = with_pool!(db, pool => {
+        sqlx::query_as(
+            "SELECT (SELECT COUNT(*) FROM images),
                         (SELECT CAST(COALESCE(SUM(bytes), 0) AS BIGINT) FROM images),
                         (SELECT COUNT(*) FROM image_thumbs),
                         (SELECT CAST(COALESCE(SUM(length(png)), 0) AS BIGINT) FROM image_thumbs)",
-            )
-            .fetch_one(pool)
-            .await
-        })?;
+        )
+        .fetch_one(pool)
+        .await
+    })?;
     Ok(StoreSize {
         images,
         bytes,

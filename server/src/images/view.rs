@@ -173,15 +173,17 @@ async fn size_group(
     };
     let mut images: BTreeMap<&str, ImageEntry> = BTreeMap::new();
     for u in rows {
-        let e = images.entry(u.sha256.as_str()).or_insert_with(|| ImageEntry {
-            sha256: u.sha256.clone(),
-            runs: 0,
-            stored: u.stored,
-            identical: u.sha256 == ref_sha,
-            comparison: None,
-            visibly_different: false,
-            drivers: Vec::new(),
-        });
+        let e = images
+            .entry(u.sha256.as_str())
+            .or_insert_with(|| ImageEntry {
+                sha256: u.sha256.clone(),
+                runs: 0,
+                stored: u.stored,
+                identical: u.sha256 == ref_sha,
+                comparison: None,
+                visibly_different: false,
+                drivers: Vec::new(),
+            });
         e.runs += u.runs;
         e.drivers.push(DriverRuns {
             gpu: u.slug.clone(),
@@ -237,7 +239,9 @@ async fn size_group(
             sha256: ref_sha,
             chosen_by: chosen_by.to_owned(),
             gpu: (chosen_by == "gpu").then(|| choice.gpu.clone()).flatten(),
-            driver: (chosen_by == "gpu").then(|| choice.driver.clone()).flatten(),
+            driver: (chosen_by == "gpu")
+                .then(|| choice.driver.clone())
+                .flatten(),
             runs: ref_runs,
             stored: ref_stored,
         },

@@ -326,7 +326,8 @@ pub async fn page(
         None => Vec::new(),
     };
     let failures = pages::gpu_failures(&state.db, gpu.id, FAILURES).await?;
-    let frames = super::images::load_gpu(&state, gpu.id, suite.map(|s| s.suite_version.as_str())).await?;
+    let frames =
+        super::images::load_gpu(&state, gpu.id, suite.map(|s| s.suite_version.as_str())).await?;
     let checked = pages::latest_checked_run(&state.db, gpu.id).await?;
     let quality = pages::latest_quality_run(&state.db, gpu.id).await?;
 

@@ -6,11 +6,11 @@
 //! page view), difference images are made on request from the two stored frames.
 
 use super::charts::fmt_sig;
+use super::params::Params;
 use super::{Result, WebError};
 use crate::api::images::{png_response, thumbnail_response};
 use crate::images::diff::{difference_image, DIFF_LEVEL, VISIBLE_PSNR_DB};
 use crate::images::store::{self, Usage};
-use super::params::Params;
 use crate::images::view::{ImageEntry, ReferenceChoice, SceneImages, SizeGroup};
 use crate::images::{png, view};
 use crate::AppState;
@@ -38,7 +38,9 @@ async fn full(State(state): State<AppState>, Path(sha): Path<String>) -> Result<
     if !is_sha256_hex(&sha) {
         return Err(no_image(&sha));
     }
-    let png = store::png(&state.db, &sha).await?.ok_or_else(|| no_image(&sha))?;
+    let png = store::png(&state.db, &sha)
+        .await?
+        .ok_or_else(|| no_image(&sha))?;
     Ok(png_response(png))
 }
 
@@ -60,7 +62,11 @@ async fn diff(
             return Err(no_image(s));
         }
         let png = store::png(&state.db, s).await?.ok_or_else(|| no_image(s))?;
-        frames.push(view::decode_blocking(png).await.ok_or_else(|| no_image(s))?);
+        frames.push(
+            view::decode_blocking(png)
+                .await
+                .ok_or_else(|| no_image(s))?,
+        );
     }
     let made = tokio::task::spawn_blocking(move || {
         difference_image(&frames[0], &frames[1]).map(|d| png::encode(&d))
@@ -123,7 +129,10 @@ fn thumb_img(sha: &str, alt: &str) -> Markup {
 }
 
 fn psnr(p: Option<f64>) -> String {
-    p.map_or_else(|| "∞ (identical)".to_owned(), |p| format!("{} dB", fmt_sig(p)))
+    p.map_or_else(
+        || "∞ (identical)".to_owned(),
+        |p| format!("{} dB", fmt_sig(p)),
+    )
 }
 
 /// The scene's picture (the frame most of its runs drew) beside its SPEC row.
