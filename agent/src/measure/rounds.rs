@@ -384,11 +384,11 @@ pub fn measure_rounds(
     slots
         .iter()
         .zip(tracks)
-        .map(|(s, t)| finish_track(s, t))
+        .map(|(s, t)| finish_track(s, &t))
         .collect()
 }
 
-fn finish_track(slot: &Slot<'_>, t: Track) -> SceneTiming {
+fn finish_track(slot: &Slot<'_>, t: &Track) -> SceneTiming {
     let verdict = t.verdict();
     let (rounds, samples) = t.headline(&verdict);
     let est = estimate(&rounds, samples);
