@@ -5,9 +5,11 @@
 //! - [`validate`]: every check the server applies before storing a run.
 //! - [`gpu`]: canonical GPU name, slug, vendor and driver version from the GL strings.
 //! - [`scenes`]: the scene catalogue, the one list of the suite's scenes.
+//! - [`image`]: what `image.sha256` hashes, and the limits on uploaded frames.
 
 pub mod audit;
 pub mod gpu;
+pub mod image;
 pub mod quality;
 pub mod run;
 pub mod scenes;

@@ -335,6 +335,7 @@ mod tests {
             rounds: 8,
             round_totals: Vec::new(),
             within_rel: 0.01,
+            frame: None,
         }
     }
 

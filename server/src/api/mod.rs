@@ -11,6 +11,7 @@ pub mod constraints;
 pub mod extract;
 pub mod gpus;
 pub mod health;
+pub mod images;
 pub mod runs;
 pub mod scenes;
 
@@ -41,6 +42,7 @@ use utoipa_axum::routes;
         (name = "runs", description = "Submitting and reading runs"),
         (name = "gpus", description = "GPUs, their per-scene aggregates per driver, and changes between driver versions"),
         (name = "scenes", description = "One scene across GPUs"),
+        (name = "images", description = "Scene frames, stored once per distinct picture"),
         (name = "health", description = "Liveness"),
     )
 )]
@@ -61,6 +63,7 @@ fn parts() -> (Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(changes::list))
         .routes(routes!(scenes::results))
         .routes(routes!(health::healthz))
+        .merge(images::router())
         .split_for_parts();
     if let Err(e) = constraints::apply(&mut doc) {
         // A test fails on this; a release never gets here.

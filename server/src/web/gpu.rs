@@ -20,6 +20,7 @@ use super::{answer, Result, WebError};
 use crate::db::derived::{self, ChangeRow, DriverSummary};
 use crate::db::pages::{self, Gpu, RendererSeen, ResultRow, StoredRun, Suite, SummaryRow};
 use crate::db::Store;
+use crate::images::store::Usage;
 use crate::AppState;
 use axum::extract::{Path, RawQuery, State};
 use axum::response::Response;
@@ -136,10 +137,12 @@ pub struct GpuData {
     failures: Vec<ResultRow>,
     checked: Option<StoredRun>,
     quality: Option<StoredRun>,
+    /// The frames it drew in the suite shown, per scene and driver.
+    frames: Vec<Usage>,
 }
 
 /// The only queries of a GPU page: the GPU, its summaries, its runs' results (per driver,
-/// history) and its newest checked and quality runs.
+/// history), its newest checked and quality runs, and the frames it drew.
 pub async fn load(db: &Store, slug: &str, params: Params) -> Result<GpuData> {
     let gpu = pages::gpu_by_slug(db, slug)
         .await?
@@ -182,7 +185,11 @@ pub async fn load(db: &Store, slug: &str, params: Params) -> Result<GpuData> {
         Some(s) => pages::gpu_results(db, gpu.id, &s.suite_version, HISTORY_RESULTS).await?,
         None => Vec::new(),
     };
+    let frames =
+        super::images::load_gpu(db, gpu.id, suite.as_ref().map(|s| s.suite_version.as_str()))
+            .await?;
     Ok(GpuData {
+        frames,
         renderers: pages::renderers_seen(db, gpu.id).await?,
         failures: pages::gpu_failures(db, gpu.id, FAILURES).await?,
         checked: pages::latest_checked_run(db, gpu.id).await?,
@@ -241,6 +248,8 @@ pub fn render(d: &GpuData) -> Markup {
             } @else {
                 (changes_table(&d.changes, false))
             }
+            h2 id="frames" { "Frames, drivers grouped by identical images" }
+            (super::images::gpu_groups(&d.frames))
             h2 { "Frame-time percentiles" }
             (percentiles_table(&percentiles(&d.results)))
             h2 { "History" }

@@ -17,6 +17,7 @@ pub mod charts;
 mod compare;
 pub mod components;
 mod gpu;
+mod images;
 mod index;
 pub mod layout;
 pub mod params;
@@ -48,6 +49,7 @@ pub fn router() -> Router<AppState> {
         .route("/compare", get(compare::page))
         .route("/changes", get(changes::page))
         .route("/reference/thesis-2012", get(reference::page))
+        .merge(images::router())
         .route("/static/app.css", get(css))
         .route("/static/app.js", get(js))
         .route("/static/favicon.svg", get(favicon))

@@ -90,18 +90,23 @@ pub async fn page(
 ) -> Result<Response> {
     let params = Params::parse(q.as_deref());
     let stored = load(&state.db, &id).await?;
+    let frames = super::images::load_run(&state.db, &stored.run).await?;
     Ok(answer(
         params.format(),
         || export(&stored),
         || {
             let title = format!("Run {}", stored.run.id);
-            layout::page(&title, Nav::None, &render(&stored, &params))
+            layout::page(&title, Nav::None, &render(&stored, &params, &frames))
         },
     ))
 }
 
 /// The HTML of a run page.
-pub fn render(stored: &StoredRun, params: &Params) -> Markup {
+pub fn render(
+    stored: &StoredRun,
+    params: &Params,
+    frames_stored: &std::collections::HashSet<String>,
+) -> Markup {
     let run = &stored.run;
     let m = &run.machine;
     let st = &run.settings;
@@ -154,6 +159,8 @@ pub fn render(stored: &StoredRun, params: &Params) -> Markup {
                 } }
             }
         }
+        h2 { "Frames" }
+        (super::images::run_frames(run, frames_stored))
         h2 { "Scenes" }
         (layout::export_links(&format!("/runs/{}", run.id), params))
         div.table-wrap { table.results.run-scenes {

@@ -98,6 +98,8 @@ pub struct SceneData {
     technique: String,
     techniques: Vec<String>,
     quality: Vec<QualityLine>,
+    /// The scene's distinct frames and how each compares with the reference.
+    frames: Option<crate::images::view::SceneImages>,
 }
 
 impl SceneData {
@@ -153,10 +155,12 @@ pub async fn load(db: &Store, n: u8, params: Params) -> Result<SceneData> {
         technique,
         techniques: Vec::new(),
         quality: Vec::new(),
+        frames: None,
     };
     let Some(suite) = suite else {
         return Ok(data);
     };
+    data.frames = Some(super::images::load_scene(db, &suite.suite_version, n, &data.params).await?);
     data.rows = pages::scene_summary(db, &suite.suite_version, n).await?;
     derived::refresh_stale(db).await?;
     data.audits = derived::scene_audits(db, &suite.suite_version, i64::from(n)).await?;
@@ -229,7 +233,11 @@ pub fn render(d: &SceneData) -> Markup {
     html! {
         h1 { (layout::scene_title(n)) }
         h2 { "What the scene uses" }
-        (spec_row(n))
+        @if let Some(frames) = &d.frames {
+            (super::images::beside_spec(&spec_row(n), frames))
+        } @else {
+            (spec_row(n))
+        }
         form.filters method="get" action=(path) {
             (layout::suite_select(&d.suites, &suite.suite_version))
             @if let Some(v) = d.params.get("scale") { input type="hidden" name="scale" value=(v); }
@@ -247,6 +255,10 @@ pub fn render(d: &SceneData) -> Markup {
             caption: Some("Bars: median FPS across runs; whiskers: interquartile range. ★ fastest.".to_owned()),
             log: log_scale(&d.params),
         }))
+        @if let Some(frames) = &d.frames {
+            h2 id="frames" { "What it looks like on each driver" }
+            (super::images::scene_differences(n, frames))
+        }
         h2 { "Error against run time" }
         @if d.lines.len() < measured.len() {
             p.note {
