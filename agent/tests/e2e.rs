@@ -11,6 +11,11 @@ use glperf_shared::{Run, SceneStatus};
 fn agent() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_glperf-agent"));
     c.env_remove("GLPERF_SERVER").env_remove("GLPERF_SPOOL_DIR");
+    // Tests never read or extend the user's history of results.
+    c.env(
+        "GLPERF_HISTORY",
+        std::env::temp_dir().join(format!("glperf-test-history-{}.jsonl", std::process::id())),
+    );
     c
 }
 
@@ -185,9 +190,9 @@ fn a_real_server_stores_exactly_the_run_written_to_output() {
     assert!(stdout.contains(&format!("submitted: {page}")), "{stdout}");
 
     assert_eq!(server.stored_run(run.id).body_sha256(), run.body_sha256());
-    // Acknowledged, so nothing is left in the spool.
-    let left = std::fs::read_dir(&spool).map_or(0, |d| d.count());
-    assert_eq!(left, 0);
+    // Acknowledged, so no run is left in the spool (its frames' folder may stay, empty).
+    let left: Vec<_> = walk(&spool).into_iter().filter(|p| p.is_file()).collect();
+    assert!(left.is_empty(), "{left:?}");
 }
 
 #[test]
@@ -230,4 +235,17 @@ fn a_scene_that_does_not_compile_is_reported_and_the_others_still_run() {
     // The table shows the status and the first lines of the log under it.
     assert!(stdout.contains("scene 2 compile_failed:"), "{stdout}");
     assert!(stdout.contains("forced compile error"), "{stdout}");
+}
+
+/// Every path under `dir`, recursively (nothing when it does not exist).
+fn walk(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            out.extend(walk(&p));
+        }
+        out.push(p);
+    }
+    out
 }

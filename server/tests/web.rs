@@ -271,10 +271,12 @@ async fn gpu_page_shows_strings_spread_history_failures_check_and_quality(db: St
     // the per-driver section, whose rows carry the driver as well).
     let per_scene = &html[..html.find("id=\"drivers\"").expect("per-driver section")];
     assert_eq!(per_scene.matches("<tr data-scene=").count(), 5);
+    let drivers = &html[html.find("id=\"drivers\"").expect("per-driver section")
+        ..html.find("id=\"frames\"").expect("frames section")];
     assert_eq!(
-        html.matches("<tr data-scene=").count(),
-        10,
-        "and one driver × 5 scenes"
+        drivers.matches("<tr data-scene=").count(),
+        5,
+        "one driver × 5 scenes"
     );
     assert!(html.contains("<strong>2800</strong>"));
     // History: 3 runs in the new suite, one point per run and scene.
