@@ -28,7 +28,7 @@ fn picture(shift: u32, noise: bool) -> RgbaImage {
     RgbaImage::from_fn(SIZE, SIZE, |x, y| {
         let x = (x + shift).min(SIZE - 1);
         let mut p = Rgba([(x * 5) as u8, (y * 5) as u8, ((x + y) * 2) as u8, 255]);
-        if noise && (x + y * SIZE) % 7 == 0 {
+        if noise && (x + y * SIZE).is_multiple_of(7) {
             p[1] = p[1].saturating_add(1);
         }
         p

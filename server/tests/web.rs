@@ -94,10 +94,14 @@ async fn index_has_one_row_and_one_bar_per_gpu_with_the_stored_medians(db: Store
         assert_eq!(bar_fps(chart, &rx), Some(RX6800_FPS[n - 1]), "scene {n}");
         // The fastest GPU of every scene is the RX 6800, and only it is marked.
         assert_eq!(chart.matches("class=\"bar marked\"").count(), 1);
-        let marked_at = chart.find("<rect class=\"bar marked\"").unwrap();
+        let marked_at = chart
+            .find("<rect class=\"bar marked\"")
+            .expect("present in the test data");
         assert!(chart[marked_at..].contains(&format!("data-gpu=\"{rx}\"")));
         // Bars are sorted: the fastest first.
-        let first = chart.find("<rect class=\"bar").unwrap();
+        let first = chart
+            .find("<rect class=\"bar")
+            .expect("present in the test data");
         assert_eq!(first, marked_at);
         // Error bars and the ms label beside the FPS.
         assert!(chart.contains("class=\"errbar\""));
@@ -157,7 +161,13 @@ async fn sorting_links_order_the_table_without_javascript(db: Store) {
     let llvm = slug_of(&db, LLVMPIPE).await;
     let order = |html: &str| -> Vec<String> {
         html.match_indices("<tr data-gpu=\"")
-            .map(|(i, m)| html[i + m.len()..].split('"').next().unwrap().to_owned())
+            .map(|(i, m)| {
+                html[i + m.len()..]
+                    .split('"')
+                    .next()
+                    .expect("present in the test data")
+                    .to_owned()
+            })
             .collect()
     };
     let desc = order(&page(&db, "/?sort=s2&dir=desc").await);
@@ -220,7 +230,7 @@ async fn unknown_gpu_run_and_scene_are_html_404s(db: Store) {
         assert!(
             headers[header::CONTENT_TYPE]
                 .to_str()
-                .unwrap()
+                .expect("present in the test data")
                 .starts_with("text/html"),
             "{uri}"
         );
@@ -313,7 +323,7 @@ both_engines!(run_page_shows_everything_of_one_run);
 async fn run_page_shows_everything_of_one_run(db: Store) {
     let seeded = seed(&db).await;
     let html = page(&db, &format!("/runs/{}", seeded.rx_run.id)).await;
-    assert!(html.contains(RX6800.split(' ').next().unwrap()));
+    assert!(html.contains(RX6800.split(' ').next().expect("present in the test data")));
     assert_eq!(html.matches("<tr data-scene=").count(), 5);
     assert!(html.contains("gpu timer"));
     assert!(html.contains("AMD Ryzen 7 5800X"));
@@ -394,14 +404,24 @@ async fn exports_parse_and_match_the_tables(db: Store) {
     assert_eq!(status, StatusCode::OK);
     assert!(headers[header::CONTENT_TYPE]
         .to_str()
-        .unwrap()
+        .expect("present in the test data")
         .starts_with("text/csv"));
     let table = glperf_server::web::table::parse_csv(&csv);
     assert_eq!(table.len(), 1 + 4);
-    let col = |name: &str| table[0].iter().position(|c| c == name).unwrap();
-    let gtx_row = table.iter().find(|r| r[col("slug")] == gtx).unwrap();
+    let col = |name: &str| {
+        table[0]
+            .iter()
+            .position(|c| c == name)
+            .expect("present in the test data")
+    };
+    let gtx_row = table
+        .iter()
+        .find(|r| r[col("slug")] == gtx)
+        .expect("present in the test data");
     assert_eq!(
-        gtx_row[col("scene2_median_fps")].parse::<f64>().unwrap(),
+        gtx_row[col("scene2_median_fps")]
+            .parse::<f64>()
+            .expect("present in the test data"),
         2800.0
     );
     assert_eq!(gtx_row[col("scene2_runs")], "3");
@@ -410,21 +430,24 @@ async fn exports_parse_and_match_the_tables(db: Store) {
     let (_, headers, json) = get(&db, "/?format=json&renderer=hardware").await;
     assert!(headers[header::CONTENT_TYPE]
         .to_str()
-        .unwrap()
+        .expect("present in the test data")
         .starts_with("application/json"));
-    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
-    assert_eq!(v.as_array().unwrap().len(), 3);
+    let v: serde_json::Value = serde_json::from_str(&json).expect("present in the test data");
+    assert_eq!(v.as_array().expect("present in the test data").len(), 3);
 
     let (_, _, json) = get(&db, "/scenes/3?format=json").await;
-    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
-    let rows = v.as_array().unwrap();
+    let v: serde_json::Value = serde_json::from_str(&json).expect("present in the test data");
+    let rows = v.as_array().expect("present in the test data");
     assert_eq!(
         rows.len(),
         4,
         "every GPU with a summary, the failed one too"
     );
     assert_eq!(rows[0]["slug"], rx.as_str(), "fastest first");
-    let llvm = rows.iter().find(|r| r["failed_runs"] == 2).unwrap();
+    let llvm = rows
+        .iter()
+        .find(|r| r["failed_runs"] == 2)
+        .expect("present in the test data");
     assert_eq!(llvm["median_fps"], serde_json::Value::Null);
 
     let (_, _, csv) = get(&db, &format!("/gpus/{gtx}?format=csv")).await;
@@ -436,14 +459,21 @@ async fn exports_parse_and_match_the_tables(db: Store) {
     assert!(t.iter().any(|r| r.iter().any(|c| c == COMPILE_LOG)));
 
     let (_, _, json) = get(&db, &format!("/compare?gpu={gtx}&gpu={rx}&format=json")).await;
-    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&json).expect("present in the test data");
     let r = v
         .as_array()
-        .unwrap()
+        .expect("present in the test data")
         .iter()
         .find(|r| r["scene"] == 2 && r["slug"] == rx.as_str())
-        .unwrap();
-    assert!((r["ratio_to_first"].as_f64().unwrap() - 5000.0 / 2800.0).abs() < 1e-9);
+        .expect("present in the test data");
+    assert!(
+        (r["ratio_to_first"]
+            .as_f64()
+            .expect("present in the test data")
+            - 5000.0 / 2800.0)
+            .abs()
+            < 1e-9
+    );
 
     let (_, _, csv) = get(&db, "/reference/thesis-2012?format=csv").await;
     assert_eq!(glperf_server::web::table::parse_csv(&csv).len(), 1 + 13);
@@ -479,7 +509,7 @@ async fn static_files_are_served_with_their_types(db: Store) {
         assert_eq!(status, StatusCode::OK, "{uri}");
         assert!(headers[header::CONTENT_TYPE]
             .to_str()
-            .unwrap()
+            .expect("present in the test data")
             .starts_with(ty));
         assert!(!body.is_empty());
     }
@@ -506,7 +536,7 @@ async fn every_page_renders_for_realistic_fixture_runs(db: Store) {
     )
     .fetch_one(p)
     .await)
-    .unwrap();
+    .expect("present in the test data");
     let count = |sql: &'static str, scene: Option<i64>| {
         let db = db.clone();
         let newest = newest.clone();
@@ -517,7 +547,7 @@ async fn every_page_renders_for_realistic_fixture_runs(db: Store) {
                     Some(s) => q.bind(s),
                     None => q,
                 };
-                q.fetch_one(p).await.unwrap() as usize
+                q.fetch_one(p).await.expect("present in the test data") as usize
             })
         }
     };
@@ -546,7 +576,7 @@ async fn every_page_renders_for_realistic_fixture_runs(db: Store) {
     // Every GPU page and a sample of run pages render.
     let slugs: Vec<String> =
         with_pool!(&db, p => sqlx::query_scalar("SELECT slug FROM gpus").fetch_all(p).await)
-            .unwrap();
+            .expect("present in the test data");
     for s in &slugs {
         page(&db, &format!("/gpus/{s}")).await;
     }

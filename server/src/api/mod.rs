@@ -77,19 +77,6 @@ fn parts() -> (Router<AppState>, utoipa::openapi::OpenApi) {
     (router, doc)
 }
 
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn every_constraint_finds_its_field() {
-        let (_, mut doc) = utoipa_axum::router::OpenApiRouter::<crate::AppState>::with_openapi(
-            <super::ApiDoc as utoipa::OpenApi>::openapi(),
-        )
-        .routes(utoipa_axum::routes!(super::runs::create))
-        .split_for_parts();
-        assert_eq!(super::constraints::apply(&mut doc), Ok(()));
-    }
-}
-
 /// The OpenAPI document, as served at `/api/openapi.json`.
 pub fn openapi() -> utoipa::openapi::OpenApi {
     parts().1
@@ -150,4 +137,17 @@ async fn json_errors(response: Response) -> Response {
     parts.headers.remove(header::CONTENT_LENGTH);
     let (_, body) = body.into_parts();
     Response::from_parts(parts, body)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn every_constraint_finds_its_field() {
+        let (_, mut doc) = utoipa_axum::router::OpenApiRouter::<crate::AppState>::with_openapi(
+            <super::ApiDoc as utoipa::OpenApi>::openapi(),
+        )
+        .routes(utoipa_axum::routes!(super::runs::create))
+        .split_for_parts();
+        assert_eq!(super::constraints::apply(&mut doc), Ok(()));
+    }
 }

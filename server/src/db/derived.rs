@@ -77,7 +77,10 @@ pub struct DriverSummary {
 /// Key of a group: suite, scene, driver.
 type Key = (String, i64, String);
 
-fn by_driver<'a>(rows: &'a [GpuResult]) -> BTreeMap<Key, Vec<&'a GpuResult>> {
+/// A suite × scene's driver versions, each with its ok results.
+type DriverRuns<'a> = Vec<(String, Vec<&'a GpuResult>)>;
+
+fn by_driver(rows: &[GpuResult]) -> BTreeMap<Key, Vec<&GpuResult>> {
     let mut groups: BTreeMap<Key, Vec<&GpuResult>> = BTreeMap::new();
     for r in rows.iter().filter(|r| r.ok()) {
         groups
@@ -141,7 +144,7 @@ pub struct Change {
 /// versions with at least [`stats::MIN_CHANGE_RUNS`] runs) of each suite × scene; see
 /// [`stats::change`] for the rule.
 pub fn changes(rows: &[GpuResult]) -> Vec<Change> {
-    let mut by_scene: BTreeMap<(String, i64), Vec<(String, Vec<&GpuResult>)>> = BTreeMap::new();
+    let mut by_scene: BTreeMap<(String, i64), DriverRuns<'_>> = BTreeMap::new();
     for ((suite, scene, driver), rs) in by_driver(rows) {
         if driver.is_empty() || rs.len() < stats::MIN_CHANGE_RUNS {
             continue;

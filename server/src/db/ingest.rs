@@ -1152,20 +1152,23 @@ mod tests {
         );
     }
 
+    /// One summary row as the tests compare them.
+    type SummaryRow = (
+        i64,
+        String,
+        i64,
+        i64,
+        i64,
+        Option<f64>,
+        Option<f64>,
+        Option<f64>,
+        Option<f64>,
+        Option<String>,
+        Option<f64>,
+    );
+
     async fn summary_rows(store: &Store) -> Vec<String> {
-        let rows: Vec<(
-            i64,
-            String,
-            i64,
-            i64,
-            i64,
-            Option<f64>,
-            Option<f64>,
-            Option<f64>,
-            Option<f64>,
-            Option<String>,
-            Option<f64>,
-        )> = crate::with_pool!(store, p => sqlx::query_as(
+        let rows: Vec<SummaryRow> = crate::with_pool!(store, p => sqlx::query_as(
                 "SELECT gpu_id, suite_version, scene, runs, failed_runs, median_fps, q1_fps, q3_fps,
                         best_fps, best_run_id, median_frame_ms
                  FROM gpu_scene_summary ORDER BY gpu_id, suite_version, scene",
