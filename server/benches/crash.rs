@@ -128,27 +128,7 @@ async fn stored_ids(db: &Store) -> anyhow::Result<HashSet<String>> {
 }
 
 async fn summaries(db: &Store) -> anyhow::Result<Vec<String>> {
-    type Row = (
-        i64,
-        String,
-        i64,
-        i64,
-        i64,
-        Option<f64>,
-        Option<f64>,
-        Option<f64>,
-        Option<f64>,
-        Option<String>,
-        Option<f64>,
-    );
-    let rows: Vec<Row> = with_pool!(db, p => sqlx::query_as(
-        "SELECT gpu_id, suite_version, scene, runs, failed_runs, median_fps, q1_fps, q3_fps,
-                best_fps, best_run_id, median_frame_ms
-         FROM gpu_scene_summary ORDER BY gpu_id, suite_version, scene",
-    )
-    .fetch_all(p)
-    .await)?;
-    Ok(rows.into_iter().map(|r| format!("{r:?}")).collect())
+    Ok(glperf_server::db::ingest::summary_snapshot(db).await?)
 }
 
 /// Every acknowledged run is stored, and the summaries equal a rebuild. Returns the number of

@@ -68,31 +68,8 @@ async fn stored_runs(db: &Store) -> anyhow::Result<i64> {
     Ok(with_pool!(db, p => sqlx::query_scalar("SELECT COUNT(*) FROM runs").fetch_one(p).await)?)
 }
 
-/// One `gpu_scene_summary` row as the bench compares them.
-type SummaryRow = (
-    i64,
-    String,
-    i64,
-    i64,
-    i64,
-    Option<f64>,
-    Option<f64>,
-    Option<f64>,
-    Option<f64>,
-    Option<String>,
-    Option<f64>,
-);
-
-/// Every summary row, in key order, as text (so two snapshots compare exactly).
 async fn summaries(db: &Store) -> anyhow::Result<Vec<String>> {
-    let rows: Vec<SummaryRow> = with_pool!(db, p => sqlx::query_as(
-            "SELECT gpu_id, suite_version, scene, runs, failed_runs, median_fps, q1_fps, q3_fps,
-                    best_fps, best_run_id, median_frame_ms
-             FROM gpu_scene_summary ORDER BY gpu_id, suite_version, scene",
-        )
-        .fetch_all(p)
-        .await)?;
-    Ok(rows.into_iter().map(|r| format!("{r:?}")).collect())
+    Ok(glperf_server::db::ingest::summary_snapshot(db).await?)
 }
 
 /// The incremental summaries must equal a rebuild from scratch.

@@ -51,28 +51,9 @@ async fn wait_healthy(client: &reqwest::Client, base: &str) {
 }
 
 async fn summaries(db: &glperf_server::db::Store) -> Vec<String> {
-    type Row = (
-        i64,
-        String,
-        i64,
-        i64,
-        i64,
-        Option<f64>,
-        Option<f64>,
-        Option<f64>,
-        Option<f64>,
-        Option<String>,
-        Option<f64>,
-    );
-    let rows: Vec<Row> = with_pool!(db, p => sqlx::query_as(
-        "SELECT gpu_id, suite_version, scene, runs, failed_runs, median_fps, q1_fps, q3_fps,
-                best_fps, best_run_id, median_frame_ms
-         FROM gpu_scene_summary ORDER BY gpu_id, suite_version, scene",
-    )
-    .fetch_all(p)
-    .await)
-    .expect("summaries");
-    rows.into_iter().map(|r| format!("{r:?}")).collect()
+    glperf_server::db::ingest::summary_snapshot(db)
+        .await
+        .expect("summaries")
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -34,6 +34,32 @@ struct StoredRun {
     seq: i64,
 }
 
+/// Every summary row, in key order, as text, so that two snapshots compare exactly: what tests
+/// and benchmarks hold against [`rebuild_summaries`].
+pub async fn summary_snapshot(store: &Store) -> Result<Vec<String>, sqlx::Error> {
+    type Row = (
+        i64,
+        String,
+        i64,
+        i64,
+        i64,
+        Option<f64>,
+        Option<f64>,
+        Option<f64>,
+        Option<f64>,
+        Option<String>,
+        Option<f64>,
+    );
+    let rows: Vec<Row> = crate::with_pool!(store, p => sqlx::query_as(
+        "SELECT gpu_id, suite_version, scene, runs, failed_runs, median_fps, q1_fps, q3_fps,
+                best_fps, best_run_id, median_frame_ms
+         FROM gpu_scene_summary ORDER BY gpu_id, suite_version, scene",
+    )
+    .fetch_all(p)
+    .await)?;
+    Ok(rows.into_iter().map(|r| format!("{r:?}")).collect())
+}
+
 /// What [`insert_run`] did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Inserted {
@@ -1152,31 +1178,8 @@ mod tests {
         );
     }
 
-    /// One summary row as the tests compare them.
-    type SummaryRow = (
-        i64,
-        String,
-        i64,
-        i64,
-        i64,
-        Option<f64>,
-        Option<f64>,
-        Option<f64>,
-        Option<f64>,
-        Option<String>,
-        Option<f64>,
-    );
-
     async fn summary_rows(store: &Store) -> Vec<String> {
-        let rows: Vec<SummaryRow> = crate::with_pool!(store, p => sqlx::query_as(
-                "SELECT gpu_id, suite_version, scene, runs, failed_runs, median_fps, q1_fps, q3_fps,
-                        best_fps, best_run_id, median_frame_ms
-                 FROM gpu_scene_summary ORDER BY gpu_id, suite_version, scene",
-            )
-            .fetch_all(p)
-            .await)
-        .expect("rows");
-        rows.into_iter().map(|r| format!("{r:?}")).collect()
+        summary_snapshot(store).await.expect("rows")
     }
 
     #[test]
