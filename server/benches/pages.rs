@@ -542,6 +542,65 @@ async fn time(state: &AppState, label: &str, uri: &str, requests: usize) -> anyh
     })
 }
 
+/// Compares every distinct frame with its scene's reference before the pages are timed, as a
+/// live site has long done by the time it holds 100,000 runs: scene 3 through the server's own
+/// path (a request, then the background comparer, timed), the other scenes by storing the result
+/// that comparison gives for these synthetic frames (one picture per scene, so identical).
+async fn compare_frames(store: &Store, db: &SqlitePool) -> anyhow::Result<()> {
+    use glperf_server::images::view::{scene_images, ReferenceChoice, Window};
+    let suite: String =
+        sqlx::query_scalar("SELECT suite_version FROM runs ORDER BY seq DESC LIMIT 1")
+            .fetch_one(db)
+            .await?;
+    let one = Window {
+        offset: 0,
+        limit: 1,
+    };
+    let state = |n: u8| {
+        let suite = suite.clone();
+        async move {
+            let v = scene_images(store, Some(&suite), n, &ReferenceChoice::default(), one).await?;
+            let g = v.sizes.first().context("no frames seeded")?;
+            anyhow::Ok((g.reference.sha256.clone(), g.uncompared, g.distinct_images))
+        }
+    };
+    let start = Instant::now();
+    let (_, first_left, distinct) = state(3).await?;
+    let first_visit = start.elapsed();
+    loop {
+        let (_, left, _) = state(3).await?;
+        if left == 0 {
+            break;
+        }
+        ensure!(
+            start.elapsed() < Duration::from_secs(600),
+            "scene 3 not compared after 10 min"
+        );
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    }
+    let took = start.elapsed().as_secs_f64();
+    println!(
+        "scene 3: {distinct} distinct frames; a first visit took {:.0} ms and left {first_left} \
+         to the background comparer, which compared them in {took:.1} s ({:.1} ms a frame)",
+        first_visit.as_secs_f64() * 1e3,
+        took * 1e3 / first_left.max(1) as f64
+    );
+    for n in [1u8, 2, 4, 5] {
+        let (reference, _, _) = state(n).await?;
+        sqlx::query(
+            "INSERT OR IGNORE INTO image_comparisons (sha256, reference, psnr_db, max_diff,
+                                                     diff_pixels, pixels)
+             SELECT DISTINCT sha256, ?1, NULL, 0, 0, width * height FROM image_usage
+             WHERE scene = ?2 AND sha256 != ?1",
+        )
+        .bind(&reference)
+        .bind(i64::from(n))
+        .execute(db)
+        .await?;
+    }
+    Ok(())
+}
+
 #[tokio::main]
 async fn main() -> anyhow::Result<()> {
     let gpus = env_usize("GLPERF_BENCH_GPUS", 1000);
@@ -599,6 +658,8 @@ async fn main() -> anyhow::Result<()> {
         "per-driver cache of {refreshed} GPUs filled in {:.1} s ({changes} driver changes found)",
         start.elapsed().as_secs_f64()
     );
+
+    compare_frames(&store, &db).await?;
 
     let (slug, run_id): (String, String) = sqlx::query_as(
         "SELECT g.slug, r.id FROM runs r JOIN gpus g ON g.id = r.gpu_id ORDER BY r.seq DESC LIMIT 1",

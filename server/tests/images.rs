@@ -99,6 +99,7 @@ both_engines!(
     shifted_frames_are_flagged_identical_ones_are_not,
     usage_follows_runs_through_deletion,
     pages_show_the_frames,
+    many_frames_are_listed_one_window_at_a_time,
 );
 
 async fn upload_is_content_addressed_and_idempotent(db: Store) {
@@ -259,6 +260,22 @@ async fn uploads_follow_the_submit_token_rules(db: Store) {
     assert_eq!(head(&app, &u.sha).await, StatusCode::OK);
 }
 
+/// `GET uri` (a scene's images) once every frame is compared: a request compares for a short
+/// time itself and leaves the rest to the background.
+async fn compared(app: &axum::Router, uri: &str) -> Reply {
+    for _ in 0..200 {
+        let r = get(app, uri).await;
+        let settled = r.json["sizes"]
+            .as_array()
+            .is_some_and(|s| s.iter().all(|g| g["uncompared"] == 0));
+        if settled || r.status != StatusCode::OK {
+            return r;
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+    }
+    panic!("the frames of {uri} were not compared within 10 s");
+}
+
 async fn shifted_frames_are_flagged_identical_ones_are_not(db: Store) {
     let app = router(&db);
     let reference = upload_of(&picture(0, false));
@@ -289,7 +306,7 @@ async fn shifted_frames_are_flagged_identical_ones_are_not(db: Store) {
         let r = post_run(&app, &run_drawing(renderer, sha)).await;
         assert_eq!(r.status, StatusCode::CREATED, "{}", r.text);
     }
-    let v = get(&app, "/api/v1/scenes/2/images").await;
+    let v = compared(&app, "/api/v1/scenes/2/images").await;
     assert_eq!(v.status, StatusCode::OK, "{}", v.text);
     let g = &v.json["sizes"][0];
     assert_eq!(
@@ -338,7 +355,7 @@ async fn shifted_frames_are_flagged_identical_ones_are_not(db: Store) {
     // A chosen reference GPU: the shifted driver's frame is then the reference, and every other
     // frame differs from it.
     let slug = flagged[0]["gpu"].as_str().expect("slug").to_owned();
-    let v = get(&app, &format!("/api/v1/scenes/2/images?reference={slug}")).await;
+    let v = compared(&app, &format!("/api/v1/scenes/2/images?reference={slug}")).await;
     let g = &v.json["sizes"][0];
     assert_eq!(g["reference"]["sha256"], shifted.sha.as_str(), "{}", v.text);
     assert_eq!(g["reference"]["chosen_by"], "gpu");
@@ -440,6 +457,7 @@ async fn pages_show_the_frames(db: Store) {
         assert_eq!(post_run(&app, r).await.status, StatusCode::CREATED);
     }
 
+    compared(&app, "/api/v1/scenes/2/images").await;
     let scene = get(&app, "/scenes/2").await;
     assert_eq!(scene.status, StatusCode::OK);
     assert!(
@@ -484,4 +502,61 @@ async fn pages_show_the_frames(db: Store) {
     assert_eq!(store::size(&db).await.expect("size").thumbnails, 1);
     let missing = get(&app, &format!("/images/{}/thumb", "0".repeat(64))).await;
     assert_eq!(missing.status, StatusCode::NOT_FOUND);
+}
+
+/// A scene of a large site has thousands of distinct frames: the API and the page list one
+/// window of them and say how many there are; bad windows are refused.
+async fn many_frames_are_listed_one_window_at_a_time(db: Store) {
+    let app = router(&db);
+    for i in 0..25 {
+        let sha = pixels_sha256(format!("frame {i}").as_bytes());
+        let r = post_run(&app, &run_drawing(LLVMPIPE, &sha)).await;
+        assert_eq!(r.status, StatusCode::CREATED, "{}", r.text);
+    }
+    let v = get(&app, "/api/v1/scenes/2/images").await;
+    assert_eq!(v.status, StatusCode::OK, "{}", v.text);
+    let g = &v.json["sizes"][0];
+    assert_eq!(g["distinct_images"], 25, "{}", v.text);
+    assert_eq!(g["offset"], 0);
+    assert_eq!(
+        g["images"].as_array().expect("images").len(),
+        20,
+        "default window"
+    );
+    assert_eq!(g["uncompared"], 24, "nothing uploaded, so nothing compared");
+    let first = g["images"][0]["sha256"].clone();
+    assert_eq!(first, g["reference"]["sha256"], "the reference comes first");
+
+    let v = get(&app, "/api/v1/scenes/2/images?limit=10&offset=20").await;
+    let g = &v.json["sizes"][0];
+    assert_eq!(
+        (g["offset"].clone(), g["distinct_images"].clone()),
+        (20.into(), 25.into())
+    );
+    let rest = g["images"].as_array().expect("images");
+    assert_eq!(rest.len(), 5, "{}", v.text);
+    assert!(rest.iter().all(|e| e["sha256"] != first));
+    for bad in ["limit=0", "limit=501", "offset=-1", "offset=x"] {
+        let r = get(&app, &format!("/api/v1/scenes/2/images?{bad}")).await;
+        assert_eq!(
+            r.status,
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "{bad}: {}",
+            r.text
+        );
+    }
+
+    let page = get(&app, "/scenes/2").await;
+    assert_eq!(page.status, StatusCode::OK);
+    assert!(
+        page.text.contains("25 distinct frames in 25 runs"),
+        "{}",
+        page.text
+    );
+    assert!(page.text.contains("frames 1–20 of 25"));
+    assert_eq!(page.text.matches("data-frame=").count(), 20);
+    assert!(page.text.contains("frame_page=2#frames"));
+    let page = get(&app, "/scenes/2?frame_page=2").await;
+    assert!(page.text.contains("frames 21–25 of 25"));
+    assert_eq!(page.text.matches("data-frame=").count(), 5);
 }

@@ -6,12 +6,14 @@
 //! stores nothing. `HEAD` lets an agent skip the upload of a frame the server already has. The
 //! same submit-token rules as for runs apply to `PUT`; reading is public, like the pages.
 
-use super::extract::ApiQuery;
+use super::extract::{parse_limit, ApiQuery};
 use super::gpus::resolve_suite;
 use crate::auth::MaySubmit;
-use crate::error::{Error, ErrorBody, Result};
+use crate::error::{Error, ErrorBody, FieldProblem, Result};
 use crate::images::store::{self, StoreSize};
-use crate::images::view::{scene_images, ReferenceChoice, SceneImages};
+use crate::images::view::{
+    scene_images, ReferenceChoice, SceneImages, Window, DEFAULT_FRAMES, MAX_FRAMES,
+};
 use crate::images::{png, thumb};
 use crate::AppState;
 use axum::body::Bytes;
@@ -20,6 +22,7 @@ use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use glperf_shared::image::{is_sha256_hex, MAX_IMAGE_BYTES};
+use glperf_shared::scenes;
 use serde::{Deserialize, Serialize};
 use utoipa::{IntoParams, ToSchema};
 use utoipa_axum::router::OpenApiRouter;
@@ -215,17 +218,48 @@ pub struct SceneImagesParams {
     pub reference: Option<String>,
     /// With `reference`: only that driver version's frames.
     pub driver: Option<String>,
+    /// Distinct frames per size, 1 to 500 (default 20).
+    pub limit: Option<String>,
+    /// Distinct frames to skip per size, in the listed order (default 0).
+    pub offset: Option<String>,
+}
+
+/// Most frames an `offset` may skip: far past any real scene's distinct frames.
+const MAX_OFFSET: usize = 1_000_000;
+
+fn parse_window(p: &SceneImagesParams) -> Result<Window> {
+    let limit = parse_limit(p.limit.as_deref(), DEFAULT_FRAMES as i64, MAX_FRAMES as i64);
+    let offset = match p.offset.as_deref().map(|o| o.trim().parse::<usize>()) {
+        None => Ok(0),
+        Some(Ok(o)) if o <= MAX_OFFSET => Ok(o),
+        Some(_) => Err(FieldProblem {
+            field: "offset".to_owned(),
+            message: format!("must be an integer from 0 to {MAX_OFFSET}"),
+        }),
+    };
+    match (limit, offset) {
+        (Ok(limit), Ok(offset)) => Ok(Window {
+            offset,
+            limit: usize::try_from(limit).unwrap_or(DEFAULT_FRAMES),
+        }),
+        (l, o) => Err(Error::Invalid(
+            [l.err(), o.err()].into_iter().flatten().collect(),
+        )),
+    }
 }
 
 /// Scene `n`'s distinct frames, each compared with the reference frame (PSNR, largest channel
 /// difference, pixels differing by more than `diff_level`), and the GPUs × drivers whose frame
-/// is visibly different (PSNR below `psnr_threshold_db`).
+/// is visibly different (PSNR below `psnr_threshold_db`). Per size, `limit` distinct frames
+/// from `offset` are listed (reference first, then the visibly different ones, then by runs);
+/// `distinct_images` counts them all, and `visibly_different` is always complete.
 #[utoipa::path(
     get, path = "/api/v1/scenes/{n}/images", tag = "scenes",
     params(("n" = u8, Path, description = "Scene, 1 to 5"), SceneImagesParams),
     responses(
         (status = 200, body = SceneImages),
         (status = 404, description = "No such scene or suite version", body = ErrorBody),
+        (status = 422, description = "Bad limit or offset", body = ErrorBody),
     )
 )]
 pub async fn scene(
@@ -234,20 +268,22 @@ pub async fn scene(
     ApiQuery(params): ApiQuery<SceneImagesParams>,
 ) -> Result<Json<SceneImages>> {
     let scene = match n.parse::<u8>() {
-        Ok(s @ 1..=5) => s,
+        Ok(s) if scenes::is_scene(i64::from(s)) => s,
         _ => {
             return Err(Error::NotFound(format!(
-                "no scene {n:?}; scenes are 1 to 5"
+                "no scene {n:?}; scenes are 1 to {}",
+                scenes::LAST_SCENE
             )))
         }
     };
+    let window = parse_window(&params)?;
     let suite = resolve_suite(&state, params.suite.as_deref()).await?;
     let choice = ReferenceChoice {
         gpu: params.reference,
         driver: params.driver,
     };
     Ok(Json(
-        scene_images(&state.db, suite.as_deref(), scene, &choice).await?,
+        scene_images(&state.db, suite.as_deref(), scene, &choice, window).await?,
     ))
 }
 

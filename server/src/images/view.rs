@@ -5,18 +5,53 @@
 //! the choice is stable), or the most common frame of a chosen GPU (and driver). Frames are only
 //! ever compared with a reference of the same scene, suite version (so the same frame index:
 //! the agent's `IMAGE_FRAME` is part of the suite) and size. Comparisons are computed on first
-//! need and stored; at most [`MAX_NEW_COMPARISONS`] per request, so a first visit after many
-//! uploads stays quick, and the rest are filled in by the next visits.
+//! need and stored: a request spends at most [`COMPARE_BUDGET`] on them itself and leaves the
+//! rest to one background task (so a first visit after many uploads stays quick, and the next
+//! visits find them done).
+//!
+//! A scene of a large site has thousands of distinct frames (every GPU × driver that draws a
+//! pixel differently adds one), so an answer lists one window of them: the reference first, then
+//! the visibly different ones, then the others by runs; [`SizeGroup::distinct_images`] says how
+//! many there are in all. Each frame lists at most [`MAX_DRIVERS_LISTED`] GPU × driver pairs.
 
 use super::diff::{compare, Comparison, DIFF_LEVEL, VISIBLE_PSNR_DB};
 use super::store::{self, Usage};
 use crate::db::Store;
 use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashSet};
+use std::sync::{LazyLock, Mutex};
+use std::time::{Duration, Instant};
 use utoipa::ToSchema;
 
-/// Comparisons computed in one request at most (each decodes a frame: ~10 ms at 700×700).
-pub const MAX_NEW_COMPARISONS: usize = 16;
+/// Time one request spends comparing frames itself (its queries not counted) (each comparison decodes a frame: about
+/// 10 ms at 700×700); the frames left are compared in the background.
+pub const COMPARE_BUDGET: Duration = Duration::from_millis(30);
+
+/// Distinct frames per size group in one answer, unless asked otherwise.
+pub const DEFAULT_FRAMES: usize = 20;
+
+/// Most distinct frames per size group one answer lists.
+pub const MAX_FRAMES: usize = 500;
+
+/// Most GPU × driver pairs listed per frame ([`ImageEntry::driver_pairs`] counts them all).
+pub const MAX_DRIVERS_LISTED: usize = 50;
+
+/// Which distinct frames of each size group an answer lists: `limit` of them from `offset`, in
+/// the order reference, visibly different, others by runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Window {
+    pub offset: usize,
+    pub limit: usize,
+}
+
+impl Default for Window {
+    fn default() -> Self {
+        Window {
+            offset: 0,
+            limit: DEFAULT_FRAMES,
+        }
+    }
+}
 
 /// Which frame the others are compared with.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
@@ -47,9 +82,17 @@ pub struct SizeGroup {
     /// Runs with a frame at this size.
     pub runs: i64,
     pub reference: Reference,
-    /// Every distinct frame, the reference first, then by runs.
+    /// Distinct frames at this size, in all.
+    pub distinct_images: usize,
+    /// Of them, not compared with the reference yet (being compared in the background, or a
+    /// PNG not uploaded).
+    pub uncompared: usize,
+    /// Where `images` starts in the whole list.
+    pub offset: usize,
+    /// Distinct frames from `offset` (at most the `limit` asked for): the reference first, then
+    /// the visibly different ones, then the others by runs.
     pub images: Vec<ImageEntry>,
-    /// The GPU × driver pairs whose frame is visibly different from the reference.
+    /// Every GPU × driver pair whose frame is visibly different from the reference.
     pub visibly_different: Vec<DriverImage>,
 }
 
@@ -76,7 +119,9 @@ pub struct ImageEntry {
     /// Against the reference; `null` when identical or not compared (yet, or a PNG missing).
     pub comparison: Option<Comparison>,
     pub visibly_different: bool,
-    /// The GPU × driver pairs that drew it.
+    /// GPU × driver pairs that drew it, in all.
+    pub driver_pairs: usize,
+    /// The pairs that drew it, most runs first, at most [`MAX_DRIVERS_LISTED`].
     pub drivers: Vec<DriverRuns>,
 }
 
@@ -117,12 +162,14 @@ fn most_common<'a>(rows: impl Iterator<Item = &'a Usage>) -> Option<(String, i64
         .map(|(s, n)| (s.to_owned(), n))
 }
 
-/// Scene `scene` of `suite` (`None`: nothing submitted), its frames against the reference.
+/// Scene `scene` of `suite` (`None`: nothing submitted), its frames against the reference,
+/// `window` of them per size.
 pub async fn scene_images(
     db: &Store,
     suite: Option<&str>,
     scene: u8,
     choice: &ReferenceChoice,
+    window: Window,
 ) -> sqlx::Result<SceneImages> {
     let mut out = SceneImages {
         scene,
@@ -137,10 +184,10 @@ pub async fn scene_images(
     for u in &usage {
         by_size.entry((u.width, u.height)).or_default().push(u);
     }
-    let mut budget = MAX_NEW_COMPARISONS;
+    let mut budget = COMPARE_BUDGET;
     for ((width, height), rows) in by_size {
-        out.sizes
-            .push(size_group(db, width, height, &rows, choice, &mut budget).await?);
+        let group = size_group(db, width, height, &rows, choice, &mut budget, window).await?;
+        out.sizes.push(group);
     }
     out.sizes.sort_by_key(|g| std::cmp::Reverse(g.runs));
     Ok(out)
@@ -152,7 +199,8 @@ async fn size_group(
     height: i64,
     rows: &[&Usage],
     choice: &ReferenceChoice,
-    budget: &mut usize,
+    budget: &mut Duration,
+    window: Window,
 ) -> sqlx::Result<SizeGroup> {
     let chosen = choice.gpu.as_deref().and_then(|slug| {
         let of_gpu = rows.iter().copied().filter(|u| {
@@ -182,6 +230,7 @@ async fn size_group(
                 identical: u.sha256 == ref_sha,
                 comparison: None,
                 visibly_different: false,
+                driver_pairs: 0,
                 drivers: Vec::new(),
             });
         e.runs += u.runs;
@@ -195,26 +244,37 @@ async fn size_group(
     let ref_runs = images.get(ref_sha.as_str()).map_or(0, |e| e.runs);
     let ref_stored = images.get(ref_sha.as_str()).is_some_and(|e| e.stored);
     let mut images: Vec<ImageEntry> = images.into_values().collect();
-    images.sort_by(|a, b| {
-        b.identical
-            .cmp(&a.identical)
-            .then(b.runs.cmp(&a.runs))
-            .then(a.sha256.cmp(&b.sha256))
-    });
+    images.sort_by(|a, b| b.runs.cmp(&a.runs).then(a.sha256.cmp(&b.sha256)));
 
+    let mut uncompared = 0;
     if ref_stored {
         let known = store::comparisons_with(db, &ref_sha).await?;
         let mut reference_pixels = None;
+        let mut left = Vec::new();
         for e in images.iter_mut().filter(|e| !e.identical && e.stored) {
             if let Some(c) = known.get(&e.sha256) {
                 e.comparison = Some(*c);
-            } else if *budget > 0 {
-                *budget -= 1;
+            } else if !budget.is_zero() {
+                let started = Instant::now();
                 e.comparison = compute(db, &e.sha256, &ref_sha, &mut reference_pixels).await?;
+                *budget = budget.saturating_sub(started.elapsed());
+            }
+            if e.comparison.is_none() {
+                left.push(e.sha256.clone());
             }
             e.visibly_different = e.comparison.is_some_and(|c| c.visibly_different());
         }
+        uncompared = left.len();
+        compare_in_background(db, &ref_sha, left);
     }
+    uncompared += images.iter().filter(|e| !e.identical && !e.stored).count();
+    images.sort_by(|a, b| {
+        b.identical
+            .cmp(&a.identical)
+            .then(b.visibly_different.cmp(&a.visibly_different))
+            .then(b.runs.cmp(&a.runs))
+            .then(a.sha256.cmp(&b.sha256))
+    });
     let mut visibly_different = Vec::new();
     for e in images.iter().filter(|e| e.visibly_different) {
         let c = e.comparison.unwrap_or(Comparison::IDENTICAL);
@@ -231,6 +291,18 @@ async fn size_group(
         }
     }
     visibly_different.sort_by(|a, b| a.name.cmp(&b.name).then(a.driver.cmp(&b.driver)));
+    let distinct_images = images.len();
+    let images = images
+        .into_iter()
+        .skip(window.offset)
+        .take(window.limit)
+        .map(|mut e| {
+            e.driver_pairs = e.drivers.len();
+            e.drivers.sort_by(|a, b| b.runs.cmp(&a.runs));
+            e.drivers.truncate(MAX_DRIVERS_LISTED);
+            e
+        })
+        .collect();
     Ok(SizeGroup {
         width,
         height,
@@ -245,9 +317,62 @@ async fn size_group(
             runs: ref_runs,
             stored: ref_stored,
         },
+        distinct_images,
+        uncompared,
+        offset: window.offset,
         images,
         visibly_different,
     })
+}
+
+/// (frame, reference) pairs queued for or being compared in the background.
+static PENDING: LazyLock<Mutex<HashSet<(String, String)>>> = LazyLock::new(Mutex::default);
+
+/// One background comparison at a time: they fill in, they do not take the machine.
+static BACKGROUND: tokio::sync::Semaphore = tokio::sync::Semaphore::const_new(1);
+
+/// Compares `shas` with `reference` in a background task and stores the results, skipping pairs
+/// already queued. A failure is logged and the pair is tried again on a later visit.
+fn compare_in_background(db: &Store, reference: &str, shas: Vec<String>) {
+    let queued: Vec<String> = {
+        let mut pending = PENDING.lock().unwrap_or_else(|p| p.into_inner());
+        shas.into_iter()
+            .filter(|s| pending.insert((s.clone(), reference.to_owned())))
+            .collect()
+    };
+    if queued.is_empty() {
+        return;
+    }
+    let queued = Queued {
+        reference: reference.to_owned(),
+        shas: queued,
+    };
+    let db = db.clone();
+    tokio::spawn(async move {
+        let _one_at_a_time = BACKGROUND.acquire().await;
+        let mut pixels = None;
+        for sha in &queued.shas {
+            if let Err(e) = compute(&db, sha, &queued.reference, &mut pixels).await {
+                tracing::warn!(error = %e, sha, reference = queued.reference, "a background frame comparison failed");
+            }
+        }
+    });
+}
+
+/// Frames queued against one reference; dropped (done, failed or cancelled with its runtime),
+/// they leave [`PENDING`], so a later visit can queue whatever is still missing.
+struct Queued {
+    reference: String,
+    shas: Vec<String>,
+}
+
+impl Drop for Queued {
+    fn drop(&mut self) {
+        let mut pending = PENDING.lock().unwrap_or_else(|p| p.into_inner());
+        for sha in self.shas.drain(..) {
+            pending.remove(&(sha, self.reference.clone()));
+        }
+    }
 }
 
 /// Compares stored frame `sha` with the stored reference (decoded once per request, kept in

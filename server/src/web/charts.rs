@@ -95,6 +95,41 @@ pub fn log_ticks(min: f64, max: f64) -> Vec<f64> {
     ticks
 }
 
+/// Smallest gap between two tick labels, pixels.
+const LABEL_GAP: f64 = 6.0;
+
+/// Height of a tick label (11 px text), for labels stacked along a vertical axis.
+const TICK_LABEL_H: f64 = 13.0;
+
+/// Whether `v` is a power of ten (the labels a log axis must keep).
+fn is_decade(v: f64) -> bool {
+    v > 0.0 && (v.log10() - v.log10().round()).abs() < 1e-9
+}
+
+/// Which tick labels to draw so that none overlaps another. Each label is `(centre, extent)`
+/// along its axis, in pixels; `preferred` ones (powers of ten on a log axis, where the 2× and
+/// 5× labels crowd the top of each decade) are placed first, then the rest from the first tick
+/// on, each only if it clears every label placed so far by [`LABEL_GAP`]. The grid keeps a line
+/// for every tick; only the text is thinned.
+pub fn shown_labels(labels: &[(f64, f64)], preferred: impl Fn(usize) -> bool) -> Vec<bool> {
+    let mut shown = vec![false; labels.len()];
+    let mut placed: Vec<(f64, f64)> = Vec::new();
+    let order = (0..labels.len())
+        .filter(|&i| preferred(i))
+        .chain((0..labels.len()).filter(|&i| !preferred(i)));
+    for i in order {
+        let (at, extent) = labels[i];
+        let clear = placed
+            .iter()
+            .all(|(p, e)| (at - p).abs() >= (extent + e) / 2.0 + LABEL_GAP);
+        if clear {
+            placed.push((at, extent));
+            shown[i] = true;
+        }
+    }
+    shown
+}
+
 /// Maps data values to pixels along one axis.
 #[derive(Debug, Clone, Copy)]
 pub struct Scale {
@@ -323,6 +358,17 @@ pub fn bar_chart(chart: &BarChart) -> Markup {
         chart.axis_label,
         if scale.log { "log" } else { "linear" }
     );
+    let tick_labels: Vec<(f64, String)> = ticks
+        .iter()
+        .map(|t| (scale.map(*t), fmt_tick(*t)))
+        .collect();
+    let shown = shown_labels(
+        &tick_labels
+            .iter()
+            .map(|(x, l)| (*x, text_width(l)))
+            .collect::<Vec<_>>(),
+        |i| scale.log && is_decade(ticks[i]),
+    );
     let title_id = format!("{}-title", chart.id);
     html! {
         figure.chart-figure {
@@ -333,10 +379,11 @@ pub fn bar_chart(chart: &BarChart) -> Markup {
                 title id=(title_id) { (chart.title) }
                 text.chart-title x="4" y="20" { (chart.title) }
                 // Grid and ticks first so bars are drawn over them.
-                @for t in &ticks {
-                    @let x = scale.map(*t);
-                    line.grid x1=(c(x)) x2=(c(x)) y1=(c(top)) y2=(c(top + plot_h)) {}
-                    text.tick x=(c(x)) y=(c(top + plot_h + 16.0)) text-anchor="middle" { (fmt_tick(*t)) }
+                @for ((x, label), show) in tick_labels.iter().zip(&shown) {
+                    line.grid x1=(c(*x)) x2=(c(*x)) y1=(c(top)) y2=(c(top + plot_h)) {}
+                    @if *show {
+                        text.tick x=(c(*x)) y=(c(top + plot_h + 16.0)) text-anchor="middle" { (label) }
+                    }
                 }
                 line.axis x1=(c(plot_x0)) x2=(c(plot_x1)) y1=(c(top + plot_h)) y2=(c(top + plot_h)) {}
                 line.axis x1=(c(plot_x0)) x2=(c(plot_x0)) y1=(c(top)) y2=(c(top + plot_h)) {}
@@ -582,6 +629,28 @@ pub fn xy_chart(chart: &XyChart) -> Markup {
             && (!chart.x.log || p.0 > 0.0)
             && (!chart.y.log || p.1 > 0.0)
     };
+    let xlabels: Vec<(f64, String)> = xticks
+        .iter()
+        .map(|t| (sx.map(*t), chart.x.tick_label(*t, xstep)))
+        .collect();
+    let ylabels: Vec<(f64, String)> = yticks
+        .iter()
+        .map(|t| (sy.map(*t), chart.y.tick_label(*t, ystep)))
+        .collect();
+    let xshown = shown_labels(
+        &xlabels
+            .iter()
+            .map(|(x, l)| (*x, text_width(l)))
+            .collect::<Vec<_>>(),
+        |i| chart.x.log && is_decade(xticks[i]),
+    );
+    let yshown = shown_labels(
+        &ylabels
+            .iter()
+            .map(|(y, _)| (*y, TICK_LABEL_H))
+            .collect::<Vec<_>>(),
+        |i| chart.y.log && is_decade(yticks[i]),
+    );
     let title_id = format!("{}-title", chart.id);
     // Guides and fronts are drawn first so data lines lie on top of them.
     let mut order: Vec<usize> = (0..chart.series.len()).collect();
@@ -596,15 +665,17 @@ pub fn xy_chart(chart: &XyChart) -> Markup {
                 role="img" aria-labelledby=(title_id) data-series-count=(chart.series.len()) {
                 title id=(title_id) { (chart.title) }
                 text.chart-title x="4" y="20" { (chart.title) }
-                @for t in &xticks {
-                    @let x = sx.map(*t);
-                    line.grid x1=(c(x)) x2=(c(x)) y1=(c(y1)) y2=(c(y0)) {}
-                    text.tick x=(c(x)) y=(c(y0 + 16.0)) text-anchor="middle" { (chart.x.tick_label(*t, xstep)) }
+                @for ((x, label), show) in xlabels.iter().zip(&xshown) {
+                    line.grid x1=(c(*x)) x2=(c(*x)) y1=(c(y1)) y2=(c(y0)) {}
+                    @if *show {
+                        text.tick x=(c(*x)) y=(c(y0 + 16.0)) text-anchor="middle" { (label) }
+                    }
                 }
-                @for t in &yticks {
-                    @let y = sy.map(*t);
-                    line.grid x1=(c(x0)) x2=(c(x1)) y1=(c(y)) y2=(c(y)) {}
-                    text.tick x=(c(x0 - 6.0)) y=(c(y + 4.0)) text-anchor="end" { (chart.y.tick_label(*t, ystep)) }
+                @for ((y, label), show) in ylabels.iter().zip(&yshown) {
+                    line.grid x1=(c(x0)) x2=(c(x1)) y1=(c(*y)) y2=(c(*y)) {}
+                    @if *show {
+                        text.tick x=(c(x0 - 6.0)) y=(c(*y + 4.0)) text-anchor="end" { (label) }
+                    }
                 }
                 line.axis x1=(c(x0)) x2=(c(x1)) y1=(c(y0)) y2=(c(y0)) {}
                 line.axis x1=(c(x0)) x2=(c(x0)) y1=(c(y0)) y2=(c(y1)) {}
@@ -979,6 +1050,68 @@ mod tests {
         // The 500× slower bar is a sliver on the linear axis, a real bar on the log one.
         assert!(width(&linear, "gpu-2") < 2.0, "{}", width(&linear, "gpu-2"));
         assert!(width(&log, "gpu-2") > 50.0, "{}", width(&log, "gpu-2"));
+    }
+
+    /// (x, label) of every `text.tick` in `svg`.
+    fn tick_texts(svg: &str) -> Vec<(f64, String)> {
+        svg.split("<text class=\"tick\" x=\"")
+            .skip(1)
+            .map(|t| {
+                let x = t.split('"').next().expect("x").parse().expect("num");
+                let label = t
+                    .split('>')
+                    .nth(1)
+                    .expect("text")
+                    .split('<')
+                    .next()
+                    .expect("label");
+                (x, label.to_owned())
+            })
+            .collect()
+    }
+
+    #[test]
+    fn tick_labels_never_overlap_and_log_axes_keep_every_decade() {
+        let mut chart = bars(3);
+        // Three decades: 1-2-5 ticks, whose labels crowd the top of each decade.
+        for (b, v) in chart.bars.iter_mut().zip([900.0, 40.0, 1.5]) {
+            b.value = v;
+        }
+        // A long note narrows the plot, as on /compare.
+        chart.bars[1].note =
+            "40.0 FPS · 25.0 ms (×0.013, 95% CI 0.012–0.014) not distinguishable".to_owned();
+        chart.log = true;
+        let svg = bar_chart(&chart).into_string();
+        let ticks = tick_texts(&svg);
+        assert!(ticks.len() >= 4, "{svg}");
+        for w in ticks.windows(2) {
+            let ((a, la), (b, lb)) = (&w[0], &w[1]);
+            let room = (text_width(la) + text_width(lb)) / 2.0;
+            assert!(b - a >= room, "labels {la} at {a} and {lb} at {b} overlap");
+        }
+        for decade in ["1", "10", "100", "1000"] {
+            assert!(
+                ticks.iter().any(|(_, l)| l == decade),
+                "{decade} missing: {ticks:?}"
+            );
+        }
+        // Every tick keeps its grid line.
+        assert!(svg.matches("class=\"grid\"").count() > ticks.len());
+    }
+
+    #[test]
+    fn label_thinning_keeps_preferred_labels_and_drops_crowded_ones() {
+        // Three labels 20 px wide, 10 px apart: only every other one fits.
+        let labels = [(0.0, 20.0), (10.0, 20.0), (20.0, 20.0), (60.0, 20.0)];
+        assert_eq!(
+            shown_labels(&labels, |_| false),
+            vec![true, false, false, true]
+        );
+        assert_eq!(
+            shown_labels(&labels, |i| i == 1),
+            vec![false, true, false, true]
+        );
+        assert!(is_decade(1000.0) && is_decade(0.01) && !is_decade(2000.0) && !is_decade(0.0));
     }
 
     #[test]

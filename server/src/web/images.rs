@@ -12,7 +12,9 @@ use crate::api::images::{png_response, thumbnail_response};
 use crate::db::Store;
 use crate::images::diff::{difference_image, DIFF_LEVEL, VISIBLE_PSNR_DB};
 use crate::images::store::{self, Usage};
-use crate::images::view::{ImageEntry, ReferenceChoice, SceneImages, SizeGroup};
+use crate::images::view::{
+    ImageEntry, ReferenceChoice, SceneImages, SizeGroup, Window, DEFAULT_FRAMES,
+};
 use crate::images::{png, view};
 use crate::AppState;
 use axum::extract::{Path, State};
@@ -83,14 +85,31 @@ async fn diff(
     }
 }
 
+/// GPU × driver pairs named per frame row, and in the "visibly different" sentence.
+const DRIVERS_SHOWN: usize = 8;
+const DIFFERENT_SHOWN: usize = 30;
+
+/// Which page of distinct frames `?frame_page=K` asks for (1-based; anything else: the first).
+fn frame_page(params: &Params) -> usize {
+    params
+        .get("frame_page")
+        .and_then(|p| p.parse::<usize>().ok())
+        .filter(|p| (1..=100_000).contains(p))
+        .unwrap_or(1)
+}
+
 /// The scene's frames against the reference `?reference=SLUG&driver=VERSION` names (default:
-/// the most common frame).
+/// the most common frame), [`DEFAULT_FRAMES`] distinct frames per page (`?frame_page=K`).
 pub async fn load_scene(db: &Store, suite: &str, n: u8, params: &Params) -> Result<SceneImages> {
     let choice = ReferenceChoice {
         gpu: params.get("reference").map(str::to_owned),
         driver: params.get("driver").map(str::to_owned),
     };
-    Ok(view::scene_images(db, Some(suite), n, &choice).await?)
+    let window = Window {
+        offset: (frame_page(params) - 1) * DEFAULT_FRAMES,
+        limit: DEFAULT_FRAMES,
+    };
+    Ok(view::scene_images(db, Some(suite), n, &choice, window).await?)
 }
 
 /// Which of the run's frames are stored.
@@ -157,7 +176,7 @@ pub fn beside_spec(spec: &Markup, images: &SceneImages) -> Markup {
 
 /// Which GPUs × drivers draw the scene visibly differently, with each distinct frame against
 /// the reference: side by side with a difference image for those below the threshold.
-pub fn scene_differences(n: u8, images: &SceneImages) -> Markup {
+pub fn scene_differences(n: u8, images: &SceneImages, params: &Params) -> Markup {
     html! {
         @if images.sizes.is_empty() {
             p.empty { "No run of this suite version has reported a frame of this scene yet." }
@@ -171,25 +190,53 @@ pub fn scene_differences(n: u8, images: &SceneImages) -> Markup {
             a href={ "/api/v1/scenes/" (n) "/images" } { "/api/v1/scenes/" (n) "/images" } "."
         }
         @for g in &images.sizes {
-            (size_group(g))
+            (size_group(g, params))
         }
     }
 }
 
-fn size_group(g: &SizeGroup) -> Markup {
+/// "frames 21–40 of 2,000" with links to the neighbouring pages, when there is more than one.
+fn pager(g: &SizeGroup, params: &Params) -> Markup {
+    let page = g.offset / DEFAULT_FRAMES + 1;
+    let link = |p: usize| {
+        format!(
+            "?{}#frames",
+            params.with("frame_page", Some(&p.to_string()))
+        )
+    };
+    let last = g.distinct_images.div_ceil(DEFAULT_FRAMES).max(1);
     html! {
-        h3 { (g.width) "×" (g.height) ": " (g.images.len()) " distinct frames in " (g.runs) " runs" }
+        @if g.distinct_images > DEFAULT_FRAMES || g.offset > 0 {
+            p.pager {
+                @if page > 1 { a href=(link(page - 1)) { "‹ previous" } " · " }
+                "frames " (g.offset + usize::from(!g.images.is_empty())) "–" (g.offset + g.images.len())
+                " of " (g.distinct_images) " (reference first, then the visibly different ones, then by runs)"
+                @if page < last { " · " a href=(link(page + 1)) { "next ›" } }
+            }
+        }
+    }
+}
+
+fn size_group(g: &SizeGroup, params: &Params) -> Markup {
+    let hidden = g.visibly_different.len().saturating_sub(DIFFERENT_SHOWN);
+    html! {
+        h3 { (g.width) "×" (g.height) ": " (g.distinct_images) " distinct frames in " (g.runs) " runs" }
         @if g.visibly_different.is_empty() {
             p.same-frames { "No GPU × driver draws it visibly differently from the reference." }
         } @else {
             p.differs {
                 strong { (g.visibly_different.len()) " GPU × driver pairs draw it visibly differently: " }
-                @for (i, d) in g.visibly_different.iter().enumerate() {
+                @for (i, d) in g.visibly_different.iter().take(DIFFERENT_SHOWN).enumerate() {
                     @if i > 0 { ", " }
                     a href={ "/gpus/" (d.gpu) } { (d.name) } " " (d.driver.as_deref().unwrap_or("")) " (" (psnr(d.psnr_db)) ")"
                 }
+                @if hidden > 0 { ", and " (hidden) " more (all in the JSON answer)" }
             }
         }
+        @if g.uncompared > 0 {
+            p.note { (g.uncompared) " frames are not compared with the reference yet (being compared now, or not uploaded)." }
+        }
+        (pager(g, params))
         div.table-wrap { table.results.frames {
             thead { tr {
                 th { "frame" } th { "drawn by (GPU, driver: runs)" } th.num { "runs" }
@@ -216,6 +263,7 @@ fn size_group(g: &SizeGroup) -> Markup {
                 }
             }
         } }
+        (pager(g, params))
         @for e in g.images.iter().filter(|e| e.visibly_different) {
             figure.side-by-side {
                 div { (thumb_img(&g.reference.sha256, "reference frame")) span { "reference" } }
@@ -231,12 +279,15 @@ fn size_group(g: &SizeGroup) -> Markup {
     }
 }
 
+/// The GPU × driver pairs that drew a frame, the first [`DRIVERS_SHOWN`] by runs.
 fn drivers(e: &ImageEntry) -> Markup {
+    let hidden = e.driver_pairs.saturating_sub(DRIVERS_SHOWN);
     html! {
-        @for (i, d) in e.drivers.iter().enumerate() {
+        @for (i, d) in e.drivers.iter().take(DRIVERS_SHOWN).enumerate() {
             @if i > 0 { "; " }
             a href={ "/gpus/" (d.gpu) } { (d.name) } " " (d.driver.as_deref().unwrap_or("–")) ": " (d.runs)
         }
+        @if hidden > 0 { "; and " (hidden) " more" }
     }
 }
 

@@ -15,6 +15,10 @@ use maud::{html, Markup};
 /// The thesis's results, as transcribed into `shared/reference/thesis-results-2012.csv`.
 pub const CSV: &str = include_str!("../../data/thesis-results-2012.csv");
 
+/// Scenes the thesis measured: its five, numbered as in the catalogue. A scene added to the
+/// suite later has no 2012 numbers, so this stays five whatever the catalogue holds.
+pub const THESIS_SCENES: usize = 5;
+
 /// One GPU of the thesis's table.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ThesisGpu {
@@ -26,7 +30,7 @@ pub struct ThesisGpu {
     pub opengl: String,
     pub released: String,
     /// FPS of scenes 1–5; `None` where the thesis printed no value.
-    pub fps: [Option<f64>; 5],
+    pub fps: [Option<f64>; THESIS_SCENES],
     pub note: String,
 }
 
@@ -54,32 +58,51 @@ pub fn thesis_rows() -> Vec<ThesisGpu> {
             directx: get(r, "directx"),
             opengl: get(r, "opengl"),
             released: get(r, "released"),
-            fps: [1, 2, 3, 4, 5].map(|n| num(r, &format!("scene{n}_fps"))),
+            fps: std::array::from_fn(|i| num(r, &format!("scene{}_fps", i + 1))),
             note: get(r, "note"),
         })
         .collect()
 }
 
-fn export(rows: &[ThesisGpu]) -> Table {
-    let mut t = Table::new(
-        "thesis-results-2012",
-        &[
-            "gpu",
-            "gpu_clock_mhz",
-            "shader_clock_mhz",
-            "pipelines",
-            "directx",
-            "opengl",
-            "released",
-            "scene1_fps",
-            "scene2_fps",
-            "scene3_fps",
-            "scene4_fps",
-            "scene5_fps",
-            "note",
-        ],
-    );
-    for r in rows {
+/// What the page shows: the thesis's rows (embedded, so nothing is queried) and its notes.
+pub struct ReferenceData {
+    pub params: Params,
+    pub rows: Vec<ThesisGpu>,
+    /// Notes of the transcription, shown as footnotes so the table stays narrow.
+    pub notes: Vec<String>,
+}
+
+pub fn load(params: Params) -> ReferenceData {
+    let rows = thesis_rows();
+    let notes = rows
+        .iter()
+        .map(|r| r.note.clone())
+        .filter(|n| !n.is_empty())
+        .collect();
+    ReferenceData {
+        params,
+        rows,
+        notes,
+    }
+}
+
+pub fn export(d: &ReferenceData) -> Table {
+    let scene_columns: Vec<String> = (1..=THESIS_SCENES)
+        .map(|n| format!("scene{n}_fps"))
+        .collect();
+    let mut columns = vec![
+        "gpu",
+        "gpu_clock_mhz",
+        "shader_clock_mhz",
+        "pipelines",
+        "directx",
+        "opengl",
+        "released",
+    ];
+    columns.extend(scene_columns.iter().map(String::as_str));
+    columns.push("note");
+    let mut t = Table::new("thesis-results-2012", &columns);
+    for r in &d.rows {
         let mut row: Vec<Cell> = vec![
             r.gpu.as_str().into(),
             r.gpu_clock_mhz.into(),
@@ -139,19 +162,19 @@ fn thesis_chart(rows: &[ThesisGpu], i: usize) -> Markup {
 }
 
 pub async fn page(RawQuery(q): RawQuery) -> Result<Response> {
-    let params = Params::parse(q.as_deref());
-    let rows = thesis_rows();
-    if params.format() != Format::Html {
-        return Ok(export(&rows).response(params.format()));
+    let data = load(Params::parse(q.as_deref()));
+    if data.params.format() != Format::Html {
+        return Ok(export(&data).response(data.params.format()));
     }
-    let charts: Vec<Markup> = (0..5).map(|i| thesis_chart(&rows, i)).collect();
-    // Notes of the transcription, shown as footnotes so the table stays narrow.
-    let notes: Vec<&str> = rows
-        .iter()
-        .map(|r| r.note.as_str())
-        .filter(|n| !n.is_empty())
+    Ok(layout::page("Thesis results, 2012", Nav::Reference, &render(&data)).into_response())
+}
+
+/// The HTML of the page: a banner on where the numbers come from, the table, the five charts.
+pub fn render(d: &ReferenceData) -> Markup {
+    let charts: Vec<Markup> = (0..THESIS_SCENES)
+        .map(|i| thesis_chart(&d.rows, i))
         .collect();
-    let body = html! {
+    html! {
         h1 { "Thesis results, 2012" }
         div.banner.reference role="note" {
             strong { "Measured in 2012 by the original application, FPS only." }
@@ -162,7 +185,24 @@ pub async fn page(RawQuery(q): RawQuery) -> Result<Response> {
             "they fluctuated by hundreds of FPS. There is no error estimate, and these numbers are "
             "never mixed with the live results on the other pages."
         }
-        (layout::export_links("/reference/thesis-2012", &params))
+        (layout::export_links("/reference/thesis-2012", &d.params))
+        (thesis_table(d))
+        @if !d.notes.is_empty() {
+            ol.notes {
+                @for (i, n) in d.notes.iter().enumerate() {
+                    li id={ "note-" (i + 1) } { (n) }
+                }
+            }
+        }
+        h2 { "The thesis's five charts" }
+        p.note { "Redrawn from the table above, fastest first. Measured in 2012, FPS only, no error bars." }
+        @for chart in &charts { (chart) }
+        p { a href="/" { "Live results of this server →" } }
+    }
+}
+
+fn thesis_table(d: &ReferenceData) -> Markup {
+    html! {
         div.table-wrap { table.results.thesis {
             thead { tr {
                 th { "GPU" }
@@ -172,14 +212,14 @@ pub async fn page(RawQuery(q): RawQuery) -> Result<Response> {
                 th { "DirectX" }
                 th { "OpenGL" }
                 th { "released" }
-                @for n in 1..=5 { th.num { "scene " (n) br; span.unit { "FPS" } } }
+                @for n in 1..=THESIS_SCENES { th.num { "scene " (n) br; span.unit { "FPS" } } }
             } }
             tbody {
-                @for r in &rows {
+                @for r in &d.rows {
                     tr {
                         td.gpu-name {
                             (r.gpu)
-                            @if let Some(i) = notes.iter().position(|n| *n == r.note.as_str()) {
+                            @if let Some(i) = d.notes.iter().position(|n| *n == r.note) {
                                 sup { a href={ "#note-" (i + 1) } { "[" (i + 1) "]" } }
                             }
                         }
@@ -194,19 +234,7 @@ pub async fn page(RawQuery(q): RawQuery) -> Result<Response> {
                 }
             }
         } }
-        @if !notes.is_empty() {
-            ol.notes {
-                @for (i, n) in notes.iter().enumerate() {
-                    li id={ "note-" (i + 1) } { (n) }
-                }
-            }
-        }
-        h2 { "The thesis's five charts" }
-        p.note { "Redrawn from the table above, fastest first. Measured in 2012, FPS only, no error bars." }
-        @for chart in &charts { (chart) }
-        p { a href="/" { "Live results of this server →" } }
-    };
-    Ok(layout::page("Thesis results, 2012", Nav::Reference, &body).into_response())
+    }
 }
 
 #[cfg(test)]

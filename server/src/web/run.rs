@@ -15,8 +15,9 @@ use crate::db::Store;
 use crate::AppState;
 use axum::extract::{Path, RawQuery, State};
 use axum::response::Response;
-use glperf_shared::SceneStatus;
+use glperf_shared::{Run, SceneStatus};
 use maud::{html, Markup};
+use std::collections::HashSet;
 
 fn export(s: &StoredRun) -> Table {
     let mut t = Table::new(
@@ -76,11 +77,24 @@ fn export(s: &StoredRun) -> Table {
     t
 }
 
-/// The only query of a run page.
-pub async fn load(db: &Store, id: &str) -> Result<StoredRun> {
-    pages::run_by_id(db, id)
+/// What a run page shows: the stored run, and which of its frames the server has.
+pub struct RunData {
+    pub params: Params,
+    pub stored: StoredRun,
+    pub frames_stored: HashSet<String>,
+}
+
+/// The only queries of a run page.
+pub async fn load(db: &Store, id: &str, params: Params) -> Result<RunData> {
+    let stored = pages::run_by_id(db, id)
         .await?
-        .ok_or_else(|| WebError::NotFound(format!("No run has the id “{id}”.")))
+        .ok_or_else(|| WebError::NotFound(format!("No run has the id “{id}”.")))?;
+    let frames_stored = super::images::load_run(db, &stored.run).await?;
+    Ok(RunData {
+        params,
+        stored,
+        frames_stored,
+    })
 }
 
 pub async fn page(
@@ -88,28 +102,21 @@ pub async fn page(
     Path(id): Path<String>,
     RawQuery(q): RawQuery,
 ) -> Result<Response> {
-    let params = Params::parse(q.as_deref());
-    let stored = load(&state.db, &id).await?;
-    let frames = super::images::load_run(&state.db, &stored.run).await?;
+    let data = load(&state.db, &id, Params::parse(q.as_deref())).await?;
     Ok(answer(
-        params.format(),
-        || export(&stored),
+        data.params.format(),
+        || export(&data.stored),
         || {
-            let title = format!("Run {}", stored.run.id);
-            layout::page(&title, Nav::None, &render(&stored, &params, &frames))
+            let title = format!("Run {}", data.stored.run.id);
+            layout::page(&title, Nav::None, &render(&data))
         },
     ))
 }
 
 /// The HTML of a run page.
-pub fn render(
-    stored: &StoredRun,
-    params: &Params,
-    frames_stored: &std::collections::HashSet<String>,
-) -> Markup {
+pub fn render(d: &RunData) -> Markup {
+    let stored = &d.stored;
     let run = &stored.run;
-    let m = &run.machine;
-    let st = &run.settings;
     let lines = run
         .scenes
         .iter()
@@ -133,36 +140,67 @@ pub fn render(
         }
         (busy_warning(run))
         div.two-col {
-            section {
-                h2 { "Machine" }
-                table.kv { tbody {
-                    tr { th { "GL_VENDOR" } td { (m.gl_vendor) } }
-                    tr { th { "GL_RENDERER" } td { code { (m.gl_renderer) } } }
-                    tr { th { "GL_VERSION" } td { code { (m.gl_version) } } }
-                    tr { th { "driver" } td { (stored.driver_version.as_deref().unwrap_or("–")) } }
-                    tr { th { "GLSL" } td { (m.glsl_version) } }
-                    tr { th { "context" } td { (m.context) } }
-                    tr { th { "OS" } td { (m.os) } }
-                    tr { th { "kernel" } td { (m.kernel) } }
-                    tr { th { "CPU" } td { (m.cpu) " (" (m.cpu_cores) " cores)" } }
-                    tr { th { "memory" } td { (m.memory_mb) " MB" } }
-                } }
-            }
-            section {
-                h2 { "Settings" }
-                table.kv { tbody {
-                    tr { th { "render size" } td { (st.width) "×" (st.height) } }
-                    tr { th { "target relative error" } td { (fmt_sig(st.target_rel_error * 100.0)) "%" } }
-                    tr { th { "minimum time" } td { (fmt_sig(st.min_time_s)) " s" } }
-                    tr { th { "maximum time" } td { (fmt_sig(st.max_time_s)) " s" } }
-                    tr { th { "suite version" } td { code { (run.suite_version) } } }
-                } }
-            }
+            section { h2 { "Machine" } (machine_table(stored)) }
+            section { h2 { "Settings" } (settings_table(run)) }
         }
         h2 { "Frames" }
-        (super::images::run_frames(run, frames_stored))
+        (super::images::run_frames(run, &d.frames_stored))
         h2 { "Scenes" }
-        (layout::export_links(&format!("/runs/{}", run.id), params))
+        (layout::export_links(&format!("/runs/{}", run.id), &d.params))
+        (scenes_table(run))
+        @for s in run.scenes.iter().filter(|s| s.error.is_some()) {
+            details.failure open {
+                summary { "Scene " (s.scene) ": " (s.status.as_str().replace('_', " ")) }
+                pre.log { (s.error.as_deref().unwrap_or("")) }
+            }
+        }
+        h2 { "Error against run time" }
+        (error_chart("chart-error", "Relative 95% error against run time, per scene".to_owned(), lines))
+        @if run.check.is_some() {
+            h2 { "Stability on extreme cases" }
+            (check_section(Some(stored)))
+        }
+        @if run.quality.is_some() {
+            h2 { "Image error against cost" }
+            (quality_section(&stored.gpu, Some(stored)))
+        }
+    }
+}
+
+fn machine_table(stored: &StoredRun) -> Markup {
+    let m = &stored.run.machine;
+    html! {
+        table.kv { tbody {
+            tr { th { "GL_VENDOR" } td { (m.gl_vendor) } }
+            tr { th { "GL_RENDERER" } td { code { (m.gl_renderer) } } }
+            tr { th { "GL_VERSION" } td { code { (m.gl_version) } } }
+            tr { th { "driver" } td { (stored.driver_version.as_deref().unwrap_or("–")) } }
+            tr { th { "GLSL" } td { (m.glsl_version) } }
+            tr { th { "context" } td { (m.context) } }
+            tr { th { "OS" } td { (m.os) } }
+            tr { th { "kernel" } td { (m.kernel) } }
+            tr { th { "CPU" } td { (m.cpu) " (" (m.cpu_cores) " cores)" } }
+            tr { th { "memory" } td { (m.memory_mb) " MB" } }
+        } }
+    }
+}
+
+fn settings_table(run: &Run) -> Markup {
+    let st = &run.settings;
+    html! {
+        table.kv { tbody {
+            tr { th { "render size" } td { (st.width) "×" (st.height) } }
+            tr { th { "target relative error" } td { (fmt_sig(st.target_rel_error * 100.0)) "%" } }
+            tr { th { "minimum time" } td { (fmt_sig(st.min_time_s)) " s" } }
+            tr { th { "maximum time" } td { (fmt_sig(st.max_time_s)) " s" } }
+            tr { th { "suite version" } td { code { (run.suite_version) } } }
+        } }
+    }
+}
+
+/// One row per scene: its statistics, timing source and frame hash.
+fn scenes_table(run: &Run) -> Markup {
+    html! {
         div.table-wrap { table.results.run-scenes {
             thead { tr {
                 th { "scene" } th { "status" } th.num { "FPS" } th.num { "median ms" }
@@ -201,21 +239,5 @@ pub fn render(
                 }
             }
         } }
-        @for s in run.scenes.iter().filter(|s| s.error.is_some()) {
-            details.failure open {
-                summary { "Scene " (s.scene) ": " (s.status.as_str().replace('_', " ")) }
-                pre.log { (s.error.as_deref().unwrap_or("")) }
-            }
-        }
-        h2 { "Error against run time" }
-        (error_chart("chart-error", "Relative 95% error against run time, per scene".to_owned(), lines))
-        @if run.check.is_some() {
-            h2 { "Stability on extreme cases" }
-            (check_section(Some(stored)))
-        }
-        @if run.quality.is_some() {
-            h2 { "Image error against cost" }
-            (quality_section(&stored.gpu, Some(stored)))
-        }
     }
 }

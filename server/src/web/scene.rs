@@ -257,7 +257,7 @@ pub fn render(d: &SceneData) -> Markup {
         }))
         @if let Some(frames) = &d.frames {
             h2 id="frames" { "What it looks like on each driver" }
-            (super::images::scene_differences(n, frames))
+            (super::images::scene_differences(n, frames, &d.params))
         }
         h2 { "Error against run time" }
         @if d.lines.len() < measured.len() {
