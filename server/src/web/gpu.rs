@@ -185,9 +185,12 @@ pub async fn load(db: &Store, slug: &str, params: Params) -> Result<GpuData> {
         Some(s) => pages::gpu_results(db, gpu.id, &s.suite_version, HISTORY_RESULTS).await?,
         None => Vec::new(),
     };
-    let frames =
-        super::images::load_gpu(db, gpu.id, suite.as_ref().map(|s| s.suite_version.as_str()))
-            .await?;
+    let frames = super::components::frames::load_gpu(
+        db,
+        gpu.id,
+        suite.as_ref().map(|s| s.suite_version.as_str()),
+    )
+    .await?;
     Ok(GpuData {
         frames,
         renderers: pages::renderers_seen(db, gpu.id).await?,
@@ -249,7 +252,7 @@ pub fn render(d: &GpuData) -> Markup {
                 (changes_table(&d.changes, false))
             }
             h2 id="frames" { "Frames, drivers grouped by identical images" }
-            (super::images::gpu_groups(&d.frames))
+            (super::components::frames::gpu_groups(&d.frames))
             h2 { "Frame-time percentiles" }
             (percentiles_table(&percentiles(&d.results)))
             h2 { "History" }

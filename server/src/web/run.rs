@@ -89,7 +89,7 @@ pub async fn load(db: &Store, id: &str, params: Params) -> Result<RunData> {
     let stored = pages::run_by_id(db, id)
         .await?
         .ok_or_else(|| WebError::NotFound(format!("No run has the id “{id}”.")))?;
-    let frames_stored = super::images::load_run(db, &stored.run).await?;
+    let frames_stored = super::components::frames::load_run(db, &stored.run).await?;
     Ok(RunData {
         params,
         stored,
@@ -144,7 +144,7 @@ pub fn render(d: &RunData) -> Markup {
             section { h2 { "Settings" } (settings_table(run)) }
         }
         h2 { "Frames" }
-        (super::images::run_frames(run, &d.frames_stored))
+        (super::components::frames::run_frames(run, &d.frames_stored))
         h2 { "Scenes" }
         (layout::export_links(&format!("/runs/{}", run.id), &d.params))
         (scenes_table(run))

@@ -160,7 +160,9 @@ pub async fn load(db: &Store, n: u8, params: Params) -> Result<SceneData> {
     let Some(suite) = suite else {
         return Ok(data);
     };
-    data.frames = Some(super::images::load_scene(db, &suite.suite_version, n, &data.params).await?);
+    data.frames = Some(
+        super::components::frames::load_scene(db, &suite.suite_version, n, &data.params).await?,
+    );
     data.rows = pages::scene_summary(db, &suite.suite_version, n).await?;
     derived::refresh_stale(db).await?;
     data.audits = derived::scene_audits(db, &suite.suite_version, i64::from(n)).await?;
@@ -234,7 +236,7 @@ pub fn render(d: &SceneData) -> Markup {
         h1 { (layout::scene_title(n)) }
         h2 { "What the scene uses" }
         @if let Some(frames) = &d.frames {
-            (super::images::beside_spec(&spec_row(n), frames))
+            (super::components::frames::beside_spec(&spec_row(n), frames))
         } @else {
             (spec_row(n))
         }
@@ -257,7 +259,7 @@ pub fn render(d: &SceneData) -> Markup {
         }))
         @if let Some(frames) = &d.frames {
             h2 id="frames" { "What it looks like on each driver" }
-            (super::images::scene_differences(n, frames, &d.params))
+            (super::components::frames::scene_differences(n, frames, &d.params))
         }
         h2 { "Error against run time" }
         @if d.lines.len() < measured.len() {

@@ -7,6 +7,7 @@
 //! - [`audit`]: "error bars hold for 9 of 10 runs".
 //! - [`busy`]: the busy-machine warning of a run.
 //! - [`changes`]: the table of changes between driver versions.
+//! - [`frames`]: scene frames, their differences across drivers, a run's frames.
 //!
 //! Quantiles are [`crate::stats::quantile`], the one definition server-wide.
 
@@ -17,6 +18,7 @@ pub mod changes;
 pub mod checks;
 pub mod error_chart;
 pub mod format;
+pub mod frames;
 pub mod quality;
 
 pub use crate::stats::quantile;
