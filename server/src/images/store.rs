@@ -216,6 +216,75 @@ pub async fn scene_usage(db: &Store, suite: &str, scene: u8) -> sqlx::Result<Vec
     })
 }
 
+/// One distinct frame of a scene at one size, counted over every GPU × driver that drew it.
+#[derive(Debug, Clone, PartialEq, Eq, sqlx::FromRow)]
+pub struct FrameCount {
+    pub width: i64,
+    pub height: i64,
+    pub sha256: String,
+    pub runs: i64,
+    /// GPU × driver pairs that drew it.
+    pub pairs: i64,
+    pub stored: bool,
+}
+
+/// The distinct frames of scene `scene` in `suite`, aggregated in the database: a scene of a
+/// large site has tens of thousands of GPU × driver rows but a few thousand distinct frames.
+pub async fn scene_frames(db: &Store, suite: &str, scene: u8) -> sqlx::Result<Vec<FrameCount>> {
+    with_pool!(db, pool => {
+        sqlx::query_as(
+            "SELECT u.width, u.height, u.sha256, CAST(SUM(u.runs) AS BIGINT) AS runs,
+                    COUNT(*) AS pairs, (i.sha256 IS NOT NULL) AS stored
+             FROM image_usage u LEFT JOIN images i ON i.sha256 = u.sha256
+             WHERE u.suite_version = $1 AND u.scene = $2
+             GROUP BY u.width, u.height, u.sha256, i.sha256",
+        )
+        .bind(suite)
+        .bind(i64::from(scene))
+        .fetch_all(pool)
+        .await
+    })
+}
+
+/// The GPU × driver rows of scene `scene` in `suite` that drew one of `shas`.
+pub async fn scene_usage_of(
+    db: &Store,
+    suite: &str,
+    scene: u8,
+    shas: &[&str],
+) -> sqlx::Result<Vec<Usage>> {
+    if shas.is_empty() {
+        return Ok(Vec::new());
+    }
+    let list = serde_json::to_string(shas).unwrap_or_else(|_| "[]".to_owned());
+    let sql = format!(
+        "{USAGE_SELECT} WHERE u.suite_version = $1 AND u.scene = $2 AND u.sha256 {}
+         ORDER BY u.width, u.height, u.sha256, g.slug, u.driver_version",
+        in_strings(db, "$3")
+    );
+    with_pool!(db, pool => {
+        sqlx::query_as(&sql).bind(suite).bind(i64::from(scene)).bind(&list).fetch_all(pool).await
+    })
+}
+
+/// The rows of scene `scene` in `suite` drawn by the GPU `slug` (and driver `driver`).
+pub async fn scene_usage_by(
+    db: &Store,
+    suite: &str,
+    scene: u8,
+    slug: &str,
+    driver: Option<&str>,
+) -> sqlx::Result<Vec<Usage>> {
+    let sql = format!(
+        "{USAGE_SELECT} WHERE u.suite_version = $1 AND u.scene = $2 AND g.slug = $3
+           AND (CAST($4 AS TEXT) IS NULL OR u.driver_version = CAST($4 AS TEXT))"
+    );
+    with_pool!(db, pool => {
+        sqlx::query_as(&sql).bind(suite).bind(i64::from(scene)).bind(slug).bind(driver)
+            .fetch_all(pool).await
+    })
+}
+
 /// Every frame one GPU drew in `suite`, per scene and driver.
 pub async fn gpu_usage(db: &Store, gpu_id: i64, suite: &str) -> sqlx::Result<Vec<Usage>> {
     let sql = format!(

@@ -15,7 +15,7 @@
 //! many there are in all. Each frame lists at most [`MAX_DRIVERS_LISTED`] GPU × driver pairs.
 
 use super::diff::{compare, Comparison, DIFF_LEVEL, VISIBLE_PSNR_DB};
-use super::store::{self, Usage};
+use super::store::{self, FrameCount, Usage};
 use crate::db::Store;
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashSet};
@@ -149,11 +149,11 @@ fn driver_of(u: &Usage) -> Option<String> {
     (!u.driver_version.is_empty()).then(|| u.driver_version.clone())
 }
 
-/// The reference sha among `rows` (one size): the most runs, ties to the smaller sha.
-fn most_common<'a>(rows: impl Iterator<Item = &'a Usage>) -> Option<(String, i64)> {
+/// The reference among `(sha, runs)` pairs of one size: the most runs, ties to the smaller sha.
+fn most_common<'a>(rows: impl Iterator<Item = (&'a str, i64)>) -> Option<(String, i64)> {
     let mut runs: BTreeMap<&str, i64> = BTreeMap::new();
-    for u in rows {
-        *runs.entry(u.sha256.as_str()).or_default() += u.runs;
+    for (sha, n) in rows {
+        *runs.entry(sha).or_default() += n;
     }
     // BTreeMap iterates by sha, and max_by_key keeps the last maximum: reverse for the first.
     runs.into_iter()
@@ -164,6 +164,9 @@ fn most_common<'a>(rows: impl Iterator<Item = &'a Usage>) -> Option<(String, i64
 
 /// Scene `scene` of `suite` (`None`: nothing submitted), its frames against the reference,
 /// `window` of them per size.
+///
+/// The distinct frames are counted in the database; GPU × driver rows are read only for the
+/// frames listed and the visibly different ones, so the cost follows the answer, not the site.
 pub async fn scene_images(
     db: &Store,
     suite: Option<&str>,
@@ -179,71 +182,66 @@ pub async fn scene_images(
         sizes: Vec::new(),
     };
     let Some(suite) = suite else { return Ok(out) };
-    let usage = store::scene_usage(db, suite, scene).await?;
-    let mut by_size: BTreeMap<(i64, i64), Vec<&Usage>> = BTreeMap::new();
-    for u in &usage {
-        by_size.entry((u.width, u.height)).or_default().push(u);
+    let frames = store::scene_frames(db, suite, scene).await?;
+    let chosen = match &choice.gpu {
+        Some(slug) => {
+            store::scene_usage_by(db, suite, scene, slug, choice.driver.as_deref()).await?
+        }
+        None => Vec::new(),
+    };
+    let mut by_size: BTreeMap<(i64, i64), Vec<&FrameCount>> = BTreeMap::new();
+    for f in &frames {
+        by_size.entry((f.width, f.height)).or_default().push(f);
     }
     let mut budget = COMPARE_BUDGET;
     for ((width, height), rows) in by_size {
-        let group = size_group(db, width, height, &rows, choice, &mut budget, window).await?;
+        let of_gpu = chosen
+            .iter()
+            .filter(|u| (u.width, u.height) == (width, height))
+            .map(|u| (u.sha256.as_str(), u.runs));
+        let reference = match most_common(of_gpu) {
+            Some((sha, _)) => (sha, "gpu"),
+            None => {
+                let all = rows.iter().map(|f| (f.sha256.as_str(), f.runs));
+                (most_common(all).unwrap_or_default().0, "most_common")
+            }
+        };
+        let mut group = size_group(db, (width, height), &rows, reference, &mut budget).await?;
+        if group.reference.chosen_by == "gpu" {
+            group.reference.gpu.clone_from(&choice.gpu);
+            group.reference.driver.clone_from(&choice.driver);
+        }
+        list_drivers(db, suite, scene, &mut group, window).await?;
         out.sizes.push(group);
     }
     out.sizes.sort_by_key(|g| std::cmp::Reverse(g.runs));
     Ok(out)
 }
 
+/// One size's distinct frames against `reference`, all of them, without their drivers yet.
 async fn size_group(
     db: &Store,
-    width: i64,
-    height: i64,
-    rows: &[&Usage],
-    choice: &ReferenceChoice,
+    (width, height): (i64, i64),
+    rows: &[&FrameCount],
+    (ref_sha, chosen_by): (String, &str),
     budget: &mut Duration,
-    window: Window,
 ) -> sqlx::Result<SizeGroup> {
-    let chosen = choice.gpu.as_deref().and_then(|slug| {
-        let of_gpu = rows.iter().copied().filter(|u| {
-            u.slug == slug
-                && choice
-                    .driver
-                    .as_deref()
-                    .is_none_or(|d| u.driver_version == d)
-        });
-        most_common(of_gpu)
-    });
-    let (chosen_by, (ref_sha, _)) = match chosen {
-        Some(c) => ("gpu", c),
-        None => (
-            "most_common",
-            most_common(rows.iter().copied()).unwrap_or_default(),
-        ),
-    };
-    let mut images: BTreeMap<&str, ImageEntry> = BTreeMap::new();
-    for u in rows {
-        let e = images
-            .entry(u.sha256.as_str())
-            .or_insert_with(|| ImageEntry {
-                sha256: u.sha256.clone(),
-                runs: 0,
-                stored: u.stored,
-                identical: u.sha256 == ref_sha,
-                comparison: None,
-                visibly_different: false,
-                driver_pairs: 0,
-                drivers: Vec::new(),
-            });
-        e.runs += u.runs;
-        e.drivers.push(DriverRuns {
-            gpu: u.slug.clone(),
-            name: u.name.clone(),
-            driver: driver_of(u),
-            runs: u.runs,
-        });
-    }
-    let ref_runs = images.get(ref_sha.as_str()).map_or(0, |e| e.runs);
-    let ref_stored = images.get(ref_sha.as_str()).is_some_and(|e| e.stored);
-    let mut images: Vec<ImageEntry> = images.into_values().collect();
+    let mut images: Vec<ImageEntry> = rows
+        .iter()
+        .map(|f| ImageEntry {
+            sha256: f.sha256.clone(),
+            runs: f.runs,
+            stored: f.stored,
+            identical: f.sha256 == ref_sha,
+            comparison: None,
+            visibly_different: false,
+            driver_pairs: usize::try_from(f.pairs).unwrap_or(0),
+            drivers: Vec::new(),
+        })
+        .collect();
+    let ref_entry = images.iter().find(|e| e.identical);
+    let ref_runs = ref_entry.map_or(0, |e| e.runs);
+    let ref_stored = ref_entry.is_some_and(|e| e.stored);
     images.sort_by(|a, b| b.runs.cmp(&a.runs).then(a.sha256.cmp(&b.sha256)));
 
     let mut uncompared = 0;
@@ -275,54 +273,95 @@ async fn size_group(
             .then(b.runs.cmp(&a.runs))
             .then(a.sha256.cmp(&b.sha256))
     });
-    let mut visibly_different = Vec::new();
-    for e in images.iter().filter(|e| e.visibly_different) {
-        let c = e.comparison.unwrap_or(Comparison::IDENTICAL);
-        for d in &e.drivers {
-            visibly_different.push(DriverImage {
-                gpu: d.gpu.clone(),
-                name: d.name.clone(),
-                driver: d.driver.clone(),
-                sha256: e.sha256.clone(),
+    Ok(SizeGroup {
+        width,
+        height,
+        runs: rows.iter().map(|f| f.runs).sum(),
+        reference: Reference {
+            sha256: ref_sha,
+            chosen_by: chosen_by.to_owned(),
+            gpu: None,
+            driver: None,
+            runs: ref_runs,
+            stored: ref_stored,
+        },
+        distinct_images: images.len(),
+        uncompared,
+        offset: 0,
+        images,
+        visibly_different: Vec::new(),
+    })
+}
+
+/// Cuts `group` to `window` and reads the GPU × driver pairs of the frames it lists and of the
+/// visibly different ones (all of which [`SizeGroup::visibly_different`] names).
+async fn list_drivers(
+    db: &Store,
+    suite: &str,
+    scene: u8,
+    group: &mut SizeGroup,
+    window: Window,
+) -> sqlx::Result<()> {
+    let flagged: Vec<(String, Comparison)> = group
+        .images
+        .iter()
+        .filter(|e| e.visibly_different)
+        .map(|e| {
+            (
+                e.sha256.clone(),
+                e.comparison.unwrap_or(Comparison::IDENTICAL),
+            )
+        })
+        .collect();
+    let all = std::mem::take(&mut group.images);
+    group.images = all
+        .into_iter()
+        .skip(window.offset)
+        .take(window.limit)
+        .collect();
+    group.offset = window.offset;
+    let mut wanted: Vec<&str> = group.images.iter().map(|e| e.sha256.as_str()).collect();
+    wanted.extend(flagged.iter().map(|(s, _)| s.as_str()));
+    wanted.sort_unstable();
+    wanted.dedup();
+    let rows = store::scene_usage_of(db, suite, scene, &wanted).await?;
+    let (width, height) = (group.width, group.height);
+    let rows: Vec<&Usage> = rows
+        .iter()
+        .filter(|u| (u.width, u.height) == (width, height))
+        .collect();
+    for e in &mut group.images {
+        let mut drivers: Vec<DriverRuns> = rows
+            .iter()
+            .filter(|u| u.sha256 == e.sha256)
+            .map(|u| DriverRuns {
+                gpu: u.slug.clone(),
+                name: u.name.clone(),
+                driver: driver_of(u),
+                runs: u.runs,
+            })
+            .collect();
+        drivers.sort_by(|a, b| b.runs.cmp(&a.runs));
+        drivers.truncate(MAX_DRIVERS_LISTED);
+        e.drivers = drivers;
+    }
+    for (sha, c) in &flagged {
+        for u in rows.iter().filter(|u| &u.sha256 == sha) {
+            group.visibly_different.push(DriverImage {
+                gpu: u.slug.clone(),
+                name: u.name.clone(),
+                driver: driver_of(u),
+                sha256: sha.clone(),
                 psnr_db: c.psnr_db,
                 max_diff: c.max_diff,
                 diff_pixels: c.diff_pixels,
             });
         }
     }
-    visibly_different.sort_by(|a, b| a.name.cmp(&b.name).then(a.driver.cmp(&b.driver)));
-    let distinct_images = images.len();
-    let images = images
-        .into_iter()
-        .skip(window.offset)
-        .take(window.limit)
-        .map(|mut e| {
-            e.driver_pairs = e.drivers.len();
-            e.drivers.sort_by(|a, b| b.runs.cmp(&a.runs));
-            e.drivers.truncate(MAX_DRIVERS_LISTED);
-            e
-        })
-        .collect();
-    Ok(SizeGroup {
-        width,
-        height,
-        runs: rows.iter().map(|u| u.runs).sum(),
-        reference: Reference {
-            sha256: ref_sha,
-            chosen_by: chosen_by.to_owned(),
-            gpu: (chosen_by == "gpu").then(|| choice.gpu.clone()).flatten(),
-            driver: (chosen_by == "gpu")
-                .then(|| choice.driver.clone())
-                .flatten(),
-            runs: ref_runs,
-            stored: ref_stored,
-        },
-        distinct_images,
-        uncompared,
-        offset: window.offset,
-        images,
-        visibly_different,
-    })
+    group
+        .visibly_different
+        .sort_by(|a, b| a.name.cmp(&b.name).then(a.driver.cmp(&b.driver)));
+    Ok(())
 }
 
 /// (frame, reference) pairs queued for or being compared in the background.
@@ -426,28 +465,12 @@ pub async fn decode_blocking(png: Vec<u8>) -> Option<image::RgbaImage> {
 mod tests {
     use super::*;
 
-    fn usage(sha: &str, runs: i64) -> Usage {
-        Usage {
-            scene: 1,
-            width: 8,
-            height: 8,
-            gpu_id: 1,
-            slug: "g".into(),
-            name: "G".into(),
-            driver_version: String::new(),
-            sha256: sha.into(),
-            runs,
-            stored: true,
-        }
-    }
-
     #[test]
     fn the_reference_is_the_most_common_frame_ties_to_the_smaller_hash() {
-        let rows = [usage("b", 2), usage("a", 1), usage("c", 2), usage("a", 1)];
-        assert_eq!(most_common(rows.iter()), Some(("a".to_owned(), 2)));
-        let rows = [usage("b", 3), usage("a", 1), usage("c", 2)];
-        assert_eq!(most_common(rows.iter()), Some(("b".to_owned(), 3)));
-        let none: [Usage; 0] = [];
-        assert_eq!(most_common(none.iter()), None);
+        let rows = [("b", 2), ("a", 1), ("c", 2), ("a", 1)];
+        assert_eq!(most_common(rows.into_iter()), Some(("a".to_owned(), 2)));
+        let rows = [("b", 3), ("a", 1), ("c", 2)];
+        assert_eq!(most_common(rows.into_iter()), Some(("b".to_owned(), 3)));
+        assert_eq!(most_common(std::iter::empty()), None);
     }
 }
