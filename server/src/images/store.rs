@@ -233,11 +233,12 @@ pub struct FrameCount {
 pub async fn scene_frames(db: &Store, suite: &str, scene: u8) -> sqlx::Result<Vec<FrameCount>> {
     with_pool!(db, pool => {
         sqlx::query_as(
-            "SELECT u.width, u.height, u.sha256, CAST(SUM(u.runs) AS BIGINT) AS runs,
-                    COUNT(*) AS pairs, (i.sha256 IS NOT NULL) AS stored
-             FROM image_usage u LEFT JOIN images i ON i.sha256 = u.sha256
-             WHERE u.suite_version = $1 AND u.scene = $2
-             GROUP BY u.width, u.height, u.sha256, i.sha256",
+            "SELECT f.width, f.height, f.sha256, f.runs, f.pairs, (i.sha256 IS NOT NULL) AS stored
+             FROM (SELECT width, height, sha256, CAST(SUM(runs) AS BIGINT) AS runs,
+                          COUNT(*) AS pairs
+                   FROM image_usage WHERE suite_version = $1 AND scene = $2
+                   GROUP BY width, height, sha256) f
+             LEFT JOIN images i ON i.sha256 = f.sha256",
         )
         .bind(suite)
         .bind(i64::from(scene))

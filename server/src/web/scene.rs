@@ -3,7 +3,7 @@
 //! error against cost across GPUs.
 
 use super::charts::{bar_chart, fmt_sig, xy_chart, Axis, Bar, BarChart, Mark, Series, XyChart};
-use super::components::audit::audit_badge;
+use super::components::audit::audit_over_drivers;
 use super::components::bars::{log_scale, scale_switch, summary_bar};
 use super::components::error_chart::{error_chart, points_of};
 use super::components::format::{driver, num};
@@ -17,8 +17,10 @@ use crate::db::Store;
 use crate::AppState;
 use axum::extract::{Path, RawQuery, State};
 use axum::response::Response;
+use glperf_shared::audit::CiAudit;
 use glperf_shared::{scenes, ErrorPoint, QualityPoint};
 use maud::{html, Markup};
+use std::collections::HashMap;
 
 /// Lines in the error-against-time chart when the visitor did not choose GPUs: more would not be
 /// legible.
@@ -278,12 +280,25 @@ pub fn render(d: &SceneData) -> Markup {
 }
 
 fn results_table(d: &SceneData, best: Option<f64>) -> Markup {
-    let audits_of =
-        |slug: &str| -> Vec<&AuditRow> { d.audits.iter().filter(|a| a.slug == slug).collect() };
+    let mut by_gpu: HashMap<&str, Vec<(String, CiAudit)>> = HashMap::new();
+    for a in &d.audits {
+        let name = format!("driver {}", driver(&a.driver_version));
+        by_gpu
+            .entry(a.slug.as_str())
+            .or_default()
+            .push((name, a.audit()));
+    }
+    let audits_of = |slug: &str| -> Vec<(&str, CiAudit)> {
+        by_gpu
+            .get(slug)
+            .map(|v| v.iter().map(|(d, a)| (d.as_str(), *a)).collect())
+            .unwrap_or_default()
+    };
     html! {
         p.note {
             "Error bars: of each GPU × driver version with at least 5 runs, how many runs' 95% "
-            "intervals contain the group's median (honest intervals hold for about 19 of 20)."
+            "intervals contain the group's median (honest intervals hold for about 19 of 20), "
+            "summed over the GPU's drivers; each driver's figure is in the tooltip and on the GPU page."
         }
         div.table-wrap {
             table.results.sortable {
@@ -312,9 +327,7 @@ fn results_table(d: &SceneData, best: Option<f64>) -> Markup {
                             td.num data-value=(r.summary.median_frame_ms.unwrap_or(0.0)) { (num(r.summary.median_frame_ms)) }
                             td.num data-value=(r.summary.failed_runs) { (r.summary.failed_runs) }
                             td.audits {
-                                @for a in audits_of(&r.slug) {
-                                    span.driver { "driver " (driver(&a.driver_version)) ": " } (audit_badge(&a.audit())) br;
-                                }
+                                (audit_over_drivers(&audits_of(&r.slug)))
                             }
                         }
                     }

@@ -17,3 +17,27 @@ pub fn audit_badge(a: &CiAudit) -> Markup {
         }
     }
 }
+
+/// One GPU's audits over its drivers in one cell: the runs of every audited driver group
+/// together (each group against its own median), with the per-driver figures in the tooltip.
+/// Scene pages list a thousand GPUs, so the cell stays one short line.
+pub fn audit_over_drivers(audits: &[(&str, CiAudit)]) -> Markup {
+    let total = CiAudit {
+        runs: audits.iter().map(|(_, a)| a.runs).sum(),
+        holding: audits.iter().map(|(_, a)| a.holding).sum(),
+    };
+    let low = total.fraction() <= LOW_FRACTION;
+    let detail = audits
+        .iter()
+        .map(|(d, a)| format!("{d}: {} of {}", a.holding, a.runs))
+        .collect::<Vec<_>>()
+        .join("; ");
+    html! {
+        @if !audits.is_empty() {
+            span.audit.audit-low[low] title=(detail) {
+                (total.sentence())
+                @if audits.len() > 1 { " (" (audits.len()) " drivers)" }
+            }
+        }
+    }
+}
