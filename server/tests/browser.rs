@@ -128,6 +128,10 @@ async fn pages_render_in_headless_chromium() {
     let gtx = slug_of(&db, GTX480).await;
     let rx = slug_of(&db, RX6800).await;
     let llvm = slug_of(&db, LLVMPIPE).await;
+    let run_id: String = sqlx::query_scalar("SELECT id FROM runs ORDER BY seq DESC LIMIT 1")
+        .fetch_one(db.as_sqlite().expect("SQLite"))
+        .await
+        .expect("a run");
 
     // Every request the browser makes, with its status.
     let seen: Arc<Mutex<Vec<(String, u16)>>> = Arc::default();
@@ -189,6 +193,7 @@ async fn pages_render_in_headless_chromium() {
         ),
         ("changes", "/changes".to_owned(), Vec::new()),
         ("gpu-rx6800", format!("/gpus/{rx}"), Vec::new()),
+        ("run", format!("/runs/{run_id}"), Vec::new()),
         (
             "thesis-2012",
             "/reference/thesis-2012".to_owned(),

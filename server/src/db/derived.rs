@@ -402,6 +402,46 @@ impl AuditRow {
     }
 }
 
+/// A GPU's audits of one scene summed over its audited driver versions (each group against its
+/// own median): what a scene page of a thousand GPUs shows per row.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct AuditTotal {
+    pub gpu_id: i64,
+    pub drivers: i64,
+    pub audit_runs: i64,
+    pub audit_holding: i64,
+}
+
+impl AuditTotal {
+    pub fn audit(&self) -> CiAudit {
+        CiAudit {
+            runs: u32::try_from(self.audit_runs).unwrap_or(u32::MAX),
+            holding: u32::try_from(self.audit_holding).unwrap_or(u32::MAX),
+        }
+    }
+}
+
+/// [`AuditTotal`] of every GPU of scene `scene` in suite `suite`, summed in the database.
+/// Call [`refresh_stale`] first.
+pub async fn scene_audit_totals(
+    db: &Store,
+    suite: &str,
+    scene: i64,
+) -> sqlx::Result<Vec<AuditTotal>> {
+    with_pool!(db, pool => sqlx::query_as(
+        "SELECT gpu_id, COUNT(*) AS drivers,
+                CAST(SUM(audit_runs) AS BIGINT) AS audit_runs,
+                CAST(SUM(audit_holding) AS BIGINT) AS audit_holding
+         FROM driver_summary
+         WHERE suite_version = $1 AND scene = $2 AND audit_runs IS NOT NULL
+         GROUP BY gpu_id",
+    )
+    .bind(suite)
+    .bind(scene)
+    .fetch_all(pool)
+    .await)
+}
+
 /// The audited groups of scene `scene` in suite `suite`, every GPU (index
 /// `driver_summary_scene`). Call [`refresh_stale`] first.
 pub async fn scene_audits(db: &Store, suite: &str, scene: i64) -> sqlx::Result<Vec<AuditRow>> {

@@ -6,18 +6,17 @@ use super::charts::{bar_chart, fmt_sig, xy_chart, Axis, Bar, BarChart, Mark, Ser
 use super::components::audit::audit_over_drivers;
 use super::components::bars::{log_scale, scale_switch, summary_bar};
 use super::components::error_chart::{error_chart, points_of};
-use super::components::format::{driver, num};
+use super::components::format::num;
 use super::layout::{self, Nav};
 use super::params::{encode, Params};
 use super::table::{summary_cells, Cell, Table, SUMMARY_COLUMNS};
 use super::{answer, Result, WebError};
-use crate::db::derived::{self, AuditRow};
+use crate::db::derived::{self, AuditTotal};
 use crate::db::pages::{self, Suite, SummaryRow};
 use crate::db::Store;
 use crate::AppState;
 use axum::extract::{Path, RawQuery, State};
 use axum::response::Response;
-use glperf_shared::audit::CiAudit;
 use glperf_shared::{scenes, ErrorPoint, QualityPoint};
 use maud::{html, Markup};
 use std::collections::HashMap;
@@ -93,8 +92,8 @@ pub struct SceneData {
     suite: Option<Suite>,
     /// Every GPU's cell of the scene, fastest first.
     rows: Vec<SummaryRow>,
-    /// Error-bar audits per GPU slug and driver.
-    audits: Vec<AuditRow>,
+    /// Error-bar audits per GPU (id), summed over its drivers.
+    audits: HashMap<i64, AuditTotal>,
     /// Error against run time of the chosen GPUs' newest runs.
     lines: Vec<(String, String, Vec<ErrorPoint>)>,
     technique: String,
@@ -152,7 +151,7 @@ pub async fn load(db: &Store, n: u8, params: Params) -> Result<SceneData> {
         suites,
         suite: None,
         rows: Vec::new(),
-        audits: Vec::new(),
+        audits: HashMap::new(),
         lines: Vec::new(),
         technique,
         techniques: Vec::new(),
@@ -167,7 +166,11 @@ pub async fn load(db: &Store, n: u8, params: Params) -> Result<SceneData> {
     );
     data.rows = pages::scene_summary(db, &suite.suite_version, n).await?;
     derived::refresh_stale(db).await?;
-    data.audits = derived::scene_audits(db, &suite.suite_version, i64::from(n)).await?;
+    data.audits = derived::scene_audit_totals(db, &suite.suite_version, i64::from(n))
+        .await?
+        .into_iter()
+        .map(|a| (a.gpu_id, a))
+        .collect();
     let measured = data.measured();
     let chosen = chosen(&measured, &data.params.all("gpu"));
     let ids: Vec<i64> = chosen.iter().map(|r| r.gpu_id).collect();
@@ -280,25 +283,11 @@ pub fn render(d: &SceneData) -> Markup {
 }
 
 fn results_table(d: &SceneData, best: Option<f64>) -> Markup {
-    let mut by_gpu: HashMap<&str, Vec<(String, CiAudit)>> = HashMap::new();
-    for a in &d.audits {
-        let name = format!("driver {}", driver(&a.driver_version));
-        by_gpu
-            .entry(a.slug.as_str())
-            .or_default()
-            .push((name, a.audit()));
-    }
-    let audits_of = |slug: &str| -> Vec<(&str, CiAudit)> {
-        by_gpu
-            .get(slug)
-            .map(|v| v.iter().map(|(d, a)| (d.as_str(), *a)).collect())
-            .unwrap_or_default()
-    };
     html! {
         p.note {
             "Error bars: of each GPU × driver version with at least 5 runs, how many runs' 95% "
             "intervals contain the group's median (honest intervals hold for about 19 of 20), "
-            "summed over the GPU's drivers; each driver's figure is in the tooltip and on the GPU page."
+            "summed over the GPU's driver versions; each version's figure is on the GPU page."
         }
         div.table-wrap {
             table.results.sortable {
@@ -327,7 +316,7 @@ fn results_table(d: &SceneData, best: Option<f64>) -> Markup {
                             td.num data-value=(r.summary.median_frame_ms.unwrap_or(0.0)) { (num(r.summary.median_frame_ms)) }
                             td.num data-value=(r.summary.failed_runs) { (r.summary.failed_runs) }
                             td.audits {
-                                (audit_over_drivers(&audits_of(&r.slug)))
+                                @if let Some(a) = d.audits.get(&r.gpu_id) { (audit_over_drivers(a)) }
                             }
                         }
                     }

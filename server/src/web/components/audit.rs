@@ -1,6 +1,7 @@
 //! "Error bars hold for 9 of 10 runs": the self-audit of the agents' intervals
 //! ([`glperf_shared::audit`]) as a page shows it.
 
+use crate::db::derived::AuditTotal;
 use glperf_shared::audit::CiAudit;
 use maud::{html, Markup};
 
@@ -18,26 +19,15 @@ pub fn audit_badge(a: &CiAudit) -> Markup {
     }
 }
 
-/// One GPU's audits over its drivers in one cell: the runs of every audited driver group
-/// together (each group against its own median), with the per-driver figures in the tooltip.
-/// Scene pages list a thousand GPUs, so the cell stays one short line.
-pub fn audit_over_drivers(audits: &[(&str, CiAudit)]) -> Markup {
-    let total = CiAudit {
-        runs: audits.iter().map(|(_, a)| a.runs).sum(),
-        holding: audits.iter().map(|(_, a)| a.holding).sum(),
-    };
+/// One GPU's audits over its driver versions in one cell (each group against its own median):
+/// scene pages list a thousand GPUs, so the cell stays one short line.
+pub fn audit_over_drivers(a: &AuditTotal) -> Markup {
+    let total = a.audit();
     let low = total.fraction() <= LOW_FRACTION;
-    let detail = audits
-        .iter()
-        .map(|(d, a)| format!("{d}: {} of {}", a.holding, a.runs))
-        .collect::<Vec<_>>()
-        .join("; ");
     html! {
-        @if !audits.is_empty() {
-            span.audit.audit-low[low] title=(detail) {
-                (total.sentence())
-                @if audits.len() > 1 { " (" (audits.len()) " drivers)" }
-            }
+        span.audit.audit-low[low] title="Summed over the GPU's driver versions with at least 5 runs each; per version on the GPU page." {
+            (total.sentence())
+            @if a.drivers > 1 { " (" (a.drivers) " drivers)" }
         }
     }
 }
