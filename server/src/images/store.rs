@@ -217,7 +217,7 @@ pub async fn scene_usage(db: &Store, suite: &str, scene: u8) -> sqlx::Result<Vec
 }
 
 /// One distinct frame of a scene at one size, counted over every GPU × driver that drew it.
-#[derive(Debug, Clone, PartialEq, Eq, sqlx::FromRow)]
+#[derive(Debug, Clone, PartialEq, sqlx::FromRow)]
 pub struct FrameCount {
     pub width: i64,
     pub height: i64,
@@ -226,19 +226,51 @@ pub struct FrameCount {
     /// GPU × driver pairs that drew it.
     pub pairs: i64,
     pub stored: bool,
+    /// The most common frame of its size, which the comparison columns are against.
+    pub reference: String,
+    /// Against `reference`, if compared (`max_diff` is `NULL` if not).
+    pub psnr_db: Option<f64>,
+    pub max_diff: Option<i64>,
+    pub diff_pixels: Option<i64>,
+    pub pixels: Option<i64>,
 }
 
-/// The distinct frames of scene `scene` in `suite`, aggregated in the database: a scene of a
-/// large site has tens of thousands of GPU × driver rows but a few thousand distinct frames.
+impl FrameCount {
+    /// Its stored comparison with the most common frame of its size, if there is one.
+    pub fn comparison(&self) -> Option<Comparison> {
+        Some(Comparison {
+            psnr_db: self.psnr_db,
+            max_diff: u8::try_from(self.max_diff?).unwrap_or(u8::MAX),
+            diff_pixels: u64::try_from(self.diff_pixels?).unwrap_or(0),
+            pixels: u64::try_from(self.pixels?).unwrap_or(0),
+        })
+    }
+}
+
+/// The distinct frames of scene `scene` in `suite`, aggregated in the database (a scene of a
+/// large site has tens of thousands of GPU × driver rows but a few thousand distinct frames),
+/// each with its stored comparison against the most common frame of its size (most runs, ties
+/// to the smaller sha256, as [`crate::images::view`] chooses it), in one round trip.
 pub async fn scene_frames(db: &Store, suite: &str, scene: u8) -> sqlx::Result<Vec<FrameCount>> {
     with_pool!(db, pool => {
         sqlx::query_as(
-            "SELECT f.width, f.height, f.sha256, f.runs, f.pairs, (i.sha256 IS NOT NULL) AS stored
-             FROM (SELECT width, height, sha256, CAST(SUM(runs) AS BIGINT) AS runs,
-                          COUNT(*) AS pairs
-                   FROM image_usage WHERE suite_version = $1 AND scene = $2
-                   GROUP BY width, height, sha256) f
-             LEFT JOIN images i ON i.sha256 = f.sha256",
+            "WITH f AS (
+                 SELECT width, height, sha256, CAST(SUM(runs) AS BIGINT) AS runs,
+                        COUNT(*) AS pairs
+                 FROM image_usage WHERE suite_version = $1 AND scene = $2
+                 GROUP BY width, height, sha256),
+             r AS (
+                 SELECT width, height, sha256 FROM (
+                     SELECT width, height, sha256, ROW_NUMBER() OVER (
+                         PARTITION BY width, height ORDER BY runs DESC, sha256) AS k
+                     FROM f) AS ranked
+                 WHERE k = 1)
+             SELECT f.width, f.height, f.sha256, f.runs, f.pairs,
+                    (i.sha256 IS NOT NULL) AS stored, r.sha256 AS reference,
+                    c.psnr_db, c.max_diff, c.diff_pixels, c.pixels
+             FROM f JOIN r ON r.width = f.width AND r.height = f.height
+             LEFT JOIN images i ON i.sha256 = f.sha256
+             LEFT JOIN image_comparisons c ON c.sha256 = f.sha256 AND c.reference = r.sha256",
         )
         .bind(suite)
         .bind(i64::from(scene))

@@ -18,7 +18,7 @@ use super::diff::{compare, Comparison, DIFF_LEVEL, VISIBLE_PSNR_DB};
 use super::store::{self, FrameCount, Usage};
 use crate::db::Store;
 use serde::{Deserialize, Serialize};
-use std::collections::{BTreeMap, HashSet};
+use std::collections::{BTreeMap, HashMap, HashSet};
 use std::sync::{LazyLock, Mutex};
 use std::time::{Duration, Instant};
 use utoipa::ToSchema;
@@ -246,7 +246,15 @@ async fn size_group(
 
     let mut uncompared = 0;
     if ref_stored {
-        let known = store::comparisons_with(db, &ref_sha).await?;
+        // The frames came with their comparisons against the most common frame; another
+        // reference (a chosen GPU's) has its own.
+        let known: HashMap<String, Comparison> = if rows.iter().all(|f| f.reference == ref_sha) {
+            rows.iter()
+                .filter_map(|f| Some((f.sha256.clone(), f.comparison()?)))
+                .collect()
+        } else {
+            store::comparisons_with(db, &ref_sha).await?
+        };
         let mut reference_pixels = None;
         let mut left = Vec::new();
         for e in images.iter_mut().filter(|e| !e.identical && e.stored) {
