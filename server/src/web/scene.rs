@@ -161,16 +161,20 @@ pub async fn load(db: &Store, n: u8, params: Params) -> Result<SceneData> {
     let Some(suite) = suite else {
         return Ok(data);
     };
-    data.frames = Some(
-        super::components::frames::load_scene(db, &suite.suite_version, n, &data.params).await?,
-    );
-    data.rows = pages::scene_summary(db, &suite.suite_version, n).await?;
-    derived::refresh_stale(db).await?;
-    data.audits = derived::scene_audit_totals(db, &suite.suite_version, i64::from(n))
-        .await?
-        .into_iter()
-        .map(|a| (a.gpu_id, a))
-        .collect();
+    // The frames and the results are independent: read them side by side (SQLite's pool has
+    // several readers), so the page waits for the slower of the two, not for both.
+    let suite_version = suite.suite_version.as_str();
+    let frames = super::components::frames::load_scene(db, suite_version, n, &data.params);
+    let results = async {
+        let rows = pages::scene_summary(db, suite_version, n).await?;
+        derived::refresh_stale(db).await?;
+        let audits = derived::scene_audit_totals(db, suite_version, i64::from(n)).await?;
+        Ok::<_, WebError>((rows, audits))
+    };
+    let (frames, (rows, audits)) = tokio::try_join!(frames, results)?;
+    data.frames = Some(frames);
+    data.rows = rows;
+    data.audits = audits.into_iter().map(|a| (a.gpu_id, a)).collect();
     let measured = data.measured();
     let chosen = chosen(&measured, &data.params.all("gpu"));
     let ids: Vec<i64> = chosen.iter().map(|r| r.gpu_id).collect();
