@@ -10,15 +10,18 @@
 //!
 //! The statements are the same on both engines; how writers are kept apart differs:
 //! - SQLite has one writer at a time. Submitted runs queue for a single writer task that
-//!   commits whatever has queued in one transaction (group commit, [`CommitQueue`]), each run in
-//!   its own savepoint, and answers each run only once that commit is on disk.
+//!   commits whatever has queued in one transaction (group commit, [`CommitQueue`]) with a
+//!   fixed handful of set-based statements per batch ([`batch`]), and answers each run only
+//!   once that commit is on disk.
 //! - PostgreSQL runs each submission in its own transaction, so several server processes can
 //!   share one database. The upserts of `gpus` and `suites` lock those rows until commit, and
 //!   each summary group is updated under a transaction-scoped advisory lock on the group
 //!   (`pg_advisory_xact_lock`), taken in scene order, so two processes never update one summary
 //!   from the same old row.
 
-use crate::db::summary_cache::{self, Added, GroupKey, GroupValues, StoredRow, SummaryCache};
+use crate::db::summary_cache::{Added, GroupKey, GroupValues, StoredRow, SummaryCache};
+
+mod batch;
 use crate::db::{gpu_identity, Store};
 use crate::error::Error;
 use glperf_shared::{Run, REFERENCE_SIZE};
@@ -205,15 +208,17 @@ pub const MAX_BATCH: usize = 64;
 
 /// A run waiting for the group commit, and where its outcome goes.
 struct Job {
-    run: Run,
+    prep: batch::Prepared,
     answer: tokio::sync::oneshot::Sender<Result<Inserted, Error>>,
 }
 
 /// The queue of SQLite's group commit. Every submission is sent to one writer task, which
 /// takes whatever has queued (up to [`MAX_BATCH`]) into one `BEGIN IMMEDIATE` transaction,
-/// stores each run in its own savepoint (a run that fails, e.g. a conflict, is rolled back alone
-/// and answered with its error), commits once, and only then answers every run of the batch: a
-/// 2xx still means the run is on disk, while 32 waiting clients cost one fsync instead of 32.
+/// stores the whole batch with a handful of set-based statements ([`batch`]), commits once,
+/// and only then answers every run of the batch: a 2xx still means the run is on disk, while
+/// 32 waiting clients cost one fsync instead of 32. When the set-based statements fail, the
+/// batch is rolled back and stored again run by run, each run in its own savepoint (a run
+/// that fails, e.g. a constraint, is rolled back alone and answered with its error).
 #[derive(Clone)]
 pub struct CommitQueue {
     tx: tokio::sync::mpsc::Sender<Job>,
@@ -239,10 +244,13 @@ impl CommitQueue {
         CommitQueue { tx }
     }
 
+    /// Queues `run` for the next group commit; what the writer needs of it (canonical body,
+    /// hash, GPU identity) is computed here, in the submitting task.
     async fn submit(&self, run: Run) -> Result<Inserted, Error> {
+        let prep = batch::Prepared::new(run);
         let (answer, outcome) = tokio::sync::oneshot::channel();
         self.tx
-            .send(Job { run, answer })
+            .send(Job { prep, answer })
             .await
             .map_err(|_| Error::Unavailable("the database writer has stopped".to_owned()))?;
         outcome
@@ -251,20 +259,72 @@ impl CommitQueue {
     }
 }
 
-/// One group commit; see [`CommitQueue`]. Each run's rows go in its own savepoint (a run that
-/// fails is rolled back alone); then every summary group the batch touched is updated once,
-/// from `cache` (see [`crate::db::summary_cache`]).
+/// One group commit; see [`CommitQueue`].
 async fn commit_batch(pool: &sqlx::SqlitePool, cache: &mut SummaryCache, batch: Vec<Job>) {
     let mut tx = match pool.begin_with("BEGIN IMMEDIATE").await {
         Ok(tx) => tx,
         Err(e) => return fail_all(batch, &e),
     };
+    let now = chrono::Utc::now().to_rfc3339_opts(chrono::SecondsFormat::Millis, true);
+    let outcomes = match batch::insert_set(&mut tx, cache, &batch, &now).await {
+        Ok(outcomes) => outcomes,
+        Err(e) => {
+            cache.clear();
+            tracing::warn!(error = %e, runs = batch.len(),
+                           "set-based group commit failed; storing the batch run by run");
+            if let Err(e) = tx.rollback().await {
+                return fail_all(batch, &e);
+            }
+            tx = match pool.begin_with("BEGIN IMMEDIATE").await {
+                Ok(tx) => tx,
+                Err(e) => return fail_all(batch, &e),
+            };
+            match run_by_run(&mut tx, cache, &batch).await {
+                Ok(outcomes) => outcomes,
+                Err(e) => {
+                    // Dropping `tx` rolls the whole batch back: no run is stored without its
+                    // summaries.
+                    cache.clear();
+                    tracing::error!(error = %e, runs = batch.len(),
+                                    "summary update of a group commit failed");
+                    for job in batch {
+                        let answer = match &e {
+                            Error::Sqlx(se) => Error::batch_failed(se),
+                            other => Error::Anyhow(anyhow::anyhow!("group commit failed: {other}")),
+                        };
+                        let _ = job.answer.send(Err(answer));
+                    }
+                    return;
+                }
+            }
+        }
+    };
+    if let Err(e) = tx.commit().await {
+        cache.clear();
+        return fail_all(batch, &e);
+    }
+    for (job, outcome) in batch.into_iter().zip(outcomes) {
+        // A submitter that gave up (its request timed out) no longer listens; its run is
+        // stored all the same, and a retry will be answered 200.
+        let _ = job.answer.send(outcome);
+    }
+}
+
+/// The fallback of [`commit_batch`]: each run's rows in its own savepoint (a run that fails is
+/// rolled back alone and answered with its error), then every summary group the batch touched
+/// updated once. `Err` when the summaries could not be written (the batch must not commit).
+async fn run_by_run(
+    tx: &mut sqlx::Transaction<'_, sqlx::Sqlite>,
+    cache: &mut SummaryCache,
+    batch: &[Job],
+) -> Result<Vec<Result<Inserted, Error>>, Error> {
     let mut outcomes = Vec::with_capacity(batch.len());
     let mut touched: BTreeMap<GroupKey, Vec<Added>> = BTreeMap::new();
-    for job in &batch {
+    for job in batch {
+        let run = &job.prep.run;
         let outcome = async {
             let mut savepoint = tx.begin().await?;
-            match sqlite::insert_rows(&mut savepoint, &job.run).await {
+            match sqlite::insert_rows(&mut savepoint, run).await {
                 Ok(stored) => {
                     savepoint.commit().await?;
                     Ok(stored)
@@ -278,11 +338,11 @@ async fn commit_batch(pool: &sqlx::SqlitePool, cache: &mut SummaryCache, batch: 
         .await;
         outcomes.push(match outcome {
             Ok(Some(stored)) => {
-                for scene in &job.run.scenes {
+                for scene in &run.scenes {
                     let key = (stored.gpu_id, stored.suite.clone(), i64::from(scene.scene));
                     touched.entry(key).or_default().push(Added {
                         seq: stored.seq,
-                        run_id: job.run.id.to_string(),
+                        run_id: run.id.to_string(),
                         ok: scene.status == glperf_shared::SceneStatus::Ok,
                         fps: scene.fps,
                         median_ms: scene.frame_ms.as_ref().map(|f| f.median),
@@ -294,94 +354,8 @@ async fn commit_batch(pool: &sqlx::SqlitePool, cache: &mut SummaryCache, batch: 
             Err(e) => Err(e),
         });
     }
-    if let Err(e) = update_batch_summaries(&mut tx, cache, touched).await {
-        // Dropping `tx` rolls the whole batch back: no run is stored without its summaries.
-        cache.clear();
-        tracing::error!(error = %e, runs = batch.len(), "summary update of a group commit failed");
-        for job in batch {
-            let answer = match &e {
-                Error::Sqlx(se) => Error::batch_failed(se),
-                other => Error::Anyhow(anyhow::anyhow!("group commit failed: {other}")),
-            };
-            let _ = job.answer.send(Err(answer));
-        }
-        return;
-    }
-    if let Err(e) = tx.commit().await {
-        cache.clear();
-        return fail_all(batch, &e);
-    }
-    for (job, outcome) in batch.into_iter().zip(outcomes) {
-        // A submitter that gave up (its request timed out) no longer listens; its run is
-        // stored all the same, and a retry will be answered 200.
-        let _ = job.answer.send(outcome);
-    }
-}
-
-/// Updates the summary row of every group in `touched` (in key order) with the results the
-/// batch added, from the cached values when the row is still the one the cache wrote, else from
-/// the group's rows in `scene_results` (which already hold the batch's results).
-async fn update_batch_summaries(
-    tx: &mut sqlx::Transaction<'_, sqlx::Sqlite>,
-    cache: &mut SummaryCache,
-    touched: BTreeMap<GroupKey, Vec<Added>>,
-) -> Result<(), Error> {
-    for (key, added) in touched {
-        let stored: Option<StoredRow> = sqlx::query_as(
-            "SELECT runs, failed_runs, frame_ms_runs, median_fps, q1_fps, q3_fps,
-                    median_frame_ms, best_run_id
-             FROM gpu_scene_summary WHERE gpu_id = $1 AND suite_version = $2 AND scene = $3",
-        )
-        .bind(key.0)
-        .bind(&key.1)
-        .bind(key.2)
-        .fetch_optional(&mut **tx)
-        .await?;
-        let mut values = match cache.take_valid(&key, stored.as_ref()) {
-            Some(mut g) => {
-                for a in &added {
-                    g.add(a);
-                }
-                g
-            }
-            None => {
-                cache.reads += 1;
-                load_group(tx, &key).await?
-            }
-        };
-        let row = Summary {
-            runs: values.fps.len() as i64,
-            failed_runs: values.failed,
-            frame_ms_runs: values.frame_ms.len() as i64,
-            q1: summary_cache::quantile(&values.fps, 0.25),
-            median: summary_cache::quantile(&values.fps, 0.5),
-            q3: summary_cache::quantile(&values.fps, 0.75),
-            frame_ms: summary_cache::quantile(&values.frame_ms, 0.5),
-        };
-        let best = values
-            .fps
-            .last()
-            .map(|top| top.0)
-            .zip(values.best_run_id.clone());
-        let group = Group {
-            gpu_id: key.0,
-            suite: &key.1,
-            scene: key.2,
-        };
-        sqlite::write_summary_row(tx, &group, &row, best.clone()).await?;
-        values.written = Some(StoredRow {
-            runs: row.runs,
-            failed_runs: row.failed_runs,
-            frame_ms_runs: row.frame_ms_runs,
-            median_fps: row.median.map(|q| q.0),
-            q1_fps: row.q1.map(|q| q.0),
-            q3_fps: row.q3.map(|q| q.0),
-            median_frame_ms: row.frame_ms.map(|q| q.0),
-            best_run_id: best.map(|b| b.1),
-        });
-        cache.put(key, values);
-    }
-    Ok(())
+    batch::update_batch_summaries(tx, cache, touched).await?;
+    Ok(outcomes)
 }
 
 /// A group's values read from `scene_results`, and the id of its best run.

@@ -6,8 +6,8 @@
 //! statement through a channel to the connection's thread, so those statements, not the disk,
 //! bounded SQLite's ingest. Its writer therefore keeps each group it has touched as two sorted
 //! vectors (FPS and median frame time of the `ok` results, ordered by value then `run_seq`, the
-//! order of the database's indexes), and a group commit updates each group it touched once:
-//! one read of the summary row, one write.
+//! order of the database's indexes), and a group commit updates every group it touched with
+//! two statements in all: one read of the groups' summary rows, one multi-row write.
 //!
 //! The cache is only ever trusted against the database: a group is used only if the summary
 //! row it last wrote is still the row in the table. Anything else that changed the group (a

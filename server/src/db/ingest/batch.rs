@@ -1,0 +1,508 @@
+//! SQLite's group commit, set-based: a batch of runs is stored with a fixed handful of
+//! statements, whatever its size, instead of several statements (and a savepoint) per run.
+//!
+//! The writer is SQLite's one writer, and each statement costs a round trip through sqlx's
+//! channel to the connection's thread, so statements per batch, not per run, is what lets a
+//! batch grow with the load. Per batch:
+//! 1. one `SELECT` of the batch's ids already stored (idempotent retries, conflicts), and the
+//!    batch checked against itself (the same id twice: the second is a retry or a conflict);
+//! 2. one upsert of the batch's GPUs, one multi-row insert of its runs, one upsert of its
+//!    suites, one insert of all its scene results;
+//! 3. one `SELECT` of the summary rows the batch touches and one multi-row upsert of them
+//!    ([`update_batch_summaries`]).
+//!
+//! What the writer needs of a run (its canonical JSON and hash, its GPU identity and comparison
+//! set) is computed beforehand by the submitting request ([`Prepared`]), in parallel with the
+//! others, not in the single writer.
+//!
+//! When any statement of the set-based path fails, the caller rolls the batch back and stores it
+//! again run by run, each in its own savepoint, so one bad run is answered with its own error and
+//! the others still land.
+
+use super::{comparison_set, load_group, Added, Error, GroupKey, GroupValues, Inserted, Job};
+use super::{StoredRow, Summary, SummaryCache};
+use crate::db::{gpu_identity, GpuIdentity};
+use chrono::SecondsFormat;
+use glperf_shared::{Run, SceneStatus};
+use sha2::{Digest, Sha256};
+use std::collections::{BTreeMap, HashMap};
+
+type Tx<'t> = sqlx::Transaction<'t, sqlx::Sqlite>;
+
+/// Rows per multi-row statement at most: far below SQLite's 32,766 bound parameters (16 columns
+/// at most here) whatever the scenes of a run.
+const ROWS_PER_STATEMENT: usize = 1000;
+
+/// A submitted run and what storing it needs, computed by the submitting task.
+pub(super) struct Prepared {
+    pub run: Run,
+    pub id: String,
+    /// Canonical JSON of the run, as stored.
+    pub body: String,
+    /// SHA-256 (hex) of `body`.
+    pub sha: String,
+    pub gpu: GpuIdentity,
+    /// The comparison set (see [`comparison_set`]).
+    pub suite: String,
+    pub started_at: String,
+}
+
+impl Prepared {
+    pub fn new(run: Run) -> Prepared {
+        let body = run.canonical_json();
+        let sha = hex(&Sha256::digest(body.as_bytes()));
+        Prepared {
+            id: run.id.to_string(),
+            gpu: gpu_identity(&run.machine),
+            suite: comparison_set(&run).into_owned(),
+            started_at: run.started_at.to_rfc3339_opts(SecondsFormat::AutoSi, true),
+            body,
+            sha,
+            run,
+        }
+    }
+}
+
+fn hex(bytes: &[u8]) -> String {
+    const DIGITS: &[u8; 16] = b"0123456789abcdef";
+    let mut s = String::with_capacity(bytes.len() * 2);
+    for b in bytes {
+        s.push(char::from(DIGITS[usize::from(b >> 4)]));
+        s.push(char::from(DIGITS[usize::from(b & 0xf)]));
+    }
+    s
+}
+
+fn json<T: serde::Serialize>(value: &T) -> Result<String, Error> {
+    Ok(serde_json::to_string(value).map_err(anyhow::Error::from)?)
+}
+
+/// Stores the runs of `batch` (inside the open transaction) with the summaries they change, and
+/// returns each run's outcome in batch order. An `Err` leaves the transaction (and `cache`) in
+/// an unknown state: the caller rolls back and clears the cache.
+pub(super) async fn insert_set(
+    tx: &mut Tx<'_>,
+    cache: &mut SummaryCache,
+    batch: &[Job],
+    now: &str,
+) -> Result<Vec<Result<Inserted, Error>>, Error> {
+    // 1. Which runs are new.
+    let ids: Vec<&str> = batch.iter().map(|j| j.prep.id.as_str()).collect();
+    let stored: HashMap<String, String> = sqlx::query_as::<_, (String, String)>(
+        "SELECT id, body_sha256 FROM runs WHERE id IN (SELECT value FROM json_each($1))",
+    )
+    .bind(json(&ids)?)
+    .fetch_all(&mut **tx)
+    .await?
+    .into_iter()
+    .collect();
+    let mut outcomes = Vec::with_capacity(batch.len());
+    let mut fresh: Vec<&Prepared> = Vec::with_capacity(batch.len());
+    let mut in_batch: HashMap<&str, &str> = HashMap::new();
+    for job in batch {
+        let p = &job.prep;
+        let known = stored
+            .get(&p.id)
+            .map(String::as_str)
+            .or_else(|| in_batch.get(p.id.as_str()).copied());
+        outcomes.push(match known {
+            Some(sha) if sha == p.sha => Ok(Inserted::Unchanged),
+            Some(_) => Err(Error::Conflict(format!(
+                "run {} is already stored with a different body",
+                p.id
+            ))),
+            None => {
+                in_batch.insert(&p.id, &p.sha);
+                fresh.push(p);
+                Ok(Inserted::Created)
+            }
+        });
+    }
+    if fresh.is_empty() {
+        return Ok(outcomes);
+    }
+
+    // 2. The GPUs (one row per slug, its run count raised by the batch's runs of it).
+    let mut gpus: Vec<(&GpuIdentity, i64)> = Vec::new();
+    let mut gpu_at: HashMap<&str, usize> = HashMap::new();
+    for p in &fresh {
+        match gpu_at.get(p.gpu.slug.as_str()) {
+            Some(&i) => gpus[i].1 += 1,
+            None => {
+                gpu_at.insert(&p.gpu.slug, gpus.len());
+                gpus.push((&p.gpu, 1));
+            }
+        }
+    }
+    let mut q = sqlx::QueryBuilder::<sqlx::Sqlite>::new(
+        "INSERT INTO gpus (slug, name, vendor, software, first_seen, runs) ",
+    );
+    q.push_values(&gpus, |mut b, (gpu, runs)| {
+        b.push_bind(gpu.slug.as_str())
+            .push_bind(gpu.name.as_str())
+            .push_bind(gpu.vendor.as_str())
+            .push_bind(gpu.software)
+            .push_bind(now)
+            .push_bind(*runs);
+    });
+    q.push(" ON CONFLICT (slug) DO UPDATE SET runs = gpus.runs + excluded.runs RETURNING slug, id");
+    let gpu_ids: HashMap<String, i64> = q
+        .build_query_as::<(String, i64)>()
+        .persistent(false)
+        .fetch_all(&mut **tx)
+        .await?
+        .into_iter()
+        .collect();
+    let gpu_id = |p: &Prepared| {
+        gpu_ids
+            .get(&p.gpu.slug)
+            .copied()
+            .ok_or_else(|| Error::Anyhow(anyhow::anyhow!("no id for GPU {}", p.gpu.slug)))
+    };
+
+    // The runs, in batch order (so their seqs follow it).
+    let mut rows = Vec::with_capacity(fresh.len());
+    for p in &fresh {
+        rows.push((*p, gpu_id(p)?));
+    }
+    let mut q = sqlx::QueryBuilder::<sqlx::Sqlite>::new(
+        "INSERT INTO runs (id, gpu_id, suite_version, agent_version, started_at, received_at,
+                           gl_vendor, gl_renderer, gl_version, driver_version, check_passed,
+                           body_sha256, body) ",
+    );
+    q.push_values(&rows, |mut b, (p, gpu_id)| {
+        b.push_bind(p.id.as_str())
+            .push_bind(*gpu_id)
+            .push_bind(p.suite.as_str())
+            .push_bind(p.run.agent_version.as_str())
+            .push_bind(p.started_at.as_str())
+            .push_bind(now)
+            .push_bind(p.run.machine.gl_vendor.as_str())
+            .push_bind(p.run.machine.gl_renderer.as_str())
+            .push_bind(p.run.machine.gl_version.as_str())
+            .push_bind(p.gpu.driver_version.as_deref())
+            .push_bind(p.run.check.as_ref().map(|c| c.passed))
+            .push_bind(p.sha.as_str())
+            .push_bind(p.body.as_str());
+    });
+    q.push(" RETURNING id, seq");
+    let seqs: HashMap<String, i64> = q
+        .build_query_as::<(String, i64)>()
+        .persistent(false)
+        .fetch_all(&mut **tx)
+        .await?
+        .into_iter()
+        .collect();
+    let mut stored_runs: Vec<(&Prepared, i64, i64)> = Vec::with_capacity(rows.len());
+    for (p, gpu_id) in rows {
+        let seq = seqs
+            .get(&p.id)
+            .copied()
+            .ok_or_else(|| Error::Anyhow(anyhow::anyhow!("no seq for run {}", p.id)))?;
+        stored_runs.push((p, gpu_id, seq));
+    }
+
+    // The suites: run count raised, last seen now, first run the batch's first if new.
+    let mut suites: Vec<(&str, i64, i64)> = Vec::new();
+    let mut suite_at: HashMap<&str, usize> = HashMap::new();
+    for (p, _, seq) in &stored_runs {
+        match suite_at.get(p.suite.as_str()) {
+            Some(&i) => {
+                suites[i].1 += 1;
+                suites[i].2 = suites[i].2.min(*seq);
+            }
+            None => {
+                suite_at.insert(&p.suite, suites.len());
+                suites.push((&p.suite, 1, *seq));
+            }
+        }
+    }
+    let mut q = sqlx::QueryBuilder::<sqlx::Sqlite>::new(
+        "INSERT INTO suites (suite_version, first_seen, last_seen, runs, first_run_seq) ",
+    );
+    q.push_values(&suites, |mut b, (suite, runs, first)| {
+        b.push_bind(*suite)
+            .push_bind(now)
+            .push_bind(now)
+            .push_bind(*runs)
+            .push_bind(*first);
+    });
+    q.push(
+        " ON CONFLICT (suite_version) DO UPDATE
+          SET last_seen = excluded.last_seen, runs = suites.runs + excluded.runs",
+    );
+    q.build().persistent(false).execute(&mut **tx).await?;
+
+    // Every scene result of the batch, and the summary groups they add to.
+    let mut scenes = Vec::new();
+    let mut touched: BTreeMap<GroupKey, Vec<Added>> = BTreeMap::new();
+    for (p, gpu_id, seq) in &stored_runs {
+        for scene in &p.run.scenes {
+            scenes.push((*p, *gpu_id, *seq, scene));
+            touched
+                .entry((*gpu_id, p.suite.clone(), i64::from(scene.scene)))
+                .or_default()
+                .push(Added {
+                    seq: *seq,
+                    run_id: p.id.clone(),
+                    ok: scene.status == SceneStatus::Ok,
+                    fps: scene.fps,
+                    median_ms: scene.frame_ms.as_ref().map(|f| f.median),
+                });
+        }
+    }
+    for chunk in scenes.chunks(ROWS_PER_STATEMENT) {
+        let mut q = sqlx::QueryBuilder::<sqlx::Sqlite>::new(
+            "INSERT INTO scene_results (run_seq, gpu_id, suite_version, scene, status, error,
+                                        frames, fps, mean_ms, median_ms, p1_ms, p99_ms, ci95_ms,
+                                        rel_ci95, timing_source) ",
+        );
+        q.push_values(chunk, |mut b, (p, gpu_id, seq, scene)| {
+            let stats = scene.frame_ms.as_ref();
+            b.push_bind(*seq)
+                .push_bind(*gpu_id)
+                .push_bind(p.suite.as_str())
+                .push_bind(i64::from(scene.scene))
+                .push_bind(scene.status.as_str())
+                .push_bind(scene.error.as_deref())
+                .push_bind(i64::try_from(scene.frames).unwrap_or(i64::MAX))
+                .push_bind(scene.fps)
+                .push_bind(stats.map(|s| s.mean))
+                .push_bind(stats.map(|s| s.median))
+                .push_bind(stats.map(|s| s.p1))
+                .push_bind(stats.map(|s| s.p99))
+                .push_bind(scene.ci95_ms)
+                .push_bind(scene.rel_ci95)
+                .push_bind(scene.timing_source.as_str());
+        });
+        q.build().persistent(false).execute(&mut **tx).await?;
+    }
+
+    // 3. The summaries.
+    update_batch_summaries(tx, cache, touched).await?;
+    Ok(outcomes)
+}
+
+/// A stored summary row with its key.
+#[derive(sqlx::FromRow)]
+struct KeyedRow {
+    gpu_id: i64,
+    suite_version: String,
+    scene: i64,
+    #[sqlx(flatten)]
+    row: StoredRow,
+}
+
+/// Updates the summary row of every group in `touched` with the results the batch added, in
+/// two statements: one read of the groups' rows, one multi-row upsert. A group's values come
+/// from `cache` when the row is still the one the cache wrote, else from the group's rows in
+/// `scene_results` (which already hold the batch's results: one read per such group).
+pub(super) async fn update_batch_summaries(
+    tx: &mut Tx<'_>,
+    cache: &mut SummaryCache,
+    touched: BTreeMap<GroupKey, Vec<Added>>,
+) -> Result<(), Error> {
+    if touched.is_empty() {
+        return Ok(());
+    }
+    let keys: Vec<&GroupKey> = touched.keys().collect();
+    let mut stored: HashMap<GroupKey, StoredRow> = sqlx::query_as::<_, KeyedRow>(
+        "SELECT s.gpu_id, s.suite_version, s.scene, s.runs, s.failed_runs, s.frame_ms_runs,
+                s.median_fps, s.q1_fps, s.q3_fps, s.median_frame_ms, s.best_run_id
+         FROM json_each($1) AS j CROSS JOIN gpu_scene_summary AS s
+         WHERE s.gpu_id = json_extract(j.value, '$[0]')
+           AND s.suite_version = json_extract(j.value, '$[1]')
+           AND s.scene = json_extract(j.value, '$[2]')",
+    )
+    .bind(json(&keys)?)
+    .fetch_all(&mut **tx)
+    .await?
+    .into_iter()
+    .map(|k| ((k.gpu_id, k.suite_version, k.scene), k.row))
+    .collect();
+
+    let mut written: Vec<(GroupKey, GroupValues, Summary, Option<(f64, String)>)> =
+        Vec::with_capacity(touched.len());
+    for (key, added) in touched {
+        let row = stored.remove(&key);
+        let values = match cache.take_valid(&key, row.as_ref()) {
+            Some(mut g) => {
+                for a in &added {
+                    g.add(a);
+                }
+                g
+            }
+            None => {
+                cache.reads += 1;
+                load_group(tx, &key).await?
+            }
+        };
+        let summary = Summary {
+            runs: values.fps.len() as i64,
+            failed_runs: values.failed,
+            frame_ms_runs: values.frame_ms.len() as i64,
+            q1: crate::db::summary_cache::quantile(&values.fps, 0.25),
+            median: crate::db::summary_cache::quantile(&values.fps, 0.5),
+            q3: crate::db::summary_cache::quantile(&values.fps, 0.75),
+            frame_ms: crate::db::summary_cache::quantile(&values.frame_ms, 0.5),
+        };
+        let best = values
+            .fps
+            .last()
+            .map(|top| top.0)
+            .zip(values.best_run_id.clone());
+        written.push((key, values, summary, best));
+    }
+
+    let value = |q: Option<(f64, i64)>| q.map(|q| q.0);
+    let anchor = |q: Option<(f64, i64)>| q.map(|q| q.1);
+    for chunk in written.chunks(ROWS_PER_STATEMENT) {
+        let mut q = sqlx::QueryBuilder::<sqlx::Sqlite>::new(
+            "INSERT INTO gpu_scene_summary (gpu_id, suite_version, scene, runs, failed_runs,
+                                            median_fps, q1_fps, q3_fps, best_fps, best_run_id,
+                                            median_frame_ms, frame_ms_runs, q1_seq, median_seq,
+                                            q3_seq, frame_ms_seq) ",
+        );
+        q.push_values(chunk, |mut b, (key, _, row, best)| {
+            b.push_bind(key.0)
+                .push_bind(key.1.as_str())
+                .push_bind(key.2)
+                .push_bind(row.runs)
+                .push_bind(row.failed_runs)
+                .push_bind(value(row.median))
+                .push_bind(value(row.q1))
+                .push_bind(value(row.q3))
+                .push_bind(best.as_ref().map(|b| b.0))
+                .push_bind(best.as_ref().map(|b| b.1.as_str()))
+                .push_bind(value(row.frame_ms))
+                .push_bind(row.frame_ms_runs)
+                .push_bind(anchor(row.q1))
+                .push_bind(anchor(row.median))
+                .push_bind(anchor(row.q3))
+                .push_bind(anchor(row.frame_ms));
+        });
+        q.push(
+            " ON CONFLICT (gpu_id, suite_version, scene) DO UPDATE SET
+                 runs = excluded.runs, failed_runs = excluded.failed_runs,
+                 median_fps = excluded.median_fps, q1_fps = excluded.q1_fps,
+                 q3_fps = excluded.q3_fps, best_fps = excluded.best_fps,
+                 best_run_id = excluded.best_run_id,
+                 median_frame_ms = excluded.median_frame_ms,
+                 frame_ms_runs = excluded.frame_ms_runs, q1_seq = excluded.q1_seq,
+                 median_seq = excluded.median_seq, q3_seq = excluded.q3_seq,
+                 frame_ms_seq = excluded.frame_ms_seq",
+        );
+        q.build().persistent(false).execute(&mut **tx).await?;
+    }
+
+    for (key, mut values, row, best) in written {
+        values.written = Some(StoredRow {
+            runs: row.runs,
+            failed_runs: row.failed_runs,
+            frame_ms_runs: row.frame_ms_runs,
+            median_fps: row.median.map(|q| q.0),
+            q1_fps: row.q1.map(|q| q.0),
+            q3_fps: row.q3.map(|q| q.0),
+            median_frame_ms: row.frame_ms.map(|q| q.0),
+            best_run_id: best.map(|b| b.1),
+        });
+        cache.put(key, values);
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::db::ingest::{insert_run, rebuild_summaries, summary_snapshot};
+    use crate::db::Store;
+
+    async fn store(dir: &tempfile::TempDir) -> Store {
+        let url = format!("sqlite://{}", dir.path().join("t.db").display());
+        crate::open_database(&url).await.expect("open")
+    }
+
+    async fn count(store: &Store, table: &str) -> i64 {
+        let pool = store.as_sqlite().expect("sqlite");
+        sqlx::query_scalar(&format!("SELECT COUNT(*) FROM {table}"))
+            .fetch_one(pool)
+            .await
+            .expect("count")
+    }
+
+    async fn equals_rebuild(store: &Store) {
+        let incremental = summary_snapshot(store).await.expect("rows");
+        rebuild_summaries(store).await.expect("rebuild");
+        assert_eq!(summary_snapshot(store).await.expect("rows"), incremental);
+    }
+
+    /// Submitted together (one batch, or several: the answers are the same), the same run twice
+    /// and another body under its id: one is stored, one is a retry, one a conflict.
+    #[tokio::test]
+    async fn one_batch_checks_runs_against_each_other() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let store = store(&dir).await;
+        let mut runs = glperf_shared::fixture::realistic_runs(3, 11);
+        let run = runs.remove(0);
+        let mut other = run.clone();
+        other.agent_version = format!("{}-other", other.agent_version);
+        let (a, b, c, d, e) = tokio::join!(
+            insert_run(&store, &run),
+            insert_run(&store, &run),
+            insert_run(&store, &other),
+            insert_run(&store, &runs[0]),
+            insert_run(&store, &runs[1]),
+        );
+        assert_eq!(a.expect("first"), Inserted::Created);
+        assert_eq!(b.expect("retry"), Inserted::Unchanged);
+        assert!(matches!(c, Err(Error::Conflict(_))), "{c:?}");
+        assert_eq!(d.expect("d"), Inserted::Created);
+        assert_eq!(e.expect("e"), Inserted::Created);
+        assert_eq!(count(&store, "runs").await, 3);
+        equals_rebuild(&store).await;
+        // Later, against the stored rows.
+        assert_eq!(
+            insert_run(&store, &run).await.expect("retry"),
+            Inserted::Unchanged
+        );
+        assert!(matches!(
+            insert_run(&store, &other).await,
+            Err(Error::Conflict(_))
+        ));
+    }
+
+    /// A run the database refuses (two results of one scene: the primary key of
+    /// scene_results) fails the set-based statements; the batch is stored again run by run,
+    /// the bad run answered with its error and the others stored with their summaries.
+    #[tokio::test]
+    async fn a_bad_run_fails_alone() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let store = store(&dir).await;
+        let runs = glperf_shared::fixture::realistic_runs(4, 12);
+        let mut bad = runs[3].clone();
+        let twice = bad.scenes[0].clone();
+        bad.scenes.push(twice);
+        let (a, b, c, d) = tokio::join!(
+            insert_run(&store, &runs[0]),
+            insert_run(&store, &bad),
+            insert_run(&store, &runs[1]),
+            insert_run(&store, &runs[2]),
+        );
+        assert!(b.is_err(), "{b:?}");
+        for r in [a, c, d] {
+            assert_eq!(r.expect("good run"), Inserted::Created);
+        }
+        assert_eq!(count(&store, "runs").await, 3);
+        let scenes: usize = runs[..3].iter().map(|r| r.scenes.len()).sum();
+        assert_eq!(count(&store, "scene_results").await, scenes as i64);
+        equals_rebuild(&store).await;
+    }
+
+    #[test]
+    fn hex_is_lower_case_sha256_hex() {
+        let run = glperf_shared::fixture::realistic_runs(1, 7).remove(0);
+        let p = Prepared::new(run.clone());
+        assert_eq!(p.sha, run.body_sha256());
+        assert_eq!(p.body, run.canonical_json());
+    }
+}
