@@ -266,6 +266,7 @@ async fn commit_batch(pool: &sqlx::SqlitePool, cache: &mut SummaryCache, batch: 
         Err(e) => return fail_all(batch, &e),
     };
     let now = chrono::Utc::now().to_rfc3339_opts(chrono::SecondsFormat::Millis, true);
+    let t0 = std::time::Instant::now();
     let outcomes = match batch::insert_set(&mut tx, cache, &batch, &now).await {
         Ok(outcomes) => outcomes,
         Err(e) => {
@@ -299,10 +300,17 @@ async fn commit_batch(pool: &sqlx::SqlitePool, cache: &mut SummaryCache, batch: 
             }
         }
     };
+    let t1 = std::time::Instant::now();
     if let Err(e) = tx.commit().await {
         cache.clear();
         return fail_all(batch, &e);
     }
+    tracing::debug!(
+        runs = batch.len(),
+        statements_ms = (t1 - t0).as_secs_f64() * 1e3,
+        commit_ms = t1.elapsed().as_secs_f64() * 1e3,
+        "group commit"
+    );
     for (job, outcome) in batch.into_iter().zip(outcomes) {
         // A submitter that gave up (its request timed out) no longer listens; its run is
         // stored all the same, and a retry will be answered 200.
