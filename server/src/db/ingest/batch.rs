@@ -283,6 +283,9 @@ pub(super) async fn insert_set(
     Ok(outcomes)
 }
 
+/// A group's new values and summary row, and its best (FPS, run id), to be written.
+type Written = (GroupKey, GroupValues, Summary, Option<(f64, String)>);
+
 /// A stored summary row with its key.
 #[derive(sqlx::FromRow)]
 struct KeyedRow {
@@ -321,8 +324,7 @@ pub(super) async fn update_batch_summaries(
     .map(|k| ((k.gpu_id, k.suite_version, k.scene), k.row))
     .collect();
 
-    let mut written: Vec<(GroupKey, GroupValues, Summary, Option<(f64, String)>)> =
-        Vec::with_capacity(touched.len());
+    let mut written: Vec<Written> = Vec::with_capacity(touched.len());
     for (key, added) in touched {
         let row = stored.remove(&key);
         let values = match cache.take_valid(&key, row.as_ref()) {
