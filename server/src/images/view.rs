@@ -349,7 +349,7 @@ async fn list_drivers(
                 runs: u.runs,
             })
             .collect();
-        drivers.sort_by(|a, b| b.runs.cmp(&a.runs));
+        drivers.sort_by_key(|d| std::cmp::Reverse(d.runs));
         drivers.truncate(MAX_DRIVERS_LISTED);
         e.drivers = drivers;
     }
