@@ -83,7 +83,12 @@ fn demo(args: &[String]) -> Result<()> {
     if !status.success() {
         bail!("cargo build failed");
     }
-    let bin = root.join("target/release");
+    // Where cargo put them: `CARGO_TARGET_DIR` when the user set one (relative to the
+    // workspace, as cargo reads it), else `target/`.
+    let target = std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .map_or_else(|| root.join("target"), |t| root.join(t));
+    let bin = target.join("release");
 
     if TcpStream::connect_timeout(&addr, Duration::from_millis(200)).is_ok() {
         bail!("something already listens on {addr}; pass --listen 127.0.0.1:PORT");
