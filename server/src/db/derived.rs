@@ -384,6 +384,14 @@ pub async fn list_changes(
     .await)
 }
 
+/// An audit from its stored counts (never negative; saturating past `u32`).
+fn ci_audit(runs: i64, holding: i64) -> CiAudit {
+    CiAudit {
+        runs: u32::try_from(runs).unwrap_or(u32::MAX),
+        holding: u32::try_from(holding).unwrap_or(u32::MAX),
+    }
+}
+
 /// One cached audit of a scene: GPU, driver, how many bars hold.
 #[derive(Debug, Clone, sqlx::FromRow)]
 pub struct AuditRow {
@@ -395,10 +403,7 @@ pub struct AuditRow {
 
 impl AuditRow {
     pub fn audit(&self) -> CiAudit {
-        CiAudit {
-            runs: u32::try_from(self.audit_runs).unwrap_or(u32::MAX),
-            holding: u32::try_from(self.audit_holding).unwrap_or(u32::MAX),
-        }
+        ci_audit(self.audit_runs, self.audit_holding)
     }
 }
 
@@ -414,10 +419,7 @@ pub struct AuditTotal {
 
 impl AuditTotal {
     pub fn audit(&self) -> CiAudit {
-        CiAudit {
-            runs: u32::try_from(self.audit_runs).unwrap_or(u32::MAX),
-            holding: u32::try_from(self.audit_holding).unwrap_or(u32::MAX),
-        }
+        ci_audit(self.audit_runs, self.audit_holding)
     }
 }
 

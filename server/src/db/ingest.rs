@@ -21,6 +21,32 @@
 
 use crate::db::summary_cache::{Added, GroupKey, GroupValues, StoredRow, SummaryCache};
 
+/// The summary row's INSERT up to its values, shared by the per-run path (both engines) and the
+/// batch path (SQLite): one column list, one place to add a column.
+macro_rules! summary_insert {
+    () => {
+        "INSERT INTO gpu_scene_summary (gpu_id, suite_version, scene, runs, failed_runs,
+                                        median_fps, q1_fps, q3_fps, best_fps, best_run_id,
+                                        median_frame_ms, frame_ms_runs, q1_seq, median_seq,
+                                        q3_seq, frame_ms_seq)"
+    };
+}
+
+/// What follows the values of [`summary_insert`]: an existing row is replaced.
+macro_rules! summary_upsert {
+    () => {
+        " ON CONFLICT (gpu_id, suite_version, scene) DO UPDATE SET
+             runs = excluded.runs, failed_runs = excluded.failed_runs,
+             median_fps = excluded.median_fps, q1_fps = excluded.q1_fps,
+             q3_fps = excluded.q3_fps, best_fps = excluded.best_fps,
+             best_run_id = excluded.best_run_id,
+             median_frame_ms = excluded.median_frame_ms,
+             frame_ms_runs = excluded.frame_ms_runs, q1_seq = excluded.q1_seq,
+             median_seq = excluded.median_seq, q3_seq = excluded.q3_seq,
+             frame_ms_seq = excluded.frame_ms_seq"
+    };
+}
+
 mod batch;
 use crate::db::{gpu_identity, Store};
 use crate::error::Error;
@@ -980,22 +1006,11 @@ macro_rules! engine {
                 best.map_or((None, None), |(f, id)| (Some(f), Some(id)));
             let value = |q: Option<(f64, i64)>| q.map(|q| q.0);
             let anchor = |q: Option<(f64, i64)>| q.map(|q| q.1);
-            sqlx::query(
-                "INSERT INTO gpu_scene_summary (gpu_id, suite_version, scene, runs, failed_runs,
-                                                median_fps, q1_fps, q3_fps, best_fps,
-                                                best_run_id, median_frame_ms, frame_ms_runs,
-                                                q1_seq, median_seq, q3_seq, frame_ms_seq)
-                 VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16)
-                 ON CONFLICT (gpu_id, suite_version, scene) DO UPDATE SET
-                     runs = excluded.runs, failed_runs = excluded.failed_runs,
-                     median_fps = excluded.median_fps, q1_fps = excluded.q1_fps,
-                     q3_fps = excluded.q3_fps, best_fps = excluded.best_fps,
-                     best_run_id = excluded.best_run_id,
-                     median_frame_ms = excluded.median_frame_ms,
-                     frame_ms_runs = excluded.frame_ms_runs, q1_seq = excluded.q1_seq,
-                     median_seq = excluded.median_seq, q3_seq = excluded.q3_seq,
-                     frame_ms_seq = excluded.frame_ms_seq",
-            )
+            sqlx::query(concat!(
+                summary_insert!(),
+                " VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16)",
+                summary_upsert!()
+            ))
             .bind(g.gpu_id)
             .bind(g.suite)
             .bind(g.scene)

@@ -359,12 +359,7 @@ pub(super) async fn update_batch_summaries(
     let value = |q: Option<(f64, i64)>| q.map(|q| q.0);
     let anchor = |q: Option<(f64, i64)>| q.map(|q| q.1);
     for chunk in written.chunks(ROWS_PER_STATEMENT) {
-        let mut q = sqlx::QueryBuilder::<sqlx::Sqlite>::new(
-            "INSERT INTO gpu_scene_summary (gpu_id, suite_version, scene, runs, failed_runs,
-                                            median_fps, q1_fps, q3_fps, best_fps, best_run_id,
-                                            median_frame_ms, frame_ms_runs, q1_seq, median_seq,
-                                            q3_seq, frame_ms_seq) ",
-        );
+        let mut q = sqlx::QueryBuilder::<sqlx::Sqlite>::new(concat!(summary_insert!(), " "));
         q.push_values(chunk, |mut b, (key, _, row, best)| {
             b.push_bind(key.0)
                 .push_bind(key.1.as_str())
@@ -383,17 +378,7 @@ pub(super) async fn update_batch_summaries(
                 .push_bind(anchor(row.q3))
                 .push_bind(anchor(row.frame_ms));
         });
-        q.push(
-            " ON CONFLICT (gpu_id, suite_version, scene) DO UPDATE SET
-                 runs = excluded.runs, failed_runs = excluded.failed_runs,
-                 median_fps = excluded.median_fps, q1_fps = excluded.q1_fps,
-                 q3_fps = excluded.q3_fps, best_fps = excluded.best_fps,
-                 best_run_id = excluded.best_run_id,
-                 median_frame_ms = excluded.median_frame_ms,
-                 frame_ms_runs = excluded.frame_ms_runs, q1_seq = excluded.q1_seq,
-                 median_seq = excluded.median_seq, q3_seq = excluded.q3_seq,
-                 frame_ms_seq = excluded.frame_ms_seq",
-        );
+        q.push(summary_upsert!());
         q.build().persistent(false).execute(&mut **tx).await?;
     }
 
