@@ -5,6 +5,9 @@
 //! `cargo bench -p glperf-server --bench pages`. `GLPERF_BENCH_GPUS` and
 //! `GLPERF_BENCH_RUNS_PER_GPU` change the scale (defaults 1000 and 100), `GLPERF_BENCH_REQUESTS`
 //! the requests per endpoint (default 50), `GLPERF_BENCH_DB` keeps the database at that path.
+//! `GLPERF_BENCH_REUSE=1` with `GLPERF_BENCH_DB` times an already seeded database again (no
+//! seeding or checks: minutes saved while working on one page) and `GLPERF_BENCH_ONLY=TEXT`
+//! times only the endpoints whose label contains TEXT.
 //!
 //! Seeding goes straight into the tables in one transaction (100,000 fsynced `insert_run` calls
 //! would take many minutes): runs get their real canonical JSON bodies, scene results the
@@ -601,6 +604,62 @@ async fn compare_frames(store: &Store, db: &SqlitePool) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Seeds the database, checks every summary row against the generated results, fills the
+/// per-driver cache and compares the frames: the state a live site is in before it is timed.
+async fn prepare(
+    store: &Store,
+    db: &SqlitePool,
+    gpus: usize,
+    runs_per_gpu: usize,
+) -> anyhow::Result<()> {
+    let start = Instant::now();
+    let groups = seed(store, gpus, runs_per_gpu).await?;
+    println!(
+        "seeded {} runs across {gpus} GPUs ({} summary rows) in {:.1} s",
+        gpus * runs_per_gpu,
+        groups.len(),
+        start.elapsed().as_secs_f64()
+    );
+    let start = Instant::now();
+    seed_images(db, gpus).await?;
+    let size = glperf_server::images::store::size(store).await?;
+    let body: f64 = sqlx::query_scalar("SELECT AVG(length(body)) FROM runs")
+        .fetch_one(db)
+        .await?;
+    println!(
+        "image store: {} distinct frames (2 per scene per GPU), {:.1} MB of PNG          ({:.0} kB each), seeded in {:.1} s; mean run body {:.1} kB (frames are not in it)",
+        size.images,
+        size.bytes as f64 / 1e6,
+        size.bytes as f64 / size.images.max(1) as f64 / 1e3,
+        start.elapsed().as_secs_f64(),
+        body / 1e3
+    );
+    sqlx::query("ANALYZE").execute(db).await?;
+    for ((gpu_id, suite, scene), cells) in &groups {
+        let theirs = stored_summary(db, *gpu_id, suite, *scene).await?;
+        let ours = summarise(*scene, cells);
+        ensure!(
+            close(&ours, &theirs),
+            "GPU {gpu_id} scene {scene}: expected {ours:?}, stored {theirs:?}"
+        );
+    }
+    check_against_ingest(store, groups).await?;
+    println!("every summary row matches the generated results, before and after one insert_run");
+    let start = Instant::now();
+    let refreshed = derived::refresh_stale(store).await?;
+    let changes: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM driver_changes")
+        .fetch_one(db)
+        .await?;
+    println!(
+        "per-driver cache of {refreshed} GPUs filled in {:.1} s ({changes} driver changes found)",
+        start.elapsed().as_secs_f64()
+    );
+
+    compare_frames(store, db).await?;
+
+    Ok(())
+}
+
 #[tokio::main]
 async fn main() -> anyhow::Result<()> {
     let gpus = env_usize("GLPERF_BENCH_GPUS", 1000);
@@ -611,56 +670,18 @@ async fn main() -> anyhow::Result<()> {
     let path = std::env::var("GLPERF_BENCH_DB")
         .map(std::path::PathBuf::from)
         .unwrap_or_else(|_| dir.path().join("bench.db"));
-    let _ = std::fs::remove_file(&path);
+    let reuse = std::env::var_os("GLPERF_BENCH_REUSE").is_some() && path.exists();
+    if !reuse {
+        let _ = std::fs::remove_file(&path);
+    }
     let url = format!("sqlite://{}", path.display());
     let store = open_database(&url).await?;
     let db = store.as_sqlite().context("a SQLite store")?.clone();
-
-    let start = Instant::now();
-    let groups = seed(&store, gpus, runs_per_gpu).await?;
-    println!(
-        "seeded {} runs across {gpus} GPUs ({} summary rows) in {:.1} s",
-        gpus * runs_per_gpu,
-        groups.len(),
-        start.elapsed().as_secs_f64()
-    );
-    let start = Instant::now();
-    seed_images(&db, gpus).await?;
-    let size = glperf_server::images::store::size(&store).await?;
-    let body: f64 = sqlx::query_scalar("SELECT AVG(length(body)) FROM runs")
-        .fetch_one(&db)
-        .await?;
-    println!(
-        "image store: {} distinct frames (2 per scene per GPU), {:.1} MB of PNG          ({:.0} kB each), seeded in {:.1} s; mean run body {:.1} kB (frames are not in it)",
-        size.images,
-        size.bytes as f64 / 1e6,
-        size.bytes as f64 / size.images.max(1) as f64 / 1e3,
-        start.elapsed().as_secs_f64(),
-        body / 1e3
-    );
-    sqlx::query("ANALYZE").execute(&db).await?;
-    for ((gpu_id, suite, scene), cells) in &groups {
-        let theirs = stored_summary(&db, *gpu_id, suite, *scene).await?;
-        let ours = summarise(*scene, cells);
-        ensure!(
-            close(&ours, &theirs),
-            "GPU {gpu_id} scene {scene}: expected {ours:?}, stored {theirs:?}"
-        );
+    if reuse {
+        println!("timing the database already seeded at {}", path.display());
+    } else {
+        prepare(&store, &db, gpus, runs_per_gpu).await?;
     }
-    check_against_ingest(&store, groups).await?;
-    println!("every summary row matches the generated results, before and after one insert_run");
-    let start = Instant::now();
-    let refreshed = derived::refresh_stale(&store).await?;
-    let changes: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM driver_changes")
-        .fetch_one(&db)
-        .await?;
-    println!(
-        "per-driver cache of {refreshed} GPUs filled in {:.1} s ({changes} driver changes found)",
-        start.elapsed().as_secs_f64()
-    );
-
-    compare_frames(&store, &db).await?;
-
     let (slug, run_id): (String, String) = sqlx::query_as(
         "SELECT g.slug, r.id FROM runs r JOIN gpus g ON g.id = r.gpu_id ORDER BY r.seq DESC LIMIT 1",
     )
@@ -741,7 +762,8 @@ async fn main() -> anyhow::Result<()> {
     );
     let mut failures = Vec::new();
     let mut over = Vec::new();
-    for (label, uri) in &endpoints {
+    let only = std::env::var("GLPERF_BENCH_ONLY").unwrap_or_default();
+    for (label, uri) in endpoints.iter().filter(|(l, _)| l.contains(only.as_str())) {
         match time(&state, label, uri, requests).await {
             Ok(t) => {
                 let ms = t.median.as_secs_f64() * 1000.0;
