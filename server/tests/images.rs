@@ -372,6 +372,32 @@ async fn shifted_frames_are_flagged_identical_ones_are_not(db: Store) {
     );
 }
 
+/// The scene's distinct frames as `store::scene_frames` gives them (on SQLite from the
+/// trigger-kept `image_frames`) equal the usage rows grouped here: runs summed, pairs counted.
+async fn assert_frames_match_usage(db: &Store, suite: &str, scene: u8) {
+    let usage = store::scene_usage(db, suite, scene).await.expect("usage");
+    let mut grouped: std::collections::BTreeMap<(i64, i64, String), (i64, i64)> =
+        std::collections::BTreeMap::new();
+    for u in &usage {
+        let e = grouped
+            .entry((u.width, u.height, u.sha256.clone()))
+            .or_default();
+        e.0 += u.runs;
+        e.1 += 1;
+    }
+    let frames: std::collections::BTreeMap<(i64, i64, String), (i64, i64)> =
+        store::scene_frames(db, suite, scene)
+            .await
+            .expect("frames")
+            .into_iter()
+            .map(|f| ((f.width, f.height, f.sha256), (f.runs, f.pairs)))
+            .collect();
+    assert_eq!(
+        frames, grouped,
+        "scene {scene}'s frame counts against its usage rows"
+    );
+}
+
 async fn usage_follows_runs_through_deletion(db: Store) {
     let app = router_with(
         &db,
@@ -389,6 +415,8 @@ async fn usage_follows_runs_through_deletion(db: Store) {
         run_drawing(LLVMPIPE, &a.sha),
         run_drawing(LLVMPIPE, &a.sha),
         run_drawing(LLVMPIPE, &b.sha),
+        // Another GPU drawing the same frame: one frame, two GPU × driver pairs.
+        run_drawing(GTX480, &a.sha),
     ];
     for run in &runs {
         assert_eq!(post_run(&app, run).await.status, StatusCode::CREATED);
@@ -400,8 +428,14 @@ async fn usage_follows_runs_through_deletion(db: Store) {
         u.iter().filter(|x| x.sha256 == sha).map(|x| x.runs).sum()
     };
     let u = store::scene_usage(&db, &suite, 2).await.expect("usage");
-    assert_eq!((runs_of(&u, &a.sha), runs_of(&u, &b.sha)), (2, 1), "{u:?}");
+    assert_eq!((runs_of(&u, &a.sha), runs_of(&u, &b.sha)), (3, 1), "{u:?}");
     assert!(u.iter().all(|x| !x.stored), "no PNG uploaded yet");
+    let frames = store::scene_frames(&db, &suite, 2).await.expect("frames");
+    let a_frame = frames.iter().find(|f| f.sha256 == a.sha).expect("frame a");
+    assert_eq!((a_frame.runs, a_frame.pairs), (3, 2), "{frames:?}");
+    for scene in [1, 2, 3] {
+        assert_frames_match_usage(&db, &suite, scene).await;
+    }
 
     for run in &runs[1..] {
         let r = send(
@@ -419,6 +453,9 @@ async fn usage_follows_runs_through_deletion(db: Store) {
     let u = store::scene_usage(&db, &suite, 2).await.expect("usage");
     assert_eq!(u.len(), 1, "the frame no run names any more is gone: {u:?}");
     assert_eq!((u[0].sha256.as_str(), u[0].runs), (a.sha.as_str(), 1));
+    for scene in [1, 2, 3] {
+        assert_frames_match_usage(&db, &suite, scene).await;
+    }
 
     // A stored run regrouped (another driver, as a migration re-keying runs would): its frame
     // moves with it.
@@ -433,6 +470,9 @@ async fn usage_follows_runs_through_deletion(db: Store) {
     let u = store::scene_usage(&db, &suite, 2).await.expect("usage");
     assert_eq!(u.len(), 1, "{u:?}");
     assert_eq!((u[0].driver_version.as_str(), u[0].runs), ("99.1", 1));
+    for scene in [1, 2, 3] {
+        assert_frames_match_usage(&db, &suite, scene).await;
+    }
 }
 
 async fn pages_show_the_frames(db: Store) {

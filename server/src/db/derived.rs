@@ -423,25 +423,50 @@ impl AuditTotal {
     }
 }
 
-/// [`AuditTotal`] of every GPU of scene `scene` in suite `suite`, summed in the database.
-/// Call [`refresh_stale`] first.
+/// [`AuditTotal`] of every GPU of scene `scene` in suite `suite`, summed in the database
+/// (index `driver_summary_scene`). Call [`refresh_stale`] first. A thousand GPUs give a thousand
+/// rows, so SQLite packs them as JSON, as [`super::pages::suite_summary`] does.
 pub async fn scene_audit_totals(
     db: &Store,
     suite: &str,
     scene: i64,
 ) -> sqlx::Result<Vec<AuditTotal>> {
-    with_pool!(db, pool => sqlx::query_as(
-        "SELECT gpu_id, COUNT(*) AS drivers,
+    const GROUPED: &str = "SELECT gpu_id, COUNT(*) AS drivers,
                 CAST(SUM(audit_runs) AS BIGINT) AS audit_runs,
                 CAST(SUM(audit_holding) AS BIGINT) AS audit_holding
          FROM driver_summary
          WHERE suite_version = $1 AND scene = $2 AND audit_runs IS NOT NULL
-         GROUP BY gpu_id",
-    )
-    .bind(suite)
-    .bind(scene)
-    .fetch_all(pool)
-    .await)
+         GROUP BY gpu_id";
+    match db {
+        Store::Sqlite(s) => {
+            let json: String = sqlx::query_scalar(&format!(
+                "SELECT json_group_array(json_array(gpu_id, drivers, audit_runs, audit_holding))
+                 FROM ({GROUPED}) AS t"
+            ))
+            .bind(suite)
+            .bind(scene)
+            .fetch_one(&s.pool)
+            .await?;
+            let packed: Vec<(i64, i64, i64, i64)> =
+                serde_json::from_str(&json).map_err(super::pages::decode_error)?;
+            Ok(packed
+                .into_iter()
+                .map(|(gpu_id, drivers, audit_runs, audit_holding)| AuditTotal {
+                    gpu_id,
+                    drivers,
+                    audit_runs,
+                    audit_holding,
+                })
+                .collect())
+        }
+        Store::Postgres(pool) => {
+            sqlx::query_as(GROUPED)
+                .bind(suite)
+                .bind(scene)
+                .fetch_all(pool)
+                .await
+        }
+    }
 }
 
 /// The audited groups of scene `scene` in suite `suite`, every GPU (index

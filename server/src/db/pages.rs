@@ -67,44 +67,68 @@ const SUMMARY_COLUMNS: &str = "g.id AS gpu_id, g.slug, g.name, g.vendor, g.softw
     s.best_fps, s.best_run_id, s.median_frame_ms";
 
 /// Every summary cell of one suite version (index `gpu_scene_summary_scene`): the data of `/`.
-///
-/// This is the one query whose size grows with the number of GPUs times scenes (5,000 rows for
-/// 1,000 GPUs), and sqlx's SQLite driver costs a few microseconds per row. So SQLite packs the
-/// rows into one JSON array and serde unpacks it: about three times faster at that size.
 pub async fn suite_summary(db: &Store, suite: &str) -> sqlx::Result<Vec<SummaryRow>> {
+    summary_cells(db, suite, None).await
+}
+
+/// The summary cells of one scene in one suite version, fastest first (unmeasured last).
+pub async fn scene_summary(db: &Store, suite: &str, scene: u8) -> sqlx::Result<Vec<SummaryRow>> {
+    let mut rows = summary_cells(db, suite, Some(i64::from(scene))).await?;
+    rows.sort_by(|a, b| match (a.summary.median_fps, b.summary.median_fps) {
+        (Some(x), Some(y)) => y.total_cmp(&x),
+        (x, y) => y.is_some().cmp(&x.is_some()),
+    });
+    Ok(rows)
+}
+
+/// The summary cells of a suite version, of one scene or of all.
+///
+/// These are the queries whose size grows with the number of GPUs (1,000 rows a scene, 5,000
+/// for `/` at 1,000 GPUs), and sqlx's SQLite driver costs a few microseconds per row and
+/// column. So SQLite packs the rows into one JSON array and serde unpacks it: about three times
+/// faster at that size.
+async fn summary_cells(
+    db: &Store,
+    suite: &str,
+    scene: Option<i64>,
+) -> sqlx::Result<Vec<SummaryRow>> {
+    let filter = if scene.is_some() {
+        "s.suite_version = $1 AND s.scene = $2"
+    } else {
+        "s.suite_version = $1"
+    };
     let pool = match db {
         Store::Sqlite(s) => &s.pool,
         // PostgreSQL's driver decodes rows cheaply enough: the plain rows.
         Store::Postgres(pool) => {
-            return sqlx::query_as(&format!(
+            let sql = format!(
                 "SELECT {SUMMARY_COLUMNS} FROM gpu_scene_summary s JOIN gpus g ON g.id = s.gpu_id
-                 WHERE s.suite_version = $1"
-            ))
-            .bind(suite)
-            .fetch_all(pool)
-            .await
+                 WHERE {filter}"
+            );
+            let q = sqlx::query_as(&sql).bind(suite);
+            return match scene {
+                Some(n) => q.bind(n).fetch_all(pool).await,
+                None => q.fetch_all(pool).await,
+            };
         }
     };
-    // JSON numbers from SQLite carry 15 significant digits; `%!.17g` text (SQLite caps `%g` at 16
-    // digits without the `!`) reads back the same
-    // double, so the packed rows equal the plain ones exactly.
-    let exact =
-        |col: &str| format!("CASE WHEN {col} IS NULL THEN NULL ELSE printf('%!.17g', {col}) END");
-    let json: String = sqlx::query_scalar(&format!(
+    let sql = format!(
         "SELECT json_group_array(json_array(g.id, g.slug, g.name, g.vendor, g.software,
                     s.suite_version, s.scene, s.runs, s.failed_runs, {}, {}, {}, {},
                     s.best_run_id, {}))
          FROM gpu_scene_summary s JOIN gpus g ON g.id = s.gpu_id
-         WHERE s.suite_version = $1",
-        exact("s.median_fps"),
-        exact("s.q1_fps"),
-        exact("s.q3_fps"),
-        exact("s.best_fps"),
-        exact("s.median_frame_ms"),
-    ))
-    .bind(suite)
-    .fetch_one(pool)
-    .await?;
+         WHERE {filter}",
+        exact_real("s.median_fps"),
+        exact_real("s.q1_fps"),
+        exact_real("s.q3_fps"),
+        exact_real("s.best_fps"),
+        exact_real("s.median_frame_ms"),
+    );
+    let q = sqlx::query_scalar(&sql).bind(suite);
+    let json: String = match scene {
+        Some(n) => q.bind(n).fetch_one(pool).await?,
+        None => q.fetch_one(pool).await?,
+    };
     type Packed = (
         i64,
         String,
@@ -122,12 +146,7 @@ pub async fn suite_summary(db: &Store, suite: &str) -> sqlx::Result<Vec<SummaryR
         Option<String>,
         Option<String>,
     );
-    let decode = |e: Box<dyn std::error::Error + Send + Sync>| sqlx::Error::Decode(e);
-    let num = |v: Option<String>| -> sqlx::Result<Option<f64>> {
-        v.map(|t| t.parse::<f64>().map_err(|e| decode(Box::new(e))))
-            .transpose()
-    };
-    let packed: Vec<Packed> = serde_json::from_str(&json).map_err(|e| decode(Box::new(e)))?;
+    let packed: Vec<Packed> = serde_json::from_str(&json).map_err(decode_error)?;
     packed
         .into_iter()
         .map(|p| {
@@ -142,29 +161,34 @@ pub async fn suite_summary(db: &Store, suite: &str) -> sqlx::Result<Vec<SummaryR
                     scene: p.6,
                     runs: p.7,
                     failed_runs: p.8,
-                    median_fps: num(p.9)?,
-                    q1_fps: num(p.10)?,
-                    q3_fps: num(p.11)?,
-                    best_fps: num(p.12)?,
+                    median_fps: exact_value(p.9)?,
+                    q1_fps: exact_value(p.10)?,
+                    q3_fps: exact_value(p.11)?,
+                    best_fps: exact_value(p.12)?,
                     best_run_id: p.13,
-                    median_frame_ms: num(p.14)?,
+                    median_frame_ms: exact_value(p.14)?,
                 },
             })
         })
         .collect()
 }
 
-/// The summary cells of one scene in one suite version, fastest first.
-pub async fn scene_summary(db: &Store, suite: &str, scene: u8) -> sqlx::Result<Vec<SummaryRow>> {
-    with_pool!(db, pool => sqlx::query_as(&format!(
-        "SELECT {SUMMARY_COLUMNS} FROM gpu_scene_summary s JOIN gpus g ON g.id = s.gpu_id
-         WHERE s.suite_version = $1 AND s.scene = $2
-         ORDER BY s.median_fps IS NULL, s.median_fps DESC"
-    ))
-    .bind(suite)
-    .bind(i64::from(scene))
-    .fetch_all(pool)
-    .await)
+/// A REAL column as text that reads back as the same double, for rows SQLite packs as JSON:
+/// JSON numbers from SQLite carry 15 significant digits, `%!.17g` all 17 (SQLite caps `%g` at
+/// 16 digits without the `!`), so the packed rows equal the plain ones exactly.
+pub(crate) fn exact_real(col: &str) -> String {
+    format!("CASE WHEN {col} IS NULL THEN NULL ELSE printf('%!.17g', {col}) END")
+}
+
+/// The double an [`exact_real`] column wrote.
+pub(crate) fn exact_value(v: Option<String>) -> sqlx::Result<Option<f64>> {
+    v.map(|t| t.parse::<f64>().map_err(decode_error))
+        .transpose()
+}
+
+/// A packed row that does not decode: the error sqlx gives for a column that does not.
+pub(crate) fn decode_error(e: impl std::error::Error + Send + Sync + 'static) -> sqlx::Error {
+    sqlx::Error::Decode(Box::new(e))
 }
 
 /// Every summary cell of the given GPUs, all suite versions (primary-key prefix lookups).

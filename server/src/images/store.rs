@@ -247,43 +247,117 @@ impl FrameCount {
     }
 }
 
-/// The distinct frames of scene `scene` in `suite`, aggregated in the database (a scene of a
-/// large site has tens of thousands of GPU × driver rows but a few thousand distinct frames),
-/// each with its stored comparison against the most common frame of its size (most runs, ties
-/// to the smaller sha256, as [`crate::images::view`] chooses it), in one round trip.
+/// Every distinct frame of scene `scene` in `suite`, per size, with the most common frame of
+/// its size (most runs, then smallest sha256) and its stored comparison with that frame.
+///
+/// PostgreSQL counts the frames of each size by grouping the scene's usage rows (`f`) and ranks
+/// them to find each size's reference (`r`). On SQLite that grouping was most of a scene page's
+/// time, so its counts come from `image_frames`, kept by triggers (migration 0006); each size's
+/// reference is the first entry of its index, the frames are read per size (SQLite's planner
+/// otherwise scans a ranked list once per frame), and the rows come packed as JSON (sqlx's
+/// SQLite driver costs microseconds per column, and a scene of a large site has thousands).
 pub async fn scene_frames(db: &Store, suite: &str, scene: u8) -> sqlx::Result<Vec<FrameCount>> {
-    with_pool!(db, pool => {
-        sqlx::query_as(
-            "WITH f AS (
-                 SELECT width, height, sha256, CAST(SUM(runs) AS BIGINT) AS runs,
-                        COUNT(*) AS pairs
-                 FROM image_usage WHERE suite_version = $1 AND scene = $2
-                 GROUP BY width, height, sha256),
-             r AS (
-                 SELECT width, height, sha256 FROM (
-                     SELECT width, height, sha256, ROW_NUMBER() OVER (
-                         PARTITION BY width, height ORDER BY runs DESC, sha256) AS k
-                     FROM f) AS ranked
-                 WHERE k = 1)
-             SELECT f.width, f.height, f.sha256, f.runs, f.pairs,
-                    (i.sha256 IS NOT NULL) AS stored, r.sha256 AS reference,
-                    c.psnr_db, c.max_diff, c.diff_pixels, c.pixels
-             FROM f JOIN r ON r.width = f.width AND r.height = f.height
-             LEFT JOIN images i ON i.sha256 = f.sha256
-             LEFT JOIN image_comparisons c ON c.sha256 = f.sha256 AND c.reference = r.sha256",
-        )
-        .bind(suite)
-        .bind(i64::from(scene))
-        .fetch_all(pool)
-        .await
-    })
+    match db {
+        Store::Sqlite(s) => scene_frames_sqlite(&s.pool, suite, scene).await,
+        Store::Postgres(pool) => {
+            sqlx::query_as(
+                "WITH f AS (
+                     SELECT width, height, sha256, CAST(SUM(runs) AS BIGINT) AS runs,
+                            COUNT(*) AS pairs
+                     FROM image_usage WHERE suite_version = $1 AND scene = $2
+                     GROUP BY width, height, sha256),
+                 r AS (
+                     SELECT width, height, sha256 FROM (
+                         SELECT width, height, sha256, ROW_NUMBER() OVER (
+                             PARTITION BY width, height ORDER BY runs DESC, sha256) AS k
+                         FROM f) AS ranked
+                     WHERE k = 1)
+                 SELECT f.width, f.height, f.sha256, f.runs, f.pairs,
+                        (i.sha256 IS NOT NULL) AS stored, r.sha256 AS reference,
+                        c.psnr_db, c.max_diff, c.diff_pixels, c.pixels
+                 FROM f JOIN r ON r.width = f.width AND r.height = f.height
+                 LEFT JOIN images i ON i.sha256 = f.sha256
+                 LEFT JOIN image_comparisons c ON c.sha256 = f.sha256 AND c.reference = r.sha256",
+            )
+            .bind(suite)
+            .bind(i64::from(scene))
+            .fetch_all(pool)
+            .await
+        }
+    }
 }
 
-/// The GPU × driver rows of scene `scene` in `suite` that drew one of `shas`.
+async fn scene_frames_sqlite(
+    pool: &sqlx::SqlitePool,
+    suite: &str,
+    scene: u8,
+) -> sqlx::Result<Vec<FrameCount>> {
+    use crate::db::pages::{decode_error, exact_real, exact_value};
+    let json: String = sqlx::query_scalar(&format!(
+        "WITH sizes AS (
+             SELECT DISTINCT width, height FROM image_frames
+             WHERE suite_version = $1 AND scene = $2),
+         r AS (
+             SELECT width, height,
+                    (SELECT sha256 FROM image_frames x
+                     WHERE x.suite_version = $1 AND x.scene = $2 AND x.width = sizes.width
+                       AND x.height = sizes.height
+                     ORDER BY x.runs DESC, x.sha256 LIMIT 1) AS sha256
+             FROM sizes)
+         SELECT json_group_array(json_array(f.width, f.height, f.sha256, f.runs, f.pairs,
+                    i.sha256 IS NOT NULL, r.sha256, {}, c.max_diff, c.diff_pixels, c.pixels))
+         FROM r CROSS JOIN image_frames f
+             ON f.suite_version = $1 AND f.scene = $2 AND f.width = r.width
+            AND f.height = r.height
+         LEFT JOIN images i ON i.sha256 = f.sha256
+         LEFT JOIN image_comparisons c ON c.sha256 = f.sha256 AND c.reference = r.sha256",
+        exact_real("c.psnr_db")
+    ))
+    .bind(suite)
+    .bind(i64::from(scene))
+    .fetch_one(pool)
+    .await?;
+    type Packed = (
+        i64,
+        i64,
+        String,
+        i64,
+        i64,
+        i64,
+        String,
+        Option<String>,
+        Option<i64>,
+        Option<i64>,
+        Option<i64>,
+    );
+    let packed: Vec<Packed> = serde_json::from_str(&json).map_err(decode_error)?;
+    packed
+        .into_iter()
+        .map(|p| {
+            Ok(FrameCount {
+                width: p.0,
+                height: p.1,
+                sha256: p.2,
+                runs: p.3,
+                pairs: p.4,
+                stored: p.5 != 0,
+                reference: p.6,
+                psnr_db: exact_value(p.7)?,
+                max_diff: p.8,
+                diff_pixels: p.9,
+                pixels: p.10,
+            })
+        })
+        .collect()
+}
+
+/// The GPU × driver rows of scene `scene` in `suite` at one size that drew one of `shas`
+/// (index `image_usage_frame`: the size narrows the seek to the listed frames).
 pub async fn scene_usage_of(
     db: &Store,
     suite: &str,
     scene: u8,
+    (width, height): (i64, i64),
     shas: &[&str],
 ) -> sqlx::Result<Vec<Usage>> {
     if shas.is_empty() {
@@ -291,12 +365,20 @@ pub async fn scene_usage_of(
     }
     let list = serde_json::to_string(shas).unwrap_or_else(|_| "[]".to_owned());
     let sql = format!(
-        "{USAGE_SELECT} WHERE u.suite_version = $1 AND u.scene = $2 AND u.sha256 {}
-         ORDER BY u.width, u.height, u.sha256, g.slug, u.driver_version",
-        in_strings(db, "$3")
+        "{USAGE_SELECT} WHERE u.suite_version = $1 AND u.scene = $2 AND u.width = $3
+           AND u.height = $4 AND u.sha256 {}
+         ORDER BY u.sha256, g.slug, u.driver_version",
+        in_strings(db, "$5")
     );
     with_pool!(db, pool => {
-        sqlx::query_as(&sql).bind(suite).bind(i64::from(scene)).bind(&list).fetch_all(pool).await
+        sqlx::query_as(&sql)
+            .bind(suite)
+            .bind(i64::from(scene))
+            .bind(width)
+            .bind(height)
+            .bind(&list)
+            .fetch_all(pool)
+            .await
     })
 }
 
@@ -319,9 +401,21 @@ pub async fn scene_usage_by(
 }
 
 /// Every frame one GPU drew in `suite`, per scene and driver.
+///
+/// SQLite is told to use `image_usage_gpu`: its planner prefers the primary key, whose first
+/// column (the suite version) also matches and whose order matches the ORDER BY, and then reads
+/// every GPU's rows of the suite (80,000 at 1,000 GPUs: 190 ms of a GPU page instead of 1).
 pub async fn gpu_usage(db: &Store, gpu_id: i64, suite: &str) -> sqlx::Result<Vec<Usage>> {
+    let select = match db.engine() {
+        Engine::Sqlite => USAGE_SELECT.replacen(
+            "FROM image_usage u",
+            "FROM image_usage u INDEXED BY image_usage_gpu",
+            1,
+        ),
+        Engine::Postgres => USAGE_SELECT.to_owned(),
+    };
     let sql = format!(
-        "{USAGE_SELECT} WHERE u.gpu_id = $1 AND u.suite_version = $2
+        "{select} WHERE u.gpu_id = $1 AND u.suite_version = $2
          ORDER BY u.scene, u.width, u.height, u.sha256, u.driver_version"
     );
     with_pool!(db, pool => {

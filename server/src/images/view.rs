@@ -332,12 +332,8 @@ async fn list_drivers(
     wanted.extend(flagged.iter().map(|(s, _)| s.as_str()));
     wanted.sort_unstable();
     wanted.dedup();
-    let rows = store::scene_usage_of(db, suite, scene, &wanted).await?;
-    let (width, height) = (group.width, group.height);
-    let rows: Vec<&Usage> = rows
-        .iter()
-        .filter(|u| (u.width, u.height) == (width, height))
-        .collect();
+    let rows =
+        store::scene_usage_of(db, suite, scene, (group.width, group.height), &wanted).await?;
     for e in &mut group.images {
         let mut drivers: Vec<DriverRuns> = rows
             .iter()
