@@ -2,7 +2,9 @@
 //! run row and its five scene rows, the same canonical body, synchronous=FULL: the ceiling a
 //! server can approach when every run is its own fsynced commit), `insert_run` called directly,
 //! and the real server over HTTP driven by 1 and 32 concurrent clients on SQLite (group commit)
-//! and, when a PostgreSQL server is named, on PostgreSQL.
+//! and, when a PostgreSQL server is named, on PostgreSQL. Then SQLite at 32 clients with the
+//! WAL checkpointed inside commits (SQLite's default) and in the background (glperf's), two
+//! fresh files each, alternated.
 //!
 //! `cargo bench -p glperf-server --bench ingest` (`GLPERF_BENCH_RUNS` runs per level, default
 //! 2000; `GLPERF_BENCH_POSTGRES=postgres://...`, else `GLPERF_TEST_POSTGRES`, for the
@@ -13,7 +15,9 @@
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, ensure, Context};
+use glperf_server::db::checkpoint::Checkpoints;
 use glperf_server::db::ingest::{insert_run, rebuild_summaries, Inserted};
+use glperf_server::db::sqlite;
 use glperf_server::db::Store;
 use glperf_server::limits::Limits;
 use glperf_server::{open_database, serve_with, with_pool, AppState, Options};
@@ -85,11 +89,15 @@ async fn check_summaries(db: &Store) -> anyhow::Result<()> {
 }
 
 /// POSTs `runs` to `base` from `clients` concurrent tasks, each with its own connection pool.
+///
+/// The bodies are encoded before the clock starts: the clients stand for other machines, and
+/// encoding 24 KB of JSON per request on this machine's cores would be counted against the
+/// server it shares them with.
 async fn drive(base: &str, clients: usize, runs: Vec<Run>) -> anyhow::Result<Level> {
     let n = runs.len();
-    let mut shares: Vec<Vec<Run>> = (0..clients).map(|_| Vec::new()).collect();
+    let mut shares: Vec<Vec<(uuid::Uuid, Vec<u8>)>> = (0..clients).map(|_| Vec::new()).collect();
     for (i, run) in runs.into_iter().enumerate() {
-        shares[i % clients].push(run);
+        shares[i % clients].push((run.id, serde_json::to_vec(&run)?));
     }
     let start = Instant::now();
     let mut tasks = Vec::new();
@@ -98,16 +106,20 @@ async fn drive(base: &str, clients: usize, runs: Vec<Run>) -> anyhow::Result<Lev
         tasks.push(tokio::spawn(async move {
             let client = reqwest::Client::new();
             let mut latencies = Vec::with_capacity(share.len());
-            for run in share {
+            for (id, body) in share {
                 let t = Instant::now();
-                let response = client.post(&url).json(&run).send().await?;
+                let response = client
+                    .post(&url)
+                    .header(reqwest::header::CONTENT_TYPE, "application/json")
+                    .body(body)
+                    .send()
+                    .await?;
                 let status = response.status();
                 let body = response.bytes().await?;
                 latencies.push(t.elapsed());
                 if status != reqwest::StatusCode::CREATED {
                     bail!(
-                        "run {} answered {status}: {}",
-                        run.id,
+                        "run {id} answered {status}: {}",
                         String::from_utf8_lossy(&body)
                     );
                 }
@@ -362,7 +374,9 @@ async fn main() -> anyhow::Result<()> {
         .filter(|u| !u.is_empty());
     let levels = [1usize, 32];
     let engines = if postgres.is_some() { 2 } else { 1 };
-    let total = per_level * (engines * (levels.len() + 1) + 1);
+    // Who checkpoints SQLite's WAL, compared at 32 clients on fresh files, alternated.
+    let checkpoint_rounds = 2;
+    let total = per_level * (engines * (levels.len() + 1) + 1 + 2 * checkpoint_rounds);
     let mut runs = realistic_runs(total, 2012).into_iter();
 
     let dir = tempfile::tempdir()?;
@@ -392,6 +406,20 @@ async fn main() -> anyhow::Result<()> {
     table.push(level);
     table.extend(over_http(&db, "SQLite", &levels, &mut runs, per_level).await?);
     db.close().await;
+
+    for round in 1..=checkpoint_rounds {
+        for (mode, name) in [
+            (Checkpoints::Inline, "inline"),
+            (Checkpoints::Background, "background"),
+        ] {
+            let path = dir.path().join(format!("checkpoints-{name}-{round}.db"));
+            let url = format!("sqlite://{}", path.display());
+            let db = Store::Sqlite(sqlite::open_with(&url, mode).await?);
+            let label = format!("SQLite, {name} checkpoints (round {round})");
+            table.extend(over_http(&db, &label, &[32], &mut runs, per_level).await?);
+            db.close().await;
+        }
+    }
 
     if let Some(url) = &postgres {
         let (db_url, admin, name) = postgres_database(url).await?;

@@ -19,6 +19,7 @@
 //!   (`pg_advisory_xact_lock`), taken in scene order, so two processes never update one summary
 //!   from the same old row.
 
+use crate::db::checkpoint::Checkpointer;
 use crate::db::summary_cache::{Added, GroupKey, GroupValues, StoredRow, SummaryCache};
 
 /// The summary row's INSERT up to its values, shared by the per-run path (both engines) and the
@@ -244,7 +245,9 @@ struct Job {
 /// and only then answers every run of the batch: a 2xx still means the run is on disk, while
 /// 32 waiting clients cost one fsync instead of 32. When the set-based statements fail, the
 /// batch is rolled back and stored again run by run, each run in its own savepoint (a run
-/// that fails, e.g. a constraint, is rolled back alone and answered with its error).
+/// that fails, e.g. a constraint, is rolled back alone and answered with its error). After a
+/// commit the writer asks [`crate::db::checkpoint`] for a WAL checkpoint, which runs beside the
+/// next batch instead of inside its commit.
 #[derive(Clone)]
 pub struct CommitQueue {
     tx: tokio::sync::mpsc::Sender<Job>,
@@ -256,6 +259,7 @@ impl CommitQueue {
     pub(crate) fn start(
         pool: sqlx::SqlitePool,
         write_lock: Arc<tokio::sync::Mutex<SummaryCache>>,
+        checkpointer: Checkpointer,
     ) -> CommitQueue {
         // Bounded: under overload, submitters wait here (and time out at the request timeout)
         // instead of growing memory without limit.
@@ -264,7 +268,7 @@ impl CommitQueue {
             let mut batch = Vec::with_capacity(MAX_BATCH);
             while rx.recv_many(&mut batch, MAX_BATCH).await > 0 {
                 let mut cache = write_lock.lock().await;
-                commit_batch(&pool, &mut cache, std::mem::take(&mut batch)).await;
+                commit_batch(&pool, &mut cache, std::mem::take(&mut batch), &checkpointer).await;
             }
         });
         CommitQueue { tx }
@@ -286,7 +290,12 @@ impl CommitQueue {
 }
 
 /// One group commit; see [`CommitQueue`].
-async fn commit_batch(pool: &sqlx::SqlitePool, cache: &mut SummaryCache, batch: Vec<Job>) {
+async fn commit_batch(
+    pool: &sqlx::SqlitePool,
+    cache: &mut SummaryCache,
+    batch: Vec<Job>,
+    checkpointer: &Checkpointer,
+) {
     let mut tx = match pool.begin_with("BEGIN IMMEDIATE").await {
         Ok(tx) => tx,
         Err(e) => return fail_all(batch, &e),
@@ -331,6 +340,7 @@ async fn commit_batch(pool: &sqlx::SqlitePool, cache: &mut SummaryCache, batch: 
         cache.clear();
         return fail_all(batch, &e);
     }
+    checkpointer.after_commit();
     tracing::debug!(
         runs = batch.len(),
         statements_ms = (t1 - t0).as_secs_f64() * 1e3,

@@ -13,6 +13,7 @@
 
 pub mod api;
 pub mod backup;
+pub mod checkpoint;
 pub mod derived;
 pub mod ingest;
 pub mod pages;

@@ -1,6 +1,7 @@
 //! SQLite, the embedded default: one file, WAL, every commit fsynced, and one writer at a time,
 //! which [`crate::db::ingest`] turns into group commits.
 
+use crate::db::checkpoint::{Checkpointer, Checkpoints};
 use anyhow::Context;
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
 use std::str::FromStr;
@@ -32,13 +33,22 @@ pub struct SqliteStore {
 /// WAL lets pages read while runs are written; `synchronous = FULL` makes every commit reach
 /// the disk before it returns, so a 2xx answer to a POST means the run survives a power cut.
 pub async fn open(url: &str) -> anyhow::Result<SqliteStore> {
+    open_with(url, Checkpoints::default()).await
+}
+
+/// [`open`], choosing who checkpoints the WAL (see [`crate::db::checkpoint`]).
+pub async fn open_with(url: &str, checkpoints: Checkpoints) -> anyhow::Result<SqliteStore> {
     let options = SqliteConnectOptions::from_str(url)
         .with_context(|| format!("bad database URL {url:?}"))?
         .create_if_missing(true)
         .journal_mode(SqliteJournalMode::Wal)
         .synchronous(SqliteSynchronous::Full)
         .foreign_keys(true)
-        .busy_timeout(Duration::from_secs(10));
+        .busy_timeout(Duration::from_secs(10))
+        .pragma(
+            "wal_autocheckpoint",
+            checkpoints.autocheckpoint_pages().to_string(),
+        );
     let pool = SqlitePoolOptions::new()
         .max_connections(8)
         .acquire_timeout(Duration::from_secs(10))
@@ -52,7 +62,9 @@ pub async fn open(url: &str) -> anyhow::Result<SqliteStore> {
     let write_lock = Arc::new(tokio::sync::Mutex::new(
         crate::db::summary_cache::SummaryCache::new(),
     ));
-    let commits = crate::db::ingest::CommitQueue::start(pool.clone(), write_lock.clone());
+    let checkpointer = Checkpointer::start(pool.clone(), checkpoints);
+    let commits =
+        crate::db::ingest::CommitQueue::start(pool.clone(), write_lock.clone(), checkpointer);
     let store = SqliteStore {
         pool,
         commits,
