@@ -10,7 +10,8 @@
 //! 2000; `GLPERF_BENCH_POSTGRES=postgres://...`, else `GLPERF_TEST_POSTGRES`, for the
 //! PostgreSQL rows: a database is created for the bench and dropped after). Fails (exit 1) on
 //! any error answer, or if the stored row count differs from what was acknowledged, or if the
-//! summaries differ from a rebuild from scratch.
+//! summaries differ from a rebuild from scratch. `RUST_LOG=glperf_server=debug` prints each
+//! group commit's statement and commit times.
 
 use std::time::{Duration, Instant};
 
@@ -364,6 +365,15 @@ async fn postgres_database(url: &str) -> anyhow::Result<(String, sqlx::PgPool, S
 
 #[tokio::main]
 async fn main() -> anyhow::Result<()> {
+    // Silent unless asked: `RUST_LOG=glperf_server=debug` shows every group commit's timings,
+    // `RUST_LOG=sqlx=debug` every statement's.
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
     let per_level: usize = std::env::var("GLPERF_BENCH_RUNS")
         .ok()
         .and_then(|v| v.parse().ok())

@@ -403,23 +403,49 @@ async fn run_by_run(
 }
 
 /// A group's values read from `scene_results`, and the id of its best run.
+///
+/// Each read is answered by one of the group's two indexes alone (`scene_results_group` holds
+/// status, fps and run_seq; `scene_results_frame_ms` median_ms and run_seq), and comes back as
+/// one packed text value ([`pairs`]) rather than a row per result: for a GPU with 100,000 runs
+/// reading the rows took 0.45 s per scene, and the writer, with every submission behind it,
+/// waits for it after each restart, delete or rebuild.
 async fn load_group(
     tx: &mut sqlx::Transaction<'_, sqlx::Sqlite>,
     key: &GroupKey,
 ) -> Result<GroupValues, Error> {
-    let rows: Vec<(i64, String, f64, Option<f64>)> = sqlx::query_as(
-        "SELECT run_seq, status, fps, median_ms FROM scene_results
-         WHERE gpu_id = $1 AND suite_version = $2 AND scene = $3",
+    let pairs_of = |index: &str, value: &str, extra: &str| {
+        format!(
+            "SELECT group_concat(printf('%!.17g %d', {value}, run_seq), ' ')
+             FROM scene_results INDEXED BY {index}
+             WHERE gpu_id = $1 AND suite_version = $2 AND scene = $3 AND status = 'ok' {extra}"
+        )
+    };
+    let fps: Option<String> = sqlx::query_scalar(&pairs_of("scene_results_group", "fps", ""))
+        .bind(key.0)
+        .bind(&key.1)
+        .bind(key.2)
+        .fetch_one(&mut **tx)
+        .await?;
+    let frame_ms: Option<String> = sqlx::query_scalar(&pairs_of(
+        "scene_results_frame_ms",
+        "median_ms",
+        "AND median_ms IS NOT NULL",
+    ))
+    .bind(key.0)
+    .bind(&key.1)
+    .bind(key.2)
+    .fetch_one(&mut **tx)
+    .await?;
+    let failed: i64 = sqlx::query_scalar(
+        "SELECT COUNT(*) FROM scene_results INDEXED BY scene_results_group
+         WHERE gpu_id = $1 AND suite_version = $2 AND scene = $3 AND status <> 'ok'",
     )
     .bind(key.0)
     .bind(&key.1)
     .bind(key.2)
-    .fetch_all(&mut **tx)
+    .fetch_one(&mut **tx)
     .await?;
-    let mut g = GroupValues::from_rows(
-        rows.into_iter()
-            .map(|(seq, status, fps, ms)| (seq, status == "ok", fps, ms)),
-    );
+    let mut g = GroupValues::from_columns(pairs(fps)?, pairs(frame_ms)?, failed);
     if let Some(seq) = g.best_seq() {
         g.best_run_id = sqlx::query_scalar("SELECT id FROM runs WHERE seq = $1")
             .bind(seq)
@@ -427,6 +453,24 @@ async fn load_group(
             .await?;
     }
     Ok(g)
+}
+
+/// The (value, run_seq) pairs of a `printf('%!.17g %d', value, run_seq)` list: 17 significant
+/// digits read back as the same double, so the cache equals what a rebuild reads.
+fn pairs(packed: Option<String>) -> Result<Vec<(f64, i64)>, Error> {
+    let packed = packed.unwrap_or_default();
+    let mut words = packed.split_ascii_whitespace();
+    let mut out = Vec::new();
+    while let Some(value) = words.next() {
+        let seq = words.next().unwrap_or_default();
+        let pair = value.parse::<f64>().ok().zip(seq.parse::<i64>().ok());
+        out.push(pair.ok_or_else(|| {
+            Error::Sqlx(crate::db::pages::decode_error(std::io::Error::other(
+                format!("a packed summary value does not parse: {value:?} {seq:?}"),
+            )))
+        })?);
+    }
+    Ok(out)
 }
 
 /// Answers every run of a batch whose transaction could not be opened or committed: nothing of
@@ -1122,6 +1166,41 @@ mod postgres {
 mod tests {
     use super::quantile_position;
     use super::*;
+
+    /// The packed values the writer reads a group with are the stored doubles, bit for bit.
+    #[tokio::test]
+    async fn packed_group_values_read_back_exactly() {
+        let pool = sqlx::SqlitePool::connect("sqlite::memory:")
+            .await
+            .expect("memory");
+        let values: [f64; 5] = [
+            0.1 + 0.2,
+            1e-300,
+            123_456.789_012_345_67,
+            59.999_999_999_999_99,
+            2.0,
+        ];
+        for (seq, v) in values.iter().enumerate() {
+            let packed: Option<String> = sqlx::query_scalar("SELECT printf('%!.17g %d', $1, $2)")
+                .bind(v)
+                .bind(seq as i64)
+                .fetch_one(&pool)
+                .await
+                .expect("printf");
+            let read = pairs(packed).expect("parses");
+            assert_eq!(read.len(), 1);
+            assert_eq!(
+                read[0].0.to_bits(),
+                v.to_bits(),
+                "{v} read back as {}",
+                read[0].0
+            );
+            assert_eq!(read[0].1, seq as i64);
+        }
+        assert!(pairs(None).expect("empty group").is_empty());
+        assert!(pairs(Some("1.5 x".to_owned())).is_err());
+        assert!(pairs(Some("1.5".to_owned())).is_err());
+    }
 
     /// Runs of one GPU, one after the other: the first reads its five groups, the others use
     /// the cache; a delete clears it; the summaries always equal a rebuild.

@@ -88,23 +88,22 @@ fn insert_sorted(values: &mut Vec<(f64, i64)>, v: (f64, i64)) {
 }
 
 impl GroupValues {
-    /// Built from the group's rows: (run_seq, ok, fps, median_ms), in any order.
-    pub fn from_rows(rows: impl IntoIterator<Item = (i64, bool, f64, Option<f64>)>) -> Self {
-        let mut g = GroupValues::default();
-        for (seq, ok, fps, median_ms) in rows {
-            if ok {
-                g.fps.push((fps, seq));
-                if let Some(ms) = median_ms {
-                    g.frame_ms.push((ms, seq));
-                }
-            } else {
-                g.failed += 1;
-            }
-        }
+    /// Built from the `ok` results' (fps, run_seq) and (median_ms, run_seq) pairs, in any order
+    /// (sorting what an index already sorted costs one pass), and the count of failed results.
+    pub fn from_columns(
+        mut fps: Vec<(f64, i64)>,
+        mut frame_ms: Vec<(f64, i64)>,
+        failed: i64,
+    ) -> Self {
         let order = |a: &(f64, i64), b: &(f64, i64)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
-        g.fps.sort_by(order);
-        g.frame_ms.sort_by(order);
-        g
+        fps.sort_by(order);
+        frame_ms.sort_by(order);
+        GroupValues {
+            fps,
+            frame_ms,
+            failed,
+            ..GroupValues::default()
+        }
     }
 
     /// Adds one result; keeps the best run's id when the result becomes the best.
