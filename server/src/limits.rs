@@ -1,5 +1,5 @@
 //! What keeps one client from taking the server: a cap on requests in flight (503 beyond it,
-//! at once, instead of a queue that grows), a per-client token bucket on POST (429 with
+//! at once, instead of a queue that grows), a per-client token bucket on writes (429 with
 //! `Retry-After`, which the agent honours), and the time limits applied in [`crate::serve_with`]
 //! (request timeout, header-read timeout).
 

@@ -12,6 +12,7 @@ pub mod extract;
 pub mod gpus;
 pub mod health;
 pub mod images;
+pub mod refusals;
 pub mod runs;
 pub mod scenes;
 
@@ -69,6 +70,7 @@ fn parts() -> (Router<AppState>, utoipa::openapi::OpenApi) {
         // A test fails on this; a release never gets here.
         tracing::error!(error = %e, "the OpenAPI document lacks validation constraints");
     }
+    refusals::apply(&mut doc);
     let components = doc.components.get_or_insert_with(Default::default);
     components.add_security_scheme(
         "bearer",
