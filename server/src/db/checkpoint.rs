@@ -60,8 +60,15 @@ impl Checkpointer {
         let (poke, mut poked) = tokio::sync::mpsc::channel::<()>(1);
         tokio::spawn(async move {
             while poked.recv().await.is_some() {
-                if let Err(e) = passive(&pool).await {
-                    tracing::warn!(error = %e, "background WAL checkpoint failed");
+                // A store being closed pokes once more with its last commit; SQLite
+                // checkpoints by itself when the last connection closes.
+                if pool.is_closed() {
+                    break;
+                }
+                match passive(&pool).await {
+                    Ok(_) => {}
+                    Err(sqlx::Error::PoolClosed) => break,
+                    Err(e) => tracing::warn!(error = %e, "background WAL checkpoint failed"),
                 }
                 tokio::time::sleep(MIN_INTERVAL).await;
             }

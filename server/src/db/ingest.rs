@@ -62,6 +62,8 @@ struct StoredRun {
     gpu_id: i64,
     suite: String,
     seq: i64,
+    /// The run's `received_at`, which its suite's `first_seen`/`last_seen` take.
+    received_at: String,
 }
 
 /// Every summary row, in key order, as text, so that two snapshots compare exactly: what tests
@@ -368,7 +370,13 @@ async fn run_by_run(
         let run = &job.prep.run;
         let outcome = async {
             let mut savepoint = tx.begin().await?;
-            match sqlite::insert_rows(&mut savepoint, run).await {
+            let stored = match sqlite::insert_rows(&mut savepoint, run).await {
+                Ok(Some(stored)) => sqlite::count_in_suite(&mut savepoint, &stored)
+                    .await
+                    .map(|()| Some(stored)),
+                other => other,
+            };
+            match stored {
                 Ok(stored) => {
                     savepoint.commit().await?;
                     Ok(stored)
@@ -667,6 +675,7 @@ macro_rules! engine {
                 lock_group(tx, &group).await?;
                 update_summary(tx, &group, stored.seq, scene).await?;
             }
+            count_in_suite(tx, &stored).await?;
             Ok(Inserted::Created)
         }
 
@@ -734,18 +743,6 @@ macro_rules! engine {
             .fetch_one(&mut **tx)
             .await?;
 
-            sqlx::query(
-                "INSERT INTO suites (suite_version, first_seen, last_seen, runs, first_run_seq)
-                 VALUES ($1, $2, $2, 1, $3)
-                 ON CONFLICT (suite_version) DO UPDATE
-                 SET last_seen = excluded.last_seen, runs = suites.runs + 1",
-            )
-            .bind(suite.as_ref())
-            .bind(&now)
-            .bind(seq)
-            .execute(&mut **tx)
-            .await?;
-
             // All scene rows in one statement (one round trip to the database).
             if !run.scenes.is_empty() {
                 let mut q = sqlx::QueryBuilder::<$db>::new(
@@ -777,7 +774,27 @@ macro_rules! engine {
                 gpu_id,
                 suite: suite.into_owned(),
                 seq,
+                received_at: now,
             }))
+        }
+
+        /// Counts a stored run in its suite's row. Every run of a suite version updates this
+        /// one row, and the row stays locked until the transaction ends: ingest and delete
+        /// take it last, after the summary groups, so that runs of different GPUs overlap
+        /// until their commits instead of queueing on it from their first statements.
+        pub(super) async fn count_in_suite(tx: &mut Tx<'_>, stored: &StoredRun) -> Result<(), Error> {
+            sqlx::query(
+                "INSERT INTO suites (suite_version, first_seen, last_seen, runs, first_run_seq)
+                 VALUES ($1, $2, $2, 1, $3)
+                 ON CONFLICT (suite_version) DO UPDATE
+                 SET last_seen = excluded.last_seen, runs = suites.runs + 1",
+            )
+            .bind(&stored.suite)
+            .bind(&stored.received_at)
+            .bind(stored.seq)
+            .execute(&mut **tx)
+            .await?;
+            Ok(())
         }
 
         async fn nth(tx: &mut Tx<'_>, col: Col, g: &Group<'_>, rank: i64) -> Result<Option<Key>, Error> {
@@ -948,7 +965,7 @@ macro_rules! engine {
         }
 
         /// [`delete_run`] inside an open transaction. Row locks are taken in the order ingest
-        /// takes them (GPU, suite, summary groups by scene), so the two never deadlock.
+        /// takes them (GPU, summary groups by scene, suite), so the two never deadlock.
         pub(super) async fn delete_in(tx: &mut Tx<'_>, id: &str) -> Result<Option<Deleted>, Error> {
             let found: Option<(i64, i64, String, String)> = sqlx::query_as(
                 "SELECT r.seq, r.gpu_id, r.suite_version, g.slug
@@ -962,10 +979,6 @@ macro_rules! engine {
             };
             sqlx::query("UPDATE gpus SET runs = runs - 1 WHERE id = $1")
                 .bind(gpu_id)
-                .execute(&mut **tx)
-                .await?;
-            sqlx::query("UPDATE suites SET runs = runs - 1 WHERE suite_version = $1")
-                .bind(&suite)
                 .execute(&mut **tx)
                 .await?;
             let scenes: Vec<i64> = sqlx::query_scalar(
@@ -994,7 +1007,12 @@ macro_rules! engine {
             }
 
             // The suite and GPU rows as if the run had never arrived: gone when it was their
-            // only run, else first and last seen from the runs that remain.
+            // only run, else first and last seen from the runs that remain. The suite row is
+            // taken last, as ingest takes it.
+            sqlx::query("UPDATE suites SET runs = runs - 1 WHERE suite_version = $1")
+                .bind(&suite)
+                .execute(&mut **tx)
+                .await?;
             sqlx::query("DELETE FROM suites WHERE suite_version = $1 AND runs <= 0")
                 .bind(&suite)
                 .execute(&mut **tx)
