@@ -48,6 +48,39 @@ macro_rules! summary_upsert {
     };
 }
 
+/// The scene results' INSERT up to its values, shared like [`summary_insert`].
+macro_rules! scene_results_insert {
+    () => {
+        "INSERT INTO scene_results (run_seq, gpu_id, suite_version, scene, status, error,
+                                    frames, fps, mean_ms, median_ms, p1_ms, p99_ms, ci95_ms,
+                                    rel_ci95, timing_source) "
+    };
+}
+
+/// Binds one row of [`scene_results_insert`]: `$b` a `push_values` separator, `$scene` a
+/// `&SceneResult` of the run stored as `$seq` for GPU `$gpu_id` in comparison set `$suite`.
+macro_rules! push_scene_row {
+    ($b:expr, $seq:expr, $gpu_id:expr, $suite:expr, $scene:expr) => {{
+        let scene: &glperf_shared::SceneResult = $scene;
+        let stats = scene.frame_ms.as_ref();
+        $b.push_bind($seq)
+            .push_bind($gpu_id)
+            .push_bind($suite)
+            .push_bind(i64::from(scene.scene))
+            .push_bind(scene.status.as_str())
+            .push_bind(scene.error.as_deref())
+            .push_bind(i64::try_from(scene.frames).unwrap_or(i64::MAX))
+            .push_bind(scene.fps)
+            .push_bind(stats.map(|s| s.mean))
+            .push_bind(stats.map(|s| s.median))
+            .push_bind(stats.map(|s| s.p1))
+            .push_bind(stats.map(|s| s.p99))
+            .push_bind(scene.ci95_ms)
+            .push_bind(scene.rel_ci95)
+            .push_bind(scene.timing_source.as_str());
+    }};
+}
+
 mod batch;
 use crate::db::{gpu_identity, Store};
 use crate::error::Error;
@@ -745,28 +778,9 @@ macro_rules! engine {
 
             // All scene rows in one statement (one round trip to the database).
             if !run.scenes.is_empty() {
-                let mut q = sqlx::QueryBuilder::<$db>::new(
-                    "INSERT INTO scene_results (run_seq, gpu_id, suite_version, scene, status,
-                                                error, frames, fps, mean_ms, median_ms, p1_ms,
-                                                p99_ms, ci95_ms, rel_ci95, timing_source) ",
-                );
+                let mut q = sqlx::QueryBuilder::<$db>::new(scene_results_insert!());
                 q.push_values(&run.scenes, |mut b, scene| {
-                    let stats = scene.frame_ms.as_ref();
-                    b.push_bind(seq)
-                        .push_bind(gpu_id)
-                        .push_bind(suite.to_string())
-                        .push_bind(i64::from(scene.scene))
-                        .push_bind(scene.status.as_str())
-                        .push_bind(scene.error.clone())
-                        .push_bind(i64::try_from(scene.frames).unwrap_or(i64::MAX))
-                        .push_bind(scene.fps)
-                        .push_bind(stats.map(|s| s.mean))
-                        .push_bind(stats.map(|s| s.median))
-                        .push_bind(stats.map(|s| s.p1))
-                        .push_bind(stats.map(|s| s.p99))
-                        .push_bind(scene.ci95_ms)
-                        .push_bind(scene.rel_ci95)
-                        .push_bind(scene.timing_source.as_str());
+                    push_scene_row!(b, seq, gpu_id, suite.to_string(), scene);
                 });
                 q.build().execute(&mut **tx).await?;
             }

@@ -252,28 +252,9 @@ pub(super) async fn insert_set(
         }
     }
     for chunk in scenes.chunks(ROWS_PER_STATEMENT) {
-        let mut q = sqlx::QueryBuilder::<sqlx::Sqlite>::new(
-            "INSERT INTO scene_results (run_seq, gpu_id, suite_version, scene, status, error,
-                                        frames, fps, mean_ms, median_ms, p1_ms, p99_ms, ci95_ms,
-                                        rel_ci95, timing_source) ",
-        );
+        let mut q = sqlx::QueryBuilder::<sqlx::Sqlite>::new(scene_results_insert!());
         q.push_values(chunk, |mut b, (p, gpu_id, seq, scene)| {
-            let stats = scene.frame_ms.as_ref();
-            b.push_bind(*seq)
-                .push_bind(*gpu_id)
-                .push_bind(p.suite.as_str())
-                .push_bind(i64::from(scene.scene))
-                .push_bind(scene.status.as_str())
-                .push_bind(scene.error.as_deref())
-                .push_bind(i64::try_from(scene.frames).unwrap_or(i64::MAX))
-                .push_bind(scene.fps)
-                .push_bind(stats.map(|s| s.mean))
-                .push_bind(stats.map(|s| s.median))
-                .push_bind(stats.map(|s| s.p1))
-                .push_bind(stats.map(|s| s.p99))
-                .push_bind(scene.ci95_ms)
-                .push_bind(scene.rel_ci95)
-                .push_bind(scene.timing_source.as_str());
+            push_scene_row!(b, *seq, *gpu_id, p.suite.as_str(), scene);
         });
         q.build().persistent(false).execute(&mut **tx).await?;
     }
