@@ -1,5 +1,5 @@
-//! Command line: the flags of SPEC's "Fixed interfaces" and the subcommands, and the main run
-//! that ties context, measurement, report and submission together.
+//! Command line: the flags of docs/design.md's "Fixed interfaces" and the subcommands, and the
+//! main run that ties context, measurement, report and submission together.
 
 use std::path::PathBuf;
 use std::process::ExitCode;

@@ -1,4 +1,4 @@
-//! Exit codes (SPEC "Fixed interfaces") and how a fatal error reaches the user.
+//! Exit codes (docs/design.md, "Fixed interfaces") and how a fatal error reaches the user.
 //!
 //! clap exits with 2 on a usage error, but 2 means "some scene failed" here, so usage errors
 //! are mapped to [`EXIT_FATAL`] (`--help` and `--version` still exit 0).

@@ -1,4 +1,5 @@
-//! Command-line flags, each with an environment fallback (SPEC: `GLPERF_LISTEN`, `DATABASE_URL`).
+//! Command-line flags, each with an environment fallback (docs/design.md, "Fixed interfaces":
+//! `GLPERF_LISTEN`, `DATABASE_URL`).
 
 use crate::auth::Secret;
 use crate::limits::Limits;

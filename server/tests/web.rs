@@ -256,7 +256,7 @@ async fn scene_page_shows_what_it_uses_and_the_error_against_time(db: Store) {
     assert!(err.contains("1/√t guide"));
     assert!(err.contains("log scale"));
     assert_eq!(err.matches("<circle class=\"pt\"").count(), 3 * 5);
-    // The scene 1 row of the SPEC table.
+    // The scene 1 row of the scene table (docs/design.md, "The five scenes").
     let one = page(&db, "/scenes/1").await;
     assert!(one.contains("ray-marched toward each light"));
     assert!(one.contains("yes (Blinn-Phong)"));

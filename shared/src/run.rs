@@ -1,4 +1,4 @@
-//! Serde types of a run. Field names are fixed by the SPEC ("Fixed interfaces"): outside tools
+//! Serde types of a run. Field names are fixed (docs/design.md, "Fixed interfaces"): outside tools
 //! read them, so renaming one is a protocol change (the saved samples in `tests/samples/` fail).
 //!
 //! Unknown fields are ignored on input so that a newer agent can add fields without breaking an

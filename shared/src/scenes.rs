@@ -1,5 +1,5 @@
 //! The scene catalogue: the one place that says which scenes the suite has, what each is called
-//! and what it computes (SPEC's scene table, thesis §5.1).
+//! and what it computes (docs/design.md, "The five scenes"; thesis §5.1).
 //!
 //! The agent builds its renderer registry from [`CATALOGUE`] (adding the textures and GL
 //! details), the server's pages, navigation, API and validation read it, and nothing else lists
@@ -59,7 +59,7 @@ pub struct SceneSpec {
     pub features: Features,
     /// Point lights (8 in every scene of the thesis).
     pub lights: u8,
-    /// The SPEC table's words for the extra geometry (`—` for none).
+    /// The words of the scene table (docs/design.md) for the extra geometry (`—` for none).
     pub geometry: &'static str,
 }
 
@@ -168,7 +168,7 @@ pub fn index(id: i64) -> Option<usize> {
 }
 
 impl Parallax {
-    /// The SPEC table's words for the technique.
+    /// The words of the scene table (docs/design.md) for the technique.
     pub fn describe(self, layers: u32) -> String {
         match self {
             Parallax::None => "none (bump mapping only)".to_owned(),
@@ -180,7 +180,7 @@ impl Parallax {
 }
 
 impl Shadow {
-    /// The SPEC table's words for the technique.
+    /// The words of the scene table (docs/design.md) for the technique.
     pub fn describe(self) -> &'static str {
         match self {
             Shadow::None => "none",

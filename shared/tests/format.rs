@@ -1,6 +1,6 @@
 //! The saved samples in `tests/samples/` pin the wire format: outside tools read these field
-//! names (SPEC, "Fixed interfaces"), so renaming, dropping or adding a field must fail here and be
-//! a deliberate protocol change (a new `schema_version` and a new sample).
+//! names (docs/design.md, "Fixed interfaces"), so renaming, dropping or adding a field must fail
+//! here and be a deliberate protocol change (a new `schema_version` and a new sample).
 
 use std::collections::BTreeSet;
 

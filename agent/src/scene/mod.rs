@@ -109,8 +109,8 @@ const fn registry() -> [SceneDesc; SCENE_COUNT] {
     out
 }
 
-/// Every scene of the catalogue (`glperf_shared::scenes::CATALOGUE`, SPEC's table, thesis
-/// §5.1), in order, with the textures its program samples.
+/// Every scene of the catalogue (`glperf_shared::scenes::CATALOGUE`, the scene table of
+/// docs/design.md, thesis §5.1), in order, with the textures its program samples.
 pub static REGISTRY: [SceneDesc; SCENE_COUNT] = registry();
 
 /// The scene with this id.

@@ -12,7 +12,8 @@ use axum::extract::RawQuery;
 use axum::response::{IntoResponse, Response};
 use maud::{html, Markup};
 
-/// The thesis's results, as transcribed into `shared/reference/thesis-results-2012.csv`.
+/// The thesis's results (its chapter 6 table), as transcribed into
+/// `server/data/thesis-results-2012.csv`.
 pub const CSV: &str = include_str!("../../data/thesis-results-2012.csv");
 
 /// Scenes the thesis measured: its five, numbered as in the catalogue. A scene added to the

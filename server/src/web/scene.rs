@@ -38,7 +38,7 @@ pub fn parse_scene(n: &str) -> Result<u8> {
         })
 }
 
-/// The scene's row of the SPEC's table, from the catalogue.
+/// The scene's row of the scene table (docs/design.md, "The five scenes"), from the catalogue.
 pub fn spec_row(n: u8) -> Markup {
     let Some(s) = scenes::spec(n) else {
         return html! {};

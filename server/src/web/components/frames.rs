@@ -1,6 +1,7 @@
-//! Scene frames as the pages show them: the scene's picture beside its SPEC row, its distinct
-//! frames against the reference (one window at a time), a run's five frames, and a GPU's
-//! drivers grouped by the frame they drew; with the loaders that read them for a page.
+//! Scene frames as the pages show them: the scene's picture beside its row of the scene table
+//! (docs/design.md, "The five scenes"), its distinct frames against the reference (one window at
+//! a time), a run's five frames, and a GPU's drivers grouped by the frame they drew; with the
+//! loaders that read them for a page.
 
 use super::format::fmt_sig;
 use crate::db::Store;
@@ -80,7 +81,8 @@ fn psnr(p: Option<f64>) -> String {
     )
 }
 
-/// The scene's picture (the frame most of its runs drew) beside its SPEC row.
+/// The scene's picture (the frame most of its runs drew) beside its row of the scene table
+/// (docs/design.md, "The five scenes").
 pub fn beside_spec(spec: &Markup, images: &SceneImages) -> Markup {
     let main = images.sizes.first();
     html! {
