@@ -30,7 +30,11 @@ const MAX_SIDE: u32 = 16384;
 /// Exit status: 0 every scene measured; 2 some scene failed (the others are still reported);
 /// 1 fatal error (bad arguments, no OpenGL context, run refused by the server).
 #[derive(Debug, Parser)]
-#[command(name = "glperf-agent", version, args_conflicts_with_subcommands = true)]
+#[command(
+    name = "glperf-agent",
+    version = concat!(env!("CARGO_PKG_VERSION"), " (commit ", env!("GLPERF_GIT_COMMIT"), ")"),
+    args_conflicts_with_subcommands = true
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Option<Command>,
@@ -190,7 +194,28 @@ fn parse_seconds(s: &str) -> Result<f64, String> {
     }
 }
 
+/// What `--version` prints after the name: the package version, the commit it was built from
+/// (`unknown` outside a git checkout) and the suite version its scenes measure, e.g.
+/// `0.1.0 (commit 0123456789ab, suite 0123456789abcdef)`.
+pub fn version() -> String {
+    format!(
+        "{} (commit {}, suite {})",
+        env!("CARGO_PKG_VERSION"),
+        env!("GLPERF_GIT_COMMIT"),
+        scene::suite_version()
+    )
+}
+
 impl Cli {
+    /// Parses the process's arguments like [`Parser::try_parse`], with [`version`] (computed
+    /// at start-up: the suite version hashes the embedded shaders and textures) as `--version`.
+    pub fn try_parse_with_version() -> Result<Cli, clap::Error> {
+        // clap keeps `&'static str`s; one small string per process.
+        let version: &'static str = Box::leak(version().into_boxed_str());
+        let mut matches = Cli::command().version(version).try_get_matches()?;
+        <Cli as clap::FromArgMatches>::from_arg_matches_mut(&mut matches)
+    }
+
     /// Checks that need more than one flag; errors look like clap's own.
     pub fn validate(&self) -> Result<(), clap::Error> {
         let r = &self.run;

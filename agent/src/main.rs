@@ -6,10 +6,8 @@ mod error;
 
 use std::process::ExitCode;
 
-use clap::Parser;
-
 fn main() -> ExitCode {
-    let cli = match cli::Cli::try_parse().and_then(|c| c.validate().map(|()| c)) {
+    let cli = match cli::Cli::try_parse_with_version().and_then(|c| c.validate().map(|()| c)) {
         Ok(cli) => cli,
         Err(e) => return ExitCode::from(error::clap_exit(&e)),
     };

@@ -74,12 +74,32 @@ fn help_and_version_exit_0_and_help_shows_the_defaults() {
             "{needle:?} not in --help:\n{stdout}"
         );
     }
-    let (code, stdout, _) = agent(&["--version"]);
-    assert_eq!(code, 0);
-    assert_eq!(
-        stdout.trim(),
-        format!("glperf-agent {}", env!("CARGO_PKG_VERSION"))
-    );
+    for flag in ["--version", "-V"] {
+        let (code, stdout, _) = agent(&[flag]);
+        assert_eq!(code, 0, "{flag}");
+        check_version_line(stdout.trim());
+    }
+}
+
+/// `glperf-agent 0.1.0 (commit 0123456789ab, suite 0123456789abcdef)`: the package version,
+/// 12 hex digits of the commit (or `unknown` when built outside a git checkout) and the suite.
+fn check_version_line(line: &str) {
+    let hex = |s: &str, n: usize| s.len() == n && s.bytes().all(|b| b.is_ascii_hexdigit());
+    let rest = line
+        .strip_prefix(&format!(
+            "glperf-agent {} (commit ",
+            env!("CARGO_PKG_VERSION")
+        ))
+        .unwrap_or_else(|| panic!("no name and version in {line:?}"));
+    let (commit, rest) = rest
+        .split_once(", suite ")
+        .unwrap_or_else(|| panic!("no suite in {line:?}"));
+    assert!(commit == "unknown" || hex(commit, 12), "commit {commit:?}");
+    let suite = rest
+        .strip_suffix(')')
+        .unwrap_or_else(|| panic!("no `)` in {line:?}"));
+    assert!(hex(suite, 16), "suite {suite:?}");
+    assert_eq!(suite, glperf_agent::scene::suite_version());
 }
 
 #[test]

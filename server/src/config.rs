@@ -7,8 +7,17 @@ use clap::{Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 use std::time::Duration;
 
+/// What `--version` prints after the name: the package version and the commit it was built
+/// from (`unknown` outside a git checkout), e.g. `0.1.0 (commit 0123456789ab)`.
+pub const VERSION: &str = concat!(
+    env!("CARGO_PKG_VERSION"),
+    " (commit ",
+    env!("GLPERF_GIT_COMMIT"),
+    ")"
+);
+
 #[derive(Debug, Clone, Parser)]
-#[command(name = "glperf-server", version, about)]
+#[command(name = "glperf-server", version = VERSION, about)]
 pub struct Config {
     #[command(subcommand)]
     pub command: Option<Command>,

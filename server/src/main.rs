@@ -3,7 +3,7 @@
 
 use anyhow::Context;
 use clap::Parser;
-use glperf_server::config::{Command, Config, LogFormat};
+use glperf_server::config::{Command, Config, LogFormat, VERSION};
 use glperf_server::db::postgres::redact;
 use glperf_server::{auth, open_database, serve_with, AppState, Options};
 use std::io::IsTerminal;
@@ -40,6 +40,7 @@ async fn main() -> anyhow::Result<()> {
         .await
         .with_context(|| format!("cannot listen on {}", config.listen))?;
     tracing::info!(
+        version = VERSION,
         addr = %listener.local_addr()?,
         database = %redact(&config.database),
         submit_tokens = options.tokens.submit.len(),
