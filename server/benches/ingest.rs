@@ -149,7 +149,7 @@ async fn big_group(url: &str, group: usize, runs: &[Run]) -> anyhow::Result<Leve
     let first = runs.first().context("no runs")?;
     insert_run(&db, first).await?;
     let start = Instant::now();
-    let mut tx = db.as_sqlite().context("SQLite")?.begin().await?;
+    let mut tx = db.sqlite_writer().context("SQLite")?.begin().await?;
     sqlx::query(
         "WITH RECURSIVE n(i) AS (SELECT 1 UNION ALL SELECT i + 1 FROM n WHERE i < ?1)
          INSERT INTO runs (id, gpu_id, suite_version, agent_version, started_at, received_at,
@@ -221,7 +221,7 @@ async fn big_group(url: &str, group: usize, runs: &[Run]) -> anyhow::Result<Leve
 /// summaries, no HTTP), straight through sqlx on a fresh SQLite file with glperf's settings.
 async fn raw_sqlite(url: &str, runs: &[Run]) -> anyhow::Result<Level> {
     let db = open_database(url).await?;
-    let pool = db.as_sqlite().context("SQLite")?.clone();
+    let pool = db.sqlite_writer().context("SQLite")?.clone();
     let gpu_id: i64 = sqlx::query_scalar(
         "INSERT INTO gpus (slug, name, vendor, software, first_seen) VALUES ('raw', 'raw', 'raw', 0, '')
          RETURNING id",
@@ -425,7 +425,7 @@ async fn main() -> anyhow::Result<()> {
         ] {
             let path = dir.path().join(format!("checkpoints-{name}-{round}.db"));
             let url = format!("sqlite://{}", path.display());
-            let db = Store::Sqlite(sqlite::open_with(&url, mode).await?);
+            let db = sqlite::open_with(&url, mode).await?;
             let label = format!("SQLite, {name} checkpoints (round {round})");
             table.extend(over_http(&db, &label, &[32], &mut runs, per_level).await?);
             db.close().await;

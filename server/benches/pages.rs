@@ -304,7 +304,9 @@ async fn seed_images(db: &SqlitePool, gpus: usize) -> anyhow::Result<()> {
 }
 
 async fn seed(store: &Store, gpus: usize, runs_per_gpu: usize) -> anyhow::Result<Groups> {
-    let db = store.as_sqlite().context("the page bench seeds SQLite")?;
+    let db = store
+        .sqlite_writer()
+        .context("the page bench seeds SQLite")?;
     let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
     let t0 = Utc
         .with_ymd_and_hms(2026, 1, 1, 0, 0, 0)
@@ -676,7 +678,7 @@ async fn main() -> anyhow::Result<()> {
     }
     let url = format!("sqlite://{}", path.display());
     let store = open_database(&url).await?;
-    let db = store.as_sqlite().context("a SQLite store")?.clone();
+    let db = store.sqlite_writer().context("a SQLite store")?.clone();
     if reuse {
         println!("timing the database already seeded at {}", path.display());
     } else {

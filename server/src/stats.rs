@@ -8,15 +8,7 @@
 
 /// Quantile by linear interpolation between order statistics (Hyndman–Fan type 7, the default
 /// of R and numpy, the one ingest's summaries use). `sorted` must be sorted ascending.
-pub fn quantile(sorted: &[f64], q: f64) -> Option<f64> {
-    if sorted.is_empty() {
-        return None;
-    }
-    let h = (sorted.len() - 1) as f64 * q.clamp(0.0, 1.0);
-    let lo = h.floor() as usize;
-    let hi = h.ceil() as usize;
-    Some(sorted[lo] + (h - lo as f64) * (sorted[hi] - sorted[lo]))
-}
+pub use glperf_shared::stats::quantile;
 
 /// Sorts a copy of `values` (finite ones only) and takes quantile `q`.
 pub fn quantile_of(values: impl IntoIterator<Item = f64>, q: f64) -> Option<f64> {

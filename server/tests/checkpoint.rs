@@ -20,14 +20,13 @@ fn size(path: &Path) -> u64 {
 async fn main_file_growth(checkpoints: Checkpoints, wait: Duration) -> (u64, u64, i64) {
     let dir = tempfile::tempdir().expect("tempdir");
     let path = dir.path().join("glperf.db");
-    let store = sqlite::open_with(&format!("sqlite://{}", path.display()), checkpoints)
+    let db = sqlite::open_with(&format!("sqlite://{}", path.display()), checkpoints)
         .await
         .expect("open");
     let autocheckpoint: i64 = sqlx::query_scalar("PRAGMA wal_autocheckpoint")
-        .fetch_one(&store.pool)
+        .fetch_one(db.as_sqlite().expect("SQLite"))
         .await
         .expect("pragma");
-    let db = Store::Sqlite(store);
     let before = size(&path);
     for fps in [25.0, 24.0, 26.0, 27.0] {
         insert_run(

@@ -9,9 +9,10 @@ mod fixtures;
 use axum::body::Body;
 use axum::http::{Request, StatusCode};
 use chrono::{Duration, Utc};
+use glperf_server::auth::Tokens;
 use glperf_server::db::ingest::insert_run;
 use glperf_server::db::Store;
-use glperf_server::{app, with_pool, AppState};
+use glperf_server::{app, app_with, with_pool, AppState, Options};
 use glperf_shared::scenes::{self, CATALOGUE, LAST_SCENE};
 use glperf_shared::{LoadInfo, Machine, Run, SceneResult};
 use http_body_util::BodyExt;
@@ -53,9 +54,12 @@ fn run_at(m: &Machine, fps: &[f64], at: chrono::DateTime<Utc>) -> Run {
     fixtures::run(m.clone(), SUITE, scenes, at)
 }
 
+/// Stores `run`, then brings the derived figures up to date at once (the server's background
+/// task would, a moment later) so that the reads after it are deterministic.
 async fn insert(db: &Store, run: &Run) {
     glperf_shared::validate::validate(run).expect("valid run");
     insert_run(db, run).await.expect("insert");
+    db.refresh_derived().await.expect("refresh derived figures");
 }
 
 async fn slug(db: &Store, renderer: &str) -> String {
@@ -498,4 +502,125 @@ async fn every_scene_of_the_catalogue_has_its_pages_and_nothing_else_does(db: St
         .errors()
         .iter()
         .any(|p| p.field == format!("scenes[{}].scene", CATALOGUE.len())));
+}
+
+const ADMIN: &str = "admin-token-for-the-drivers-tests";
+
+/// Six runs of the RX 6800 at `mesa`, scene 4 at `scene4` × its usual speed.
+async fn six_runs(db: &Store, mesa: &str, scene4: f64, hours_ago: i64) -> Vec<Run> {
+    let m = machine(RX6800, "AMD", mesa);
+    let mut runs = Vec::new();
+    for k in 0..6 {
+        let fps: Vec<f64> = CATALOGUE
+            .iter()
+            .map(|s| {
+                let gain = if s.id == 4 { scene4 } else { 1.0 };
+                100.0 * f64::from(s.id) * gain * (1.0 + 0.001 * f64::from(k))
+            })
+            .collect();
+        let run = run_at(
+            &m,
+            &fps,
+            Utc::now() - Duration::hours(hours_ago) + Duration::minutes(k),
+        );
+        insert(db, &run).await;
+        runs.push(run);
+    }
+    runs
+}
+
+// A GPU's derived rows were fresh while its run count matched: deleting runs lowered the count,
+// as many new runs raised it back, and the deleted driver's change stayed listed. A generation
+// raised by every insert and delete cannot be fooled that way.
+both_engines!(a_deleted_driver_leaves_every_derived_figure);
+async fn a_deleted_driver_leaves_every_derived_figure(db: Store) {
+    six_runs(&db, "23.0.4", 1.0, 30).await;
+    let newer = six_runs(&db, "23.1.9", 0.9, 20).await;
+    let rx = slug(&db, RX6800).await;
+    let v = json(&db, "/api/v1/changes").await;
+    assert_eq!(v["changes"].as_array().map(Vec::len), Some(1), "{v}");
+    assert_eq!(v["changes"][0]["to_driver"], "23.1.9");
+
+    let admin = app_with(
+        AppState { db: db.clone() },
+        &Options {
+            tokens: Tokens {
+                submit: Vec::new(),
+                admin: Some(ADMIN.parse().expect("token")),
+            },
+            ..Options::default()
+        },
+    );
+    for run in &newer {
+        let res = admin
+            .clone()
+            .oneshot(
+                Request::delete(format!("/api/v1/runs/{}", run.id))
+                    .header("authorization", format!("Bearer {ADMIN}"))
+                    .body(Body::empty())
+                    .expect("request"),
+            )
+            .await
+            .expect("response");
+        assert!(res.status().is_success(), "delete: {}", res.status());
+    }
+    // Right after the deletes, before any other write: the change is gone.
+    let v = json(&db, "/api/v1/changes").await;
+    assert_eq!(v["changes"], serde_json::json!([]), "{v}");
+    // As many runs as were deleted arrive again: the run count is back where it was.
+    six_runs(&db, "23.0.4", 1.0, 10).await;
+
+    let v = json(&db, "/api/v1/changes").await;
+    assert_eq!(v["changes"], serde_json::json!([]), "{v}");
+    let (status, html) = get(&db, "/changes").await;
+    assert_eq!(status, StatusCode::OK);
+    assert_eq!(html.matches("<tr data-gpu=").count(), 0, "{html}");
+    assert!(!html.contains("23.1.9"), "{html}");
+    let (status, html) = get(&db, &format!("/gpus/{rx}")).await;
+    assert_eq!(status, StatusCode::OK);
+    assert!(
+        !html.contains("23.1.9"),
+        "the GPU page still names the deleted driver"
+    );
+    let (status, body) = get(&db, &format!("/api/v1/gpus/{rx}/scenes?driver=23.1.9")).await;
+    assert_eq!(status, StatusCode::NOT_FOUND, "{body}");
+    let v = json(&db, &format!("/api/v1/gpus/{rx}/scenes?driver=23.0.4")).await;
+    assert!(v.to_string().contains("\"runs\":12"), "{v}");
+}
+
+// Nobody calls for a refresh here: the server's own background task brings the cached changes
+// up to date after the writes, and no read computes or waits for them.
+both_engines!(the_background_task_refreshes_the_changes);
+async fn the_background_task_refreshes_the_changes(db: Store) {
+    for (mesa, gain) in [("23.0.4", 1.0), ("23.1.9", 0.9)] {
+        let m = machine(RX6800, "AMD", mesa);
+        for k in 0..6 {
+            let fps: Vec<f64> = CATALOGUE
+                .iter()
+                .map(|s| {
+                    let g = if s.id == 4 { gain } else { 1.0 };
+                    100.0 * f64::from(s.id) * g * (1.0 + 0.001 * f64::from(k))
+                })
+                .collect();
+            insert_run(
+                &db,
+                &run_at(&m, &fps, Utc::now() - Duration::minutes(60 - k)),
+            )
+            .await
+            .expect("insert");
+        }
+    }
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(20);
+    loop {
+        let v = json(&db, "/api/v1/changes").await;
+        if v["changes"].as_array().map(Vec::len) == Some(1) {
+            assert_eq!(v["changes"][0]["to_driver"], "23.1.9");
+            break;
+        }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the change never appeared: {v}"
+        );
+        tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+    }
 }

@@ -6,6 +6,7 @@
 //! - [`gpu`]: canonical GPU name, slug, vendor and driver version from the GL strings.
 //! - [`scenes`]: the scene catalogue, the one list of the suite's scenes.
 //! - [`image`]: what `image.sha256` hashes, and the limits on uploaded frames.
+//! - [`stats`]: the one quantile rule (type 7) of the agent, the server and the benches.
 
 pub mod audit;
 pub mod gpu;
@@ -13,6 +14,7 @@ pub mod image;
 pub mod quality;
 pub mod run;
 pub mod scenes;
+pub mod stats;
 pub mod validate;
 
 #[cfg(feature = "fixtures")]

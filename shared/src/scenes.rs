@@ -157,6 +157,16 @@ pub fn is_scene(id: i64) -> bool {
     (1..=i64::from(LAST_SCENE)).contains(&id)
 }
 
+/// The scene a URL path segment names (`"1"` … `"5"`), the one parser of the server's
+/// `/scenes/{n}` pages and API paths; `None` for anything else (`"0"`, `"06"` is scene 6 and
+/// so none, `"+1"`, `"x"`, a number past `u8`).
+pub fn parse_id(segment: &str) -> Option<u8> {
+    if segment.is_empty() || !segment.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    segment.parse::<u8>().ok().filter(|&n| spec(n).is_some())
+}
+
 /// Every scene id, in order.
 pub fn ids() -> impl Iterator<Item = u8> + Clone {
     CATALOGUE.iter().map(|s| s.id)
@@ -213,6 +223,27 @@ impl SceneSpec {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn scene_paths_parse_only_catalogue_ids() {
+        for id in ids() {
+            assert_eq!(super::parse_id(&id.to_string()), Some(id));
+        }
+        for bad in [
+            "0",
+            "6",
+            "+1",
+            "-1",
+            " 1",
+            "1 ",
+            "x",
+            "",
+            "256",
+            "99999999999",
+        ] {
+            assert_eq!(super::parse_id(bad), None, "{bad:?}");
+        }
+    }
+
     use super::*;
 
     #[test]

@@ -112,15 +112,7 @@ impl Welford {
 /// Quantile `q` ∈ [0, 1] of an ascending slice: linear interpolation between the order
 /// statistics around position `h = (N − 1)·q` (Hyndman & Fan type 7). Returns NaN when empty.
 pub fn quantile_sorted(sorted: &[f64], q: f64) -> f64 {
-    let n = sorted.len();
-    if n == 0 {
-        return f64::NAN;
-    }
-    let h = (n - 1) as f64 * q.clamp(0.0, 1.0);
-    let lo = h.floor() as usize;
-    let hi = (lo + 1).min(n - 1);
-    let frac = h - lo as f64;
-    sorted[lo] + frac * (sorted[hi] - sorted[lo])
+    glperf_shared::stats::quantile(sorted, q).unwrap_or(f64::NAN)
 }
 
 /// Two-sided 95% quantile of Student's t distribution, `t(0.975, dof)`.

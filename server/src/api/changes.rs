@@ -100,7 +100,6 @@ pub async fn list(
     if let Some(s) = &params.suite {
         super::gpus::resolve_suite(&state, Some(s)).await?;
     }
-    derived::refresh_stale(&state.db).await?;
     let filter = ChangeFilter {
         vendor: params.vendor.as_deref(),
         gpu_id,

@@ -203,3 +203,14 @@ mod tests {
         assert!(parse_limit(Some("ten"), 50, 500).is_err());
     }
 }
+
+/// The scene a `/scenes/{n}` path names, else the API's 404: the rule is
+/// [`glperf_shared::scenes::parse_id`], shared with the pages.
+pub fn scene_path(n: &str) -> Result<u8, crate::error::Error> {
+    glperf_shared::scenes::parse_id(n).ok_or_else(|| {
+        crate::error::Error::NotFound(format!(
+            "no scene {n:?}; scenes are 1 to {}",
+            glperf_shared::scenes::LAST_SCENE
+        ))
+    })
+}

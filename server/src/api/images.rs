@@ -22,7 +22,6 @@ use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use glperf_shared::image::{is_sha256_hex, MAX_IMAGE_BYTES};
-use glperf_shared::scenes;
 use serde::{Deserialize, Serialize};
 use utoipa::{IntoParams, ToSchema};
 use utoipa_axum::router::OpenApiRouter;
@@ -267,15 +266,7 @@ pub async fn scene(
     Path(n): Path<String>,
     ApiQuery(params): ApiQuery<SceneImagesParams>,
 ) -> Result<Json<SceneImages>> {
-    let scene = match n.parse::<u8>() {
-        Ok(s) if scenes::is_scene(i64::from(s)) => s,
-        _ => {
-            return Err(Error::NotFound(format!(
-                "no scene {n:?}; scenes are 1 to {}",
-                scenes::LAST_SCENE
-            )))
-        }
-    };
+    let scene = super::extract::scene_path(&n)?;
     let window = parse_window(&params)?;
     let suite = resolve_suite(&state, params.suite.as_deref()).await?;
     let choice = ReferenceChoice {

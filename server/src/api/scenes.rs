@@ -4,11 +4,10 @@ use super::extract::ApiQuery;
 use super::gpus::resolve_suite;
 use crate::db::api::{self as q, GpuRef, SceneSummary};
 use crate::db::derived;
-use crate::error::{Error, ErrorBody, Result};
+use crate::error::{ErrorBody, Result};
 use crate::AppState;
 use axum::extract::{Path, State};
 use axum::Json;
-use glperf_shared::scenes;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use utoipa::{IntoParams, ToSchema};
@@ -66,20 +65,12 @@ pub async fn results(
     Path(n): Path<String>,
     ApiQuery(params): ApiQuery<SceneParams>,
 ) -> Result<Json<SceneResults>> {
-    let scene = match n.parse::<i64>() {
-        Ok(s) if scenes::is_scene(s) => s,
-        _ => {
-            return Err(Error::NotFound(format!(
-                "no scene {n:?}; scenes are 1 to {}",
-                scenes::LAST_SCENE
-            )))
-        }
-    };
+    let scene = super::extract::scene_path(&n)?;
+    let scene = i64::from(scene);
     let suite = resolve_suite(&state, params.suite.as_deref()).await?;
     let results = match &suite {
         None => Vec::new(),
         Some(suite) => {
-            derived::refresh_stale(&state.db).await?;
             let mut audits: BTreeMap<String, Vec<SceneAudit>> = BTreeMap::new();
             for a in derived::scene_audits(&state.db, suite, scene).await? {
                 let audit = a.audit();

@@ -8,15 +8,16 @@
 //!   scene results (a GPU has few runs) and are never stale.
 //! - **Cached, for pages across GPUs** (`/changes`, `/api/v1/changes`, the audits of a scene):
 //!   `driver_summary` and `driver_changes` hold the same figures for every GPU. [`refresh_stale`]
-//!   recomputes the GPUs whose run count moved since their rows were written (`derived_state`)
-//!   before such a page reads them, in one transaction. Ingest (`db/ingest.rs`) never writes
-//!   these tables, so its write path and its cost stay as they are; a run's first reader across
-//!   GPUs pays for its GPU's refresh (a few milliseconds).
+//!   recomputes the GPUs whose generation moved since their rows were written (`derived_state`;
+//!   every insert, delete and regroup raises a GPU's generation in its own transaction). It runs
+//!   in the background after writes ([`super::refresher`]), never in a reader: pages and API
+//!   answers read the cache as it stands and never wait for the writer. Ingest never writes
+//!   these tables, so its write path and its cost stay as they are.
 
 use super::api::SceneSummary;
 use super::Store;
 use crate::stats::{self, RatioCi};
-use crate::with_pool;
+use crate::{with_pool, with_writer};
 use glperf_shared::audit::{audit, CiAudit};
 use glperf_shared::gpu::cmp_versions;
 use std::collections::BTreeMap;
@@ -223,11 +224,12 @@ pub fn summaries(rows: &[&GpuResult]) -> Vec<(String, Vec<SceneSummary>)> {
     out
 }
 
-/// GPUs whose cached rows are missing or older than their runs, and cached GPUs that are gone.
+/// GPUs whose cached rows are missing or older than their runs (their generation moved since),
+/// and cached GPUs that are gone.
 async fn stale(db: &Store) -> sqlx::Result<Vec<i64>> {
     with_pool!(db, pool => sqlx::query_scalar(
         "SELECT g.id FROM gpus g LEFT JOIN derived_state d ON d.gpu_id = g.id
-         WHERE d.runs IS NULL OR d.runs <> g.runs
+         WHERE d.generation IS NULL OR d.generation <> g.generation
          UNION
          SELECT d.gpu_id FROM derived_state d LEFT JOIN gpus g ON g.id = d.gpu_id
          WHERE g.id IS NULL
@@ -237,8 +239,13 @@ async fn stale(db: &Store) -> sqlx::Result<Vec<i64>> {
     .await)
 }
 
+/// How many GPUs one write transaction of [`refresh`] stores: one commit (one fsync on
+/// SQLite) for many GPUs, yet a short hold of the writer.
+const REFRESH_CHUNK: usize = 64;
+
 /// Brings the cache tables up to date with the stored runs; returns the GPUs recomputed. Cheap
-/// when nothing changed (one indexed anti-join over `gpus`).
+/// when nothing changed (one indexed anti-join over `gpus`). Run by the background task of
+/// [`super::refresher`] after writes, never by a reader.
 pub async fn refresh_stale(db: &Store) -> sqlx::Result<usize> {
     let ids = stale(db).await?;
     if ids.is_empty() {
@@ -248,24 +255,83 @@ pub async fn refresh_stale(db: &Store) -> sqlx::Result<usize> {
     Ok(ids.len())
 }
 
-/// Recomputes the cached rows of the given GPUs (sorted ids) in one transaction. Writers are
-/// kept apart as ingest keeps them: SQLite's write lock, and on PostgreSQL an advisory lock per
-/// GPU taken in id order, with the runs read only once it is held, so the last refresh to
-/// commit has read every run committed before it started.
+/// One GPU's figures as computed from its runs, with the generation they were read at.
+struct Computed {
+    gpu_id: i64,
+    /// `None` when the GPU is gone.
+    state: Option<(i64, i64)>,
+    drivers: Vec<DriverSummary>,
+    changes: Vec<Change>,
+}
+
+/// Reads GPU `gpu_id`'s runs and computes its figures, on the readers' connections: the
+/// generation first, then the runs, so the runs read are at least those of that generation
+/// (a newer run read as well only makes the rows stale again, never wrong and fresh).
+async fn compute(db: &Store, gpu_id: i64) -> sqlx::Result<Computed> {
+    let (state, rows): (Option<(i64, i64)>, Vec<GpuResult>) = with_pool!(db, pool => {
+        let mut tx = pool.begin().await?;
+        let state = sqlx::query_as("SELECT runs, generation FROM gpus WHERE id = $1")
+            .bind(gpu_id)
+            .fetch_optional(&mut *tx)
+            .await?;
+        let rows = match state {
+            Some(_) => sqlx::query_as(RESULT_SQL).bind(gpu_id).fetch_all(&mut *tx).await?,
+            None => Vec::new(),
+        };
+        tx.commit().await?;
+        (state, rows)
+    });
+    Ok(Computed {
+        gpu_id,
+        state,
+        drivers: per_driver(&rows),
+        changes: changes(&rows),
+    })
+}
+
+/// Recomputes the cached rows of the given GPUs (sorted ids). The runs are read and the figures
+/// computed outside the writer ([`compute`]); only storing them takes it, one transaction per
+/// [`REFRESH_CHUNK`] GPUs. A GPU's rows are replaced only by rows of a newer generation than
+/// those stored, under SQLite's write lock or, on PostgreSQL, an advisory lock per GPU taken in
+/// id order: two refreshes that overlap (two server processes, a delete's refresh beside the
+/// background task) can never put older figures back over newer ones.
 pub async fn refresh(db: &Store, ids: &[i64]) -> sqlx::Result<()> {
+    for chunk in ids.chunks(REFRESH_CHUNK) {
+        let mut computed = Vec::with_capacity(chunk.len());
+        for &gpu_id in chunk {
+            computed.push(compute(db, gpu_id).await?);
+        }
+        store_computed(db, &computed).await?;
+    }
+    Ok(())
+}
+
+/// Stores [`compute`]'s figures in one transaction; see [`refresh`].
+async fn store_computed(db: &Store, computed: &[Computed]) -> sqlx::Result<()> {
     let _guard = match db {
         Store::Sqlite(s) => Some(s.write_lock.lock().await),
         Store::Postgres(_) => None,
     };
     let postgres = db.as_postgres().is_some();
-    with_pool!(db, pool => {
+    with_writer!(db, pool => {
         let mut tx = pool.begin().await?;
-        for &gpu_id in ids {
+        for c in computed {
+            let gpu_id = c.gpu_id;
             if postgres {
                 sqlx::query("SELECT pg_advisory_xact_lock(hashtextextended('glperf:derived:' || $1::text, 0))")
                     .bind(gpu_id)
                     .execute(&mut *tx)
                     .await?;
+            }
+            if let Some((_, generation)) = c.state {
+                let stored: Option<Option<i64>> =
+                    sqlx::query_scalar("SELECT generation FROM derived_state WHERE gpu_id = $1")
+                        .bind(gpu_id)
+                        .fetch_optional(&mut *tx)
+                        .await?;
+                if matches!(stored, Some(Some(g)) if g >= generation) {
+                    continue;
+                }
             }
             for table in ["driver_summary", "driver_changes", "derived_state"] {
                 sqlx::query(&format!("DELETE FROM {table} WHERE gpu_id = $1"))
@@ -273,16 +339,8 @@ pub async fn refresh(db: &Store, ids: &[i64]) -> sqlx::Result<()> {
                     .execute(&mut *tx)
                     .await?;
             }
-            let runs: Option<i64> = sqlx::query_scalar("SELECT runs FROM gpus WHERE id = $1")
-                .bind(gpu_id)
-                .fetch_optional(&mut *tx)
-                .await?;
-            let Some(runs) = runs else { continue };
-            let rows: Vec<GpuResult> = sqlx::query_as(RESULT_SQL)
-                .bind(gpu_id)
-                .fetch_all(&mut *tx)
-                .await?;
-            for d in per_driver(&rows) {
+            let Some((runs, generation)) = c.state else { continue };
+            for d in &c.drivers {
                 sqlx::query(
                     "INSERT INTO driver_summary (gpu_id, suite_version, scene, driver_version,
                          runs, median_fps, q1_fps, q3_fps, first_seq, audit_runs, audit_holding)
@@ -302,7 +360,7 @@ pub async fn refresh(db: &Store, ids: &[i64]) -> sqlx::Result<()> {
                 .execute(&mut *tx)
                 .await?;
             }
-            for c in changes(&rows) {
+            for c in &c.changes {
                 sqlx::query(
                     "INSERT INTO driver_changes (gpu_id, suite_version, scene, from_driver,
                          to_driver, from_runs, to_runs, ratio, ci_low, ci_high, to_first_seq,
@@ -324,9 +382,10 @@ pub async fn refresh(db: &Store, ids: &[i64]) -> sqlx::Result<()> {
                 .execute(&mut *tx)
                 .await?;
             }
-            sqlx::query("INSERT INTO derived_state (gpu_id, runs) VALUES ($1, $2)")
+            sqlx::query("INSERT INTO derived_state (gpu_id, runs, generation) VALUES ($1, $2, $3)")
                 .bind(gpu_id)
                 .bind(runs)
+                .bind(generation)
                 .execute(&mut *tx)
                 .await?;
         }
@@ -359,8 +418,7 @@ pub struct ChangeFilter<'a> {
     pub suite: Option<&'a str>,
 }
 
-/// Cached changes, newest first (by the arrival of the newer driver's first run). Call
-/// [`refresh_stale`] first.
+/// Cached changes, newest first (by the arrival of the newer driver's first run).
 pub async fn list_changes(
     db: &Store,
     filter: ChangeFilter<'_>,
@@ -424,7 +482,7 @@ impl AuditTotal {
 }
 
 /// [`AuditTotal`] of every GPU of scene `scene` in suite `suite`, summed in the database
-/// (index `driver_summary_scene`). Call [`refresh_stale`] first. A thousand GPUs give a thousand
+/// (index `driver_summary_scene`). A thousand GPUs give a thousand
 /// rows, so SQLite packs them as JSON, as [`super::pages::suite_summary`] does.
 pub async fn scene_audit_totals(
     db: &Store,
@@ -459,7 +517,7 @@ pub async fn scene_audit_totals(
                 })
                 .collect())
         }
-        Store::Postgres(pool) => {
+        Store::Postgres(crate::db::postgres::PostgresStore { pool, .. }) => {
             sqlx::query_as(GROUPED)
                 .bind(suite)
                 .bind(scene)
@@ -470,7 +528,7 @@ pub async fn scene_audit_totals(
 }
 
 /// The audited groups of scene `scene` in suite `suite`, every GPU (index
-/// `driver_summary_scene`). Call [`refresh_stale`] first.
+/// `driver_summary_scene`).
 pub async fn scene_audits(db: &Store, suite: &str, scene: i64) -> sqlx::Result<Vec<AuditRow>> {
     with_pool!(db, pool => sqlx::query_as(
         "SELECT g.slug, d.driver_version, d.audit_runs, d.audit_holding

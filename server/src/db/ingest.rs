@@ -167,7 +167,13 @@ pub fn comparison_set(run: &Run) -> Cow<'_, str> {
 pub async fn insert_run(store: &Store, run: &Run) -> Result<Inserted, Error> {
     match store {
         Store::Sqlite(s) => s.commits.submit(run.clone()).await,
-        Store::Postgres(pool) => insert_postgres(pool, run).await,
+        Store::Postgres(p) => {
+            let inserted = insert_postgres(&p.pool, run).await?;
+            if inserted == Inserted::Created {
+                p.refresher.wake();
+            }
+            Ok(inserted)
+        }
     }
 }
 
@@ -213,21 +219,24 @@ async fn insert_postgres(pool: &sqlx::PgPool, run: &Run) -> Result<Inserted, Err
 /// results, its place in every summary (the groups it was in are recomputed from the remaining
 /// results, as [`rebuild_summaries`] would), the run counts of its GPU and suite, and the GPU or
 /// suite row when it was their only run. `None` when no such run is stored.
+///
+/// The deleted run leaves the cached per-driver figures before this returns: a reader after
+/// the answer never sees it (see [`crate::db::refresher`]).
 pub async fn delete_run(store: &Store, id: &str) -> Result<Option<Deleted>, Error> {
-    match store {
+    let deleted = match store {
         Store::Sqlite(s) => {
             let mut cache = s.write_lock.lock().await;
             cache.clear();
-            let mut tx = s.pool.begin_with("BEGIN IMMEDIATE").await?;
+            let mut tx = s.writer.begin_with("BEGIN IMMEDIATE").await?;
             let deleted = sqlite::delete_in(&mut tx, id).await?;
             tx.commit().await?;
-            Ok(deleted)
+            deleted
         }
-        Store::Postgres(pool) => {
+        Store::Postgres(p) => {
             let mut attempt = 0;
             loop {
                 attempt += 1;
-                let mut tx = pool.begin().await?;
+                let mut tx = p.pool.begin().await?;
                 let result = postgres::delete_in(&mut tx, id).await;
                 let result = match result {
                     Ok(d) => tx.commit().await.map(|()| d).map_err(Error::from),
@@ -235,11 +244,15 @@ pub async fn delete_run(store: &Store, id: &str) -> Result<Option<Deleted>, Erro
                 };
                 match result {
                     Err(e) if attempt < PG_ATTEMPTS && pg_retryable(&e) => {}
-                    other => return other,
+                    other => break other?,
                 }
             }
         }
+    };
+    if deleted.is_some() {
+        crate::db::derived::refresh_stale(store).await?;
     }
+    Ok(deleted)
 }
 
 /// Recomputes every summary row from `scene_results` by OFFSET walks, O(group size) each: for
@@ -250,13 +263,13 @@ pub async fn rebuild_summaries(store: &Store) -> Result<usize, Error> {
         Store::Sqlite(s) => {
             let mut cache = s.write_lock.lock().await;
             cache.clear();
-            let mut tx = s.pool.begin_with("BEGIN IMMEDIATE").await?;
+            let mut tx = s.writer.begin_with("BEGIN IMMEDIATE").await?;
             let n = sqlite::rebuild_all(&mut tx).await?;
             tx.commit().await?;
             Ok(n)
         }
-        Store::Postgres(pool) => {
-            let mut tx = pool.begin().await?;
+        Store::Postgres(p) => {
+            let mut tx = p.pool.begin().await?;
             let n = postgres::rebuild_all(&mut tx).await?;
             tx.commit().await?;
             Ok(n)
@@ -295,6 +308,7 @@ impl CommitQueue {
         pool: sqlx::SqlitePool,
         write_lock: Arc<tokio::sync::Mutex<SummaryCache>>,
         checkpointer: Checkpointer,
+        refresher: crate::db::refresher::Refresher,
     ) -> CommitQueue {
         // Bounded: under overload, submitters wait here (and time out at the request timeout)
         // instead of growing memory without limit.
@@ -304,6 +318,10 @@ impl CommitQueue {
             while rx.recv_many(&mut batch, MAX_BATCH).await > 0 {
                 let mut cache = write_lock.lock().await;
                 commit_batch(&pool, &mut cache, std::mem::take(&mut batch), &checkpointer).await;
+                // After the batch's answers, and outside the lock: the refresh of the derived
+                // figures takes the lock only to store them.
+                drop(cache);
+                refresher.wake();
             }
         });
         CommitQueue { tx }
@@ -615,9 +633,8 @@ const INCREMENTAL_FROM: i64 = 64;
 /// Linear-interpolation quantile (Hyndman–Fan type 7, numpy's default) position of `p` among `n`
 /// sorted values: the rank `lo` below it and the fraction of the way to `lo + 1`.
 pub(super) fn quantile_position(n: i64, p: f64) -> (i64, f64) {
-    let h = (n - 1) as f64 * p;
-    let lo = h.floor();
-    (lo as i64, h - lo)
+    let (lo, frac) = glperf_shared::stats::quantile_position(usize::try_from(n).unwrap_or(0), p);
+    (i64::try_from(lo).unwrap_or(i64::MAX), frac)
 }
 
 /// A summary row to write: quantiles as (value, anchor run_seq).

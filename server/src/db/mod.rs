@@ -15,9 +15,11 @@ pub mod api;
 pub mod backup;
 pub mod checkpoint;
 pub mod derived;
+pub mod frames;
 pub mod ingest;
 pub mod pages;
 pub mod postgres;
+mod refresher;
 pub mod regroup;
 pub mod sqlite;
 pub mod summary_cache;
@@ -57,12 +59,12 @@ impl Engine {
 #[derive(Clone)]
 pub enum Store {
     Sqlite(sqlite::SqliteStore),
-    Postgres(sqlx::PgPool),
+    Postgres(postgres::PostgresStore),
 }
 
 /// Runs the same sqlx code on whichever pool `store` holds, binding the pool (a `&Pool<DB>`) to
-/// `$pool`. For statements both engines accept as written; where they differ, match on the
-/// store instead.
+/// `$pool`. For reads both engines accept as written; where they differ, match on the store
+/// instead. On SQLite this is the readers' pool, which is opened read-only: a write here fails.
 #[macro_export]
 macro_rules! with_pool {
     ($store:expr, $pool:ident => $body:expr) => {
@@ -72,7 +74,25 @@ macro_rules! with_pool {
                 $body
             }
             $crate::db::Store::Postgres(p) => {
-                let $pool = p;
+                let $pool = &p.pool;
+                $body
+            }
+        }
+    };
+}
+
+/// [`with_pool!`] for writes: on SQLite the writer's own connection (hold
+/// `SqliteStore::write_lock` around it), on PostgreSQL the one pool.
+#[macro_export]
+macro_rules! with_writer {
+    ($store:expr, $pool:ident => $body:expr) => {
+        match $store {
+            $crate::db::Store::Sqlite(s) => {
+                let $pool = &s.writer;
+                $body
+            }
+            $crate::db::Store::Postgres(p) => {
+                let $pool = &p.pool;
                 $body
             }
         }
@@ -87,10 +107,29 @@ impl Store {
         }
     }
 
-    /// Closes the pool: waits for connections in use to come back, then closes them all (on
-    /// SQLite this checkpoints the WAL into the main file).
+    /// Closes the pools: waits for connections in use to come back, then closes them all (on
+    /// SQLite the writer's pool last, which checkpoints the WAL into the main file).
     pub async fn close(&self) {
-        with_pool!(self, pool => pool.close().await)
+        self.refresher().stop();
+        with_pool!(self, pool => pool.close().await);
+        if let Store::Sqlite(s) = self {
+            s.checkpoints.close().await;
+            s.writer.close().await;
+        }
+    }
+
+    /// The task that keeps the cached per-driver figures fresh ([`refresher`]).
+    pub(crate) fn refresher(&self) -> &refresher::Refresher {
+        match self {
+            Store::Sqlite(s) => &s.refresher,
+            Store::Postgres(p) => &p.refresher,
+        }
+    }
+
+    /// Brings the cached per-driver figures up to date now, instead of waiting for the
+    /// background task: for tests and benches that read them right after a write.
+    pub async fn refresh_derived(&self) -> sqlx::Result<usize> {
+        derived::refresh_stale(self).await
     }
 
     /// One round trip to the database, for `/healthz`.
@@ -111,10 +150,20 @@ impl Store {
         }
     }
 
-    /// The SQLite pool, when this store is SQLite.
+    /// The SQLite readers' pool (read-only), when this store is SQLite.
     pub fn as_sqlite(&self) -> Option<&sqlx::SqlitePool> {
         match self {
             Store::Sqlite(s) => Some(&s.pool),
+            Store::Postgres(_) => None,
+        }
+    }
+
+    /// The SQLite writer's connection, when this store is SQLite: for benches and tools that
+    /// load rows in bulk while nothing else writes (it bypasses the writer's lock and the
+    /// derived figures' refresh; call [`Store::refresh_derived`] after).
+    pub fn sqlite_writer(&self) -> Option<&sqlx::SqlitePool> {
+        match self {
+            Store::Sqlite(s) => Some(&s.writer),
             Store::Postgres(_) => None,
         }
     }
@@ -123,7 +172,7 @@ impl Store {
     pub fn as_postgres(&self) -> Option<&sqlx::PgPool> {
         match self {
             Store::Sqlite(_) => None,
-            Store::Postgres(p) => Some(p),
+            Store::Postgres(p) => Some(&p.pool),
         }
     }
 }
@@ -132,7 +181,7 @@ impl Store {
 /// `postgres://…`, SQLite otherwise.
 pub async fn open_database(url: &str) -> anyhow::Result<Store> {
     match Engine::of_url(url) {
-        Engine::Sqlite => Ok(Store::Sqlite(sqlite::open(url).await?)),
-        Engine::Postgres => Ok(Store::Postgres(postgres::open(url).await?)),
+        Engine::Sqlite => sqlite::open(url).await,
+        Engine::Postgres => postgres::open(url).await,
     }
 }

@@ -100,7 +100,7 @@ async fn summary_cells(
     let pool = match db {
         Store::Sqlite(s) => &s.pool,
         // PostgreSQL's driver decodes rows cheaply enough: the plain rows.
-        Store::Postgres(pool) => {
+        Store::Postgres(crate::db::postgres::PostgresStore { pool, .. }) => {
             let sql = format!(
                 "SELECT {SUMMARY_COLUMNS} FROM gpu_scene_summary s JOIN gpus g ON g.id = s.gpu_id
                  WHERE {filter}"

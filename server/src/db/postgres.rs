@@ -15,15 +15,22 @@ pub static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("../migrations/pos
 /// down, a client learns it in seconds instead of hanging.
 pub const ACQUIRE_TIMEOUT: Duration = Duration::from_secs(3);
 
+/// A PostgreSQL database: its pool and the task that keeps its derived figures fresh.
+#[derive(Clone)]
+pub struct PostgresStore {
+    pub pool: sqlx::PgPool,
+    pub(crate) refresher: crate::db::refresher::Refresher,
+}
+
 /// Connects to and migrates the PostgreSQL database at `url`.
-pub async fn open(url: &str) -> anyhow::Result<sqlx::PgPool> {
+pub async fn open(url: &str) -> anyhow::Result<crate::db::Store> {
     let options =
         PgConnectOptions::from_str(url).with_context(|| format!("bad database URL {url:?}"))?;
     open_with(options, url).await
 }
 
 /// [`open`] with options already parsed (tests put each test in its own schema this way).
-pub async fn open_with(options: PgConnectOptions, what: &str) -> anyhow::Result<sqlx::PgPool> {
+pub async fn open_with(options: PgConnectOptions, what: &str) -> anyhow::Result<crate::db::Store> {
     let pool = PgPoolOptions::new()
         .max_connections(16)
         .acquire_timeout(ACQUIRE_TIMEOUT)
@@ -34,10 +41,15 @@ pub async fn open_with(options: PgConnectOptions, what: &str) -> anyhow::Result<
         .run(&pool)
         .await
         .with_context(|| format!("cannot migrate database {}", redact(what)))?;
-    crate::db::regroup::run_pending(&crate::db::Store::Postgres(pool.clone()))
+    let store = crate::db::Store::Postgres(PostgresStore {
+        pool,
+        refresher: crate::db::refresher::Refresher::default(),
+    });
+    crate::db::regroup::run_pending(&store)
         .await
         .with_context(|| format!("cannot finish migrating database {}", redact(what)))?;
-    Ok(pool)
+    store.refresher().start(store.clone());
+    Ok(store)
 }
 
 /// A database URL without its password, for logs and errors.

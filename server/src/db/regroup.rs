@@ -12,7 +12,7 @@
 
 use crate::db::ingest::rebuild_summaries;
 use crate::db::{gpu_identity, Store};
-use crate::with_pool;
+use crate::with_writer;
 use anyhow::Context;
 use glperf_shared::Run;
 
@@ -21,7 +21,7 @@ pub const REGROUP_SOFTWARE: &str = "regroup_software_by_cpu";
 
 /// Runs every queued task.
 pub async fn run_pending(store: &Store) -> anyhow::Result<()> {
-    let pending: Vec<String> = with_pool!(store, pool => {
+    let pending: Vec<String> = with_writer!(store, pool => {
         sqlx::query_scalar("SELECT task FROM maintenance ORDER BY task")
             .fetch_all(pool)
             .await
@@ -39,7 +39,7 @@ pub async fn run_pending(store: &Store) -> anyhow::Result<()> {
             }
             other => anyhow::bail!("unknown maintenance task {other:?}"),
         }
-        with_pool!(store, pool => {
+        with_writer!(store, pool => {
             sqlx::query("DELETE FROM maintenance WHERE task = $1")
                 .bind(&task)
                 .execute(pool)
@@ -67,7 +67,7 @@ async fn regroup_software(store: &Store) -> anyhow::Result<usize> {
         Store::Sqlite(s) => Some(s.write_lock.lock().await),
         Store::Postgres(_) => None,
     };
-    with_pool!(store, pool => {
+    with_writer!(store, pool => {
         let mut tx = pool.begin().await?;
         if store.as_postgres().is_some() {
             // Several servers may start at once: one regroups, the others wait and find nothing.

@@ -13,10 +13,25 @@ use std::time::Duration;
 /// migrations changed.
 pub static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("../migrations/sqlite");
 
-/// A SQLite pool and its writer.
+/// How many connections read at once (pages and API answers).
+const READERS: u32 = 8;
+
+/// A SQLite database: its readers' pool, its writer's own connection and what the writer keeps.
+///
+/// Readers and the writer never share a connection: a page never waits for a connection the
+/// group commit holds, and the readers' connections are opened read-only, so no read path can
+/// take SQLite's write lock by mistake (WAL lets them read while the writer commits).
 #[derive(Clone)]
 pub struct SqliteStore {
+    /// The readers' pool, read-only.
     pub pool: sqlx::SqlitePool,
+    /// The writer's pool of one connection: the group commit, deletes, rebuilds, the derived
+    /// figures' refresh and frame uploads, one at a time under [`Self::write_lock`].
+    pub(crate) writer: sqlx::SqlitePool,
+    /// The background WAL checkpointer's own connection.
+    pub(crate) checkpoints: sqlx::SqlitePool,
+    /// Keeps the cached per-driver figures fresh after writes.
+    pub(crate) refresher: crate::db::refresher::Refresher,
     /// Submitted runs wait here for the next group commit.
     pub(crate) commits: crate::db::ingest::CommitQueue,
     /// Held by whoever writes: the group-commit writer for a batch, or a delete or rebuild; it
@@ -32,12 +47,12 @@ pub struct SqliteStore {
 ///
 /// WAL lets pages read while runs are written; `synchronous = FULL` makes every commit reach
 /// the disk before it returns, so a 2xx answer to a POST means the run survives a power cut.
-pub async fn open(url: &str) -> anyhow::Result<SqliteStore> {
+pub async fn open(url: &str) -> anyhow::Result<crate::db::Store> {
     open_with(url, Checkpoints::default()).await
 }
 
 /// [`open`], choosing who checkpoints the WAL (see [`crate::db::checkpoint`]).
-pub async fn open_with(url: &str, checkpoints: Checkpoints) -> anyhow::Result<SqliteStore> {
+pub async fn open_with(url: &str, checkpoints: Checkpoints) -> anyhow::Result<crate::db::Store> {
     let options = SqliteConnectOptions::from_str(url)
         .with_context(|| format!("bad database URL {url:?}"))?
         .create_if_missing(true)
@@ -49,29 +64,45 @@ pub async fn open_with(url: &str, checkpoints: Checkpoints) -> anyhow::Result<Sq
             "wal_autocheckpoint",
             checkpoints.autocheckpoint_pages().to_string(),
         );
-    let pool = SqlitePoolOptions::new()
-        .max_connections(8)
-        .acquire_timeout(Duration::from_secs(10))
-        .connect_with(options)
-        .await
-        .with_context(|| format!("cannot open database {url}"))?;
+    let connect = |options: SqliteConnectOptions, connections: u32| async move {
+        SqlitePoolOptions::new()
+            .max_connections(connections)
+            .acquire_timeout(Duration::from_secs(10))
+            .connect_with(options)
+            .await
+            .with_context(|| format!("cannot open database {url}"))
+    };
+    // The writer first: it creates a missing file and migrates it before anyone reads.
+    let writer = connect(options.clone(), 1).await?;
     MIGRATOR
-        .run(&pool)
+        .run(&writer)
         .await
         .with_context(|| format!("cannot migrate database {url}"))?;
+    let readers = options.clone().create_if_missing(false).read_only(true);
+    let pool = connect(readers, READERS).await?;
+    let checkpoint_pool = connect(options.create_if_missing(false), 1).await?;
     let write_lock = Arc::new(tokio::sync::Mutex::new(
         crate::db::summary_cache::SummaryCache::new(),
     ));
-    let checkpointer = Checkpointer::start(pool.clone(), checkpoints);
-    let commits =
-        crate::db::ingest::CommitQueue::start(pool.clone(), write_lock.clone(), checkpointer);
-    let store = SqliteStore {
+    let refresher = crate::db::refresher::Refresher::default();
+    let checkpointer = Checkpointer::start(checkpoint_pool.clone(), checkpoints);
+    let commits = crate::db::ingest::CommitQueue::start(
+        writer.clone(),
+        write_lock.clone(),
+        checkpointer,
+        refresher.clone(),
+    );
+    let store = crate::db::Store::Sqlite(SqliteStore {
         pool,
+        writer,
+        checkpoints: checkpoint_pool,
+        refresher,
         commits,
         write_lock,
-    };
-    crate::db::regroup::run_pending(&crate::db::Store::Sqlite(store.clone()))
+    });
+    crate::db::regroup::run_pending(&store)
         .await
         .with_context(|| format!("cannot finish migrating database {url}"))?;
+    store.refresher().start(store.clone());
     Ok(store)
 }

@@ -10,7 +10,8 @@
 //! - [`diff`]: PSNR, the max-difference count and the difference image, and the threshold
 //!   above which a frame counts as drawn visibly differently.
 //! - [`thumb`]: thumbnails (made here, cached in the database).
-//! - [`store`]: the tables (`images`, `image_thumbs`, `image_usage`, `image_comparisons`).
+//! - [`store`]: the tables (`images`, `image_thumbs`, `image_usage`, `image_comparisons`),
+//!   whose SQL lives with the rest in [`crate::db::frames`].
 //! - [`view`]: per scene, each distinct picture against the reference picture, and which
 //!   GPUs × drivers drew which; what the scene page and `GET /api/v1/scenes/{n}/images` show.
 //!
@@ -20,6 +21,6 @@
 
 pub mod diff;
 pub mod png;
-pub mod store;
+pub use crate::db::frames as store;
 pub mod thumb;
 pub mod view;

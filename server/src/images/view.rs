@@ -444,7 +444,7 @@ async fn compute(
         .ok()
         .flatten();
     if let Some(c) = &result {
-        store::save_comparison(db, sha, reference_sha, c).await?;
+        store::save_comparison(db, sha, reference_sha, c);
     }
     Ok(result)
 }

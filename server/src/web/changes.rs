@@ -35,7 +35,6 @@ pub async fn load(db: &Store, params: Params) -> Result<ChangesData> {
         })?),
         None => None,
     };
-    derived::refresh_stale(db).await?;
     let filter = ChangeFilter {
         vendor: params.get("vendor"),
         gpu_id: gpu.as_ref().map(|g| g.id),

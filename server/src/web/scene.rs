@@ -27,15 +27,12 @@ pub const ERROR_LINES: usize = 12;
 
 /// The scene a path names: one of the catalogue's, else a 404 page.
 pub fn parse_scene(n: &str) -> Result<u8> {
-    n.parse::<u8>()
-        .ok()
-        .filter(|n| scenes::is_scene(i64::from(*n)))
-        .ok_or_else(|| {
-            WebError::NotFound(format!(
-                "There is no scene “{n}”: the suite has scenes 1 to {}.",
-                scenes::LAST_SCENE
-            ))
-        })
+    scenes::parse_id(n).ok_or_else(|| {
+        WebError::NotFound(format!(
+            "There is no scene “{n}”: the suite has scenes 1 to {}.",
+            scenes::LAST_SCENE
+        ))
+    })
 }
 
 /// The scene's row of the scene table (docs/design.md, "The five scenes"), from the catalogue.
@@ -167,7 +164,6 @@ pub async fn load(db: &Store, n: u8, params: Params) -> Result<SceneData> {
     let frames = super::components::frames::load_scene(db, suite_version, n, &data.params);
     let results = async {
         let rows = pages::scene_summary(db, suite_version, n).await?;
-        derived::refresh_stale(db).await?;
         let audits = derived::scene_audit_totals(db, suite_version, i64::from(n)).await?;
         Ok::<_, WebError>((rows, audits))
     };

@@ -99,11 +99,11 @@ pub async fn postgres() -> Option<TestDb> {
     let options = PgConnectOptions::from_str(&url)
         .expect("URL")
         .options([("search_path", schema.as_str())]);
-    let pool = postgres::open_with(options, &url)
+    let store = postgres::open_with(options, &url)
         .await
         .expect("open PostgreSQL");
     Some(TestDb {
-        store: Store::Postgres(pool),
+        store,
         dir: None,
         schema: Some((schema, admin)),
     })

@@ -6,10 +6,10 @@
 //! them with the runs in one consistent snapshot, PostgreSQL sites share them between server
 //! processes, and a frame and its row can never disagree.
 
-use super::diff::Comparison;
 use crate::db::{Engine, Store};
 use crate::error::Error;
-use crate::with_pool;
+use crate::images::diff::Comparison;
+use crate::{with_pool, with_writer};
 use chrono::{SecondsFormat, Utc};
 use serde::{Deserialize, Serialize};
 use std::collections::{HashMap, HashSet};
@@ -68,7 +68,7 @@ pub async fn put(
     let now = Utc::now().to_rfc3339_opts(SecondsFormat::Millis, true);
     let inserted = {
         let _guard = write_guard(db).await;
-        with_pool!(db, pool => {
+        with_writer!(db, pool => {
             sqlx::query(
                 "INSERT INTO images (sha256, width, height, png, bytes, created)
                  VALUES ($1, $2, $3, $4, $5, $6) ON CONFLICT (sha256) DO NOTHING",
@@ -144,21 +144,42 @@ pub async fn thumbnail(db: &Store, sha: &str, side: u32) -> Result<Option<Vec<u8
     let Some(full) = png(db, sha).await? else {
         return Ok(None);
     };
-    let thumb = super::thumb::make(&full, side)?;
-    let _guard = write_guard(db).await;
-    with_pool!(db, pool => {
-        sqlx::query(
-            "INSERT INTO image_thumbs (sha256, side, png) VALUES ($1, $2, $3)
-             ON CONFLICT (sha256, side) DO NOTHING",
-        )
-        .bind(sha)
-        .bind(i64::from(side))
-        .bind(&thumb)
-        .execute(pool)
-        .await
-        .map(|_| ())
-    })?;
+    let thumb = crate::images::thumb::make(&full, side)?;
+    cache_in_background(db, "thumbnail", {
+        let (sha, thumb) = (sha.to_owned(), thumb.clone());
+        move |db| async move {
+            with_writer!(&db, pool => {
+                sqlx::query(
+                    "INSERT INTO image_thumbs (sha256, side, png) VALUES ($1, $2, $3)
+                     ON CONFLICT (sha256, side) DO NOTHING",
+                )
+                .bind(&sha)
+                .bind(i64::from(side))
+                .bind(&thumb)
+                .execute(pool)
+                .await
+                .map(|_| ())
+            })
+        }
+    });
     Ok(Some(thumb))
+}
+
+/// Stores what a read computed for the next reader (a thumbnail, a comparison) in a task of its
+/// own, so that the read never waits for SQLite's writer: its answer is already made, and a
+/// cache row that is lost (the server stopped first) is made again by the next reader.
+fn cache_in_background<F, Fut>(db: &Store, what: &'static str, write: F)
+where
+    F: FnOnce(Store) -> Fut + Send + 'static,
+    Fut: std::future::Future<Output = sqlx::Result<()>> + Send,
+{
+    let db = db.clone();
+    tokio::spawn(async move {
+        let _guard = write_guard(&db).await;
+        if let Err(e) = write(db.clone()).await {
+            tracing::warn!(error = %e, what, "caching a computed frame result failed");
+        }
+    });
 }
 
 /// Size of the image store and its thumbnail cache.
@@ -259,7 +280,7 @@ impl FrameCount {
 pub async fn scene_frames(db: &Store, suite: &str, scene: u8) -> sqlx::Result<Vec<FrameCount>> {
     match db {
         Store::Sqlite(s) => scene_frames_sqlite(&s.pool, suite, scene).await,
-        Store::Postgres(pool) => {
+        Store::Postgres(crate::db::postgres::PostgresStore { pool, .. }) => {
             sqlx::query_as(
                 "WITH f AS (
                      SELECT width, height, sha256, CAST(SUM(runs) AS BIGINT) AS runs,
@@ -451,28 +472,24 @@ pub async fn comparisons_with(
         .collect())
 }
 
-pub async fn save_comparison(
-    db: &Store,
-    sha: &str,
-    reference: &str,
-    c: &Comparison,
-) -> sqlx::Result<()> {
-    let _guard = write_guard(db).await;
-    with_pool!(db, pool => {
-        sqlx::query(
-            "INSERT INTO image_comparisons (sha256, reference, psnr_db, max_diff, diff_pixels,
-                                            pixels)
-             VALUES ($1, $2, $3, $4, $5, $6) ON CONFLICT (sha256, reference) DO NOTHING",
-        )
-        .bind(sha)
-        .bind(reference)
-        .bind(c.psnr_db)
-        .bind(i64::from(c.max_diff))
-        .bind(i64::try_from(c.diff_pixels).unwrap_or(i64::MAX))
-        .bind(i64::try_from(c.pixels).unwrap_or(i64::MAX))
-        .execute(pool)
-        .await
-        .map(|_| ())
-    })?;
-    Ok(())
+pub fn save_comparison(db: &Store, sha: &str, reference: &str, c: &Comparison) {
+    let (sha, reference, c) = (sha.to_owned(), reference.to_owned(), *c);
+    cache_in_background(db, "comparison", move |db| async move {
+        with_writer!(&db, pool => {
+            sqlx::query(
+                "INSERT INTO image_comparisons (sha256, reference, psnr_db, max_diff, diff_pixels,
+                                                pixels)
+                 VALUES ($1, $2, $3, $4, $5, $6) ON CONFLICT (sha256, reference) DO NOTHING",
+            )
+            .bind(&sha)
+            .bind(&reference)
+            .bind(c.psnr_db)
+            .bind(i64::from(c.max_diff))
+            .bind(i64::try_from(c.diff_pixels).unwrap_or(i64::MAX))
+            .bind(i64::try_from(c.pixels).unwrap_or(i64::MAX))
+            .execute(pool)
+            .await
+            .map(|_| ())
+        })
+    });
 }

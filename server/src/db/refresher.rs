@@ -1,0 +1,63 @@
+//! The background task that keeps the cached per-driver figures ([`super::derived`]) fresh, so
+//! that no reader ever computes them or waits for the writer.
+//!
+//! Every write that changes a GPU's runs raises the GPU's generation in its own transaction
+//! (triggers of migration `0007_gpu_generation` on SQLite, `0006` on PostgreSQL), which makes the
+//! GPU's cached rows stale. Writers then [`Refresher::wake`] this task, which recomputes every
+//! stale GPU once, however many readers come, and however many commits woke it meanwhile
+//! (wakes while it works fold into one more pass). Readers read the cache as it stands: for the
+//! moments between a commit and the refresh after it, figures across GPUs (the changes list,
+//! a scene's audits) may lag the newest runs; a delete is refreshed before it is answered.
+
+use super::Store;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+use tokio::sync::Notify;
+
+/// After a failed pass (the database away, say), how long the task waits before it tries again.
+const RETRY_AFTER: Duration = Duration::from_secs(1);
+
+/// The handle writers wake the task with. Cheap to clone.
+#[derive(Clone, Default)]
+pub(crate) struct Refresher {
+    wake: Arc<Notify>,
+    closed: Arc<AtomicBool>,
+}
+
+impl Refresher {
+    /// Asks for a pass over the stale GPUs; returns at once.
+    pub(crate) fn wake(&self) {
+        self.wake.notify_one();
+    }
+
+    /// Starts the task for `store` (whose refresher this is) on the current Tokio runtime, with
+    /// one pass at once for whatever went stale before the server started.
+    pub(crate) fn start(&self, store: Store) {
+        let this = self.clone();
+        tokio::spawn(async move {
+            loop {
+                if this.closed.load(Ordering::Acquire) {
+                    break;
+                }
+                match super::derived::refresh_stale(&store).await {
+                    Ok(n) if n > 0 => tracing::debug!(gpus = n, "derived figures refreshed"),
+                    Ok(_) => {}
+                    Err(sqlx::Error::PoolClosed) => break,
+                    Err(e) => {
+                        tracing::warn!(error = %e, "refreshing derived figures failed");
+                        tokio::time::sleep(RETRY_AFTER).await;
+                        this.wake.notify_one();
+                    }
+                }
+                this.wake.notified().await;
+            }
+        });
+    }
+
+    /// Ends the task (at its next wake-up, which this gives it).
+    pub(crate) fn stop(&self) {
+        self.closed.store(true, Ordering::Release);
+        self.wake.notify_one();
+    }
+}
