@@ -5,7 +5,7 @@ use std::fmt::Write as _;
 use std::io::IsTerminal;
 use std::time::Duration;
 
-use glperf_shared::{Run, SceneResult, SceneStatus};
+use glperf_shared::{CheckReport, Run, SceneResult, SceneStatus};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::measure::{ProgressSink, RunProgress};
@@ -18,8 +18,27 @@ const LOG_LINES: usize = 6;
 ///
 /// `technique_of` names a scene's technique (from the scene registry).
 pub fn table(run: &Run, technique_of: &dyn Fn(u8) -> String) -> String {
-    let m = &run.machine;
     let mut out = String::new();
+    write_machine(&mut out, run);
+    out.push('\n');
+    write_scene_rows(&mut out, run, technique_of);
+    let notes = measurement_notes(run);
+    if !notes.is_empty() {
+        out.push('\n');
+        for n in notes {
+            let _ = writeln!(out, "{n}");
+        }
+    }
+    if let Some(check) = &run.check {
+        write_check(&mut out, check);
+    }
+    write_errors(&mut out, run);
+    out
+}
+
+/// The GL strings and the run's settings.
+fn write_machine(out: &mut String, run: &Run) {
+    let m = &run.machine;
     let _ = writeln!(out, "GL vendor:   {}", m.gl_vendor);
     let _ = writeln!(out, "GL renderer: {}", m.gl_renderer);
     let _ = writeln!(
@@ -27,6 +46,9 @@ pub fn table(run: &Run, technique_of: &dyn Fn(u8) -> String) -> String {
         "GL version:  {} (GLSL {})",
         m.gl_version, m.glsl_version
     );
+    if let Some(g) = m.gpu.as_ref().filter(|g| !g.is_empty()) {
+        let _ = writeln!(out, "GPU:         {}", crate::gpu_facts::describe(g));
+    }
     let _ = writeln!(
         out,
         "Size {}x{}, target ±{}%, {}–{} s per scene",
@@ -36,92 +58,96 @@ pub fn table(run: &Run, technique_of: &dyn Fn(u8) -> String) -> String {
         run.settings.min_time_s,
         run.settings.max_time_s
     );
-    out.push('\n');
+}
 
-    let header = [
-        "scene",
-        "technique",
-        "FPS",
-        "median ms",
-        "p99 ms",
-        "±",
-        "frames",
-        "seconds",
-        "bound",
-        "status",
-    ];
+/// Columns of the scene table.
+const HEADER: [&str; 10] = [
+    "scene",
+    "technique",
+    "FPS",
+    "median ms",
+    "p99 ms",
+    "±",
+    "frames",
+    "seconds",
+    "bound",
+    "status",
+];
+/// Text columns left-aligned, numbers right-aligned.
+const LEFT: [bool; 10] = [
+    true, true, false, false, false, false, false, false, true, true,
+];
+
+/// The header, a rule and one row per scene, each column as wide as its widest cell.
+fn write_scene_rows(out: &mut String, run: &Run, technique_of: &dyn Fn(u8) -> String) {
     let mut rows: Vec<[String; 10]> = Vec::with_capacity(run.scenes.len());
     for s in &run.scenes {
         rows.push(row(s, &technique_of(s.scene)));
     }
-    let mut widths: Vec<usize> = header.iter().map(|h| h.chars().count()).collect();
+    let mut widths: Vec<usize> = HEADER.iter().map(|h| h.chars().count()).collect();
     for r in &rows {
         for (w, cell) in widths.iter_mut().zip(r) {
             *w = (*w).max(cell.chars().count());
         }
     }
-    // Text columns left-aligned, numbers right-aligned.
-    let left = [
-        true, true, false, false, false, false, false, false, true, true,
-    ];
-    let line = |cells: &[String]| {
-        let mut l = String::new();
-        for (i, cell) in cells.iter().enumerate() {
-            if i > 0 {
-                l.push_str("  ");
-            }
-            let pad = widths[i] - cell.chars().count();
-            if left[i] {
-                l.push_str(cell);
-                if i + 1 < cells.len() {
-                    l.push_str(&" ".repeat(pad));
-                }
-            } else {
-                l.push_str(&" ".repeat(pad));
-                l.push_str(cell);
-            }
-        }
-        l
-    };
-    let header: Vec<String> = header.iter().map(|h| (*h).to_owned()).collect();
-    let _ = writeln!(out, "{}", line(&header));
+    let header: Vec<String> = HEADER.iter().map(|h| (*h).to_owned()).collect();
+    let _ = writeln!(out, "{}", aligned_line(&header, &widths));
     let total: usize = widths.iter().sum::<usize>() + 2 * (widths.len() - 1);
     let _ = writeln!(out, "{}", "-".repeat(total));
     for r in &rows {
-        let _ = writeln!(out, "{}", line(r));
+        let _ = writeln!(out, "{}", aligned_line(r, &widths));
     }
-    let notes = measurement_notes(run);
-    if !notes.is_empty() {
-        out.push('\n');
-        for n in notes {
-            let _ = writeln!(out, "{n}");
-        }
-    }
+}
 
-    if let Some(check) = &run.check {
-        let failed: Vec<String> = check
-            .cases
-            .iter()
-            .filter(|c| !c.passed)
-            .map(|c| format!("scene {} {}", c.scene, c.case))
-            .collect();
-        if failed.is_empty() {
-            let _ = writeln!(
-                out,
-                "\nStability check: passed ({} cases)",
-                check.cases.len()
-            );
+/// One line of the table: cells two spaces apart, padded to `widths` as [`LEFT`] says (no
+/// trailing spaces after a left-aligned last cell).
+fn aligned_line(cells: &[String], widths: &[usize]) -> String {
+    let mut l = String::new();
+    for (i, cell) in cells.iter().enumerate() {
+        if i > 0 {
+            l.push_str("  ");
+        }
+        let pad = widths[i] - cell.chars().count();
+        if LEFT[i] {
+            l.push_str(cell);
+            if i + 1 < cells.len() {
+                l.push_str(&" ".repeat(pad));
+            }
         } else {
-            let _ = writeln!(
-                out,
-                "\nStability check: {} of {} cases failed: {}",
-                failed.len(),
-                check.cases.len(),
-                failed.join(", ")
-            );
+            l.push_str(&" ".repeat(pad));
+            l.push_str(cell);
         }
     }
+    l
+}
 
+/// One line on the stability check: passed, or which cases failed.
+fn write_check(out: &mut String, check: &CheckReport) {
+    let failed: Vec<String> = check
+        .cases
+        .iter()
+        .filter(|c| !c.passed)
+        .map(|c| format!("scene {} {}", c.scene, c.case))
+        .collect();
+    if failed.is_empty() {
+        let _ = writeln!(
+            out,
+            "\nStability check: passed ({} cases)",
+            check.cases.len()
+        );
+    } else {
+        let _ = writeln!(
+            out,
+            "\nStability check: {} of {} cases failed: {}",
+            failed.len(),
+            check.cases.len(),
+            failed.join(", ")
+        );
+    }
+}
+
+/// The first [`LOG_LINES`] lines of the error of each scene that did not run.
+fn write_errors(out: &mut String, run: &Run) {
     for s in run.scenes.iter().filter(|s| s.status != SceneStatus::Ok) {
         let Some(error) = &s.error else { continue };
         let _ = writeln!(out, "\nscene {} {}:", s.scene, s.status.as_str());
@@ -137,7 +163,6 @@ pub fn table(run: &Run, technique_of: &dyn Fn(u8) -> String) -> String {
             );
         }
     }
-    out
 }
 
 fn row(s: &SceneResult, technique: &str) -> [String; 10] {

@@ -9,7 +9,8 @@ use std::time::Instant;
 use glperf_agent::gl::context::GlContext;
 use glperf_agent::measure::load::NoLoad;
 use glperf_agent::measure::{
-    self, measure_rounds, FrameSource, MeasureOptions, NoProgress, SceneJob, Slot, WallClock,
+    self, measure_rounds, FrameSource, MeasureOptions, NoProgress, SceneJob, SceneMeasurement,
+    Slot, WallClock,
 };
 use glperf_agent::report::RunProgressBar;
 use glperf_agent::scene;
@@ -37,8 +38,17 @@ fn main() -> anyhow::Result<()> {
         .split_once('x')
         .and_then(|(w, h)| Some((w.parse::<u32>().ok()?, h.parse::<u32>().ok()?)))
         .ok_or_else(|| anyhow::anyhow!("size must be WxH, got {size}"))?;
+    bare_loop();
+    default_run(w, h)?;
+    match peak_rss_mb() {
+        Some(mb) => println!("peak RSS (VmHWM): {mb:.1} MiB"),
+        None => println!("peak RSS: unavailable"),
+    }
+    Ok(())
+}
 
-    // 1. The bare loop: bookkeeping per frame when a frame costs nothing.
+/// 1. The bare loop: bookkeeping per frame when a frame costs nothing.
+fn bare_loop() {
     let opts = MeasureOptions {
         target_rel_error: 1e-12,
         min_time_s: 1.0,
@@ -69,8 +79,10 @@ fn main() -> anyhow::Result<()> {
         bare.rounds.len(),
         per_frame_ns
     );
+}
 
-    // 2. A default run of every scene, interleaved.
+/// 2. A default run of every scene, interleaved, one line per scene.
+fn default_run(w: u32, h: u32) -> anyhow::Result<()> {
     let ctx = GlContext::headless(None)?;
     let info = ctx.info();
     println!("renderer: {} | {}", info.renderer, info.version);
@@ -96,38 +108,39 @@ fn main() -> anyhow::Result<()> {
     let ms = measure::measure_scenes(&ctx, &jobs, w, h, &MeasureOptions::default(), &progress);
     let mut all_reached = true;
     for m in &ms {
-        let r = &m.result;
         all_reached &= m.reached_target;
-        let per_frame_us = if r.frames > 0 {
-            (m.wall_s - m.inside_gl_s) / r.frames as f64 * 1e6
-        } else {
-            f64::NAN
-        };
-        println!(
-            "{:>5} {:>9.2} {:>9.3} {:>8} {:>8} {:>7} {:>7.2} {:>11.4} {:>10.2} {:>11}",
-            r.scene,
-            r.fps,
-            r.rel_ci95 * 100.0,
-            m.reached_target,
-            r.frames,
-            m.rounds,
-            r.measured_s,
-            m.harness_fraction() * 100.0,
-            per_frame_us,
-            r.timing_source.as_str()
-        );
-        if let Some(e) = &r.error {
-            println!("      {}: {e}", r.status.as_str());
-        }
+        print_scene(m);
     }
     println!(
         "default five-scene run: {:.1} s (measurement only, no check), target reached in all: {}",
         suite_start.elapsed().as_secs_f64(),
         all_reached
     );
-    match peak_rss_mb() {
-        Some(mb) => println!("peak RSS (VmHWM): {mb:.1} MiB"),
-        None => println!("peak RSS: unavailable"),
-    }
     Ok(())
+}
+
+/// One scene's line of [`default_run`], and its error if it did not run.
+fn print_scene(m: &SceneMeasurement) {
+    let r = &m.result;
+    let per_frame_us = if r.frames > 0 {
+        (m.wall_s - m.inside_gl_s) / r.frames as f64 * 1e6
+    } else {
+        f64::NAN
+    };
+    println!(
+        "{:>5} {:>9.2} {:>9.3} {:>8} {:>8} {:>7} {:>7.2} {:>11.4} {:>10.2} {:>11}",
+        r.scene,
+        r.fps,
+        r.rel_ci95 * 100.0,
+        m.reached_target,
+        r.frames,
+        m.rounds,
+        r.measured_s,
+        m.harness_fraction() * 100.0,
+        per_frame_us,
+        r.timing_source.as_str()
+    );
+    if let Some(e) = &r.error {
+        println!("      {}: {e}", r.status.as_str());
+    }
 }

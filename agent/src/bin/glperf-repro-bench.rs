@@ -12,7 +12,7 @@
 //!
 //! `cargo run --release -p glperf-agent --bin glperf-repro-bench -- --runs 8 --size 256x256 --scenes 2,3,4`
 
-use std::io::Write as _;
+use std::io::Write;
 use std::time::Instant;
 
 use anyhow::Context as _;
@@ -20,7 +20,7 @@ use clap::Parser;
 use glperf_agent::gl::context::GlContext;
 use glperf_agent::measure::history::{self, History};
 use glperf_agent::measure::stats::quantile_sorted;
-use glperf_agent::measure::{self, MeasureOptions, NoProgress, SceneJob};
+use glperf_agent::measure::{self, MeasureOptions, NoProgress, SceneJob, SceneMeasurement};
 use glperf_agent::scene;
 
 #[derive(Debug, Parser)]
@@ -98,14 +98,7 @@ fn main() -> anyhow::Result<()> {
         .split_once('x')
         .and_then(|(w, h)| Some((w.parse::<u32>().ok()?, h.parse::<u32>().ok()?)))
         .ok_or_else(|| anyhow::anyhow!("--size must be WxH, got {}", args.size))?;
-    let mut opts = MeasureOptions::default();
-    if let Some(m) = args.max_time {
-        opts.max_time_s = m;
-    }
-    if let Some(t) = args.target_error {
-        opts.target_rel_error = t;
-    }
-    let opts = opts.normalized();
+    let opts = options(&args);
     let jobs: Vec<SceneJob> = args
         .scenes
         .iter()
@@ -128,17 +121,7 @@ fn main() -> anyhow::Result<()> {
         opts.max_time_s
     );
     let start = Instant::now();
-    let mut csv = match &args.rounds_csv {
-        Some(path) => {
-            let mut f = std::io::BufWriter::new(
-                std::fs::File::create(path)
-                    .with_context(|| format!("cannot create {}", path.display()))?,
-            );
-            writeln!(f, "run,scene,round,t_mid_s,frames,mean_ms")?;
-            Some(f)
-        }
-        None => None,
-    };
+    let mut csv = open_rounds_csv(args.rounds_csv.as_deref())?;
     let mut history = args
         .history
         .as_deref()
@@ -157,45 +140,11 @@ fn main() -> anyhow::Result<()> {
         history.append(new).context("cannot write the history")?;
         let mut line = format!("run {:>2}: {:>5.1} s", run + 1, t.elapsed().as_secs_f64());
         for (k, m) in ms.iter().enumerate() {
-            let r = &m.result;
-            let mean = r.frame_ms.map_or(f64::NAN, |f| f.mean);
-            let within = r.frame_ms.map(|_| m.within_rel * mean).unwrap_or(f64::NAN);
-            let own = r
-                .diagnostics
-                .reruns
-                .as_ref()
-                .map_or(r.rel_ci95, |x| x.within_rel_ci95);
-            let o = Obs {
-                mean,
-                half: r.ci95_ms,
-                run_half: own * mean,
-                within_half: within,
-                stationary: r.diagnostics.stationary.unwrap_or(true),
-                rounds: r.diagnostics.rounds.unwrap_or(0),
-                busy: r.diagnostics.busy(),
-            };
-            line.push_str(&format!(
-                "  s{} {:.3} ms ±{:.2}%{}{}",
-                r.scene,
-                mean,
-                r.rel_ci95 * 100.0,
-                if o.stationary { "" } else { " drift" },
-                if o.busy { " busy" } else { "" }
-            ));
+            let o = observe(m);
+            line.push_str(&scene_summary(m, &o));
             obs[k].push(o);
             if let Some(f) = csv.as_mut() {
-                for (i, rt) in m.round_totals.iter().enumerate() {
-                    writeln!(
-                        f,
-                        "{},{},{},{:.3},{},{:.6}",
-                        run + 1,
-                        r.scene,
-                        i + 1,
-                        rt.t_mid_s,
-                        rt.frames,
-                        rt.total_ms / rt.frames.max(1) as f64
-                    )?;
-                }
+                write_rounds(f, run, m)?;
             }
         }
         println!("{line}");
@@ -204,8 +153,89 @@ fn main() -> anyhow::Result<()> {
         f.flush()?;
     }
     println!("total {:.1} s\n", start.elapsed().as_secs_f64());
+    print_summary(&args, &obs);
+    Ok(())
+}
 
-    print_table(&args.scenes, &obs);
+/// The agent's measurement options with `--max-time` and `--target-error` applied.
+fn options(args: &Args) -> MeasureOptions {
+    let mut opts = MeasureOptions::default();
+    if let Some(m) = args.max_time {
+        opts.max_time_s = m;
+    }
+    if let Some(t) = args.target_error {
+        opts.target_rel_error = t;
+    }
+    opts.normalized()
+}
+
+/// `--rounds-csv FILE`, created with its header line.
+fn open_rounds_csv(
+    path: Option<&std::path::Path>,
+) -> anyhow::Result<Option<std::io::BufWriter<std::fs::File>>> {
+    let Some(path) = path else { return Ok(None) };
+    let mut f = std::io::BufWriter::new(
+        std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?,
+    );
+    writeln!(f, "run,scene,round,t_mid_s,frames,mean_ms")?;
+    Ok(Some(f))
+}
+
+/// One run's figures of one scene.
+fn observe(m: &SceneMeasurement) -> Obs {
+    let r = &m.result;
+    let mean = r.frame_ms.map_or(f64::NAN, |f| f.mean);
+    let within = r.frame_ms.map(|_| m.within_rel * mean).unwrap_or(f64::NAN);
+    let own = r
+        .diagnostics
+        .reruns
+        .as_ref()
+        .map_or(r.rel_ci95, |x| x.within_rel_ci95);
+    Obs {
+        mean,
+        half: r.ci95_ms,
+        run_half: own * mean,
+        within_half: within,
+        stationary: r.diagnostics.stationary.unwrap_or(true),
+        rounds: r.diagnostics.rounds.unwrap_or(0),
+        busy: r.diagnostics.busy(),
+    }
+}
+
+/// A scene's part of a run's line: `  s2 1.234 ms ±0.80%`, with ` drift` and ` busy` flags.
+fn scene_summary(m: &SceneMeasurement, o: &Obs) -> String {
+    let r = &m.result;
+    format!(
+        "  s{} {:.3} ms ±{:.2}%{}{}",
+        r.scene,
+        o.mean,
+        r.rel_ci95 * 100.0,
+        if o.stationary { "" } else { " drift" },
+        if o.busy { " busy" } else { "" }
+    )
+}
+
+/// The rounds of one scene of run `run` (0-based) as CSV lines.
+fn write_rounds(f: &mut impl Write, run: usize, m: &SceneMeasurement) -> std::io::Result<()> {
+    for (i, rt) in m.round_totals.iter().enumerate() {
+        writeln!(
+            f,
+            "{},{},{},{:.3},{},{:.6}",
+            run + 1,
+            m.result.scene,
+            i + 1,
+            rt.t_mid_s,
+            rt.frames,
+            rt.total_ms / rt.frames.max(1) as f64
+        )?;
+    }
+    Ok(())
+}
+
+/// The table of every run, then (when some runs were busy) of the quiet runs alone, then the
+/// goal.
+fn print_summary(args: &Args, obs: &[Vec<Obs>]) {
+    print_table(&args.scenes, obs);
     let quiet: Vec<Vec<Obs>> = obs
         .iter()
         .map(|o| o.iter().copied().filter(|x| !x.busy).collect())
@@ -222,7 +252,6 @@ fn main() -> anyhow::Result<()> {
         "\ngoal: coverage >= 85% for every scene, calibration 0.7-2.0; run = the run's own interval \
          (before the spread between reruns); bm = batch means alone"
     );
-    Ok(())
 }
 
 /// The per-scene table of `obs` (one list of runs per scene).

@@ -8,6 +8,7 @@ use glam::{DVec2, DVec3, Vec3};
 use super::{HeightField, Math};
 use crate::gl::context::GlContext;
 use crate::scene::{self, Overrides, Parallax, SceneRenderer, TargetFormat};
+use crate::stability::eval::is_background;
 
 /// How closely one scene's GPU coordinates follow the reference.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -169,101 +170,166 @@ pub fn compare_scene(
     r.draw(0);
     r.finish();
     let (uv, eye) = r.read_debug().context("no debug outputs")?;
-    let features = r.features();
+    let frame = DebugFrame {
+        uv: &uv,
+        eye: &eye,
+        w: width as usize,
+        h: height as usize,
+    };
     let field = HeightField::from_gray(
         &crate::assets::decode_gray(crate::assets::HEIGHT_PNG).context("height map")?,
     );
-    let s = f64::from(scene::params::HEIGHT_SCALE);
-    let texels = f64::from(field.width());
-    let (w, h) = (width as usize, height as usize);
-    let px = |x: usize, y: usize| -> Option<[f64; 4]> {
-        let i = (y * w + x) * 4;
-        if crate::stability::eval::is_background(&eye[i..i + 4]) {
+    let mut tally = Tally::new(scene_id, r.features(), field);
+    for y in 0..frame.h {
+        for x in 0..frame.w {
+            tally.fragment(&frame, x, y);
+        }
+    }
+    Ok(tally.finish())
+}
+
+/// The two debug attachments of a rendered frame (see [`SceneRenderer::read_debug`]).
+struct DebugFrame<'a> {
+    uv: &'a [f32],
+    eye: &'a [f32],
+    w: usize,
+    h: usize,
+}
+
+impl DebugFrame<'_> {
+    /// (uv_in.x, uv_in.y, uv_out.x, uv_out.y) of pixel (x, y); `None` where no fragment wrote.
+    fn uv_at(&self, x: usize, y: usize) -> Option<[f64; 4]> {
+        let i = (y * self.w + x) * 4;
+        if is_background(&self.eye[i..i + 4]) {
             return None;
         }
-        Some([0, 1, 2, 3].map(|k| f64::from(uv[i + k])))
-    };
-    let mut out = UvAgreement {
-        scene: scene_id,
-        parallax: Some(features.parallax),
-        ..UvAgreement::default()
-    };
-    let mut same = Vec::new();
-    for y in 0..h {
-        for x in 0..w {
-            let Some(d) = px(x, y) else { continue };
-            let i = (y * w + x) * 4;
-            let e = DVec3::new(
-                f64::from(eye[i]),
-                f64::from(eye[i + 1]),
-                f64::from(eye[i + 2]),
-            );
-            let gpu_iters = eye[i + 3];
-            if !d.iter().all(|v| v.is_finite()) || !e.is_finite() {
-                continue;
+        Some([0, 1, 2, 3].map(|k| f64::from(self.uv[i + k])))
+    }
+
+    /// The tangent-space eye vector and the GPU's loop iterations at pixel (x, y).
+    fn eye_at(&self, x: usize, y: usize) -> (DVec3, f32) {
+        let i = (y * self.w + x) * 4;
+        let e = DVec3::new(
+            f64::from(self.eye[i]),
+            f64::from(self.eye[i + 1]),
+            f64::from(self.eye[i + 2]),
+        );
+        (e, self.eye[i + 3])
+    }
+
+    /// Whether the fragment at (x, y) with coordinates `d` is magnified enough to compare: the
+    /// larger uv step to a neighbour in x and in y, in texels, is below
+    /// [`MAX_TEXELS_PER_PIXEL`] (and both neighbours were drawn).
+    fn magnified(&self, x: usize, y: usize, d: &[f64; 4], texels: f64) -> bool {
+        let (w, h) = (self.w, self.h);
+        let step = |nx: Option<usize>, ny: Option<usize>| -> Option<f64> {
+            let q = self.uv_at(nx?, ny?)?;
+            Some(((q[0] - d[0]).abs().max((q[1] - d[1]).abs())) * texels)
+        };
+        let fx = step(x.checked_sub(1), Some(y)).or(step(Some(x + 1).filter(|&v| v < w), Some(y)));
+        let fy = step(Some(x), y.checked_sub(1)).or(step(Some(x), Some(y + 1).filter(|&v| v < h)));
+        matches!((fx, fy), (Some(a), Some(b)) if a.max(b) < MAX_TEXELS_PER_PIXEL)
+    }
+}
+
+/// The comparison so far: the counts of [`UvAgreement`] and the same-layer differences.
+struct Tally {
+    out: UvAgreement,
+    features: scene::Features,
+    field: HeightField,
+    /// Height scale of the shaders.
+    s: f64,
+    /// Height-map side, texels.
+    texels: f64,
+    same: Vec<f64>,
+}
+
+impl Tally {
+    fn new(scene_id: u8, features: scene::Features, field: HeightField) -> Self {
+        Tally {
+            out: UvAgreement {
+                scene: scene_id,
+                parallax: Some(features.parallax),
+                ..UvAgreement::default()
+            },
+            features,
+            s: f64::from(scene::params::HEIGHT_SCALE),
+            texels: f64::from(field.width()),
+            field,
+            same: Vec::new(),
+        }
+    }
+
+    /// The reference's coordinate, search iterations and layer step for `uv_in` seen along
+    /// `e`, by the scene's technique.
+    fn reference(&self, uv_in: DVec2, e: DVec3) -> (DVec2, u32, f64) {
+        let (field, s, layers) = (&self.field, self.s, self.features.layers);
+        match self.features.parallax {
+            Parallax::None => (uv_in, 0, 0.0),
+            Parallax::Simple => (super::simple(field, uv_in, e, s, Math::Guarded), 1, 0.0),
+            Parallax::Steep => {
+                let hit = super::steep(field, uv_in, e, s, layers, Math::Guarded);
+                let delta = super::layer_delta(e, s, layers, Math::Guarded);
+                (hit.uv, hit.iterations, delta.length())
             }
-            // Footprint: the larger uv step to a neighbour in x and in y, in texels.
-            let step = |nx: Option<usize>, ny: Option<usize>| -> Option<f64> {
-                let q = px(nx?, ny?)?;
-                Some(((q[0] - d[0]).abs().max((q[1] - d[1]).abs())) * texels)
-            };
-            let fx =
-                step(x.checked_sub(1), Some(y)).or(step(Some(x + 1).filter(|&v| v < w), Some(y)));
-            let fy =
-                step(Some(x), y.checked_sub(1)).or(step(Some(x), Some(y + 1).filter(|&v| v < h)));
-            match (fx, fy) {
-                (Some(a), Some(b)) if a.max(b) < MAX_TEXELS_PER_PIXEL => {}
-                _ => {
-                    out.minified += 1;
-                    continue;
-                }
-            }
-            let uv_in = DVec2::new(d[0], d[1]);
-            let gpu = DVec2::new(d[2], d[3]);
-            let (cpu, cpu_iters, layer) = match features.parallax {
-                Parallax::None => (uv_in, 0, 0.0),
-                Parallax::Simple => (super::simple(&field, uv_in, e, s, Math::Guarded), 1, 0.0),
-                Parallax::Steep => {
-                    let hit = super::steep(&field, uv_in, e, s, features.layers, Math::Guarded);
-                    let delta = super::layer_delta(e, s, features.layers, Math::Guarded);
-                    (hit.uv, hit.iterations, delta.length())
-                }
-                Parallax::Occlusion => {
-                    let hit = super::occlusion(&field, uv_in, e, s, features.layers, Math::Guarded);
-                    let delta = super::layer_delta(e, s, features.layers, Math::Guarded);
-                    (hit.uv, hit.iterations, delta.length())
-                }
-            };
-            let err = (cpu - gpu).length();
-            out.compared += 1;
-            out.max_texels = out.max_texels.max(err * texels);
-            let gpu_search = if features.parallax == Parallax::None {
-                0.0
-            } else {
-                f64::from(gpu_iters)
-            };
-            if (gpu_search - f64::from(cpu_iters)).abs() > 0.5 {
-                out.layer_mismatches += 1;
-                if layer > 0.0 {
-                    out.max_mismatch_layers = out.max_mismatch_layers.max(err / layer);
-                    if err > 1.5 * layer {
-                        out.far_mismatches += 1;
-                    }
-                }
-            } else {
-                if layer > 0.0 && err > layer + F32_ROUNDING_TEXELS / texels {
-                    out.same_layer_beyond_step += 1;
-                }
-                same.push(err * texels);
+            Parallax::Occlusion => {
+                let hit = super::occlusion(field, uv_in, e, s, layers, Math::Guarded);
+                let delta = super::layer_delta(e, s, layers, Math::Guarded);
+                (hit.uv, hit.iterations, delta.length())
             }
         }
     }
-    same.sort_by(f64::total_cmp);
-    if let Some(&m) = same.last() {
-        out.max_same_layer_texels = m;
-        out.p99_same_layer_texels = same[((same.len() - 1) as f64 * 0.99).round() as usize];
+
+    /// Compares the fragment at (x, y), if it was drawn, is finite and is magnified.
+    fn fragment(&mut self, frame: &DebugFrame<'_>, x: usize, y: usize) {
+        let Some(d) = frame.uv_at(x, y) else { return };
+        let (e, gpu_iters) = frame.eye_at(x, y);
+        if !d.iter().all(|v| v.is_finite()) || !e.is_finite() {
+            return;
+        }
+        if !frame.magnified(x, y, &d, self.texels) {
+            self.out.minified += 1;
+            return;
+        }
+        let uv_in = DVec2::new(d[0], d[1]);
+        let gpu = DVec2::new(d[2], d[3]);
+        let (cpu, cpu_iters, layer) = self.reference(uv_in, e);
+        let err = (cpu - gpu).length();
+        let texels = self.texels;
+        let out = &mut self.out;
+        out.compared += 1;
+        out.max_texels = out.max_texels.max(err * texels);
+        let gpu_search = if self.features.parallax == Parallax::None {
+            0.0
+        } else {
+            f64::from(gpu_iters)
+        };
+        if (gpu_search - f64::from(cpu_iters)).abs() > 0.5 {
+            out.layer_mismatches += 1;
+            if layer > 0.0 {
+                out.max_mismatch_layers = out.max_mismatch_layers.max(err / layer);
+                if err > 1.5 * layer {
+                    out.far_mismatches += 1;
+                }
+            }
+        } else {
+            if layer > 0.0 && err > layer + F32_ROUNDING_TEXELS / texels {
+                out.same_layer_beyond_step += 1;
+            }
+            self.same.push(err * texels);
+        }
     }
-    Ok(out)
+
+    /// The agreement, with the same-layer maximum and 99th percentile.
+    fn finish(mut self) -> UvAgreement {
+        self.same.sort_by(f64::total_cmp);
+        if let Some(&m) = self.same.last() {
+            self.out.max_same_layer_texels = m;
+            self.out.p99_same_layer_texels =
+                self.same[((self.same.len() - 1) as f64 * 0.99).round() as usize];
+        }
+        self.out
+    }
 }
 
 /// One line per comparison, for tables and test output.

@@ -278,8 +278,153 @@ pub fn room_features(f: &Features) -> Features {
     }
 }
 
+/// `Overrides::lights` as the fixed array the renderer keeps, or an error for a wrong count.
+fn fixed_lights(ov: &Overrides) -> Result<Option<[Vec3; NUM_LIGHTS]>, SceneError> {
+    match &ov.lights {
+        None => Ok(None),
+        Some(v) => Ok(Some(<[Vec3; NUM_LIGHTS]>::try_from(v.as_slice()).map_err(
+            |_| {
+                SceneError::Asset(format!(
+                    "Overrides::lights has {} lights, need {NUM_LIGHTS}",
+                    v.len()
+                ))
+            },
+        )?)),
+    }
+}
+
+/// The program configuration of `features` under the overrides.
+fn program_config(features: Features, ov: &Overrides) -> ProgramConfig {
+    ProgramConfig {
+        features,
+        safe_math: ov.safe_math,
+        debug: ov.debug_outputs,
+        uv_scale: ov.uv_scale.unwrap_or(1.0),
+        height_scale: ov.height_scale.unwrap_or(params::HEIGHT_SCALE),
+    }
+}
+
+/// The room's pass and, with extra geometry, the objects' pass (compiled in that order).
+fn build_passes<'a>(
+    ctx: &'a GlContext,
+    features: &Features,
+    geo: &geometry::SceneMesh,
+    ov: &Overrides,
+) -> Result<(Pass<'a>, Option<Pass<'a>>), SceneError> {
+    let room = Pass::new(
+        ctx,
+        &program_config(room_features(features), ov),
+        ov.force_compile_error,
+        geo.room.clone(),
+    )?;
+    let objects = match &geo.objects {
+        Some(indices) => Some(Pass::new(
+            ctx,
+            &program_config(objects_features(features), ov),
+            ov.force_compile_error,
+            indices.clone(),
+        )?),
+        None => None,
+    };
+    Ok((room, objects))
+}
+
+/// The colour target in `format`, with the two debug attachments when `debug_outputs`.
+fn create_target<'a>(
+    gl: &'a glow::Context,
+    width: u32,
+    height: u32,
+    format: TargetFormat,
+    debug_outputs: bool,
+) -> Result<RenderTarget<'a>, SceneError> {
+    let color = match format {
+        TargetFormat::Rgba8 => ColorFormat::Rgba8,
+        TargetFormat::Rgba32f => ColorFormat::Rgba32f,
+    };
+    let extra = if debug_outputs { 2 } else { 0 };
+    RenderTarget::new(gl, width, height, color, extra).map_err(SceneError::Gl)
+}
+
+/// Size, texels and format of one texture: the embedded PNG, or the overriding height map.
+fn texture_texels(
+    kind: TextureKind,
+    ov: &Overrides,
+) -> Result<(u32, u32, Vec<u8>, TexelFormat), SceneError> {
+    Ok(match kind {
+        TextureKind::BaseColor | TextureKind::Normal => {
+            let (png, what) = if kind == TextureKind::BaseColor {
+                (crate::assets::BASE_COLOR_PNG, "base colour")
+            } else {
+                (crate::assets::NORMAL_PNG, "normal map")
+            };
+            let img = decode_png(png, what)?.to_rgba8();
+            (
+                img.width(),
+                img.height(),
+                img.into_raw(),
+                TexelFormat::Rgba8,
+            )
+        }
+        TextureKind::Height => {
+            let img = match &ov.height_map {
+                Some(img) => img.clone(),
+                None => decode_png(crate::assets::HEIGHT_PNG, "height map")?.to_luma8(),
+            };
+            (img.width(), img.height(), img.into_raw(), TexelFormat::R8)
+        }
+    })
+}
+
+/// Textures: exactly those the (possibly overridden) features sample, which for the declared
+/// scenes is their `textures` list (a registry test checks); unit = position.
+fn create_textures<'a>(
+    gl: &'a glow::Context,
+    features: &Features,
+    ov: &Overrides,
+) -> Result<Vec<(TextureKind, u32, Texture<'a>)>, SceneError> {
+    let needed = super::textures_for(features);
+    let mut textures = Vec::with_capacity(needed.len());
+    for (unit, kind) in needed.iter().enumerate() {
+        let (w, h, texels, format) = texture_texels(*kind, ov)?;
+        let tex = Texture::new(gl, w, h, format, &texels).map_err(SceneError::Gl)?;
+        textures.push((*kind, unit as u32, tex));
+    }
+    Ok(textures)
+}
+
+/// The parts of the mesh in drawing order (objects first), with their triangles.
+fn mesh_parts(geo: &geometry::SceneMesh) -> Vec<(&'static str, usize)> {
+    let mut parts = Vec::with_capacity(2);
+    if let Some(r) = &geo.objects {
+        parts.push(("objects", r.len() / 3));
+    }
+    parts.push(("room", geo.room.len() / 3));
+    parts
+}
+
+/// The light block: positions (changed per frame by `draw`), then the colours, written once
+/// here (the specular colours only with specular).
+fn light_buffer<'a>(
+    gl: &'a glow::Context,
+    features: &Features,
+) -> Result<UniformBuffer<'a>, SceneError> {
+    let colours = if features.specular { 2 } else { 1 };
+    let ubo_len = POSITIONS_BYTES * (1 + colours);
+    let lights_ubo = UniformBuffer::new(gl, ubo_len, 0).map_err(SceneError::Gl)?;
+    let mut block = [0u8; POSITIONS_BYTES * 2];
+    for i in 0..NUM_LIGHTS {
+        let d = params::LIGHT_DIFFUSE[i];
+        put_vec4(&mut block, i, [d[0], d[1], d[2], 1.0]);
+        let s = params::LIGHT_SPECULAR;
+        put_vec4(&mut block, NUM_LIGHTS + i, [s[0], s[1], s[2], 1.0]);
+    }
+    lights_ubo.write(POSITIONS_BYTES, &block[..POSITIONS_BYTES * colours]);
+    Ok(lights_ubo)
+}
+
 impl<'a> SceneRenderer<'a> {
-    /// Builds the scene and leaves its state bound (as [`SceneRenderer::bind_state`]).
+    /// Builds the scene and leaves its state bound (as [`SceneRenderer::bind_state`]): the
+    /// program(s), the target, the textures, the mesh and the light block, in that order.
     pub fn new(
         ctx: &'a GlContext,
         desc: &SceneDesc,
@@ -290,97 +435,14 @@ impl<'a> SceneRenderer<'a> {
     ) -> Result<Self, SceneError> {
         let gl = ctx.gl();
         let features = effective_features(desc, ov);
-        let lights = match &ov.lights {
-            None => None,
-            Some(v) => Some(<[Vec3; NUM_LIGHTS]>::try_from(v.as_slice()).map_err(|_| {
-                SceneError::Asset(format!(
-                    "Overrides::lights has {} lights, need {NUM_LIGHTS}",
-                    v.len()
-                ))
-            })?),
-        };
-        let cfg = |features: Features| ProgramConfig {
-            features,
-            safe_math: ov.safe_math,
-            debug: ov.debug_outputs,
-            uv_scale: ov.uv_scale.unwrap_or(1.0),
-            height_scale: ov.height_scale.unwrap_or(params::HEIGHT_SCALE),
-        };
+        let lights = fixed_lights(ov)?;
         let geo = geometry::scene_mesh(features.extra_geometry);
-        let room = Pass::new(
-            ctx,
-            &cfg(room_features(&features)),
-            ov.force_compile_error,
-            geo.room.clone(),
-        )?;
-        let objects = match &geo.objects {
-            Some(indices) => Some(Pass::new(
-                ctx,
-                &cfg(objects_features(&features)),
-                ov.force_compile_error,
-                indices.clone(),
-            )?),
-            None => None,
-        };
-
-        let color = match format {
-            TargetFormat::Rgba8 => ColorFormat::Rgba8,
-            TargetFormat::Rgba32f => ColorFormat::Rgba32f,
-        };
-        let extra = if ov.debug_outputs { 2 } else { 0 };
-        let target = RenderTarget::new(gl, width, height, color, extra).map_err(SceneError::Gl)?;
-
-        // Textures: exactly those the (possibly overridden) features sample, which for the
-        // declared scenes is their `textures` list (a registry test checks); unit = position.
-        let needed = super::textures_for(&features);
-        let mut textures = Vec::with_capacity(needed.len());
-        for (unit, kind) in needed.iter().enumerate() {
-            let (w, h, texels, format) = match kind {
-                TextureKind::BaseColor | TextureKind::Normal => {
-                    let (png, what) = if *kind == TextureKind::BaseColor {
-                        (crate::assets::BASE_COLOR_PNG, "base colour")
-                    } else {
-                        (crate::assets::NORMAL_PNG, "normal map")
-                    };
-                    let img = decode_png(png, what)?.to_rgba8();
-                    (
-                        img.width(),
-                        img.height(),
-                        img.into_raw(),
-                        TexelFormat::Rgba8,
-                    )
-                }
-                TextureKind::Height => {
-                    let img = match &ov.height_map {
-                        Some(img) => img.clone(),
-                        None => decode_png(crate::assets::HEIGHT_PNG, "height map")?.to_luma8(),
-                    };
-                    (img.width(), img.height(), img.into_raw(), TexelFormat::R8)
-                }
-            };
-            let tex = Texture::new(gl, w, h, format, &texels).map_err(SceneError::Gl)?;
-            textures.push((*kind, unit as u32, tex));
-        }
-
+        let (room, objects) = build_passes(ctx, &features, &geo, ov)?;
+        let target = create_target(gl, width, height, format, ov.debug_outputs)?;
+        let textures = create_textures(gl, &features, ov)?;
         let mesh = Mesh::new(gl, &geo.data.vertices, &geo.data.indices).map_err(SceneError::Gl)?;
-        let mut parts = Vec::with_capacity(2);
-        if let Some(r) = &geo.objects {
-            parts.push(("objects", r.len() / 3));
-        }
-        parts.push(("room", geo.room.len() / 3));
-
-        // Positions (changed per frame by `draw`), then the colours, written once here.
-        let colours = if features.specular { 2 } else { 1 };
-        let ubo_len = POSITIONS_BYTES * (1 + colours);
-        let lights_ubo = UniformBuffer::new(gl, ubo_len, 0).map_err(SceneError::Gl)?;
-        let mut block = [0u8; POSITIONS_BYTES * 2];
-        for i in 0..NUM_LIGHTS {
-            let d = params::LIGHT_DIFFUSE[i];
-            put_vec4(&mut block, i, [d[0], d[1], d[2], 1.0]);
-            let s = params::LIGHT_SPECULAR;
-            put_vec4(&mut block, NUM_LIGHTS + i, [s[0], s[1], s[2], 1.0]);
-        }
-        lights_ubo.write(POSITIONS_BYTES, &block[..POSITIONS_BYTES * colours]);
+        let parts = mesh_parts(&geo);
+        let lights_ubo = light_buffer(gl, &features)?;
         crate::check_gl!(gl, "setting up a scene");
 
         let r = SceneRenderer {

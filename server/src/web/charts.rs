@@ -306,25 +306,48 @@ pub fn fps_note(fps: f64) -> String {
     }
 }
 
-/// Draws a horizontal bar chart. Each bar is a `<rect class="bar">` with `data-gpu` and
-/// `data-fps`, so tests (and the browser test after JavaScript ran) can count and read them.
-pub fn bar_chart(chart: &BarChart) -> Markup {
-    let label_w = 215.0;
-    // The notes (value, ratio, interval) are written right of the bars and must end inside the
-    // view box: the plot gives up as much width as the longest note needs.
-    let longest = chart
-        .bars
-        .iter()
-        .map(|b| text_width(&b.note) + if b.marked { 14.0 } else { 0.0 })
-        .fold(0.0f64, f64::max);
-    let note_w = (longest + 12.0).clamp(150.0, 380.0);
-    let top = 34.0;
-    let axis_h = 44.0;
-    let plot_x0 = label_w + 8.0;
-    let plot_x1 = WIDTH - note_w;
-    let n = chart.bars.len();
-    let plot_h = (n.max(1) as f64) * ROW;
-    let height = top + plot_h + axis_h;
+/// Where the parts of a [`bar_chart`] go, in SVG units.
+struct BarLayout {
+    /// Right edge of the labels.
+    label_w: f64,
+    /// Top of the first row.
+    top: f64,
+    /// Plot area: from the labels to the room the notes need.
+    plot_x0: f64,
+    plot_x1: f64,
+    plot_h: f64,
+    height: f64,
+}
+
+impl BarLayout {
+    fn new(chart: &BarChart) -> Self {
+        let label_w = 215.0;
+        // The notes (value, ratio, interval) are written right of the bars and must end inside
+        // the view box: the plot gives up as much width as the longest note needs.
+        let longest = chart
+            .bars
+            .iter()
+            .map(|b| text_width(&b.note) + if b.marked { 14.0 } else { 0.0 })
+            .fold(0.0f64, f64::max);
+        let note_w = (longest + 12.0).clamp(150.0, 380.0);
+        let top = 34.0;
+        let axis_h = 44.0;
+        let plot_h = (chart.bars.len().max(1) as f64) * ROW;
+        BarLayout {
+            label_w,
+            top,
+            plot_x0: label_w + 8.0,
+            plot_x1: WIDTH - note_w,
+            plot_h,
+            height: top + plot_h + axis_h,
+        }
+    }
+}
+
+/// The value axis of a bar chart: its ticks and scale. Linear from 0 to the largest value or
+/// interval end, or (with `log` and some positive value) logarithmic from the decade below the
+/// smallest.
+fn bar_scale(chart: &BarChart, px0: f64, px1: f64) -> (Vec<f64>, Scale) {
     let max = chart
         .bars
         .iter()
@@ -337,88 +360,123 @@ pub fn bar_chart(chart: &BarChart) -> Markup {
         .map(|b| b.low.unwrap_or(b.value).min(b.value))
         .filter(|v| v.is_finite() && *v > 0.0)
         .fold(f64::INFINITY, f64::min);
-    let ticks = if chart.log && min.is_finite() {
+    let log = chart.log && min.is_finite();
+    let ticks = if log {
         log_ticks(min, max)
     } else {
         linear_ticks(0.0, if max > 0.0 { max } else { 1.0 }, 5)
     };
     let scale = Scale {
-        min: if chart.log && min.is_finite() {
-            ticks[0]
-        } else {
-            0.0
-        },
+        min: if log { ticks[0] } else { 0.0 },
         max: ticks.last().copied().unwrap_or(1.0),
-        log: chart.log && min.is_finite(),
-        px0: plot_x0,
-        px1: plot_x1,
+        log,
+        px0,
+        px1,
     };
+    (ticks, scale)
+}
+
+/// Each tick's position and label along `scale`, and whether its label is drawn (labels that
+/// would overlap are thinned, see [`shown_labels`]); `extent` is a label's size along the axis.
+fn axis_labels(
+    ticks: &[f64],
+    scale: &Scale,
+    label: impl Fn(f64) -> String,
+    extent: impl Fn(&str) -> f64,
+) -> (Vec<(f64, String)>, Vec<bool>) {
+    let labels: Vec<(f64, String)> = ticks.iter().map(|t| (scale.map(*t), label(*t))).collect();
+    let shown = shown_labels(
+        &labels
+            .iter()
+            .map(|(at, l)| (*at, extent(l)))
+            .collect::<Vec<_>>(),
+        |i| scale.log && is_decade(ticks[i]),
+    );
+    (labels, shown)
+}
+
+/// The grid, the tick labels, the two axis lines and the axis label of a bar chart.
+fn bar_axes(l: &BarLayout, labels: &[(f64, String)], shown: &[bool], axis_label: &str) -> Markup {
+    let (top, plot_h, plot_x0, plot_x1) = (l.top, l.plot_h, l.plot_x0, l.plot_x1);
+    html! {
+        // Grid and ticks first so bars are drawn over them.
+        @for ((x, label), show) in labels.iter().zip(shown) {
+            line.grid x1=(c(*x)) x2=(c(*x)) y1=(c(top)) y2=(c(top + plot_h)) {}
+            @if *show {
+                text.tick x=(c(*x)) y=(c(top + plot_h + 16.0)) text-anchor="middle" { (label) }
+            }
+        }
+        line.axis x1=(c(plot_x0)) x2=(c(plot_x1)) y1=(c(top + plot_h)) y2=(c(top + plot_h)) {}
+        line.axis x1=(c(plot_x0)) x2=(c(plot_x0)) y1=(c(top)) y2=(c(top + plot_h)) {}
+        text.axis-label x=(c((plot_x0 + plot_x1) / 2.0)) y=(c(l.height - 6.0)) text-anchor="middle" { (axis_label) }
+    }
+}
+
+/// Row `i` of a bar chart: its label (a link with `href`), bar, error bar and note.
+fn bar_row(i: usize, bar: &Bar, l: &BarLayout, scale: &Scale) -> Markup {
+    let y = l.top + i as f64 * ROW;
+    let x_end = if scale.log {
+        scale.map(bar.value.max(scale.min))
+    } else {
+        scale.map(bar.value.max(0.0))
+    };
+    let (short, _) = truncate(&bar.label, LABEL_CHARS);
+    let label_w = l.label_w;
+    html! {
+        g.row {
+            title { (bar.label) ": " (bar.note) }
+            @if let Some(href) = &bar.href {
+                a href=(href) {
+                    text.label x=(c(label_w)) y=(c(y + 12.5)) text-anchor="end" { (short) }
+                }
+            } @else {
+                text.label x=(c(label_w)) y=(c(y + 12.5)) text-anchor="end" { (short) }
+            }
+            rect.bar.marked[bar.marked] x=(c(l.plot_x0)) y=(c(y + 3.0)) width=(c((x_end - l.plot_x0).max(0.0)))
+                height=(c(ROW - 6.0)) data-gpu=(bar.key) data-fps=(bar.value) {}
+            @if let (Some(lo), Some(hi)) = (bar.low, bar.high) {
+                @if hi > lo && lo.is_finite() && hi.is_finite() {
+                    @let (xl, xh, ym) = (scale.map(lo.max(scale.min)), scale.map(hi), y + ROW / 2.0);
+                    path.errbar d={ "M" (c(xl)) " " (c(ym)) "H" (c(xh))
+                        "M" (c(xl)) " " (c(ym - 4.0)) "V" (c(ym + 4.0))
+                        "M" (c(xh)) " " (c(ym - 4.0)) "V" (c(ym + 4.0)) } {}
+                }
+            }
+            @let note_x = bar.high.map(|h| scale.map(h)).unwrap_or(x_end).max(x_end) + 5.0;
+            text.value x=(c(note_x)) y=(c(y + 12.5)) {
+                (bar.note) @if bar.marked { " ★" }
+            }
+        }
+    }
+}
+
+/// Draws a horizontal bar chart. Each bar is a `<rect class="bar">` with `data-gpu` and
+/// `data-fps`, so tests (and the browser test after JavaScript ran) can count and read them.
+pub fn bar_chart(chart: &BarChart) -> Markup {
+    let l = BarLayout::new(chart);
+    let (ticks, scale) = bar_scale(chart, l.plot_x0, l.plot_x1);
     let axis_label = format!(
         "{} — {} scale",
         chart.axis_label,
         if scale.log { "log" } else { "linear" }
     );
-    let tick_labels: Vec<(f64, String)> = ticks
-        .iter()
-        .map(|t| (scale.map(*t), fmt_tick(*t)))
-        .collect();
-    let shown = shown_labels(
-        &tick_labels
-            .iter()
-            .map(|(x, l)| (*x, text_width(l)))
-            .collect::<Vec<_>>(),
-        |i| scale.log && is_decade(ticks[i]),
-    );
+    let (labels, shown) = axis_labels(&ticks, &scale, fmt_tick, text_width);
     let title_id = format!("{}-title", chart.id);
+    let height = l.height;
     html! {
         figure.chart-figure {
             svg.chart.bar-chart id=(chart.id) xmlns="http://www.w3.org/2000/svg"
                 viewBox={ "0 0 " (c(WIDTH)) " " (c(height)) } width=(c(WIDTH)) height=(c(height))
-                role="img" aria-labelledby=(title_id) data-bars=(n)
+                role="img" aria-labelledby=(title_id) data-bars=(chart.bars.len())
                 data-scale=(if scale.log { "log" } else { "linear" }) {
                 title id=(title_id) { (chart.title) }
                 text.chart-title x="4" y="20" { (chart.title) }
-                // Grid and ticks first so bars are drawn over them.
-                @for ((x, label), show) in tick_labels.iter().zip(&shown) {
-                    line.grid x1=(c(*x)) x2=(c(*x)) y1=(c(top)) y2=(c(top + plot_h)) {}
-                    @if *show {
-                        text.tick x=(c(*x)) y=(c(top + plot_h + 16.0)) text-anchor="middle" { (label) }
-                    }
-                }
-                line.axis x1=(c(plot_x0)) x2=(c(plot_x1)) y1=(c(top + plot_h)) y2=(c(top + plot_h)) {}
-                line.axis x1=(c(plot_x0)) x2=(c(plot_x0)) y1=(c(top)) y2=(c(top + plot_h)) {}
-                text.axis-label x=(c((plot_x0 + plot_x1) / 2.0)) y=(c(height - 6.0)) text-anchor="middle" { (axis_label) }
+                (bar_axes(&l, &labels, &shown, &axis_label))
                 @if chart.bars.is_empty() {
-                    text.empty x=(c((plot_x0 + plot_x1) / 2.0)) y=(c(top + ROW * 0.7)) text-anchor="middle" { "no results" }
+                    text.empty x=(c((l.plot_x0 + l.plot_x1) / 2.0)) y=(c(l.top + ROW * 0.7)) text-anchor="middle" { "no results" }
                 }
                 @for (i, bar) in chart.bars.iter().enumerate() {
-                    @let y = top + i as f64 * ROW;
-                    @let x_end = if scale.log { scale.map(bar.value.max(scale.min)) } else { scale.map(bar.value.max(0.0)) };
-                    @let (short, _) = truncate(&bar.label, LABEL_CHARS);
-                    g.row {
-                        title { (bar.label) ": " (bar.note) }
-                        @if let Some(href) = &bar.href {
-                            a href=(href) {
-                                text.label x=(c(label_w)) y=(c(y + 12.5)) text-anchor="end" { (short) }
-                            }
-                        } @else {
-                            text.label x=(c(label_w)) y=(c(y + 12.5)) text-anchor="end" { (short) }
-                        }
-                        rect.bar.marked[bar.marked] x=(c(plot_x0)) y=(c(y + 3.0)) width=(c((x_end - plot_x0).max(0.0)))
-                            height=(c(ROW - 6.0)) data-gpu=(bar.key) data-fps=(bar.value) {}
-                        @if let (Some(lo), Some(hi)) = (bar.low, bar.high) {
-                            @if hi > lo && lo.is_finite() && hi.is_finite() {
-                                @let (xl, xh, ym) = (scale.map(lo.max(scale.min)), scale.map(hi), y + ROW / 2.0);
-                                path.errbar d={ "M" (c(xl)) " " (c(ym)) "H" (c(xh))
-                                    "M" (c(xl)) " " (c(ym - 4.0)) "V" (c(ym + 4.0))
-                                    "M" (c(xh)) " " (c(ym - 4.0)) "V" (c(ym + 4.0)) } {}
-                            }
-                        }
-                        @let note_x = bar.high.map(|h| scale.map(h)).unwrap_or(x_end).max(x_end) + 5.0;
-                        text.value x=(c(note_x)) y=(c(y + 12.5)) {
-                            (bar.note) @if bar.marked { " ★" }
-                        }
-                    }
+                    (bar_row(i, bar, &l, &scale))
                 }
             }
             @if let Some(caption) = &chart.caption {
@@ -590,67 +648,171 @@ pub fn fmt_time(v: f64, step: f64) -> String {
     }
 }
 
-/// Draws lines and points. Each point is a `<circle class="pt">` with `data-series`, `data-x`
-/// and `data-y`; each line a `<path class="line">` with `data-series`.
-pub fn xy_chart(chart: &XyChart) -> Markup {
-    let left = 70.0;
-    // Room for half of the last x tick label.
-    let right = 45.0;
-    let top = 34.0;
-    let plot_h = 300.0;
-    let axis_h = 48.0;
-    let legend_col = 200.0;
-    let cols = (((WIDTH - left - right) / legend_col).floor() as usize).max(1);
-    let legend_rows = chart.series.len().div_ceil(cols);
-    let legend_h = legend_rows as f64 * 18.0 + 8.0;
-    let height = top + plot_h + axis_h + legend_h;
-    let (x0, x1) = (left, WIDTH - right);
-    let (y0, y1) = (top + plot_h, top);
-    let all = || chart.series.iter().flat_map(|s| s.points.iter());
-    let (xmin, xmax, xticks, xstep) = domain(all().map(|p| p.0), &chart.x);
-    let (ymin, ymax, yticks, ystep) = domain(all().map(|p| p.1), &chart.y);
-    let sx = Scale {
-        min: xmin,
-        max: xmax,
-        log: chart.x.log,
-        px0: x0,
-        px1: x1,
-    };
-    let sy = Scale {
-        min: ymin,
-        max: ymax,
-        log: chart.y.log,
-        px0: y0,
-        px1: y1,
-    };
+/// Where the parts of an [`xy_chart`] go, in SVG units: the plot runs from `x0` to `x1` and
+/// from `y0` (bottom) up to `y1`, the legend below the x axis in `cols` columns.
+struct XyLayout {
+    x0: f64,
+    x1: f64,
+    y0: f64,
+    y1: f64,
+    axis_h: f64,
+    legend_col: f64,
+    cols: usize,
+    height: f64,
+}
+
+impl XyLayout {
+    fn new(series: usize) -> Self {
+        let left = 70.0;
+        // Room for half of the last x tick label.
+        let right = 45.0;
+        let top = 34.0;
+        let plot_h = 300.0;
+        let axis_h = 48.0;
+        let legend_col = 200.0;
+        let cols = (((WIDTH - left - right) / legend_col).floor() as usize).max(1);
+        let legend_rows = series.div_ceil(cols);
+        let legend_h = legend_rows as f64 * 18.0 + 8.0;
+        XyLayout {
+            x0: left,
+            x1: WIDTH - right,
+            y0: top + plot_h,
+            y1: top,
+            axis_h,
+            legend_col,
+            cols,
+            height: top + plot_h + axis_h + legend_h,
+        }
+    }
+}
+
+/// One axis of an xy chart as drawn: its scale, its ticks and their step.
+struct AxisScale {
+    scale: Scale,
+    ticks: Vec<f64>,
+    step: f64,
+}
+
+impl AxisScale {
+    /// The axis over `values` (see [`domain`]), from pixel `px0` to `px1`.
+    fn new(values: impl Iterator<Item = f64>, axis: &Axis, px0: f64, px1: f64) -> Self {
+        let (min, max, ticks, step) = domain(values, axis);
+        AxisScale {
+            scale: Scale {
+                min,
+                max,
+                log: axis.log,
+                px0,
+                px1,
+            },
+            ticks,
+            step,
+        }
+    }
+}
+
+/// The grid, tick labels, axis lines and axis labels of an xy chart.
+fn xy_axes(chart: &XyChart, l: &XyLayout, sx: &AxisScale, sy: &AxisScale) -> Markup {
+    let (xlabels, xshown) = axis_labels(
+        &sx.ticks,
+        &sx.scale,
+        |t| chart.x.tick_label(t, sx.step),
+        text_width,
+    );
+    let (ylabels, yshown) = axis_labels(
+        &sy.ticks,
+        &sy.scale,
+        |t| chart.y.tick_label(t, sy.step),
+        |_| TICK_LABEL_H,
+    );
+    let (x0, x1, y0, y1) = (l.x0, l.x1, l.y0, l.y1);
+    html! {
+        @for ((x, label), show) in xlabels.iter().zip(&xshown) {
+            line.grid x1=(c(*x)) x2=(c(*x)) y1=(c(y1)) y2=(c(y0)) {}
+            @if *show {
+                text.tick x=(c(*x)) y=(c(y0 + 16.0)) text-anchor="middle" { (label) }
+            }
+        }
+        @for ((y, label), show) in ylabels.iter().zip(&yshown) {
+            line.grid x1=(c(x0)) x2=(c(x1)) y1=(c(*y)) y2=(c(*y)) {}
+            @if *show {
+                text.tick x=(c(x0 - 6.0)) y=(c(*y + 4.0)) text-anchor="end" { (label) }
+            }
+        }
+        line.axis x1=(c(x0)) x2=(c(x1)) y1=(c(y0)) y2=(c(y0)) {}
+        line.axis x1=(c(x0)) x2=(c(x0)) y1=(c(y0)) y2=(c(y1)) {}
+        text.axis-label x=(c((x0 + x1) / 2.0)) y=(c(y0 + 38.0)) text-anchor="middle" { (chart.x.label) }
+        text.axis-label transform={ "translate(16 " (c((y0 + y1) / 2.0)) ") rotate(-90)" } text-anchor="middle" { (chart.y.label) }
+    }
+}
+
+/// Series `i` of an xy chart: its line, its x error bars and its points, each point with its
+/// tooltip. Points that a log axis cannot show, or that are not finite, are left out.
+fn xy_series(chart: &XyChart, i: usize, sx: &AxisScale, sy: &AxisScale) -> Markup {
+    let s = &chart.series[i];
     let visible = |p: &(f64, f64)| {
         p.0.is_finite()
             && p.1.is_finite()
             && (!chart.x.log || p.0 > 0.0)
             && (!chart.y.log || p.1 > 0.0)
     };
-    let xlabels: Vec<(f64, String)> = xticks
+    let (xs, ys) = (&sx.scale, &sy.scale);
+    let pts: Vec<(usize, &(f64, f64))> = s
+        .points
         .iter()
-        .map(|t| (sx.map(*t), chart.x.tick_label(*t, xstep)))
+        .enumerate()
+        .filter(|(_, p)| visible(p))
         .collect();
-    let ylabels: Vec<(f64, String)> = yticks
-        .iter()
-        .map(|t| (sy.map(*t), chart.y.tick_label(*t, ystep)))
-        .collect();
-    let xshown = shown_labels(
-        &xlabels
-            .iter()
-            .map(|(x, l)| (*x, text_width(l)))
-            .collect::<Vec<_>>(),
-        |i| chart.x.log && is_decade(xticks[i]),
-    );
-    let yshown = shown_labels(
-        &ylabels
-            .iter()
-            .map(|(y, _)| (*y, TICK_LABEL_H))
-            .collect::<Vec<_>>(),
-        |i| chart.y.log && is_decade(yticks[i]),
-    );
+    html! {
+        g class=(series_class(i, s.mark)) data-series=(s.key) {
+            title { (s.name) }
+            @if s.mark != Mark::Points && pts.len() > 1 {
+                path.line data-series=(s.key) d=(path_d(pts.iter().map(|(_, p)| (xs.map(p.0), ys.map(p.1))))) {}
+            }
+            @for (j, p) in &pts {
+                @if let Some(e) = s.x_err.get(*j).filter(|e| e.is_finite() && **e > 0.0) {
+                    @let lo = xs.map((p.0 - e).max(xs.min));
+                    line.err data-series=(s.key) x1=(c(lo)) x2=(c(xs.map((p.0 + e).min(xs.max)))) y1=(c(ys.map(p.1))) y2=(c(ys.map(p.1))) {}
+                }
+            }
+            @if s.mark != Mark::Guide {
+                @for (j, p) in &pts {
+                    circle.pt cx=(c(xs.map(p.0))) cy=(c(ys.map(p.1))) r=(match s.mark { Mark::Front => "6.5", Mark::Points => "4.5", _ => "3" })
+                        data-series=(s.key) data-x=(p.0) data-y=(p.1) {
+                        title {
+                            @if let Some(l) = s.labels.get(*j) { (l) }
+                            @else { (s.name) ": " (chart.x.tick_label(p.0, sx.step)) ", " (chart.y.tick_label(p.1, sy.step)) }
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The legend of an xy chart: a swatch and the (shortened) name of each series.
+fn xy_legend(series: &[Series], l: &XyLayout) -> Markup {
+    html! {
+        @for (i, s) in series.iter().enumerate() {
+            @let lx = l.x0 + (i % l.cols) as f64 * l.legend_col;
+            @let ly = l.y0 + l.axis_h + 8.0 + (i / l.cols) as f64 * 18.0;
+            @let (short, _) = truncate(&s.name, 26);
+            g class=(series_class(i, s.mark)) {
+                title { (s.name) }
+                line.legend-swatch x1=(c(lx)) x2=(c(lx + 18.0)) y1=(c(ly)) y2=(c(ly)) {}
+                text.legend x=(c(lx + 24.0)) y=(c(ly + 4.0)) { (short) }
+            }
+        }
+    }
+}
+
+/// Draws lines and points. Each point is a `<circle class="pt">` with `data-series`, `data-x`
+/// and `data-y`; each line a `<path class="line">` with `data-series`.
+pub fn xy_chart(chart: &XyChart) -> Markup {
+    let l = XyLayout::new(chart.series.len());
+    let all = || chart.series.iter().flat_map(|s| s.points.iter());
+    let sx = AxisScale::new(all().map(|p| p.0), &chart.x, l.x0, l.x1);
+    let sy = AxisScale::new(all().map(|p| p.1), &chart.y, l.y0, l.y1);
     let title_id = format!("{}-title", chart.id);
     // Guides and fronts are drawn first so data lines lie on top of them.
     let mut order: Vec<usize> = (0..chart.series.len()).collect();
@@ -658,6 +820,7 @@ pub fn xy_chart(chart: &XyChart) -> Markup {
         Mark::Guide | Mark::Front => 0,
         _ => 1,
     });
+    let height = l.height;
     html! {
         figure.chart-figure {
             svg.chart.xy-chart id=(chart.id) xmlns="http://www.w3.org/2000/svg"
@@ -665,64 +828,14 @@ pub fn xy_chart(chart: &XyChart) -> Markup {
                 role="img" aria-labelledby=(title_id) data-series-count=(chart.series.len()) {
                 title id=(title_id) { (chart.title) }
                 text.chart-title x="4" y="20" { (chart.title) }
-                @for ((x, label), show) in xlabels.iter().zip(&xshown) {
-                    line.grid x1=(c(*x)) x2=(c(*x)) y1=(c(y1)) y2=(c(y0)) {}
-                    @if *show {
-                        text.tick x=(c(*x)) y=(c(y0 + 16.0)) text-anchor="middle" { (label) }
-                    }
-                }
-                @for ((y, label), show) in ylabels.iter().zip(&yshown) {
-                    line.grid x1=(c(x0)) x2=(c(x1)) y1=(c(*y)) y2=(c(*y)) {}
-                    @if *show {
-                        text.tick x=(c(x0 - 6.0)) y=(c(*y + 4.0)) text-anchor="end" { (label) }
-                    }
-                }
-                line.axis x1=(c(x0)) x2=(c(x1)) y1=(c(y0)) y2=(c(y0)) {}
-                line.axis x1=(c(x0)) x2=(c(x0)) y1=(c(y0)) y2=(c(y1)) {}
-                text.axis-label x=(c((x0 + x1) / 2.0)) y=(c(y0 + 38.0)) text-anchor="middle" { (chart.x.label) }
-                text.axis-label transform={ "translate(16 " (c((y0 + y1) / 2.0)) ") rotate(-90)" } text-anchor="middle" { (chart.y.label) }
+                (xy_axes(chart, &l, &sx, &sy))
                 @if chart.series.iter().all(|s| s.points.is_empty()) {
-                    text.empty x=(c((x0 + x1) / 2.0)) y=(c((y0 + y1) / 2.0)) text-anchor="middle" { "no data" }
+                    text.empty x=(c((l.x0 + l.x1) / 2.0)) y=(c((l.y0 + l.y1) / 2.0)) text-anchor="middle" { "no data" }
                 }
                 @for i in &order {
-                    @let s = &chart.series[*i];
-                    @let cls = series_class(*i, s.mark);
-                    @let pts: Vec<(usize, &(f64, f64))> = s.points.iter().enumerate().filter(|(_, p)| visible(p)).collect();
-                    g class=(cls) data-series=(s.key) {
-                        title { (s.name) }
-                        @if s.mark != Mark::Points && pts.len() > 1 {
-                            path.line data-series=(s.key) d=(path_d(pts.iter().map(|(_, p)| (sx.map(p.0), sy.map(p.1))))) {}
-                        }
-                        @for (j, p) in &pts {
-                            @if let Some(e) = s.x_err.get(*j).filter(|e| e.is_finite() && **e > 0.0) {
-                                @let lo = sx.map((p.0 - e).max(sx.min));
-                                line.err data-series=(s.key) x1=(c(lo)) x2=(c(sx.map((p.0 + e).min(sx.max)))) y1=(c(sy.map(p.1))) y2=(c(sy.map(p.1))) {}
-                            }
-                        }
-                        @if s.mark != Mark::Guide {
-                            @for (j, p) in &pts {
-                                circle.pt cx=(c(sx.map(p.0))) cy=(c(sy.map(p.1))) r=(match s.mark { Mark::Front => "6.5", Mark::Points => "4.5", _ => "3" })
-                                    data-series=(s.key) data-x=(p.0) data-y=(p.1) {
-                                    title {
-                                        @if let Some(l) = s.labels.get(*j) { (l) }
-                                        @else { (s.name) ": " (chart.x.tick_label(p.0, xstep)) ", " (chart.y.tick_label(p.1, ystep)) }
-                                    }
-                                }
-                            }
-                        }
-                    }
+                    (xy_series(chart, *i, &sx, &sy))
                 }
-                // Legend.
-                @for (i, s) in chart.series.iter().enumerate() {
-                    @let lx = x0 + (i % cols) as f64 * legend_col;
-                    @let ly = y0 + axis_h + 8.0 + (i / cols) as f64 * 18.0;
-                    @let (short, _) = truncate(&s.name, 26);
-                    g class=(series_class(i, s.mark)) {
-                        title { (s.name) }
-                        line.legend-swatch x1=(c(lx)) x2=(c(lx + 18.0)) y1=(c(ly)) y2=(c(ly)) {}
-                        text.legend x=(c(lx + 24.0)) y=(c(ly + 4.0)) { (short) }
-                    }
-                }
+                (xy_legend(&chart.series, &l))
             }
             @if let Some(caption) = &chart.caption {
                 figcaption { (caption) }
