@@ -322,6 +322,7 @@ fn run_benchmark(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let ctx = GlContext::headless(args.device)?;
     let gl = ctx.info();
     let sys = sysinfo::collect();
+    let gpu_facts = glperf_agent::gpu_facts::collect(&ctx);
     if !args.quiet {
         eprintln!(
             "glperf-agent {}: {} ({}), {width}x{height}",
@@ -428,6 +429,7 @@ fn run_benchmark(args: &RunArgs) -> anyhow::Result<ExitCode> {
             cpu: sys.cpu,
             cpu_cores: sys.cpu_cores,
             memory_mb: sys.memory_mb,
+            gpu: gpu_facts,
         },
         settings: Settings {
             width,

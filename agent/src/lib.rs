@@ -1,6 +1,7 @@
 //! glperf-agent: renders the five scenes headless, measures them and submits the run.
 //!
 //! - [`gl`]: every unsafe GL call: context, programs, textures, meshes, render targets, timers.
+//! - [`gpu_facts`]: what the GPU is (PCI ids, memory, clock, highest GL version), `machine.gpu`.
 //! - [`scene`]: the five scene declarations ([`scene::REGISTRY`]) and their geometry and lights.
 //! - [`measure`]: the frame loop, the stopping rule and the statistics.
 //! - [`assets`]: the procedural textures, their generator and the embedded PNGs.
@@ -12,6 +13,7 @@
 pub mod assets;
 pub mod frame;
 pub mod gl;
+pub mod gpu_facts;
 pub mod measure;
 pub mod quality;
 pub mod reference;

@@ -352,6 +352,7 @@ fn machine(rng: &mut StdRng, b: &RunBuilder, software: bool) -> Machine {
         cpu: host.2.to_owned(),
         cpu_cores: host.3,
         memory_mb: host.4,
+        gpu: None,
     }
 }
 

@@ -681,6 +681,7 @@ mod tests {
             cpu: cpu.to_owned(),
             cpu_cores: threads,
             memory_mb: 4096,
+            gpu: None,
         }
     }
 

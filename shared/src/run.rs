@@ -48,6 +48,47 @@ pub struct Machine {
     pub cpu: String,
     pub cpu_cores: u32,
     pub memory_mb: u64,
+    /// What the GPU is, beside how fast it is: PCI ids, memory, clock and the highest GL
+    /// version its driver offers. Absent from runs of older agents, and where the agent could
+    /// learn nothing (a software renderer has no PCI device).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gpu: Option<GpuFacts>,
+}
+
+/// Facts about the GPU the run was measured on, each read from one source (the DRM node's
+/// sysfs files, a GL extension, NVML, the contexts the driver creates) and absent (left out of
+/// the JSON) where that source had no answer. Never guessed.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct GpuFacts {
+    /// PCI vendor id, e.g. 4318 (0x10de, NVIDIA).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pci_vendor_id: Option<u32>,
+    /// PCI device id, e.g. 1728 (0x06c0, GeForce GTX 480).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pci_device_id: Option<u32>,
+    /// PCI revision id.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pci_revision: Option<u32>,
+    /// Dedicated video memory, MiB.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vram_mb: Option<u32>,
+    /// Highest core (graphics) clock the GPU runs at, MHz.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_core_clock_mhz: Option<u32>,
+    /// Highest core-profile OpenGL version the driver creates a context for, e.g. `4.6`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_gl_version: Option<String>,
+    /// `GL_SHADING_LANGUAGE_VERSION` of that context, as `major.minor`, e.g. `4.60`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_glsl_version: Option<String>,
+}
+
+impl GpuFacts {
+    /// True when no field is known (the agent then leaves `machine.gpu` out).
+    pub fn is_empty(&self) -> bool {
+        *self == GpuFacts::default()
+    }
 }
 
 /// The settings the run was measured with.

@@ -19,12 +19,15 @@
 //! - `error_vs_time` has ≤ [`MAX_ERROR_POINTS`] points, strictly increasing in time.
 //! - `started_at` lies between 2000 and 24 h from now (clocks drift; a year-3000 date is a bug).
 //! - Settings and the optional check and quality reports stay within sane bounds.
+//! - `machine.gpu`, when present: PCI ids ≤ 0xFFFF, revision ≤ 0xFF, `vram_mb` in
+//!   1..=[`MAX_VRAM_MB`], `max_core_clock_mhz` in 1..=[`MAX_CORE_CLOCK_MHZ`], versions
+//!   `major.minor` of one or two digits each (`4.6`, `4.60`).
 
 use chrono::{DateTime, TimeZone, Utc};
 use serde::{Deserialize, Serialize};
 
 use crate::run::{
-    CheckReport, ErrorPoint, FrameStats, Machine, QualityReport, Run, SceneDiagnostics,
+    CheckReport, ErrorPoint, FrameStats, GpuFacts, Machine, QualityReport, Run, SceneDiagnostics,
     SceneResult, SceneStatus, Settings, SCHEMA_VERSION,
 };
 
@@ -62,6 +65,16 @@ pub const MAX_MEMORY_MB: u64 = 1 << 30;
 pub const MAX_ITERATIONS: u32 = 1 << 20;
 /// Most layers (or shadow steps) a quality point may use.
 pub const MAX_LAYERS: u32 = 4096;
+/// Largest PCI vendor or device id (16 bits).
+pub const MAX_PCI_ID: u32 = 0xFFFF;
+/// Largest PCI revision id (8 bits).
+pub const MAX_PCI_REVISION: u32 = 0xFF;
+/// Most video memory a GPU may report, MiB (1 TiB).
+pub const MAX_VRAM_MB: u32 = 1_048_576;
+/// Highest core clock a GPU may report, MHz.
+pub const MAX_CORE_CLOCK_MHZ: u32 = 10_000;
+/// What `machine.gpu.max_gl_version` and `max_glsl_version` look like (the OpenAPI pattern).
+pub const GL_VERSION_PATTERN: &str = r"^[0-9]{1,2}\.[0-9]{1,2}$";
 /// How far in the future `started_at` may lie (agent clocks drift).
 pub const MAX_FUTURE: chrono::TimeDelta = chrono::TimeDelta::hours(24);
 
@@ -299,6 +312,50 @@ fn machine(v: &mut Validator, m: &Machine) {
     v.line("machine.cpu", &m.cpu, MAX_SHORT_STRING, false);
     v.at_most("machine.cpu_cores", m.cpu_cores, MAX_CPU_CORES);
     v.at_most("machine.memory_mb", m.memory_mb, MAX_MEMORY_MB);
+    if let Some(g) = &m.gpu {
+        gpu_facts(v, g);
+    }
+}
+
+/// `major.minor`, one or two ASCII digits each: what [`GL_VERSION_PATTERN`] matches.
+pub fn is_gl_version(s: &str) -> bool {
+    let digits = |p: &str| (1..=2).contains(&p.len()) && p.bytes().all(|b| b.is_ascii_digit());
+    s.split_once('.')
+        .is_some_and(|(major, minor)| digits(major) && digits(minor))
+}
+
+fn gpu_facts(v: &mut Validator, g: &GpuFacts) {
+    let p = "machine.gpu";
+    let mut within = |field: &str, x: Option<u32>, lo: u32, hi: u32| {
+        if let Some(x) = x.filter(|x| !(lo..=hi).contains(x)) {
+            v.push(
+                format!("{p}.{field}"),
+                format!("must be in {lo}..={hi} (is {x})"),
+            );
+        }
+    };
+    within("pci_vendor_id", g.pci_vendor_id, 0, MAX_PCI_ID);
+    within("pci_device_id", g.pci_device_id, 0, MAX_PCI_ID);
+    within("pci_revision", g.pci_revision, 0, MAX_PCI_REVISION);
+    within("vram_mb", g.vram_mb, 1, MAX_VRAM_MB);
+    within(
+        "max_core_clock_mhz",
+        g.max_core_clock_mhz,
+        1,
+        MAX_CORE_CLOCK_MHZ,
+    );
+    for (field, s) in [
+        ("max_gl_version", &g.max_gl_version),
+        ("max_glsl_version", &g.max_glsl_version),
+    ] {
+        if let Some(s) = s.as_deref().filter(|s| !is_gl_version(s)) {
+            let shown: String = s.chars().take(32).collect();
+            v.push(
+                format!("{p}.{field}"),
+                format!("must be major.minor with one or two digits each, e.g. 4.6 (is {shown:?})"),
+            );
+        }
+    }
 }
 
 fn settings(v: &mut Validator, s: &Settings) {
@@ -1087,5 +1144,107 @@ mod tests {
         let json = serde_json::to_value(&errs.0[0]).expect("serialises");
         assert_eq!(json["field"], "schema_version");
         assert!(json["message"].as_str().is_some_and(|m| !m.is_empty()));
+    }
+
+    fn gpu(run: &mut Run) -> &mut GpuFacts {
+        run.machine.gpu.get_or_insert_with(GpuFacts::default)
+    }
+
+    #[test]
+    fn gpu_facts_are_bounded() {
+        // The sample carries every fact, at the bounds' inside.
+        let run = valid();
+        let facts = run
+            .machine
+            .gpu
+            .as_ref()
+            .expect("the sample has machine.gpu");
+        assert!(facts.pci_vendor_id.is_some() && facts.max_glsl_version.is_some());
+        // Absent, empty or at the limits: fine.
+        let mut run = valid();
+        run.machine.gpu = None;
+        assert_eq!(validate_at(&run, now()), Ok(()));
+        run.machine.gpu = Some(GpuFacts::default());
+        assert_eq!(validate_at(&run, now()), Ok(()));
+        run.machine.gpu = Some(GpuFacts {
+            pci_vendor_id: Some(0),
+            pci_device_id: Some(MAX_PCI_ID),
+            pci_revision: Some(MAX_PCI_REVISION),
+            vram_mb: Some(MAX_VRAM_MB),
+            max_core_clock_mhz: Some(1),
+            max_gl_version: Some("10.10".into()),
+            max_glsl_version: Some("4.60".into()),
+        });
+        assert_eq!(validate_at(&run, now()), Ok(()));
+
+        rejects(
+            |r| gpu(r).pci_vendor_id = Some(0x1_0000),
+            &["machine.gpu.pci_vendor_id"],
+        );
+        rejects(
+            |r| gpu(r).pci_device_id = Some(MAX_PCI_ID + 1),
+            &["machine.gpu.pci_device_id"],
+        );
+        rejects(
+            |r| gpu(r).pci_revision = Some(0x100),
+            &["machine.gpu.pci_revision"],
+        );
+        rejects(|r| gpu(r).vram_mb = Some(0), &["machine.gpu.vram_mb"]);
+        rejects(
+            |r| gpu(r).vram_mb = Some(MAX_VRAM_MB + 1),
+            &["machine.gpu.vram_mb"],
+        );
+        rejects(
+            |r| gpu(r).max_core_clock_mhz = Some(0),
+            &["machine.gpu.max_core_clock_mhz"],
+        );
+        rejects(
+            |r| gpu(r).max_core_clock_mhz = Some(10_001),
+            &["machine.gpu.max_core_clock_mhz"],
+        );
+        for bad in [
+            "4", "4.", ".6", "4.6.0", "100.1", "4.600", "4,6", "v4.6", "", "4.6 ",
+        ] {
+            rejects(
+                |r| gpu(r).max_gl_version = Some(bad.into()),
+                &["machine.gpu.max_gl_version"],
+            );
+        }
+        rejects(
+            |r| gpu(r).max_glsl_version = Some("4.60 NVIDIA".into()),
+            &["machine.gpu.max_glsl_version"],
+        );
+        // Unicode digits are not digits here.
+        assert!(!is_gl_version("٤.٦"));
+        assert!(is_gl_version("3.3") && is_gl_version("4.60") && is_gl_version("10.0"));
+
+        // Every fact at fault at once, each with its own path.
+        let mut run = valid();
+        run.machine.gpu = Some(GpuFacts {
+            pci_vendor_id: Some(u32::MAX),
+            pci_device_id: Some(u32::MAX),
+            pci_revision: Some(u32::MAX),
+            vram_mb: Some(0),
+            max_core_clock_mhz: Some(u32::MAX),
+            max_gl_version: Some("x".repeat(300)),
+            max_glsl_version: Some("4".into()),
+        });
+        let errs = errors(&run);
+        let got: Vec<&str> = errs.0.iter().map(|e| e.field.as_str()).collect();
+        assert_eq!(
+            got,
+            [
+                "machine.gpu.pci_vendor_id",
+                "machine.gpu.pci_device_id",
+                "machine.gpu.pci_revision",
+                "machine.gpu.vram_mb",
+                "machine.gpu.max_core_clock_mhz",
+                "machine.gpu.max_gl_version",
+                "machine.gpu.max_glsl_version",
+            ],
+            "{errs}"
+        );
+        // A long bad value is not echoed whole.
+        assert!(errs.0[5].message.len() < 120, "{}", errs.0[5].message);
     }
 }

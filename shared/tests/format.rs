@@ -109,6 +109,17 @@ const MACHINE_KEYS: &[&str] = &[
     "cpu_cores",
     "memory_mb",
 ];
+/// `machine.gpu`: optional (absent in runs of older agents and the minimal sample), and each of
+/// its fields is left out when the agent had no answer; the full sample has them all.
+const GPU_KEYS: &[&str] = &[
+    "pci_vendor_id",
+    "pci_device_id",
+    "pci_revision",
+    "vram_mb",
+    "max_core_clock_mhz",
+    "max_gl_version",
+    "max_glsl_version",
+];
 const SETTINGS_KEYS: &[&str] = &[
     "width",
     "height",
@@ -166,7 +177,12 @@ fn assert_key_sets(v: &Value, with_reports: bool) {
         run_keys.extend(["check", "quality"]);
     }
     assert_eq!(keys(v), run_keys, "run");
-    assert_eq!(keys(&v["machine"]), set(MACHINE_KEYS), "machine");
+    let mut machine_keys = set(MACHINE_KEYS);
+    if with_reports {
+        machine_keys.insert("gpu");
+        assert_eq!(keys(&v["machine"]["gpu"]), set(GPU_KEYS), "machine.gpu");
+    }
+    assert_eq!(keys(&v["machine"]), machine_keys, "machine");
     assert_eq!(keys(&v["settings"]), set(SETTINGS_KEYS), "settings");
     let scenes = array(&v["scenes"], "scenes");
     for (i, s) in scenes.iter().enumerate() {
@@ -293,4 +309,38 @@ fn the_recorded_run_is_a_complete_measured_run() {
         assert!((s.fps - fps).abs() <= 1e-9 * fps, "scene {}", s.scene);
     }
     assert!(run.check.as_ref().is_some_and(|c| c.passed));
+}
+
+#[test]
+fn gpu_facts_are_optional_field_by_field() {
+    // Old runs (and old agents) have no machine.gpu: it parses as None and stays absent.
+    let (minimal, _) = parse(MINIMAL);
+    assert!(minimal.machine.gpu.is_none());
+    let (recorded, _) = parse(RECORDED);
+    assert!(recorded.machine.gpu.is_none());
+    // The full sample's facts, as the thesis listed them.
+    let (full, _) = parse(FULL);
+    let g = full.machine.gpu.expect("the full sample has machine.gpu");
+    assert_eq!(
+        (g.pci_vendor_id, g.pci_device_id),
+        (Some(0x10de), Some(0x06c0))
+    );
+    assert_eq!(g.max_gl_version.as_deref(), Some("4.6"));
+    assert_eq!(g.max_glsl_version.as_deref(), Some("4.60"));
+    // A run with only some facts (llvmpipe: no PCI device) writes only those.
+    let mut value: Value = serde_json::from_str(MINIMAL).expect("JSON");
+    value["machine"]["gpu"] =
+        serde_json::json!({"max_gl_version": "4.5", "max_glsl_version": "4.50"});
+    let run: Run = serde_json::from_value(value.clone()).expect("parses");
+    let gpu = run.machine.gpu.as_ref().expect("gpu");
+    assert_eq!(gpu.vram_mb, None);
+    let back = serde_json::to_value(&run).expect("serialises");
+    assert_eq!(back["machine"]["gpu"], value["machine"]["gpu"]);
+    assert_eq!(
+        keys(&back["machine"]["gpu"]),
+        set(&["max_gl_version", "max_glsl_version"])
+    );
+    if let Err(e) = validate(&run) {
+        panic!("partial facts do not validate: {e}");
+    }
 }

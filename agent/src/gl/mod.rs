@@ -1,7 +1,9 @@
 #![allow(unsafe_code)] // GL is an unsafe C API; every unsafe call of the agent lives here.
 //! Every unsafe GL call of the agent: the headless context, programs, textures, meshes,
-//! uniform buffers, render targets and timers. Each GL object has an owner that deletes it on
-//! drop; nothing outside this module touches a raw GL name. [`calls`] counts, by kind, the
+//! uniform buffers, render targets and timers; and the driver queries behind the run's GPU
+//! facts ([`facts`]: EGL device, probe contexts; [`nvml`]: NVIDIA's library, loaded at run
+//! time). Each GL object has an owner that deletes it on drop; nothing outside this module
+//! touches a raw GL name. [`calls`] counts, by kind, the
 //! calls the wrappers make, so tests can hold a frame to its budget.
 //!
 //! GL errors: [`check_error`] drains `glGetError`; the [`check_gl!`](crate::check_gl) macro calls
@@ -13,7 +15,9 @@ pub mod alloc_count;
 pub mod buffer;
 pub mod calls;
 pub mod context;
+pub mod facts;
 pub mod mesh;
+pub mod nvml;
 pub mod program;
 pub mod state;
 pub mod target;
