@@ -7,8 +7,9 @@ use glam::{DVec2, DVec3, Vec3};
 
 use super::{HeightField, Math};
 use crate::gl::context::GlContext;
+use crate::scene::geometry::WALL_POINT;
+use crate::scene::renderer::is_background;
 use crate::scene::{self, Overrides, Parallax, SceneRenderer, TargetFormat};
-use crate::stability::eval::is_background;
 
 /// How closely one scene's GPU coordinates follow the reference.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -378,7 +379,7 @@ pub fn sample_cameras() -> Vec<(f64, (Vec3, Vec3))> {
         .into_iter()
         .map(|deg| {
             let t = deg.to_radians();
-            let p = crate::stability::cases::WALL_POINT;
+            let p = WALL_POINT;
             let dir = Vec3::new(t.sin() as f32, 0.0, t.cos() as f32);
             (deg, (p + dir * 0.25, p))
         })

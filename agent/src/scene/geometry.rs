@@ -27,6 +27,10 @@ use crate::gl::mesh::Vertex;
 /// Triangles of scene 1's extra objects (the thesis's 22,086 polygons).
 pub const EXTRA_TRIANGLES: usize = 22_086;
 
+/// The point on the back wall (`z = −ROOM_HALF`, normal +z, `u` along +x, `v` along +y) that
+/// the check's view-angle and light cases and the GPU-against-reference comparison look at.
+pub const WALL_POINT: Vec3 = Vec3::new(-1.5, 2.5, -ROOM_HALF);
+
 /// A mesh on the CPU.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct MeshData {

@@ -127,6 +127,13 @@ const CLEAR: [f32; 4] = [0.0, 0.0, 0.0, 1.0];
 /// Clear value of the debug attachments: pixels no fragment wrote keep (-1, -1, -1, -1).
 pub const DEBUG_BACKGROUND: f32 = -1.0;
 
+/// True for a pixel of a debug attachment that no fragment wrote: the renderer clears both
+/// debug attachments to [`DEBUG_BACKGROUND`], and a fragment always writes a unit eye vector
+/// and iterations ≥ 0.
+pub fn is_background(eye: &[f32]) -> bool {
+    eye.iter().all(|&c| c == DEBUG_BACKGROUND)
+}
+
 /// The scene's features after overrides.
 pub fn effective_features(desc: &SceneDesc, ov: &Overrides) -> Features {
     let mut f = desc.features;

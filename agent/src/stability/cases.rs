@@ -20,9 +20,7 @@ pub struct Case {
     pub expect_dark: bool,
 }
 
-/// The point on the back wall (`z = −ROOM_HALF`, normal +z, `u` along +x, `v` along +y) that
-/// the view-angle and light cases look at.
-pub const WALL_POINT: Vec3 = Vec3::new(-1.5, 2.5, -ROOM_HALF);
+pub use crate::scene::geometry::WALL_POINT;
 /// Distance of the camera from [`WALL_POINT`].
 const VIEW_DISTANCE: f32 = 6.0;
 

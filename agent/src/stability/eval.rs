@@ -1,7 +1,6 @@
 //! Reads one rendered extreme case (colour + the two debug attachments) and decides whether it is
 //! finite and bounded. Pure: works on the read-back buffers, so it is tested without GL.
 
-use crate::scene::renderer::DEBUG_BACKGROUND;
 use crate::scene::{Features, Parallax, Shadow};
 
 /// Largest colour channel value accepted (the guarded shaders clamp to 1; the thesis's sum of 8
@@ -156,11 +155,7 @@ impl Stats {
     }
 }
 
-/// True for a pixel no fragment wrote: the renderer clears both debug attachments to
-/// [`DEBUG_BACKGROUND`], and a fragment always writes a unit eye vector and iterations ≥ 0.
-pub fn is_background(eye: &[f32]) -> bool {
-    eye.iter().all(|&c| c == DEBUG_BACKGROUND)
-}
+pub use crate::scene::renderer::is_background;
 
 /// Spacing of f32 values near `x`: the rounding a texture coordinate of that size carries.
 fn ulp(x: f64) -> f64 {
@@ -221,6 +216,7 @@ pub fn evaluate(color: &[f32], uv: &[f32], eye: &[f32], limits: &Limits) -> Stat
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::scene::renderer::DEBUG_BACKGROUND;
 
     fn pom(layers: u32) -> Limits {
         Limits {
