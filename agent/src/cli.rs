@@ -1,5 +1,6 @@
-//! Command line: the flags of docs/design.md's "Fixed interfaces" and the subcommands, and the
-//! main run that ties context, measurement, report and submission together.
+//! Command line: the flags of docs/design.md's "Fixed interfaces" and the subcommands. The main
+//! run's work is the library's ([`glperf_agent::run::run_suite`]); here its flags become
+//! [`run::SuiteOptions`], and its result is printed, written and submitted.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -8,17 +9,12 @@ use anyhow::Context as _;
 use clap::error::ErrorKind;
 use clap::{Args, CommandFactory, Parser, Subcommand};
 use glperf_agent::frame::Frame;
-use glperf_agent::gl::context::{list_devices, GlContext};
-use glperf_agent::measure::{
-    self,
-    history::{self, History},
-    MeasureOptions, DEFAULT_MAX_TIME_S, DEFAULT_MIN_TIME_S, DEFAULT_TARGET_REL_ERROR,
-};
-use glperf_agent::report::{self, RunProgressBar};
-use glperf_agent::scene::Overrides;
+use glperf_agent::gl::context::list_devices;
+use glperf_agent::measure::{DEFAULT_MAX_TIME_S, DEFAULT_MIN_TIME_S, DEFAULT_TARGET_REL_ERROR};
+use glperf_agent::report;
 use glperf_agent::submit::{self, Spool, SubmitConfig, SubmitOutcome, Submitter, DEFAULT_SERVER};
-use glperf_agent::{quality, scene, stability, sysinfo};
-use glperf_shared::{Machine, Run, SceneStatus, Settings, SCHEMA_VERSION};
+use glperf_agent::{quality, run, scene, stability};
+use glperf_shared::SceneStatus;
 
 use crate::error::{EXIT_FATAL, EXIT_OK, EXIT_SCENE_FAILED};
 
@@ -313,146 +309,15 @@ fn run_benchmark(args: &RunArgs) -> anyhow::Result<ExitCode> {
     if args.list_devices {
         return print_devices();
     }
-    let started_at = chrono::Utc::now();
-    let mut scenes = args.scenes.clone();
-    scenes.sort_unstable();
-    scenes.dedup();
-    let (width, height) = args.size;
-
-    let ctx = GlContext::headless(args.device)?;
-    let gl = ctx.info();
-    let sys = sysinfo::collect();
-    let gpu_facts = glperf_agent::gpu_facts::collect(&ctx);
-    if !args.quiet {
-        eprintln!(
-            "glperf-agent {}: {} ({}), {width}x{height}",
-            env!("CARGO_PKG_VERSION"),
-            gl.renderer,
-            gl.version
-        );
-    }
-
-    let opts = MeasureOptions {
-        target_rel_error: args.target_error,
-        min_time_s: args.min_time,
-        max_time_s: args.max_time,
-        ..MeasureOptions::default()
-    }
-    .normalized();
-    let mut jobs = Vec::with_capacity(scenes.len());
-    for &id in &scenes {
-        let desc = scene::scene(id).with_context(|| format!("scene {id} is not in the suite"))?;
-        let overrides = Overrides {
-            force_compile_error: args.force_compile_error.contains(&id),
-            height_scale: args
-                .height_scale_factor
-                .map(|f| f * scene::params::HEIGHT_SCALE),
-            ..Overrides::default()
-        };
-        jobs.push(measure::SceneJob {
-            overrides,
-            ..measure::SceneJob::new(desc)
-        });
-    }
-    let progress = RunProgressBar::start(args.quiet);
-    let mut measured = measure::measure_scenes(&ctx, &jobs, width, height, &opts, &progress);
-    progress.finish();
-    let suite_version = scene::suite_version();
-    let mut history = match (&args.history, args.no_history) {
-        (_, true) => History::in_memory(),
-        (Some(path), false) => History::open(path),
-        (None, false) => History::open(&History::default_path()),
-    };
-    let new = history::apply(
-        &mut measured,
-        &history,
-        |scene| {
-            history::key(
-                &gl.renderer,
-                &gl.version,
-                width,
-                height,
-                &suite_version,
-                scene,
-            )
-        },
-        started_at,
-    );
-    if let Err(e) = history.append(new) {
-        tracing::warn!("cannot write the history of results: {e}");
-    }
-    let (results, frames): (Vec<_>, Vec<_>) =
-        measured.into_iter().map(|m| (m.result, m.frame)).unzip();
-    let frames: Vec<Frame> = frames.into_iter().flatten().collect();
-
-    let check = if args.no_check {
-        None
-    } else {
-        if !args.quiet {
-            eprintln!("stability check (quick, small size) ...");
-        }
-        match stability::run_check(&ctx, &stability::CheckOptions::quick()) {
-            Ok(report) => Some(report),
-            Err(e) => {
-                // The measurement stands on its own; the run then simply carries no check.
-                tracing::warn!("the stability check could not run: {e:#}");
-                None
-            }
-        }
-    };
-    let quality = if args.quality {
-        if !args.quiet {
-            eprintln!("quality sweep ...");
-        }
-        Some(quality::run_quality(
-            &ctx,
-            &quality::QualityOptions::default(),
-        )?)
-    } else {
-        None
-    };
-
-    let run = Run {
-        schema_version: SCHEMA_VERSION,
-        id: uuid::Uuid::new_v4(),
-        agent_version: env!("CARGO_PKG_VERSION").to_owned(),
-        suite_version,
-        started_at,
-        machine: Machine {
-            gl_vendor: gl.vendor,
-            gl_renderer: gl.renderer,
-            gl_version: gl.version,
-            glsl_version: gl.glsl_version,
-            context: gl.context,
-            os: sys.os,
-            kernel: sys.kernel,
-            cpu: sys.cpu,
-            cpu_cores: sys.cpu_cores,
-            memory_mb: sys.memory_mb,
-            gpu: gpu_facts,
-        },
-        settings: Settings {
-            width,
-            height,
-            target_rel_error: args.target_error,
-            min_time_s: opts.min_time_s,
-            max_time_s: opts.max_time_s,
-        },
-        scenes: results,
-        check,
-        quality,
-    };
-    glperf_shared::validate::validate(&run)
-        .map_err(|e| anyhow::anyhow!("the run failed its own validation: {e}"))?;
-    let body = serde_json::to_vec(&run).context("serialising the run")?;
-
+    let suite = run::run_suite(&suite_options(args))?;
+    let run = &suite.run;
     print!(
         "{}",
-        report::table(&run, &|n| scene::scene(n)
+        report::table(run, &|n| scene::scene(n)
             .map_or_else(|| "?".to_owned(), |d| d.technique.to_string()))
     );
     if let Some(path) = &args.output {
-        submit::write_atomic(path, &body)
+        submit::write_atomic(path, &suite.body)
             .with_context(|| format!("writing the run to {}", path.display()))?;
         if !args.quiet {
             eprintln!("run written to {}", path.display());
@@ -461,7 +326,7 @@ fn run_benchmark(args: &RunArgs) -> anyhow::Result<ExitCode> {
 
     if let Some(dir) = &args.frames {
         // A frame never costs the run: the measurement is still reported and submitted.
-        if let Err(e) = write_frames(dir, &frames) {
+        if let Err(e) = write_frames(dir, &suite.frames) {
             eprintln!("warning: the frames were not written: {e:#}");
         }
     }
@@ -471,12 +336,41 @@ fn run_benchmark(args: &RunArgs) -> anyhow::Result<ExitCode> {
     if args.no_submit {
         return Ok(ExitCode::from(scene_code));
     }
+    submit_suite(args, &suite, scene_code)
+}
+
+/// The flags of the main run as [`run::SuiteOptions`].
+fn suite_options(args: &RunArgs) -> run::SuiteOptions {
+    run::SuiteOptions {
+        scenes: args.scenes.clone(),
+        width: args.size.0,
+        height: args.size.1,
+        device: args.device,
+        target_rel_error: args.target_error,
+        min_time_s: args.min_time,
+        max_time_s: args.max_time,
+        history: match (&args.history, args.no_history) {
+            (_, true) => run::HistoryChoice::Off,
+            (Some(path), false) => run::HistoryChoice::File(path.clone()),
+            (None, false) => run::HistoryChoice::Default,
+        },
+        check: !args.no_check,
+        quality: args.quality,
+        quiet: args.quiet,
+        force_compile_error: args.force_compile_error.clone(),
+        height_scale_factor: args.height_scale_factor,
+    }
+}
+
+/// Submits the run and then its frames; the exit code is `scene_code` unless the server
+/// refused the run.
+fn submit_suite(args: &RunArgs, suite: &run::SuiteRun, scene_code: u8) -> anyhow::Result<ExitCode> {
     let spool = spool_of(args.spool_dir.as_ref());
     let config = SubmitConfig::new(&args.server).with_token(args.token.as_deref());
     let submitter = Submitter::new(config)?;
     // Spooled first, like the run: a crash or a lost server keeps them for `upload`.
-    let spooled_frames = spool.save_frames(&frames.iter().collect::<Vec<_>>());
-    match submit::submit_run(&submitter, &spool, run.id, &body)? {
+    let spooled_frames = spool.save_frames(&suite.frames.iter().collect::<Vec<_>>());
+    match submit::submit_run(&submitter, &spool, suite.run.id, &suite.body)? {
         SubmitOutcome::Sent(accepted) => {
             println!("submitted: {}", accepted.url);
             report_images(&submit::send_spooled_images(&submitter, &spool), args.quiet);

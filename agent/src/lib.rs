@@ -9,6 +9,7 @@
 //! - [`stability`]: `glperf-agent check`, extreme cases rendered into float targets.
 //! - [`quality`]: `glperf-agent quality`, image error of each technique against its cost.
 //! - [`reference`]: f64 CPU reference of the parallax and shadow functions.
+//! - [`run`]: the main run ([`run::run_suite`]): measurement, history, check, quality, the run.
 
 pub mod assets;
 pub mod frame;
@@ -18,6 +19,7 @@ pub mod measure;
 pub mod quality;
 pub mod reference;
 pub mod report;
+pub mod run;
 pub mod scene;
 pub mod stability;
 pub mod submit;
