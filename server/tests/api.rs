@@ -733,7 +733,7 @@ async fn a_failure_mid_ingest_leaves_nothing(pool: Store) {
         ),
     };
     for sql in create {
-        glperf_server::with_pool!(&pool, p => sqlx::query(sql).execute(p).await.map(|_| ()))
+        glperf_server::with_writer!(&pool, p => sqlx::query(sql).execute(p).await.map(|_| ()))
             .expect("trigger");
     }
     let run = sample_run();
@@ -755,7 +755,7 @@ async fn a_failure_mid_ingest_leaves_nothing(pool: Store) {
     assert_eq!(counts(&pool).await, [0, 0, 0, 0, 0]);
 
     for sql in drop {
-        glperf_server::with_pool!(&pool, p => sqlx::query(sql).execute(p).await.map(|_| ()))
+        glperf_server::with_writer!(&pool, p => sqlx::query(sql).execute(p).await.map(|_| ()))
             .expect("drop");
     }
     let r = post_run(&app, &run).await;

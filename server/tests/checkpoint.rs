@@ -7,7 +7,7 @@ mod api_support;
 use api_support::*;
 use glperf_server::db::checkpoint::{Checkpoints, SAFETY_NET_PAGES};
 use glperf_server::db::ingest::insert_run;
-use glperf_server::db::{sqlite, Store};
+use glperf_server::db::sqlite;
 use std::path::Path;
 use std::time::{Duration, Instant};
 

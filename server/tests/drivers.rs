@@ -416,7 +416,7 @@ async fn the_migration_regroups_stored_software_runs_by_cpu(db: Store) {
     }
     // As a database written before the migration holds them: every llvmpipe run under one
     // `llvmpipe` GPU row, with its summaries; and the task the migration queues.
-    with_pool!(&db, p => {
+    glperf_server::with_writer!(&db, p => {
         let old: i64 = sqlx::query_scalar(
             "INSERT INTO gpus (slug, name, vendor, software, first_seen, runs)
              VALUES ('llvmpipe', 'llvmpipe', 'Mesa', $1, '2026-01-01T00:00:00Z', 3) RETURNING id",
@@ -510,7 +510,7 @@ const ADMIN: &str = "admin-token-for-the-drivers-tests";
 async fn six_runs(db: &Store, mesa: &str, scene4: f64, hours_ago: i64) -> Vec<Run> {
     let m = machine(RX6800, "AMD", mesa);
     let mut runs = Vec::new();
-    for k in 0..6 {
+    for k in 0..6i32 {
         let fps: Vec<f64> = CATALOGUE
             .iter()
             .map(|s| {
@@ -521,7 +521,7 @@ async fn six_runs(db: &Store, mesa: &str, scene4: f64, hours_ago: i64) -> Vec<Ru
         let run = run_at(
             &m,
             &fps,
-            Utc::now() - Duration::hours(hours_ago) + Duration::minutes(k),
+            Utc::now() - Duration::hours(hours_ago) + Duration::minutes(i64::from(k)),
         );
         insert(db, &run).await;
         runs.push(run);
@@ -594,7 +594,7 @@ both_engines!(the_background_task_refreshes_the_changes);
 async fn the_background_task_refreshes_the_changes(db: Store) {
     for (mesa, gain) in [("23.0.4", 1.0), ("23.1.9", 0.9)] {
         let m = machine(RX6800, "AMD", mesa);
-        for k in 0..6 {
+        for k in 0..6i32 {
             let fps: Vec<f64> = CATALOGUE
                 .iter()
                 .map(|s| {
@@ -604,7 +604,7 @@ async fn the_background_task_refreshes_the_changes(db: Store) {
                 .collect();
             insert_run(
                 &db,
-                &run_at(&m, &fps, Utc::now() - Duration::minutes(60 - k)),
+                &run_at(&m, &fps, Utc::now() - Duration::minutes(60 - i64::from(k))),
             )
             .await
             .expect("insert");
@@ -623,4 +623,43 @@ async fn the_background_task_refreshes_the_changes(db: Store) {
         );
         tokio::time::sleep(std::time::Duration::from_millis(50)).await;
     }
+}
+
+// The freshness rule itself, without the refresh a delete runs: two GPUs swap one run each (as a
+// regroup moves runs), so both keep their run counts, yet both sets of runs changed.
+both_engines!(runs_that_move_make_both_gpus_stale_whatever_their_counts);
+async fn runs_that_move_make_both_gpus_stale_whatever_their_counts(db: Store) {
+    let a = machine(RX6800, "AMD", "23.0.4");
+    let b = machine(
+        "AMD Radeon RX 7900 XTX (radeonsi, gfx1100, LLVM 15.0.7, DRM 3.49, 6.1.0)",
+        "AMD",
+        "23.0.4",
+    );
+    let (ra, rb) = (
+        run_at(&a, &[100.0; 7], Utc::now()),
+        run_at(&b, &[200.0; 7], Utc::now()),
+    );
+    insert(&db, &ra).await;
+    insert(&db, &rb).await;
+    assert_eq!(
+        glperf_server::db::derived::stale(&db).await.expect("stale"),
+        Vec::<i64>::new()
+    );
+    glperf_server::with_writer!(&db, p => async {
+        let ga: i64 = sqlx::query_scalar("SELECT gpu_id FROM runs WHERE id = $1")
+            .bind(ra.id.to_string()).fetch_one(p).await?;
+        let gb: i64 = sqlx::query_scalar("SELECT gpu_id FROM runs WHERE id = $1")
+            .bind(rb.id.to_string()).fetch_one(p).await?;
+        for (id, to) in [(ra.id, gb), (rb.id, ga)] {
+            sqlx::query("UPDATE runs SET gpu_id = $1 WHERE id = $2")
+                .bind(to).bind(id.to_string()).execute(p).await?;
+        }
+        let mut stale = glperf_server::db::derived::stale(&db).await?;
+        stale.sort_unstable();
+        let mut both = vec![ga, gb];
+        both.sort_unstable();
+        assert_eq!(stale, both, "both GPUs' runs changed; their counts did not");
+        Ok::<(), sqlx::Error>(())
+    }.await)
+    .expect("swap");
 }

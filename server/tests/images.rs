@@ -459,7 +459,7 @@ async fn usage_follows_runs_through_deletion(db: Store) {
 
     // A stored run regrouped (another driver, as a migration re-keying runs would): its frame
     // moves with it.
-    glperf_server::with_pool!(&db, pool => {
+    glperf_server::with_writer!(&db, pool => {
         sqlx::query("UPDATE runs SET driver_version = '99.1' WHERE id = $1")
             .bind(runs[0].id.to_string())
             .execute(pool)
@@ -538,6 +538,15 @@ async fn pages_show_the_frames(db: Store) {
         let t = get(&app, &format!("/images/{}/thumb", a.sha)).await;
         assert_eq!(t.status, StatusCode::OK);
         assert_eq!(t.headers[header::CONTENT_TYPE], "image/png");
+    }
+    // The cache row is written in the background (a read never waits for the writer).
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
+    while store::size(&db).await.expect("size").thumbnails != 1 {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the thumbnail was never cached"
+        );
+        tokio::time::sleep(std::time::Duration::from_millis(20)).await;
     }
     assert_eq!(store::size(&db).await.expect("size").thumbnails, 1);
     let missing = get(&app, &format!("/images/{}/thumb", "0".repeat(64))).await;

@@ -134,6 +134,17 @@ pub fn parse_limit(raw: Option<&str>, default: i64, max: i64) -> Result<i64, Fie
     }
 }
 
+/// The scene a `/scenes/{n}` path names, else the API's 404: the rule is
+/// [`glperf_shared::scenes::parse_id`], shared with the pages.
+pub fn scene_path(n: &str) -> Result<u8, crate::error::Error> {
+    glperf_shared::scenes::parse_id(n).ok_or_else(|| {
+        crate::error::Error::NotFound(format!(
+            "no scene {n:?}; scenes are 1 to {}",
+            glperf_shared::scenes::LAST_SCENE
+        ))
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -202,15 +213,4 @@ mod tests {
         assert!(parse_limit(Some("501"), 50, 500).is_err());
         assert!(parse_limit(Some("ten"), 50, 500).is_err());
     }
-}
-
-/// The scene a `/scenes/{n}` path names, else the API's 404: the rule is
-/// [`glperf_shared::scenes::parse_id`], shared with the pages.
-pub fn scene_path(n: &str) -> Result<u8, crate::error::Error> {
-    glperf_shared::scenes::parse_id(n).ok_or_else(|| {
-        crate::error::Error::NotFound(format!(
-            "no scene {n:?}; scenes are 1 to {}",
-            glperf_shared::scenes::LAST_SCENE
-        ))
-    })
 }

@@ -226,7 +226,7 @@ pub fn summaries(rows: &[&GpuResult]) -> Vec<(String, Vec<SceneSummary>)> {
 
 /// GPUs whose cached rows are missing or older than their runs (their generation moved since),
 /// and cached GPUs that are gone.
-async fn stale(db: &Store) -> sqlx::Result<Vec<i64>> {
+pub async fn stale(db: &Store) -> sqlx::Result<Vec<i64>> {
     with_pool!(db, pool => sqlx::query_scalar(
         "SELECT g.id FROM gpus g LEFT JOIN derived_state d ON d.gpu_id = g.id
          WHERE d.generation IS NULL OR d.generation <> g.generation

@@ -110,7 +110,7 @@ impl Store {
     /// Closes the pools: waits for connections in use to come back, then closes them all (on
     /// SQLite the writer's pool last, which checkpoints the WAL into the main file).
     pub async fn close(&self) {
-        self.refresher().stop();
+        self.refresher().stop().await;
         with_pool!(self, pool => pool.close().await);
         if let Store::Sqlite(s) = self {
             s.checkpoints.close().await;

@@ -23,6 +23,7 @@ const RETRY_AFTER: Duration = Duration::from_secs(1);
 pub(crate) struct Refresher {
     wake: Arc<Notify>,
     closed: Arc<AtomicBool>,
+    task: Arc<std::sync::Mutex<Option<tokio::task::JoinHandle<()>>>>,
 }
 
 impl Refresher {
@@ -35,7 +36,7 @@ impl Refresher {
     /// one pass at once for whatever went stale before the server started.
     pub(crate) fn start(&self, store: Store) {
         let this = self.clone();
-        tokio::spawn(async move {
+        let task = tokio::spawn(async move {
             loop {
                 if this.closed.load(Ordering::Acquire) {
                     break;
@@ -53,11 +54,18 @@ impl Refresher {
                 this.wake.notified().await;
             }
         });
+        *self.task.lock().unwrap_or_else(|e| e.into_inner()) = Some(task);
     }
 
-    /// Ends the task (at its next wake-up, which this gives it).
-    pub(crate) fn stop(&self) {
+    /// Ends the task and waits for it: a pass under way finishes first, so that closing the
+    /// pools after this never cuts a transaction of the task off midway (PostgreSQL would
+    /// then roll it back after the client has moved on, still holding its locks).
+    pub(crate) async fn stop(&self) {
         self.closed.store(true, Ordering::Release);
         self.wake.notify_one();
+        let task = self.task.lock().unwrap_or_else(|e| e.into_inner()).take();
+        if let Some(task) = task {
+            let _ = task.await;
+        }
     }
 }

@@ -27,7 +27,7 @@ pub struct SqliteStore {
     pub pool: sqlx::SqlitePool,
     /// The writer's pool of one connection: the group commit, deletes, rebuilds, the derived
     /// figures' refresh and frame uploads, one at a time under [`Self::write_lock`].
-    pub(crate) writer: sqlx::SqlitePool,
+    pub writer: sqlx::SqlitePool,
     /// The background WAL checkpointer's own connection.
     pub(crate) checkpoints: sqlx::SqlitePool,
     /// Keeps the cached per-driver figures fresh after writes.
