@@ -75,6 +75,11 @@ pub struct Config {
     /// level comes from `RUST_LOG` (default `info`).
     #[arg(long, env = "GLPERF_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
     pub log_format: LogFormat,
+
+    /// The PCI ID database the GPUs' PCI vendor and device names come from (Debian's `hwdata`
+    /// package); without it the pages show the ids alone.
+    #[arg(long, env = "GLPERF_PCI_IDS", default_value = crate::pci_ids::DEFAULT_PATH)]
+    pub pci_ids: PathBuf,
 }
 
 #[derive(Debug, Clone, Subcommand)]

@@ -6,6 +6,7 @@
 //! - [`images`]: scene frames stored once per distinct picture, thumbnails, comparisons.
 //! - [`error`]: the one error type, and how it becomes a JSON response.
 //! - [`auth`], [`limits`]: tokens, and what keeps one client from taking the server.
+//! - [`pci_ids`]: vendor and device names of the GPUs' PCI ids (`pci.ids`).
 //! - [`stats`]: quantiles, ratios with their intervals, and the rule for driver changes.
 
 pub mod api;
@@ -15,6 +16,7 @@ pub mod db;
 pub mod error;
 pub mod images;
 pub mod limits;
+pub mod pci_ids;
 pub mod stats;
 pub mod web;
 

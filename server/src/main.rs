@@ -28,6 +28,7 @@ async fn main() -> anyhow::Result<()> {
         return Ok(());
     }
 
+    glperf_server::pci_ids::install(&config.pci_ids);
     let options = Options {
         tokens: auth::Tokens {
             submit: config.submit_tokens.clone(),

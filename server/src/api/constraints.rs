@@ -9,9 +9,10 @@
 //! says why, byte lengths of logs); those are listed in the descriptions and answered 422.
 
 use glperf_shared::validate::{
-    MAX_CPU_CORES, MAX_DRIFT_REL, MAX_ERROR_LOG_BYTES, MAX_ERROR_POINTS, MAX_FRAME_MS,
-    MAX_GL_STRING, MAX_ITERATIONS, MAX_LAYERS, MAX_MEMORY_MB, MAX_PREVIOUS_RUNS, MAX_REL,
-    MAX_REPORT_ITEMS, MAX_SHORT_STRING, MAX_SIZE, MAX_SUITE_VERSION, MAX_TIME_S,
+    GL_VERSION_PATTERN, MAX_CORE_CLOCK_MHZ, MAX_CPU_CORES, MAX_DRIFT_REL, MAX_ERROR_LOG_BYTES,
+    MAX_ERROR_POINTS, MAX_FRAME_MS, MAX_GL_STRING, MAX_ITERATIONS, MAX_LAYERS, MAX_MEMORY_MB,
+    MAX_PCI_ID, MAX_PCI_REVISION, MAX_PREVIOUS_RUNS, MAX_REL, MAX_REPORT_ITEMS, MAX_SHORT_STRING,
+    MAX_SIZE, MAX_SUITE_VERSION, MAX_TIME_S, MAX_VRAM_MB,
 };
 use glperf_shared::SCHEMA_VERSION;
 use utoipa::openapi::schema::{Object, Schema};
@@ -111,6 +112,56 @@ fn rules() -> Vec<(&'static str, &'static str, Rule)> {
                 min: 0,
                 max: MAX_MEMORY_MB as i64,
             },
+        ),
+        (
+            "GpuFacts",
+            "pci_vendor_id",
+            Rule::Int {
+                min: 0,
+                max: i64::from(MAX_PCI_ID),
+            },
+        ),
+        (
+            "GpuFacts",
+            "pci_device_id",
+            Rule::Int {
+                min: 0,
+                max: i64::from(MAX_PCI_ID),
+            },
+        ),
+        (
+            "GpuFacts",
+            "pci_revision",
+            Rule::Int {
+                min: 0,
+                max: i64::from(MAX_PCI_REVISION),
+            },
+        ),
+        (
+            "GpuFacts",
+            "vram_mb",
+            Rule::Int {
+                min: 1,
+                max: i64::from(MAX_VRAM_MB),
+            },
+        ),
+        (
+            "GpuFacts",
+            "max_core_clock_mhz",
+            Rule::Int {
+                min: 1,
+                max: i64::from(MAX_CORE_CLOCK_MHZ),
+            },
+        ),
+        (
+            "GpuFacts",
+            "max_gl_version",
+            Rule::Pattern(GL_VERSION_PATTERN),
+        ),
+        (
+            "GpuFacts",
+            "max_glsl_version",
+            Rule::Pattern(GL_VERSION_PATTERN),
         ),
         ("Settings", "width", size()),
         ("Settings", "height", size()),
@@ -410,6 +461,15 @@ mod tests {
             0
         );
         assert_eq!(property(&doc, "QualityPoint", "ssim")["minimum"], -1);
+        assert_eq!(
+            property(&doc, "GpuFacts", "pci_device_id")["maximum"],
+            0xFFFF
+        );
+        assert_eq!(property(&doc, "GpuFacts", "vram_mb")["minimum"], 1);
+        assert_eq!(
+            property(&doc, "GpuFacts", "max_gl_version")["pattern"],
+            GL_VERSION_PATTERN
+        );
         assert!(doc["components"]["schemas"]["Run"]["description"]
             .as_str()
             .is_some_and(|d| d.contains("422")));

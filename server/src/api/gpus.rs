@@ -3,6 +3,7 @@
 use super::extract::{parse_limit, ApiQuery};
 use crate::db::api::{self as q, GpuRef, SceneSummary};
 use crate::db::derived::{self, GpuResult};
+use crate::db::facts::{self, StoredGpuFacts};
 use crate::error::{Error, ErrorBody, FieldProblem, Result};
 use crate::AppState;
 use axum::extract::{Path, State};
@@ -38,6 +39,10 @@ pub struct GpuEntry {
     /// Runs of this GPU, all suite versions.
     pub runs: i64,
     pub first_seen: String,
+    /// What the GPU is: the `machine.gpu` facts of its newest run that reported any, with that
+    /// run's driver; `null` when none did.
+    #[serde(default)]
+    pub facts: Option<StoredGpuFacts>,
     /// Scenes measured on this GPU in the listed suite version; empty when it has no run of it.
     pub scenes: Vec<SceneSummary>,
 }
@@ -83,15 +88,17 @@ pub async fn list(
     };
 
     let mut by_gpu: BTreeMap<i64, Vec<SceneSummary>> = BTreeMap::new();
+    let ids: Vec<i64> = rows.iter().map(|g| g.id).collect();
     if let Some(suite) = &suite {
-        let ids: Vec<i64> = rows.iter().map(|g| g.id).collect();
         for row in q::summaries_for_gpus(&state.db, suite, &ids).await? {
             by_gpu.entry(row.gpu_id).or_default().push(row.summary);
         }
     }
+    let mut facts = facts::facts_of_gpus(&state.db, &ids).await?;
     let gpus = rows
         .into_iter()
         .map(|g| GpuEntry {
+            facts: facts.remove(&g.id).and_then(|f| f.facts),
             scenes: by_gpu.remove(&g.id).unwrap_or_default(),
             gpu: g.as_ref(),
             runs: g.runs,
@@ -141,6 +148,9 @@ pub struct SuiteScenes {
 #[derive(Debug, Serialize, Deserialize, ToSchema)]
 pub struct GpuScenes {
     pub gpu: GpuRef,
+    /// What the GPU is (as in `GET /api/v1/gpus`), whatever `?driver=` or `?suite=` asks for.
+    #[serde(default)]
+    pub facts: Option<StoredGpuFacts>,
     /// Runs of this GPU (of the driver asked for, with `?driver=`).
     pub runs: i64,
     /// The `?driver=` filter, when given.
@@ -259,8 +269,12 @@ pub async fn scenes(
     for s in &mut suites {
         s.ci_audits = audits.remove(&s.suite_version).unwrap_or_default();
     }
+    let facts = facts::facts_of_gpu(&state.db, gpu.id)
+        .await?
+        .and_then(|f| f.facts);
     Ok(Json(GpuScenes {
         gpu: gpu.as_ref(),
+        facts,
         runs,
         driver: params.driver,
         drivers,

@@ -15,6 +15,7 @@ pub mod api;
 pub mod backup;
 pub mod checkpoint;
 pub mod derived;
+pub mod facts;
 pub mod frames;
 pub mod ingest;
 pub mod pages;

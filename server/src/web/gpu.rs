@@ -10,6 +10,7 @@ use super::components::audit::audit_badge;
 use super::components::bars::{log_scale, scale_switch};
 use super::components::changes::changes_table;
 use super::components::checks::check_section;
+use super::components::facts;
 use super::components::format::{day, driver, minute, num};
 use super::components::quality::quality_section;
 use super::components::quantile;
@@ -18,6 +19,7 @@ use super::params::{encode, Params};
 use super::table::{summary_cells, Cell, Table, SUMMARY_COLUMNS};
 use super::{answer, Result, WebError};
 use crate::db::derived::{self, ChangeRow, DriverSummary};
+use crate::db::facts::GpuFactsEntry;
 use crate::db::pages::{self, Gpu, RendererSeen, ResultRow, StoredRun, Suite, SummaryRow};
 use crate::db::Store;
 use crate::images::store::Usage;
@@ -41,12 +43,17 @@ fn epoch(ts: &str) -> Option<f64> {
         .map(|d| d.timestamp() as f64)
 }
 
-fn export(gpu: &Gpu, rows: &[SummaryRow]) -> Table {
-    let columns: Vec<&str> = ["gpu", "slug"].into_iter().chain(SUMMARY_COLUMNS).collect();
+fn export(gpu: &Gpu, known: Option<&GpuFactsEntry>, rows: &[SummaryRow]) -> Table {
+    let columns: Vec<&str> = ["gpu", "slug"]
+        .into_iter()
+        .chain(SUMMARY_COLUMNS)
+        .chain(facts::EXPORT_COLUMNS)
+        .collect();
     let mut t = Table::new(format!("glperf-gpu-{}", gpu.slug), &columns);
     for r in rows {
         let mut row: Vec<Cell> = vec![gpu.name.as_str().into(), gpu.slug.as_str().into()];
         row.extend(summary_cells(r));
+        row.extend(facts::export_cells(known));
         t.rows.push(row);
     }
     t
@@ -123,6 +130,8 @@ fn history_chart(gpu: &Gpu, results: &[ResultRow]) -> Markup {
 pub struct GpuData {
     params: Params,
     gpu: Gpu,
+    /// What it is (clock, VRAM, ...), from its newest run that said.
+    facts: Option<GpuFactsEntry>,
     /// Suites this GPU has results in, newest first, and the one shown.
     suites: Vec<Suite>,
     suite: Option<Suite>,
@@ -192,6 +201,7 @@ pub async fn load(db: &Store, slug: &str, params: Params) -> Result<GpuData> {
     )
     .await?;
     Ok(GpuData {
+        facts: crate::db::facts::facts_of_gpu(db, gpu.id).await?,
         frames,
         renderers: pages::renderers_seen(db, gpu.id).await?,
         failures: pages::gpu_failures(db, gpu.id, FAILURES).await?,
@@ -216,7 +226,7 @@ pub async fn page(
     let data = load(&state.db, &slug, Params::parse(q.as_deref())).await?;
     Ok(answer(
         data.params.format(),
-        || export(&data.gpu, &data.rows),
+        || export(&data.gpu, data.facts.as_ref(), &data.rows),
         || layout::page(&data.gpu.name, Nav::None, &render(&data)),
     ))
 }
@@ -233,6 +243,8 @@ pub fn render(d: &GpuData) -> Markup {
             a href={ "/compare?gpu=" (encode(&gpu.slug)) } { "compare with other GPUs" }
             " · " a href={ "/changes?gpu=" (encode(&gpu.slug)) } { "driver changes" }
         }
+        h2 id="facts" { "What it is" }
+        (facts::gpu_section(d.facts.as_ref()))
         h2 { "Renderer strings and drivers seen" }
         (renderers_table(&d.renderers))
         @if let Some(s) = &d.suite {

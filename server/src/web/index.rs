@@ -5,11 +5,13 @@
 
 use super::charts::{bar_chart, Bar, BarChart};
 use super::components::bars::{log_scale, scale_switch, summary_bar};
+use super::components::facts;
 use super::components::format::{day, num};
 use super::layout::{self, Nav};
 use super::params::Params;
 use super::table::{Cell, Table};
 use super::{answer, Result};
+use crate::db::facts::GpuFactsEntry;
 use crate::db::pages::{self, Suite, SummaryRow};
 use crate::db::Store;
 use crate::AppState;
@@ -30,6 +32,8 @@ pub struct GpuLine {
     pub software: bool,
     /// Index = scene − 1, one per scene of the catalogue.
     pub cells: Vec<Option<SummaryRow>>,
+    /// What the GPU is (clock, VRAM, ...) and when it was first seen.
+    pub facts: Option<GpuFactsEntry>,
 }
 
 impl GpuLine {
@@ -41,6 +45,10 @@ impl GpuLine {
             .map(|c| c.summary.runs + c.summary.failed_runs)
             .max()
             .unwrap_or(0)
+    }
+    /// The GPU's database id (every line has at least one cell).
+    pub fn gpu_id(&self) -> Option<i64> {
+        self.cells.iter().flatten().map(|c| c.gpu_id).next()
     }
     pub fn fps(&self, scene: usize) -> Option<f64> {
         self.cells[scene]
@@ -67,6 +75,7 @@ pub fn group(rows: Vec<SummaryRow>, vendor: Option<&str>, renderer: Option<&str>
             vendor: r.vendor.clone(),
             software: r.software,
             cells: vec![None; SCENE_COUNT],
+            facts: None,
         });
         if let Some(i) = scenes::index(r.summary.scene) {
             line.cells[i] = Some(r);
@@ -90,6 +99,9 @@ pub fn fastest(lines: &[GpuLine]) -> Vec<Option<f64>> {
 fn sort(lines: &mut [GpuLine], key: &str, desc: bool) {
     use std::cmp::Ordering;
     let dir = |o: Ordering| if desc { o.reverse() } else { o };
+    if facts::sort_by_fact(lines, key, desc, |l| l.facts.as_ref(), |l| &l.name) {
+        return;
+    }
     match key {
         "vendor" => lines.sort_by(|a, b| dir(a.vendor.cmp(&b.vendor).then(a.name.cmp(&b.name)))),
         "runs" => lines.sort_by(|a, b| dir(a.runs().cmp(&b.runs()))),
@@ -111,6 +123,7 @@ fn sort(lines: &mut [GpuLine], key: &str, desc: bool) {
 pub fn export(lines: &[GpuLine], suite: &str) -> Table {
     let mut cols: Vec<String> = ["gpu", "slug", "vendor", "software", "suite_version", "runs"]
         .iter()
+        .chain(facts::EXPORT_COLUMNS.iter())
         .map(|s| (*s).to_owned())
         .collect();
     for n in scenes::ids() {
@@ -136,6 +149,7 @@ pub fn export(lines: &[GpuLine], suite: &str) -> Table {
             suite.into(),
             l.runs().into(),
         ];
+        row.extend(facts::export_cells(l.facts.as_ref()));
         for c in &l.cells {
             match c {
                 Some(c) => row.extend([
@@ -231,6 +245,11 @@ pub async fn load(db: &Store, params: Params) -> Result<IndexData> {
     vendors.sort();
     vendors.dedup();
     let mut lines = group(rows, params.get("vendor"), params.get("renderer"));
+    let ids: Vec<i64> = lines.iter().filter_map(GpuLine::gpu_id).collect();
+    let mut known = crate::db::facts::facts_of_gpus(db, &ids).await?;
+    for l in &mut lines {
+        l.facts = l.gpu_id().and_then(|id| known.remove(&id));
+    }
     sort(
         &mut lines,
         params.get("sort").unwrap_or("name"),
@@ -331,7 +350,8 @@ fn results_table(d: &IndexData) -> Markup {
     let desc = params.get("dir") == Some("desc");
     let sort_link = |key: &str| {
         // Numbers sort fastest first on the first click; names A→Z.
-        let first_desc = key.starts_with('s') || key == "runs";
+        let first_desc =
+            key.starts_with('s') || key == "runs" || key == "clock" || key == "vram" || key == "gl";
         let next_desc = if sort_key == key { !desc } else { first_desc };
         params.with_many(&[
             ("sort", Some(key)),
@@ -350,6 +370,9 @@ fn results_table(d: &IndexData) -> Markup {
                         th aria-sort=[aria("name")] { a href=(sort_link("name")) data-sort="text" { "GPU" } }
                         th aria-sort=[aria("vendor")] { a href=(sort_link("vendor")) data-sort="text" { "Vendor" } }
                         th.num aria-sort=[aria("runs")] { a href=(sort_link("runs")) data-sort="num" { "Runs" } }
+                        @for (key, heading) in facts::SORT_KEYS {
+                            th.num.fact aria-sort=[aria(key)] { a href=(sort_link(key)) data-sort="num" { (heading) } }
+                        }
                         @for n in scenes::ids() {
                             @let key = format!("s{n}");
                             th.num aria-sort=[aria(&key)] {
@@ -368,6 +391,7 @@ fn results_table(d: &IndexData) -> Markup {
                             }
                             td data-value=(l.vendor) { (l.vendor) }
                             td.num data-value=(l.runs()) { (l.runs()) }
+                            (facts::cells(l.facts.as_ref()))
                             @for (i, c) in l.cells.iter().enumerate() {
                                 (cell(c.as_ref(), d.best[i], &l.slug))
                             }

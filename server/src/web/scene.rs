@@ -7,11 +7,13 @@ use super::components::audit::audit_over_drivers;
 use super::components::bars::{log_scale, scale_switch, summary_bar};
 use super::components::error_chart::{error_chart, points_of};
 use super::components::format::num;
+use super::components::{fact_chart, facts};
 use super::layout::{self, Nav};
 use super::params::{encode, Params};
 use super::table::{summary_cells, Cell, Table, SUMMARY_COLUMNS};
 use super::{answer, Result, WebError};
 use crate::db::derived::{self, AuditTotal};
+use crate::db::facts::GpuFactsEntry;
 use crate::db::pages::{self, Suite, SummaryRow};
 use crate::db::Store;
 use crate::AppState;
@@ -55,10 +57,11 @@ pub fn spec_row(n: u8) -> Markup {
     }
 }
 
-fn export(rows: &[SummaryRow], n: u8) -> Table {
+fn export(rows: &[SummaryRow], known: &HashMap<i64, GpuFactsEntry>, n: u8) -> Table {
     let columns: Vec<&str> = ["gpu", "slug", "vendor", "software"]
         .into_iter()
         .chain(SUMMARY_COLUMNS)
+        .chain(facts::EXPORT_COLUMNS)
         .collect();
     let mut t = Table::new(format!("glperf-scene-{n}"), &columns);
     for r in rows {
@@ -69,6 +72,7 @@ fn export(rows: &[SummaryRow], n: u8) -> Table {
             i64::from(r.software).into(),
         ];
         row.extend(summary_cells(r));
+        row.extend(facts::export_cells(known.get(&r.gpu_id)));
         t.rows.push(row);
     }
     t
@@ -91,6 +95,8 @@ pub struct SceneData {
     rows: Vec<SummaryRow>,
     /// Error-bar audits per GPU (id), summed over its drivers.
     audits: HashMap<i64, AuditTotal>,
+    /// What each GPU (id) is.
+    facts: HashMap<i64, GpuFactsEntry>,
     /// Error against run time of the chosen GPUs' newest runs.
     lines: Vec<(String, String, Vec<ErrorPoint>)>,
     technique: String,
@@ -149,6 +155,7 @@ pub async fn load(db: &Store, n: u8, params: Params) -> Result<SceneData> {
         suite: None,
         rows: Vec::new(),
         audits: HashMap::new(),
+        facts: HashMap::new(),
         lines: Vec::new(),
         technique,
         techniques: Vec::new(),
@@ -171,6 +178,8 @@ pub async fn load(db: &Store, n: u8, params: Params) -> Result<SceneData> {
     data.frames = Some(frames);
     data.rows = rows;
     data.audits = audits.into_iter().map(|a| (a.gpu_id, a)).collect();
+    let all: Vec<i64> = data.rows.iter().map(|r| r.gpu_id).collect();
+    data.facts = crate::db::facts::facts_of_gpus(db, &all).await?;
     let measured = data.measured();
     let chosen = chosen(&measured, &data.params.all("gpu"));
     let ids: Vec<i64> = chosen.iter().map(|r| r.gpu_id).collect();
@@ -219,7 +228,7 @@ pub async fn page(
     let data = load(&state.db, n, Params::parse(q.as_deref())).await?;
     Ok(answer(
         data.params.format(),
-        || export(&data.rows, n),
+        || export(&data.rows, &data.facts, n),
         || layout::page(&format!("Scene {n}"), Nav::Scene(n), &render(&data)),
     ))
 }
@@ -262,6 +271,8 @@ pub fn render(d: &SceneData) -> Markup {
             caption: Some("Bars: median FPS across runs; whiskers: interquartile range. ★ fastest.".to_owned()),
             log: log_scale(&d.params),
         }))
+        h2 id="facts" { "Frames per second against what the GPU is" }
+        (fact_chart::section(n, &d.params, &d.rows, &d.facts))
         @if let Some(frames) = &d.frames {
             h2 id="frames" { "What it looks like on each driver" }
             (super::components::frames::scene_differences(n, frames, &d.params))
@@ -300,6 +311,9 @@ fn results_table(d: &SceneData, best: Option<f64>) -> Markup {
                     th.num { a href="#" data-sort="num" { "Best FPS" } }
                     th.num { a href="#" data-sort="num" { "Median ms" } }
                     th.num { a href="#" data-sort="num" { "Failed" } }
+                    @for (_, heading) in facts::SORT_KEYS {
+                        th.num.fact { a href="#" data-sort="num" { (heading) } }
+                    }
                     th { "Error bars" }
                 } }
                 tbody {
@@ -315,6 +329,7 @@ fn results_table(d: &SceneData, best: Option<f64>) -> Markup {
                             }
                             td.num data-value=(r.summary.median_frame_ms.unwrap_or(0.0)) { (num(r.summary.median_frame_ms)) }
                             td.num data-value=(r.summary.failed_runs) { (r.summary.failed_runs) }
+                            (facts::cells(d.facts.get(&r.gpu_id)))
                             td.audits {
                                 @if let Some(a) = d.audits.get(&r.gpu_id) { (audit_over_drivers(a)) }
                             }

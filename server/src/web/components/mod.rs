@@ -8,6 +8,8 @@
 //! - [`busy`]: the busy-machine warning of a run.
 //! - [`changes`]: the table of changes between driver versions.
 //! - [`frames`]: scene frames, their differences across drivers, a run's frames.
+//! - [`facts`]: what each GPU is (clock, VRAM, max GL, PCI device, first seen); [`fact_chart`]:
+//!   a scene's FPS against one of them.
 //!
 //! Quantiles are [`crate::stats::quantile`], the one definition server-wide.
 
@@ -17,6 +19,8 @@ pub mod busy;
 pub mod changes;
 pub mod checks;
 pub mod error_chart;
+pub mod fact_chart;
+pub mod facts;
 pub mod format;
 pub mod frames;
 pub mod quality;
