@@ -74,7 +74,8 @@ pub struct RunArgs {
     #[arg(long, value_name = "DIR")]
     pub frames: Option<PathBuf>,
     /// Scenes to run, comma-separated.
-    #[arg(long, value_name = "LIST", value_delimiter = ',', default_value = "1,2,3,4,5",
+    #[arg(long, value_name = "LIST", value_delimiter = ',',
+          default_value = glperf_shared::scenes::default_scene_list(),
           value_parser = clap::value_parser!(u8).range(1..=i64::from(glperf_shared::scenes::LAST_SCENE)))]
     pub scenes: Vec<u8>,
     /// Render size, width x height in pixels.
@@ -425,7 +426,10 @@ mod tests {
     #[test]
     fn defaults_and_cross_checks() {
         let cli = Cli::try_parse_from(["glperf-agent"]).expect("defaults parse");
-        assert_eq!(cli.run.scenes, vec![1, 2, 3, 4, 5]);
+        assert_eq!(
+            cli.run.scenes,
+            glperf_shared::scenes::ids().collect::<Vec<_>>()
+        );
         assert_eq!(cli.run.size, (700, 700));
         assert_eq!(cli.run.target_error, 0.01);
         assert!(cli.validate().is_ok());

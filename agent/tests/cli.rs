@@ -19,13 +19,16 @@ fn agent(args: &[&str]) -> (i32, String, String) {
 
 #[test]
 fn bad_values_exit_1_with_a_message() {
+    let last = glperf_shared::scenes::LAST_SCENE;
+    let past = (last + 2).to_string();
+    let past_msg = format!("{past} is not in 1..={last}");
     let cases: &[(&[&str], &str)] = &[
         (
             &["--size", "0x5"],
             "each side must be 1 to 16384 pixels, got 0",
         ),
         (&["--size", "700"], "is not WIDTHxHEIGHT"),
-        (&["--scenes", "7"], "7 is not in 1..=5"),
+        (&["--scenes", &past], &past_msg),
         (&["--scenes", "1,x"], "invalid value 'x'"),
         (
             &["--target-error", "-1"],
@@ -50,11 +53,12 @@ fn bad_values_exit_1_with_a_message() {
 fn help_and_version_exit_0_and_help_shows_the_defaults() {
     let (code, stdout, _) = agent(&["--help"]);
     assert_eq!(code, 0);
+    let scenes = format!("[default: {}]", glperf_shared::scenes::default_scene_list());
     for needle in [
         "--server <URL>",
         "[default: http://127.0.0.1:8080]",
         "[default: 700x700]",
-        "[default: 1,2,3,4,5]",
+        &scenes,
         "[default: 0.01]",
         "--min-time <S>",
         "[default: 2]",

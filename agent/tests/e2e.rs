@@ -97,7 +97,7 @@ fn every_scene_measures_at_a_small_size_and_the_json_validates() {
     assert_eq!(run.settings.max_time_s, 1.0);
     assert_eq!(
         run.scenes.iter().map(|s| s.scene).collect::<Vec<_>>(),
-        [1, 2, 3, 4, 5]
+        glperf_shared::scenes::ids().collect::<Vec<_>>()
     );
     for s in &run.scenes {
         assert_eq!(
@@ -150,7 +150,8 @@ fn an_unknown_scene_is_a_clear_fatal_error() {
         .expect("runs");
     assert_eq!(out.status.code(), Some(1));
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(stderr.contains("9 is not in 1..=5"), "{stderr}");
+    let range = format!("9 is not in 1..={}", glperf_shared::scenes::LAST_SCENE);
+    assert!(stderr.contains(&range), "{stderr}");
 }
 
 #[test]

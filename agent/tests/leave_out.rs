@@ -136,7 +136,7 @@ fn the_spec_examples_hold() {
         r.active_uniforms().into_iter().collect()
     };
     // Constants of a scene are compiled in, never uniforms (each program serves one scene).
-    for id in 1..=5 {
+    for id in 1..=REGISTRY.len() {
         let u = uniforms(id);
         for absent in [
             "u_layers",

@@ -117,7 +117,7 @@ fn full_sweep() {
 #[test]
 fn the_guards_do_not_change_the_look_at_the_scenes_cameras() {
     let ctx = context();
-    for scene in 1..=5u8 {
+    for scene in glperf_shared::scenes::ids() {
         for frame in [0u64, 200] {
             let (rmse, share) = quality::guard_effect(&ctx, scene, 64, 64, frame).expect("renders");
             println!(

@@ -15,7 +15,7 @@
 //!     .scene_status(3, SceneStatus::CompileFailed, Some("0:1(10): error: syntax error"))
 //!     .fps(2, 55.0)
 //!     .build();
-//! assert_eq!(run.scenes.len(), 5);
+//! assert_eq!(run.scenes.len(), glperf_shared::scenes::SCENE_COUNT);
 //! assert_eq!(realistic_runs(20, 1).len(), 20);
 //! ```
 
@@ -27,6 +27,7 @@ use crate::run::{
     CheckCase, CheckReport, ErrorPoint, FrameStats, ImageInfo, Machine, QualityPoint,
     QualityReport, Run, SceneResult, SceneStatus, Settings, TimingSource, SCHEMA_VERSION,
 };
+use crate::scenes::{self, LAST_SCENE, SCENE_COUNT};
 
 /// The two suite versions fixtures are spread over (runs of different suites never compare).
 pub const SUITE_VERSIONS: [&str; 2] = ["3f9a1c0d2b7e4f60", "8b21e7c4d5a69f03"];
@@ -36,7 +37,7 @@ struct SampleGpu {
     vendor: &'static str,
     renderer: &'static str,
     version: &'static str,
-    fps: [f64; 5],
+    fps: [f64; SCENE_COUNT],
 }
 
 #[rustfmt::skip]
@@ -93,10 +94,10 @@ pub fn realistic_runs(n: usize, seed: u64) -> Vec<Run> {
                 .seed(rng.gen())
                 .started_at(at);
             if rng.gen_bool(0.05) {
-                let scene = rng.gen_range(1..=5);
+                let scene = rng.gen_range(1..=LAST_SCENE);
                 b = b.scene_status(scene, SceneStatus::CompileFailed, None);
             } else if rng.gen_bool(0.02) {
-                let scene = rng.gen_range(1..=5);
+                let scene = rng.gen_range(1..=LAST_SCENE);
                 b = b.scene_status(scene, SceneStatus::Failed, None);
             }
             if rng.gen_bool(0.1) {
@@ -121,8 +122,8 @@ pub struct RunBuilder {
     seed: u64,
     started_at: DateTime<Utc>,
     scenes: Vec<u8>,
-    status: [(SceneStatus, Option<String>); 5],
-    fps: [Option<f64>; 5],
+    status: [(SceneStatus, Option<String>); SCENE_COUNT],
+    fps: [Option<f64>; SCENE_COUNT],
     size: (u32, u32),
     check: bool,
     quality: bool,
@@ -147,9 +148,9 @@ impl RunBuilder {
                 .with_ymd_and_hms(2025, 11, 1, 12, 0, 0)
                 .single()
                 .unwrap_or(DateTime::UNIX_EPOCH),
-            scenes: vec![1, 2, 3, 4, 5],
+            scenes: scenes::ids().collect(),
             status: std::array::from_fn(|_| (SceneStatus::Ok, None)),
-            fps: [None; 5],
+            fps: [None; SCENE_COUNT],
             size: (700, 700),
             check: false,
             quality: false,
@@ -277,7 +278,7 @@ impl RunBuilder {
         }
     }
 
-    fn profile(&self) -> [f64; 5] {
+    fn profile(&self) -> [f64; SCENE_COUNT] {
         if let Some(g) = GPUS.iter().find(|g| g.renderer == self.renderer) {
             return g.fps;
         }
@@ -294,7 +295,7 @@ impl RunBuilder {
 }
 
 fn scene_index(n: u8) -> Option<usize> {
-    (1..=5).contains(&n).then(|| usize::from(n) - 1)
+    scenes::index(i64::from(n))
 }
 
 fn machine(rng: &mut StdRng, b: &RunBuilder, software: bool) -> Machine {
@@ -507,7 +508,7 @@ fn check_report(rng: &mut StdRng) -> CheckReport {
     }
 }
 
-fn quality_report(rng: &mut StdRng, profile: &[f64; 5]) -> QualityReport {
+fn quality_report(rng: &mut StdRng, profile: &[f64; SCENE_COUNT]) -> QualityReport {
     let mut points = Vec::new();
     let mut push = |scene: u8, technique: &str, layers: Option<u32>, rmse: f64, cost: f64| {
         let gpu_ms = 1000.0 / profile[usize::from(scene) - 1] * cost;

@@ -172,6 +172,12 @@ pub fn ids() -> impl Iterator<Item = u8> + Clone {
     CATALOGUE.iter().map(|s| s.id)
 }
 
+/// Every scene id, comma-separated (`1,2,3,4,5`): the default of the agent's `--scenes` lists.
+pub fn default_scene_list() -> &'static str {
+    static LIST: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    LIST.get_or_init(|| ids().map(|id| id.to_string()).collect::<Vec<_>>().join(","))
+}
+
 /// Index of scene `id` in per-scene arrays (`id - 1`), when it is a scene.
 pub fn index(id: i64) -> Option<usize> {
     is_scene(id).then(|| usize::try_from(id - 1).unwrap_or(0))
@@ -258,6 +264,16 @@ mod tests {
         assert!(!is_scene(i64::from(LAST_SCENE) + 1));
         assert_eq!(spec(LAST_SCENE + 1), None);
         assert_eq!(ids().count(), SCENE_COUNT);
+    }
+
+    #[test]
+    fn the_default_list_names_every_scene_once_in_order() {
+        let parsed: Vec<u8> = default_scene_list()
+            .split(',')
+            .map(|s| s.parse().expect("a number"))
+            .collect();
+        assert_eq!(parsed, ids().collect::<Vec<_>>());
+        assert_eq!(default_scene_list(), "1,2,3,4,5");
     }
 
     #[test]

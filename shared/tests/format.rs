@@ -4,6 +4,7 @@
 
 use std::collections::BTreeSet;
 
+use glperf_shared::scenes;
 use glperf_shared::validate::validate;
 use glperf_shared::{Run, SceneStatus, SCHEMA_VERSION};
 use serde_json::Value;
@@ -55,7 +56,7 @@ fn samples_validate() {
 fn the_full_sample_covers_every_part_of_the_format() {
     let (run, _) = parse(FULL);
     let ids: Vec<u8> = run.scenes.iter().map(|s| s.scene).collect();
-    assert_eq!(ids, [1, 2, 3, 4, 5]);
+    assert_eq!(ids, scenes::ids().collect::<Vec<_>>());
     assert_eq!(
         run.scenes
             .iter()
@@ -296,7 +297,7 @@ fn the_recorded_run_is_a_complete_measured_run() {
     assert!(run.machine.gl_renderer.starts_with("llvmpipe"));
     assert_eq!((run.settings.width, run.settings.height), (700, 700));
     let ids: Vec<u8> = run.scenes.iter().map(|s| s.scene).collect();
-    assert_eq!(ids, [1, 2, 3, 4, 5]);
+    assert_eq!(ids, scenes::ids().collect::<Vec<_>>());
     for s in &run.scenes {
         assert_eq!(s.status, SceneStatus::Ok, "scene {}", s.scene);
         assert!(

@@ -149,7 +149,10 @@ mod tests {
     #[test]
     fn registry_matches_the_spec_table() {
         let ids: Vec<u8> = REGISTRY.iter().map(|s| s.id).collect();
-        assert_eq!(ids, [1, 2, 3, 4, 5]);
+        assert_eq!(
+            ids,
+            (1..=glperf_shared::scenes::LAST_SCENE).collect::<Vec<_>>()
+        );
         let catalogue: Vec<u8> = glperf_shared::scenes::ids().collect();
         assert_eq!(ids, catalogue);
         let f: Vec<Features> = REGISTRY.iter().map(|s| s.features).collect();

@@ -57,7 +57,7 @@ impl Default for CheckOptions {
         Self {
             width: 64,
             height: 64,
-            scenes: vec![1, 2, 3, 4, 5],
+            scenes: glperf_shared::scenes::ids().collect(),
             safe_math: true,
             large: true,
         }
@@ -223,7 +223,8 @@ pub struct CheckArgs {
     #[arg(long, value_name = "WxH", default_value = "64x64", value_parser = parse_size)]
     pub size: (u32, u32),
     /// Scenes to check, comma-separated.
-    #[arg(long, value_name = "LIST", value_delimiter = ',', default_value = "1,2,3,4,5",
+    #[arg(long, value_name = "LIST", value_delimiter = ',',
+          default_value = glperf_shared::scenes::default_scene_list(),
           value_parser = clap::value_parser!(u8).range(1..=i64::from(glperf_shared::scenes::LAST_SCENE)))]
     pub scenes: Vec<u8>,
     /// Render the thesis's formulas without the guards (SAFE_MATH 0), to see what each guard
