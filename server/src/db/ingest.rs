@@ -82,6 +82,7 @@ macro_rules! push_scene_row {
 }
 
 mod batch;
+mod postgres_batch;
 use crate::db::{gpu_identity, Store};
 use crate::error::Error;
 use glperf_shared::{Run, REFERENCE_SIZE};
@@ -167,13 +168,16 @@ pub fn comparison_set(run: &Run) -> Cow<'_, str> {
 pub async fn insert_run(store: &Store, run: &Run) -> Result<Inserted, Error> {
     match store {
         Store::Sqlite(s) => s.commits.submit(run.clone()).await,
-        Store::Postgres(p) => {
-            let inserted = insert_postgres(&p.pool, run).await?;
-            if inserted == Inserted::Created {
-                p.refresher.wake();
+        Store::Postgres(p) => match &p.commits {
+            Some(commits) => commits.submit(run.clone()).await,
+            None => {
+                let inserted = insert_postgres(&p.pool, run).await?;
+                if inserted == Inserted::Created {
+                    p.refresher.wake();
+                }
+                Ok(inserted)
             }
-            Ok(inserted)
-        }
+        },
     }
 }
 
@@ -233,6 +237,9 @@ pub async fn delete_run(store: &Store, id: &str) -> Result<Option<Deleted>, Erro
             deleted
         }
         Store::Postgres(p) => {
+            // The writer's groups are dropped, and it waits, while the delete runs.
+            let mut cache = p.cache.lock().await;
+            cache.clear();
             let mut attempt = 0;
             loop {
                 attempt += 1;
@@ -269,6 +276,8 @@ pub async fn rebuild_summaries(store: &Store) -> Result<usize, Error> {
             Ok(n)
         }
         Store::Postgres(p) => {
+            let mut cache = p.cache.lock().await;
+            cache.clear();
             let mut tx = p.pool.begin().await?;
             let n = postgres::rebuild_all(&mut tx).await?;
             tx.commit().await?;
@@ -321,6 +330,28 @@ impl CommitQueue {
                 // After the batch's answers, and outside the lock: the refresh of the derived
                 // figures takes the lock only to store them.
                 drop(cache);
+                refresher.wake();
+            }
+        });
+        CommitQueue { tx }
+    }
+
+    /// Starts PostgreSQL's writer task for this process ([`postgres_batch`]) on the current
+    /// Tokio runtime: like SQLite's, it commits whatever has queued in one transaction; a batch
+    /// whose set-based statements fail is stored again run by run, each run in a transaction of
+    /// its own ([`insert_postgres`], which retries the races the database resolves by aborting).
+    pub(crate) fn start_postgres(
+        pool: sqlx::PgPool,
+        cache: Arc<tokio::sync::Mutex<SummaryCache>>,
+        refresher: crate::db::refresher::Refresher,
+    ) -> CommitQueue {
+        let (tx, mut rx) = tokio::sync::mpsc::channel::<Job>(4 * MAX_BATCH);
+        tokio::spawn(async move {
+            let mut batch = Vec::with_capacity(MAX_BATCH);
+            while rx.recv_many(&mut batch, MAX_BATCH).await > 0 {
+                let mut groups = cache.lock().await;
+                commit_batch_postgres(&pool, &mut groups, std::mem::take(&mut batch)).await;
+                drop(groups);
                 refresher.wake();
             }
         });
@@ -404,6 +435,42 @@ async fn commit_batch(
         // A submitter that gave up (its request timed out) no longer listens; its run is
         // stored all the same, and a retry will be answered 200.
         let _ = job.answer.send(outcome);
+    }
+}
+
+/// One PostgreSQL group commit; see [`CommitQueue::start_postgres`].
+async fn commit_batch_postgres(pool: &sqlx::PgPool, cache: &mut SummaryCache, batch: Vec<Job>) {
+    let now = chrono::Utc::now().to_rfc3339_opts(chrono::SecondsFormat::Millis, true);
+    let t0 = std::time::Instant::now();
+    let set = async {
+        let mut tx = pool.begin().await?;
+        let outcomes = postgres_batch::insert_set(&mut tx, cache, &batch, &now).await?;
+        tx.commit().await?;
+        Ok::<_, Error>(outcomes)
+    }
+    .await;
+    match set {
+        Ok(outcomes) => {
+            tracing::debug!(
+                runs = batch.len(),
+                ms = t0.elapsed().as_secs_f64() * 1e3,
+                "group commit"
+            );
+            for (job, outcome) in batch.into_iter().zip(outcomes) {
+                let _ = job.answer.send(outcome);
+            }
+        }
+        Err(e) => {
+            cache.clear();
+            if !pg_retryable(&e) {
+                tracing::warn!(error = %e, runs = batch.len(),
+                               "set-based group commit failed; storing the batch run by run");
+            }
+            for job in batch {
+                let outcome = insert_postgres(pool, &job.prep.run).await;
+                let _ = job.answer.send(outcome);
+            }
+        }
     }
 }
 

@@ -5,6 +5,7 @@
 use anyhow::Context;
 use sqlx::postgres::{PgConnectOptions, PgPoolOptions};
 use std::str::FromStr;
+use std::sync::Arc;
 use std::time::Duration;
 
 /// Schema migrations of PostgreSQL databases, applied at start-up (sqlx serialises concurrent
@@ -15,11 +16,28 @@ pub static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("../migrations/pos
 /// down, a client learns it in seconds instead of hanging.
 pub const ACQUIRE_TIMEOUT: Duration = Duration::from_secs(3);
 
-/// A PostgreSQL database: its pool and the task that keeps its derived figures fresh.
+/// A PostgreSQL database: its pool, this process's group-commit writer and the task that
+/// keeps its derived figures fresh.
 #[derive(Clone)]
 pub struct PostgresStore {
     pub pool: sqlx::PgPool,
+    /// Submitted runs wait here for the next group commit; `None` when each run is stored in
+    /// a transaction of its own ([`Ingest::PerRun`]).
+    pub(crate) commits: Option<crate::db::ingest::CommitQueue>,
+    /// The summary groups the writer holds; a delete or rebuild clears it (holding it).
+    pub(crate) cache: Arc<tokio::sync::Mutex<crate::db::summary_cache::SummaryCache>>,
     pub(crate) refresher: crate::db::refresher::Refresher,
+}
+
+/// How submitted runs are written.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum Ingest {
+    /// Concurrent submissions share transactions of multi-row statements (the server's way).
+    #[default]
+    GroupCommit,
+    /// Each run in a transaction of its own, about 80 statements: what the group commit
+    /// replaced, kept as its fallback and for the ingest bench's comparison.
+    PerRun,
 }
 
 /// Connects to and migrates the PostgreSQL database at `url`.
@@ -31,6 +49,15 @@ pub async fn open(url: &str) -> anyhow::Result<crate::db::Store> {
 
 /// [`open`] with options already parsed (tests put each test in its own schema this way).
 pub async fn open_with(options: PgConnectOptions, what: &str) -> anyhow::Result<crate::db::Store> {
+    open_with_ingest(options, what, Ingest::default()).await
+}
+
+/// [`open_with`], choosing how runs are written.
+pub async fn open_with_ingest(
+    options: PgConnectOptions,
+    what: &str,
+    ingest: Ingest,
+) -> anyhow::Result<crate::db::Store> {
     let pool = PgPoolOptions::new()
         .max_connections(16)
         .acquire_timeout(ACQUIRE_TIMEOUT)
@@ -41,9 +68,22 @@ pub async fn open_with(options: PgConnectOptions, what: &str) -> anyhow::Result<
         .run(&pool)
         .await
         .with_context(|| format!("cannot migrate database {}", redact(what)))?;
+    let refresher = crate::db::refresher::Refresher::default();
+    let cache = Arc::new(tokio::sync::Mutex::new(
+        crate::db::summary_cache::SummaryCache::new(),
+    ));
+    let commits = (ingest == Ingest::GroupCommit).then(|| {
+        crate::db::ingest::CommitQueue::start_postgres(
+            pool.clone(),
+            cache.clone(),
+            refresher.clone(),
+        )
+    });
     let store = crate::db::Store::Postgres(PostgresStore {
         pool,
-        refresher: crate::db::refresher::Refresher::default(),
+        commits,
+        cache,
+        refresher,
     });
     crate::db::regroup::run_pending(&store)
         .await

@@ -96,44 +96,13 @@ pub(super) async fn insert_set(
     .await?
     .into_iter()
     .collect();
-    let mut outcomes = Vec::with_capacity(batch.len());
-    let mut fresh: Vec<&Prepared> = Vec::with_capacity(batch.len());
-    let mut in_batch: HashMap<&str, &str> = HashMap::new();
-    for job in batch {
-        let p = &job.prep;
-        let known = stored
-            .get(&p.id)
-            .map(String::as_str)
-            .or_else(|| in_batch.get(p.id.as_str()).copied());
-        outcomes.push(match known {
-            Some(sha) if sha == p.sha => Ok(Inserted::Unchanged),
-            Some(_) => Err(Error::Conflict(format!(
-                "run {} is already stored with a different body",
-                p.id
-            ))),
-            None => {
-                in_batch.insert(&p.id, &p.sha);
-                fresh.push(p);
-                Ok(Inserted::Created)
-            }
-        });
-    }
+    let (outcomes, fresh) = classify(batch, &stored);
     if fresh.is_empty() {
         return Ok(outcomes);
     }
 
     // 2. The GPUs (one row per slug, its run count raised by the batch's runs of it).
-    let mut gpus: Vec<(&GpuIdentity, i64)> = Vec::new();
-    let mut gpu_at: HashMap<&str, usize> = HashMap::new();
-    for p in &fresh {
-        match gpu_at.get(p.gpu.slug.as_str()) {
-            Some(&i) => gpus[i].1 += 1,
-            None => {
-                gpu_at.insert(&p.gpu.slug, gpus.len());
-                gpus.push((&p.gpu, 1));
-            }
-        }
-    }
+    let gpus = gpu_counts(&fresh);
     let mut q = sqlx::QueryBuilder::<sqlx::Sqlite>::new(
         "INSERT INTO gpus (slug, name, vendor, software, first_seen, runs) ",
     );
@@ -193,7 +162,7 @@ pub(super) async fn insert_set(
         .await?
         .into_iter()
         .collect();
-    let mut stored_runs: Vec<(&Prepared, i64, i64)> = Vec::with_capacity(rows.len());
+    let mut stored_runs: Vec<StoredBatchRun<'_>> = Vec::with_capacity(rows.len());
     for (p, gpu_id) in rows {
         let seq = seqs
             .get(&p.id)
@@ -203,20 +172,7 @@ pub(super) async fn insert_set(
     }
 
     // The suites: run count raised, last seen now, first run the batch's first if new.
-    let mut suites: Vec<(&str, i64, i64)> = Vec::new();
-    let mut suite_at: HashMap<&str, usize> = HashMap::new();
-    for (p, _, seq) in &stored_runs {
-        match suite_at.get(p.suite.as_str()) {
-            Some(&i) => {
-                suites[i].1 += 1;
-                suites[i].2 = suites[i].2.min(*seq);
-            }
-            None => {
-                suite_at.insert(&p.suite, suites.len());
-                suites.push((&p.suite, 1, *seq));
-            }
-        }
-    }
+    let suites = suite_counts(&stored_runs);
     let mut q = sqlx::QueryBuilder::<sqlx::Sqlite>::new(
         "INSERT INTO suites (suite_version, first_seen, last_seen, runs, first_run_seq) ",
     );
@@ -234,23 +190,7 @@ pub(super) async fn insert_set(
     q.build().persistent(false).execute(&mut **tx).await?;
 
     // Every scene result of the batch, and the summary groups they add to.
-    let mut scenes = Vec::new();
-    let mut touched: BTreeMap<GroupKey, Vec<Added>> = BTreeMap::new();
-    for (p, gpu_id, seq) in &stored_runs {
-        for scene in &p.run.scenes {
-            scenes.push((*p, *gpu_id, *seq, scene));
-            touched
-                .entry((*gpu_id, p.suite.clone(), i64::from(scene.scene)))
-                .or_default()
-                .push(Added {
-                    seq: *seq,
-                    run_id: p.id.clone(),
-                    ok: scene.status == SceneStatus::Ok,
-                    fps: scene.fps,
-                    median_ms: scene.frame_ms.as_ref().map(|f| f.median),
-                });
-        }
-    }
+    let (scenes, touched) = scene_rows(&stored_runs);
     for chunk in scenes.chunks(ROWS_PER_STATEMENT) {
         let mut q = sqlx::QueryBuilder::<sqlx::Sqlite>::new(scene_results_insert!());
         q.push_values(chunk, |mut b, (p, gpu_id, seq, scene)| {
@@ -265,7 +205,7 @@ pub(super) async fn insert_set(
 }
 
 /// A group's new values and summary row, and its best (FPS, run id), to be written.
-type Written = (GroupKey, GroupValues, Summary, Option<(f64, String)>);
+pub(super) type Written = (GroupKey, GroupValues, Summary, Option<(f64, String)>);
 
 /// A stored summary row with its key.
 #[derive(sqlx::FromRow)]
@@ -320,21 +260,7 @@ pub(super) async fn update_batch_summaries(
                 load_group(tx, &key).await?
             }
         };
-        let summary = Summary {
-            runs: values.fps.len() as i64,
-            failed_runs: values.failed,
-            frame_ms_runs: values.frame_ms.len() as i64,
-            q1: crate::db::summary_cache::quantile(&values.fps, 0.25),
-            median: crate::db::summary_cache::quantile(&values.fps, 0.5),
-            q3: crate::db::summary_cache::quantile(&values.fps, 0.75),
-            frame_ms: crate::db::summary_cache::quantile(&values.frame_ms, 0.5),
-        };
-        let best = values
-            .fps
-            .last()
-            .map(|top| top.0)
-            .zip(values.best_run_id.clone());
-        written.push((key, values, summary, best));
+        written.push(summarise(key, values));
     }
 
     let value = |q: Option<(f64, i64)>| q.map(|q| q.0);
@@ -363,6 +289,128 @@ pub(super) async fn update_batch_summaries(
         q.build().persistent(false).execute(&mut **tx).await?;
     }
 
+    remember(cache, written);
+    Ok(())
+}
+
+/// One run of the batch as stored: its preparation, GPU id and seq.
+pub(super) type StoredBatchRun<'a> = (&'a Prepared, i64, i64);
+
+/// Splits a batch into outcomes (in batch order) and the runs to store: a run whose id is
+/// `stored` (id → body hash) or earlier in the batch is a retry when its body is the same and a
+/// conflict when not; the others are new ([`Inserted::Created`]).
+pub(super) fn classify<'a>(
+    batch: &'a [Job],
+    stored: &HashMap<String, String>,
+) -> (Vec<Result<Inserted, Error>>, Vec<&'a Prepared>) {
+    let mut outcomes = Vec::with_capacity(batch.len());
+    let mut fresh: Vec<&Prepared> = Vec::with_capacity(batch.len());
+    let mut in_batch: HashMap<&str, &str> = HashMap::new();
+    for job in batch {
+        let p = &job.prep;
+        let known = stored
+            .get(&p.id)
+            .map(String::as_str)
+            .or_else(|| in_batch.get(p.id.as_str()).copied());
+        outcomes.push(match known {
+            Some(sha) if sha == p.sha => Ok(Inserted::Unchanged),
+            Some(_) => Err(Error::Conflict(format!(
+                "run {} is already stored with a different body",
+                p.id
+            ))),
+            None => {
+                in_batch.insert(&p.id, &p.sha);
+                fresh.push(p);
+                Ok(Inserted::Created)
+            }
+        });
+    }
+    (outcomes, fresh)
+}
+
+/// The batch's GPUs, one per slug in order of first appearance, each with its number of runs.
+pub(super) fn gpu_counts<'a>(fresh: &[&'a Prepared]) -> Vec<(&'a GpuIdentity, i64)> {
+    let mut gpus: Vec<(&GpuIdentity, i64)> = Vec::new();
+    let mut gpu_at: HashMap<&str, usize> = HashMap::new();
+    for p in fresh {
+        match gpu_at.get(p.gpu.slug.as_str()) {
+            Some(&i) => gpus[i].1 += 1,
+            None => {
+                gpu_at.insert(&p.gpu.slug, gpus.len());
+                gpus.push((&p.gpu, 1));
+            }
+        }
+    }
+    gpus
+}
+
+/// The batch's suites: (suite, runs, first seq of the batch in it), in order of appearance.
+pub(super) fn suite_counts<'a>(stored_runs: &[StoredBatchRun<'a>]) -> Vec<(&'a str, i64, i64)> {
+    let mut suites: Vec<(&str, i64, i64)> = Vec::new();
+    let mut suite_at: HashMap<&str, usize> = HashMap::new();
+    for (p, _, seq) in stored_runs {
+        match suite_at.get(p.suite.as_str()) {
+            Some(&i) => {
+                suites[i].1 += 1;
+                suites[i].2 = suites[i].2.min(*seq);
+            }
+            None => {
+                suite_at.insert(&p.suite, suites.len());
+                suites.push((&p.suite, 1, *seq));
+            }
+        }
+    }
+    suites
+}
+
+/// A scene result to insert: its run, GPU id, seq and the result.
+pub(super) type SceneRow<'a> = (&'a Prepared, i64, i64, &'a glperf_shared::SceneResult);
+
+/// Every scene result of the stored runs, and the summary groups they add to.
+pub(super) fn scene_rows<'a>(
+    stored_runs: &[StoredBatchRun<'a>],
+) -> (Vec<SceneRow<'a>>, BTreeMap<GroupKey, Vec<Added>>) {
+    let mut scenes = Vec::new();
+    let mut touched: BTreeMap<GroupKey, Vec<Added>> = BTreeMap::new();
+    for (p, gpu_id, seq) in stored_runs {
+        for scene in &p.run.scenes {
+            scenes.push((*p, *gpu_id, *seq, scene));
+            touched
+                .entry((*gpu_id, p.suite.clone(), i64::from(scene.scene)))
+                .or_default()
+                .push(Added {
+                    seq: *seq,
+                    run_id: p.id.clone(),
+                    ok: scene.status == SceneStatus::Ok,
+                    fps: scene.fps,
+                    median_ms: scene.frame_ms.as_ref().map(|f| f.median),
+                });
+        }
+    }
+    (scenes, touched)
+}
+
+/// A group's summary row from its values (the batch's results already in them).
+pub(super) fn summarise(key: GroupKey, values: GroupValues) -> Written {
+    let summary = Summary {
+        runs: values.fps.len() as i64,
+        failed_runs: values.failed,
+        frame_ms_runs: values.frame_ms.len() as i64,
+        q1: crate::db::summary_cache::quantile(&values.fps, 0.25),
+        median: crate::db::summary_cache::quantile(&values.fps, 0.5),
+        q3: crate::db::summary_cache::quantile(&values.fps, 0.75),
+        frame_ms: crate::db::summary_cache::quantile(&values.frame_ms, 0.5),
+    };
+    let best = values
+        .fps
+        .last()
+        .map(|top| top.0)
+        .zip(values.best_run_id.clone());
+    (key, values, summary, best)
+}
+
+/// Puts the written groups in the cache, each with the row it wrote (what validates it later).
+pub(super) fn remember(cache: &mut SummaryCache, written: Vec<Written>) {
     for (key, mut values, row, best) in written {
         values.written = Some(StoredRow {
             runs: row.runs,
@@ -376,7 +424,6 @@ pub(super) async fn update_batch_summaries(
         });
         cache.put(key, values);
     }
-    Ok(())
 }
 
 #[cfg(test)]
