@@ -602,16 +602,25 @@ async fn every_page_renders_for_realistic_fixture_runs(db: Store) {
 
 both_engines!(packed_suite_summary_equals_the_plain_rows);
 async fn packed_suite_summary_equals_the_plain_rows(db: Store) {
-    use glperf_server::db::pages::{scene_summary, suite_summary};
+    use glperf_server::db::pages::{suite_summary, SummaryRow};
     for r in &glperf_shared::fixture::realistic_runs(120, 3) {
         insert(&db, r).await;
     }
     for suite in glperf_shared::fixture::SUITE_VERSIONS {
         let packed = suite_summary(&db, suite).await.expect("packed");
-        let mut plain = Vec::new();
-        for n in 1..=5 {
-            plain.extend(scene_summary(&db, suite, n).await.expect("plain"));
-        }
+        // The table's rows as sqlx decodes them, not through the pages' reader (which packs
+        // them on SQLite): the two must agree to the last bit.
+        let plain: Vec<SummaryRow> = glperf_server::with_pool!(&db, p => sqlx::query_as(
+            "SELECT g.id AS gpu_id, g.slug, g.name, g.vendor, g.software, s.suite_version,
+                    s.scene, s.runs, s.failed_runs, s.median_fps, s.q1_fps, s.q3_fps,
+                    s.best_fps, s.best_run_id, s.median_frame_ms
+             FROM gpu_scene_summary s JOIN gpus g ON g.id = s.gpu_id
+             WHERE s.suite_version = $1",
+        )
+        .bind(suite)
+        .fetch_all(p)
+        .await)
+        .expect("plain");
         assert_eq!(packed.len(), plain.len());
         assert!(!packed.is_empty());
         for p in &plain {
