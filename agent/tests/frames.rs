@@ -42,6 +42,7 @@ fn the_measured_frame_is_the_hashed_one_and_its_png_decodes_to_the_hash() {
         warmup_min_frames: 2,
         ..MeasureOptions::default()
     };
+    let opts = opts.normalized();
     let m = measure::measure_scenes(&ctx, &[SceneJob::new(desc)], SIZE, SIZE, &opts, &NoProgress);
     let m = &m[0];
     let image = m

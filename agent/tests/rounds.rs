@@ -143,7 +143,8 @@ fn interleaved(
             expected_fps: 300.0,
         })
         .collect();
-    measure_rounds(&mut slots, &gpu.clock(), &mut NoLoad, o, &NoProgress)
+    let o = o.clone().normalized();
+    measure_rounds(&mut slots, &gpu.clock(), &mut NoLoad, &o, &NoProgress)
 }
 
 /// The design before rounds: each scene in one block, one after the other, frames timed around

@@ -54,7 +54,8 @@ fn bare_loop() {
         min_time_s: 1.0,
         max_time_s: 1.0,
         ..MeasureOptions::default()
-    };
+    }
+    .normalized();
     let mut nothing = Nothing;
     let mut slots = [Slot {
         scene: 1,
@@ -105,7 +106,8 @@ fn default_run(w: u32, h: u32) -> anyhow::Result<()> {
     // The agent's own progress sink, its bar hidden (no terminal): its updates are part of
     // the measured bookkeeping.
     let progress = RunProgressBar::start(true);
-    let ms = measure::measure_scenes(&ctx, &jobs, w, h, &MeasureOptions::default(), &progress);
+    let opts = MeasureOptions::default().normalized();
+    let ms = measure::measure_scenes(&ctx, &jobs, w, h, &opts, &progress);
     let mut all_reached = true;
     for m in &ms {
         all_reached &= m.reached_target;

@@ -20,7 +20,9 @@ use clap::Parser;
 use glperf_agent::gl::context::GlContext;
 use glperf_agent::measure::history::{self, History};
 use glperf_agent::measure::stats::quantile_sorted;
-use glperf_agent::measure::{self, MeasureOptions, NoProgress, SceneJob, SceneMeasurement};
+use glperf_agent::measure::{
+    self, MeasureOptions, NoProgress, Normalized, SceneJob, SceneMeasurement,
+};
 use glperf_agent::scene;
 
 #[derive(Debug, Parser)]
@@ -158,7 +160,7 @@ fn main() -> anyhow::Result<()> {
 }
 
 /// The agent's measurement options with `--max-time` and `--target-error` applied.
-fn options(args: &Args) -> MeasureOptions {
+fn options(args: &Args) -> Normalized {
     let mut opts = MeasureOptions::default();
     if let Some(m) = args.max_time {
         opts.max_time_s = m;

@@ -85,14 +85,27 @@ impl Default for MeasureOptions {
     }
 }
 
+/// [`MeasureOptions`] after [`MeasureOptions::normalized`], the only form the frame loop
+/// ([`measure_scenes`], [`measure_rounds`]) takes: whoever builds the options normalizes them
+/// once, and reads the normalized values (e.g. for the run's settings) from the same value.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Normalized(MeasureOptions);
+
+impl std::ops::Deref for Normalized {
+    type Target = MeasureOptions;
+    fn deref(&self) -> &MeasureOptions {
+        &self.0
+    }
+}
+
 impl MeasureOptions {
     /// The options with `min_time_s` lowered to `max_time_s` where it exceeded it (a user
     /// asking for `--max-time 1` wants a short run, not an error about the default minimum).
-    pub fn normalized(mut self) -> Self {
+    pub fn normalized(mut self) -> Normalized {
         self.min_time_s = self.min_time_s.min(self.max_time_s);
         self.min_rounds = self.min_rounds.max(estimate::MIN_ROUNDS_FOR_CI);
         self.planned_rounds = self.planned_rounds.max(self.min_rounds);
-        self
+        Normalized(self)
     }
 
     /// Length of one stretch: short enough that `min_rounds` rounds fit in `min_time_s`, long

@@ -13,7 +13,7 @@ use super::estimate::{estimate, Estimate, RoundTotal};
 use super::load::{LoadProbe, LoadTotals};
 use super::verdict::{decide, ClockSums, Verdict};
 use super::{
-    Clock, FrameSource, FrameTimer, MeasureOptions, ProgressSink, RunProgress, SceneProgressLine,
+    Clock, FrameSource, FrameTimer, Normalized, ProgressSink, RunProgress, SceneProgressLine,
 };
 use glperf_shared::TimingSource;
 
@@ -322,10 +322,9 @@ pub fn measure_rounds(
     slots: &mut [Slot<'_>],
     clock: &dyn Clock,
     load: &mut dyn LoadProbe,
-    opts: &MeasureOptions,
+    opts: &Normalized,
     progress: &dyn ProgressSink,
 ) -> Vec<SceneTiming> {
-    let opts = opts.clone().normalized();
     let stretch_s = opts.stretch_s();
     let mut tracks: Vec<Track> = slots.iter().map(Track::new).collect();
     let run_start = clock.now_s();

@@ -7,9 +7,7 @@ use glperf_shared::{
 
 use super::load::ProcLoad;
 use super::rounds::{measure_rounds, SceneTiming, Slot};
-use super::{
-    stats, warm_up, FrameSource, FrameTimer, MeasureOptions, ProgressSink, WallClock, WarmUp,
-};
+use super::{stats, warm_up, FrameSource, FrameTimer, Normalized, ProgressSink, WallClock, WarmUp};
 use crate::frame::Frame;
 use crate::gl::context::GlContext;
 use crate::gl::timer::{TimerRing, DEFAULT_RING};
@@ -159,10 +157,9 @@ pub fn measure_scenes(
     jobs: &[SceneJob],
     width: u32,
     height: u32,
-    opts: &MeasureOptions,
+    opts: &Normalized,
     progress: &dyn ProgressSink,
 ) -> Vec<SceneMeasurement> {
-    let opts = opts.clone().normalized();
     let clock = WallClock::new();
     let mut out: Vec<Option<SceneMeasurement>> = Vec::with_capacity(jobs.len());
     // Built scenes: (index into jobs, renderer, timer ring, warm-up).
@@ -209,7 +206,7 @@ pub fn measure_scenes(
             renderer,
             ring.as_mut().map(|r| r as &mut dyn FrameTimer),
             &clock,
-            &opts,
+            opts,
         );
         tracing::debug!(
             scene = id,
@@ -239,7 +236,7 @@ pub fn measure_scenes(
                 expected_fps: warm.frames as f64 / warm.wall_s.max(1e-9),
             })
             .collect();
-        measure_rounds(&mut slots, &clock, &mut ProcLoad, &opts, progress)
+        measure_rounds(&mut slots, &clock, &mut ProcLoad, opts, progress)
     };
     drop(rings);
 

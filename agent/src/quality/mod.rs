@@ -132,7 +132,8 @@ fn measure_costs(
         warmup_min_s: 0.1,
         warmup_min_frames: 3,
         warmup_max_s: 0.3,
-    };
+    }
+    .normalized();
     let results = measure::measure_scenes(ctx, jobs, opts.width, opts.height, &m, progress);
     results
         .iter()
