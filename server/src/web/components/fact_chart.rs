@@ -41,37 +41,26 @@ impl Fact {
 
     fn axis(self) -> Axis<'static> {
         match self {
-            Fact::Vram => Axis {
-                fmt: fmt_mb,
-                ..Axis::log("dedicated video memory (MB, log scale)")
-            },
+            // In GiB, so the log axis ticks fall on 1, 2, 5, 10, 20 GB.
+            Fact::Vram => Axis::log("dedicated video memory (GB, log scale)"),
             Fact::Clock => Axis::linear("highest core clock (MHz)"),
         }
     }
 
-    fn unit(self) -> &'static str {
-        match self {
-            Fact::Vram => "MB",
-            Fact::Clock => "MHz",
-        }
-    }
-
-    /// The fact of one GPU, when a run reported it.
-    pub fn of(self, entry: Option<&GpuFactsEntry>) -> Option<f64> {
+    /// The fact of one GPU where the chart places it (VRAM in GiB, clock in MHz), and as the
+    /// tooltip says it; `None` when no run reported it.
+    pub fn of(self, entry: Option<&GpuFactsEntry>) -> Option<(f64, String)> {
         let f = entry?.facts.as_ref()?;
-        let v = match self {
-            Fact::Vram => f.vram_mb?,
-            Fact::Clock => f.max_core_clock_mhz?,
-        };
-        (v > 0).then_some(v as f64)
-    }
-}
-
-fn fmt_mb(v: f64) -> String {
-    if v >= 1024.0 {
-        format!("{} GB", fmt_sig(v / 1024.0))
-    } else {
-        fmt_sig(v)
+        match self {
+            Fact::Vram => {
+                let mb = f.vram_mb.filter(|v| *v > 0)?;
+                Some((mb as f64 / 1024.0, format!("{mb} MB")))
+            }
+            Fact::Clock => {
+                let mhz = f.max_core_clock_mhz.filter(|v| *v > 0)?;
+                Some((mhz as f64, format!("{mhz} MHz")))
+            }
+        }
     }
 }
 
@@ -88,7 +77,7 @@ pub fn points(
         let Some(fps) = r.summary.median_fps.filter(|f| *f > 0.0) else {
             continue;
         };
-        let Some(x) = fact.of(facts.get(&r.gpu_id)) else {
+        let Some((x, said)) = fact.of(facts.get(&r.gpu_id)) else {
             left_out += 1;
             continue;
         };
@@ -97,10 +86,8 @@ pub fn points(
             .or_insert_with(|| Series::new(r.vendor.clone(), r.vendor.clone(), Mark::Points));
         s.points.push((x, fps));
         s.labels.push(format!(
-            "{}: {} {}, {} FPS (n={})",
+            "{}: {said}, {} FPS (n={})",
             r.name,
-            x,
-            fact.unit(),
             fmt_sig(fps),
             r.summary.runs
         ));
@@ -162,7 +149,6 @@ fn chart(n: u8, fact: Fact, rows: &[SummaryRow], facts: &HashMap<i64, GpuFactsEn
                     fact.words()
                 )),
             }))
-            p.note.fact-left-out { (note) }
         }
     }
 }
@@ -227,7 +213,8 @@ mod tests {
         assert_eq!(left_out, 1);
         let names: Vec<&str> = series.iter().map(|s| s.name.as_str()).collect();
         assert_eq!(names, ["AMD", "NVIDIA"]);
-        assert_eq!(series[1].points, [(1536.0, 300.0)]);
+        assert_eq!(series[1].points, [(1.5, 300.0)]);
+        assert_eq!(series[1].labels, ["GPU 1: 1536 MB, 300 FPS (n=3)"]);
         let (series, left_out) = points(&rows, &facts, Fact::Clock);
         assert_eq!((series.len(), left_out), (1, 2));
 

@@ -85,17 +85,33 @@ pub fn pci_ids(f: &StoredGpuFacts) -> Option<String> {
     Some(s)
 }
 
-/// The PCI device: its name in the PCI ID database over its ids, or the ids alone.
+/// The chip of a PCI ID database device name: `GF100` of `GF100 [GeForce GTX 480]` (the
+/// bracket holds the marketing names, often several, which the GPU column already says).
+pub fn chip(device_name: &str) -> &str {
+    match device_name.split_once(" [") {
+        Some((chip, _)) if !chip.trim().is_empty() => chip.trim(),
+        _ => device_name,
+    }
+}
+
+/// The PCI device in a table cell: its chip from the PCI ID database (the whole name on hover)
+/// over its ids, or the ids alone.
 pub fn pci_device(f: Option<&StoredGpuFacts>) -> Markup {
     let Some(f) = f else {
         return html! { (UNKNOWN) };
     };
     match (pci_ids(f), &f.pci_device_name) {
         (None, _) => html! { (UNKNOWN) },
-        (Some(ids), Some(name)) => html! {
-            span.pci-name title=[f.pci_vendor_name.as_deref()] { (name) }
-            br; span.pci-ids { (ids) }
-        },
+        (Some(ids), Some(name)) => {
+            let full = match &f.pci_vendor_name {
+                Some(v) => format!("{v} {name}"),
+                None => name.clone(),
+            };
+            html! {
+                span.pci-name title=(full) { (chip(name)) }
+                br; span.pci-ids { (ids) }
+            }
+        }
         (Some(ids), None) => html! { span.pci-ids { (ids) } },
     }
 }
@@ -258,6 +274,15 @@ mod tests {
         assert_eq!(vram(Some(&f)), "1.5 GB");
         assert_eq!(max_gl(Some(&f)), "4.6");
         assert_eq!(pci_ids(&f).as_deref(), Some("10de:06c0 rev a3"));
+        let cell = pci_device(Some(&f)).into_string();
+        assert!(cell.contains(">GF100<"), "{cell}");
+        assert!(cell.contains(r#"title="NVIDIA Corporation GF100 [GeForce GTX 480]""#));
+        assert_eq!(
+            chip("TigerLake-LP GT2 [Iris Xe Graphics]"),
+            "TigerLake-LP GT2"
+        );
+        assert_eq!(chip("GH100[H100 SXM5 80GB]"), "GH100[H100 SXM5 80GB]");
+        assert_eq!(chip("[Radeon]"), "[Radeon]");
         let small = StoredGpuFacts {
             vram_mb: Some(512),
             ..StoredGpuFacts::default()
