@@ -18,12 +18,15 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, ensure, Context};
 use glperf_server::db::checkpoint::Checkpoints;
 use glperf_server::db::ingest::{insert_run, rebuild_summaries, Inserted};
+use glperf_server::db::postgres::{self, Ingest};
 use glperf_server::db::sqlite;
 use glperf_server::db::Store;
 use glperf_server::limits::Limits;
 use glperf_server::{open_database, serve_with, with_pool, AppState, Options};
 use glperf_shared::fixture::realistic_runs;
 use glperf_shared::Run;
+use sqlx::postgres::PgConnectOptions;
+use std::str::FromStr;
 
 struct Level {
     label: String,
@@ -350,9 +353,12 @@ async fn over_http(
 }
 
 /// A database of its own on the PostgreSQL server at `url`, and how to drop it.
-async fn postgres_database(url: &str) -> anyhow::Result<(String, sqlx::PgPool, String)> {
+async fn postgres_database(
+    url: &str,
+    suffix: &str,
+) -> anyhow::Result<(String, sqlx::PgPool, String)> {
     let admin = sqlx::PgPool::connect(url).await?;
-    let name = format!("glperf_bench_{}", std::process::id());
+    let name = format!("glperf_bench_{}_{suffix}", std::process::id());
     sqlx::query(&format!("DROP DATABASE IF EXISTS {name}"))
         .execute(&admin)
         .await?;
@@ -361,6 +367,35 @@ async fn postgres_database(url: &str) -> anyhow::Result<(String, sqlx::PgPool, S
         .await?;
     let base = url.rsplit_once('/').map_or(url, |(b, _)| b);
     Ok((format!("{base}/{name}"), admin, name))
+}
+
+/// The goals as ratios of this run's own rows: PostgreSQL against SQLite, SQLite against raw
+/// SQLite, at each client count.
+fn ratios(table: &[Level], raw_rate: f64) {
+    let rate = |label: &str| {
+        table
+            .iter()
+            .find(|l| l.label == label)
+            .map(|l| (l.runs as f64 / l.elapsed.as_secs_f64(), l))
+    };
+    for clients in [1, 32] {
+        let http = |engine: &str| rate(&format!("{engine}: HTTP POST, {clients} client(s)"));
+        if let Some((sqlite, _)) = http("SQLite") {
+            println!(
+                "{clients:>2} clients: SQLite / raw SQLite = {:.2}",
+                sqlite / raw_rate
+            );
+            for engine in ["PostgreSQL", "PostgreSQL, per-run"] {
+                if let Some((pg, level)) = http(engine) {
+                    println!(
+                        "{clients:>2} clients: {engine} / SQLite = {:.2} (p99 {:.1} ms)",
+                        pg / sqlite,
+                        ms(percentile(&level.latencies, 0.99))
+                    );
+                }
+            }
+        }
+    }
 }
 
 #[tokio::main]
@@ -384,9 +419,13 @@ async fn main() -> anyhow::Result<()> {
         .ok()
         .filter(|u| !u.is_empty());
     let levels = [1usize, 32];
-    let engines = if postgres.is_some() { 2 } else { 1 };
+    // SQLite, and on PostgreSQL the per-run path beside the group commit.
+    let engines = if postgres.is_some() { 3 } else { 1 };
     // Who checkpoints SQLite's WAL, compared at 32 clients on fresh files, alternated.
-    let checkpoint_rounds = 2;
+    let checkpoint_rounds: usize = std::env::var("GLPERF_BENCH_CHECKPOINT_ROUNDS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(2);
     let total = per_level * (engines * (levels.len() + 1) + 1 + 2 * checkpoint_rounds);
     let mut runs = realistic_runs(total, 2012).into_iter();
 
@@ -433,17 +472,25 @@ async fn main() -> anyhow::Result<()> {
     }
 
     if let Some(url) = &postgres {
-        let (db_url, admin, name) = postgres_database(url).await?;
-        let db = open_database(&db_url).await?;
-        let batch: Vec<Run> = runs.by_ref().take(per_level).collect();
-        let level = direct(&db, "PostgreSQL", &batch).await?;
-        level.print();
-        table.push(level);
-        table.extend(over_http(&db, "PostgreSQL", &levels, &mut runs, per_level).await?);
-        db.close().await;
-        sqlx::query(&format!("DROP DATABASE {name} WITH (FORCE)"))
-            .execute(&admin)
-            .await?;
+        // The per-run path (each run its own transaction, what the group commit replaced)
+        // beside the group commit, each on a fresh database.
+        for (ingest, engine, suffix) in [
+            (Ingest::PerRun, "PostgreSQL, per-run", "per_run"),
+            (Ingest::GroupCommit, "PostgreSQL", "group"),
+        ] {
+            let (db_url, admin, name) = postgres_database(url, suffix).await?;
+            let options = PgConnectOptions::from_str(&db_url)?;
+            let db = postgres::open_with_ingest(options, &db_url, ingest).await?;
+            let batch: Vec<Run> = runs.by_ref().take(per_level).collect();
+            let level = direct(&db, engine, &batch).await?;
+            level.print();
+            table.push(level);
+            table.extend(over_http(&db, engine, &levels, &mut runs, per_level).await?);
+            db.close().await;
+            sqlx::query(&format!("DROP DATABASE {name} WITH (FORCE)"))
+                .execute(&admin)
+                .await?;
+        }
     }
 
     println!();
@@ -468,6 +515,7 @@ async fn main() -> anyhow::Result<()> {
         );
     }
     println!();
+    ratios(&table, raw_rate);
 
     let group: usize = std::env::var("GLPERF_BENCH_GROUP")
         .ok()

@@ -4,7 +4,11 @@
 //!
 //! `cargo bench -p glperf-server --bench pages`. `GLPERF_BENCH_GPUS` and
 //! `GLPERF_BENCH_RUNS_PER_GPU` change the scale (defaults 1000 and 100), `GLPERF_BENCH_REQUESTS`
-//! the requests per endpoint (default 50), `GLPERF_BENCH_DB` keeps the database at that path.
+//! the requests per endpoint (default 100), `GLPERF_BENCH_DB` keeps the database at that path.
+//!
+//! Every endpoint is timed twice: idle, then while new runs arrive through `insert_run` at a
+//! steady `GLPERF_BENCH_INGEST_RATE` runs per second (default 100; 0 skips it), and the bench
+//! prints both p99 columns and their ratio: reads must not wait for the writer.
 //! `GLPERF_BENCH_REUSE=1` with `GLPERF_BENCH_DB` times an already seeded database again (no
 //! seeding or checks: minutes saved while working on one page) and `GLPERF_BENCH_ONLY=TEXT`
 //! times only the endpoints whose label contains TEXT.
@@ -547,6 +551,98 @@ async fn time(state: &AppState, label: &str, uri: &str, requests: usize) -> anyh
     })
 }
 
+/// Times every endpoint, printing a line each: the timings, the endpoints that failed and the
+/// pages over their median budget.
+async fn time_all(
+    state: &AppState,
+    endpoints: &[(&str, String)],
+    requests: usize,
+) -> (Vec<Timing>, Vec<String>, Vec<String>) {
+    println!(
+        "{:<44} {:>10} {:>10} {:>12}",
+        "endpoint", "median ms", "p99 ms", "bytes"
+    );
+    let mut timings = Vec::new();
+    let mut failures = Vec::new();
+    let mut over = Vec::new();
+    for (label, uri) in endpoints {
+        match time(state, label, uri, requests).await {
+            Ok(t) => {
+                let ms = t.median.as_secs_f64() * 1000.0;
+                // The budgets of issue 11: `/` under 100 ms, every page under 200 ms (median).
+                let budget = if *label == "page  /" { 100.0 } else { 200.0 };
+                let verdict = if ms < budget { "" } else { "  OVER BUDGET" };
+                if ms >= budget && label.starts_with("page") {
+                    over.push(format!("{label}: {ms:.1} ms"));
+                }
+                println!(
+                    "{:<44} {:>10.2} {:>10.2} {:>12}{verdict}",
+                    t.label,
+                    ms,
+                    t.p99.as_secs_f64() * 1000.0,
+                    t.bytes
+                );
+                timings.push(t);
+            }
+            Err(e) => {
+                println!("{label:<44} FAILED: {e:#}");
+                failures.push(label.to_string());
+            }
+        }
+    }
+    (timings, failures, over)
+}
+
+/// Runs submitted at a steady rate while the pages are timed.
+struct SteadyIngest {
+    stop: tokio::sync::oneshot::Sender<()>,
+    task: tokio::task::JoinHandle<(usize, usize)>,
+}
+
+impl SteadyIngest {
+    /// Stops the ticker and waits for the submissions under way: (stored, failed).
+    async fn stop(self) -> (usize, usize) {
+        let _ = self.stop.send(());
+        self.task.await.unwrap_or((0, usize::MAX))
+    }
+}
+
+/// Submits new runs of the seeded GPUs through `insert_run` (the group commit, as the server
+/// would) at `rate` runs per second, each in a task of its own so that a slow commit never
+/// slows the rate.
+fn steady_ingest(store: &Store, gpus: usize, runs_per_gpu: usize, rate: usize) -> SteadyIngest {
+    let (stop, mut stopped) = tokio::sync::oneshot::channel::<()>();
+    let store = store.clone();
+    let task = tokio::spawn(async move {
+        let mut rng = Rng(0x5EED_0F_1_0AD);
+        let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / rate as f64));
+        let mut pending = tokio::task::JoinSet::new();
+        let mut k = 0usize;
+        loop {
+            tokio::select! {
+                _ = &mut stopped => break,
+                _ = tick.tick() => {
+                    let g = k * 7919 % gpus;
+                    let run = make_run(g, runs_per_gpu - 1, runs_per_gpu, 1.0, &mut rng, Utc::now());
+                    let store = store.clone();
+                    pending.spawn(async move { insert_run(&store, &run).await.is_ok() });
+                    k += 1;
+                }
+            }
+        }
+        let (mut ok, mut failed) = (0, 0);
+        while let Some(r) = pending.join_next().await {
+            if matches!(r, Ok(true)) {
+                ok += 1;
+            } else {
+                failed += 1;
+            }
+        }
+        (ok, failed)
+    });
+    SteadyIngest { stop, task }
+}
+
 /// Compares every distinct frame with its scene's reference before the pages are timed, as a
 /// live site has long done by the time it holds 100,000 runs: scene 3 through the server's own
 /// path (a request, then the background comparer, timed), the other scenes by storing the result
@@ -666,7 +762,8 @@ async fn prepare(
 async fn main() -> anyhow::Result<()> {
     let gpus = env_usize("GLPERF_BENCH_GPUS", 1000);
     let runs_per_gpu = env_usize("GLPERF_BENCH_RUNS_PER_GPU", 100);
-    let requests = env_usize("GLPERF_BENCH_REQUESTS", 50);
+    // At least 100 requests each: a p99 of fewer is the slowest request, not a percentile.
+    let requests = env_usize("GLPERF_BENCH_REQUESTS", 100);
     let dir = tempfile::tempdir()?;
     // GLPERF_BENCH_DB keeps the seeded database for a look at query plans afterwards.
     let path = std::env::var("GLPERF_BENCH_DB")
@@ -757,39 +854,61 @@ async fn main() -> anyhow::Result<()> {
         ("api   /api/openapi.json", "/api/openapi.json".to_owned()),
         ("api   /healthz", "/healthz".to_owned()),
     ];
-    println!();
-    println!(
-        "{:<44} {:>10} {:>10} {:>12}",
-        "endpoint", "median ms", "p99 ms", "bytes"
-    );
-    let mut failures = Vec::new();
-    let mut over = Vec::new();
     let only = std::env::var("GLPERF_BENCH_ONLY").unwrap_or_default();
-    for (label, uri) in endpoints.iter().filter(|(l, _)| l.contains(only.as_str())) {
-        match time(&state, label, uri, requests).await {
-            Ok(t) => {
-                let ms = t.median.as_secs_f64() * 1000.0;
-                // The budgets of issue 11: `/` under 100 ms, every page under 200 ms (median).
-                let budget = if *label == "page  /" { 100.0 } else { 200.0 };
-                let verdict = if ms < budget { "" } else { "  OVER BUDGET" };
-                if ms >= budget && label.starts_with("page") {
-                    over.push(format!("{label}: {ms:.1} ms"));
-                }
-                println!(
-                    "{:<44} {:>10.2} {:>10.2} {:>12}{verdict}",
-                    t.label,
-                    ms,
-                    t.p99.as_secs_f64() * 1000.0,
-                    t.bytes
-                )
-            }
-            Err(e) => {
-                println!("{label:<44} FAILED: {e:#}");
-                failures.push(label.to_string());
+    let endpoints: Vec<(&str, String)> = endpoints
+        .into_iter()
+        .filter(|(l, _)| l.contains(only.as_str()))
+        .collect();
+    println!();
+    println!("idle:");
+    let (idle, failures, over) = time_all(&state, &endpoints, requests).await;
+    ensure!(failures.is_empty(), "endpoints failed: {failures:?}");
+    let under_load = env_usize("GLPERF_BENCH_INGEST_RATE", 100);
+    let loaded = if under_load > 0 {
+        println!();
+        println!("while {under_load} runs/s arrive through insert_run:");
+        let ingest = steady_ingest(&store, gpus, runs_per_gpu, under_load);
+        let (loaded, failures, _) = time_all(&state, &endpoints, requests).await;
+        let (sent, errors) = ingest.stop().await;
+        println!("ingest beside the requests: {sent} runs stored, {errors} errors");
+        ensure!(
+            failures.is_empty(),
+            "endpoints failed under ingest: {failures:?}"
+        );
+        ensure!(
+            errors == 0,
+            "{errors} submissions failed under the page load"
+        );
+        loaded
+    } else {
+        Vec::new()
+    };
+    if !loaded.is_empty() {
+        println!();
+        println!(
+            "{:<44} {:>12} {:>14} {:>8}",
+            "endpoint", "idle p99 ms", "ingest p99 ms", "ratio"
+        );
+        let mut slower = Vec::new();
+        for (i, l) in idle.iter().zip(&loaded) {
+            let ratio = l.p99.as_secs_f64() / i.p99.as_secs_f64().max(1e-9);
+            println!(
+                "{:<44} {:>12.2} {:>14.2} {:>8.2}",
+                i.label,
+                i.p99.as_secs_f64() * 1e3,
+                l.p99.as_secs_f64() * 1e3,
+                ratio
+            );
+            if ratio > 2.0 {
+                slower.push(format!("{}: {ratio:.2}x", i.label));
             }
         }
+        if slower.is_empty() {
+            println!("every p99 under ingest is within 2x its idle p99");
+        } else {
+            println!("over 2x its idle p99 under ingest: {slower:?}");
+        }
     }
-    ensure!(failures.is_empty(), "endpoints failed: {failures:?}");
     let size = glperf_server::images::store::size(&store).await?;
     println!(
         "\nimage store after the requests: {} frames, {:.1} MB; thumbnail cache {} \
