@@ -614,7 +614,7 @@ fn steady_ingest(store: &Store, gpus: usize, runs_per_gpu: usize, rate: usize) -
     let (stop, mut stopped) = tokio::sync::oneshot::channel::<()>();
     let store = store.clone();
     let task = tokio::spawn(async move {
-        let mut rng = Rng(0x5EED_0F_1_0AD);
+        let mut rng = Rng(0x005E_ED0F_10AD);
         let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / rate as f64));
         let mut pending = tokio::task::JoinSet::new();
         let mut k = 0usize;
