@@ -684,3 +684,36 @@ async fn scene_page_draws_one_technique_across_gpus(db: Store) {
         .await
         .contains("has submitted a quality sweep"));
 }
+
+both_engines!(counts_of_one_are_singular_and_the_gpu_page_says_which_ms_is_which);
+async fn counts_of_one_are_singular_and_the_gpu_page_says_which_ms_is_which(db: Store) {
+    let seeded = seed(&db).await;
+    // The escaping test GPU has exactly one run.
+    let evil = slug_of(&db, EVIL).await;
+    let gtx = slug_of(&db, GTX480).await;
+    let gpu = page(&db, &format!("/gpus/{evil}")).await;
+    assert!(gpu.contains(" · 1 run since "), "no \"1 run since\"");
+    assert!(gpu.contains("(1 driver version)"), "no \"1 driver version\"");
+    // Two different ms figures, each saying what it is.
+    assert!(gpu.contains("median frame time (ms)"));
+    let drivers = svg(&gpu, "chart-drivers");
+    assert!(drivers.contains(" FPS · 1000 / FPS = "), "{drivers}");
+    let uris = [
+        "/".to_owned(),
+        format!("/gpus/{evil}"),
+        format!("/gpus/{gtx}"),
+        format!("/compare?gpu={evil}&gpu={gtx}"),
+        format!("/runs/{}", seeded.evil_run.id),
+        "/scenes/2".to_owned(),
+        "/changes".to_owned(),
+    ];
+    for uri in &uris {
+        let html = page(&db, uri).await;
+        for noun in ["run", "GPU", "case", "frame", "driver", "driver version"] {
+            for before in [" ", ">", "("] {
+                let wrong = format!("{before}1 {noun}s");
+                assert!(!html.contains(&wrong), "{uri}: {wrong:?}");
+            }
+        }
+    }
+}

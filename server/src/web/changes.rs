@@ -2,6 +2,7 @@
 //! newest first, filterable by vendor and GPU. The same list as `GET /api/v1/changes`.
 
 use super::components::changes::changes_table;
+use super::components::format::count;
 use super::layout::{self, Nav};
 use super::params::Params;
 use super::table::Table;
@@ -108,7 +109,7 @@ pub fn render(d: &ChangesData) -> Markup {
         }
         p.lede {
             "For each GPU and scene, consecutive driver versions (in release order, each with at "
-            "least " (MIN_CHANGE_RUNS) " runs) are compared on their runs' frame rates. Listed: "
+            "least " (count(MIN_CHANGE_RUNS, "run")) ") are compared on their runs' frame rates. Listed: "
             "changes whose 95% interval excludes no change (Welch's t on log FPS) and that are at "
             "least " (MIN_CHANGE * 100.0) "%. Newest first, by the first run of the newer driver."
         }

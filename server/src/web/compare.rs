@@ -4,7 +4,7 @@
 
 use super::charts::{bar_chart, fps_note, Bar, BarChart};
 use super::components::bars::{log_scale, scale_switch};
-use super::components::format::{ci_text, num, ratio_text};
+use super::components::format::{ci_text, count, num, ratio_text};
 use super::layout::{self, Nav};
 use super::params::Params;
 use super::table::Table;
@@ -212,7 +212,7 @@ fn chooser(all: &[Gpu], chosen: &[Gpu]) -> Markup {
                 select name="gpu" multiple size=(all.len().clamp(2, 12)) {
                     @for g in all {
                         option value=(g.slug) selected[chosen.iter().any(|c| c.id == g.id)] {
-                            (g.name) " (" (g.runs) " runs)"
+                            (g.name) " (" (count(g.runs, "run")) ")"
                         }
                     }
                 }

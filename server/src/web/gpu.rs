@@ -11,7 +11,7 @@ use super::components::bars::{log_scale, scale_switch};
 use super::components::changes::changes_table;
 use super::components::checks::check_section;
 use super::components::facts;
-use super::components::format::{day, driver, minute, num};
+use super::components::format::{count, day, driver, minute, num};
 use super::components::quality::quality_section;
 use super::components::quantile;
 use super::layout::{self, Nav};
@@ -239,7 +239,7 @@ pub fn render(d: &GpuData) -> Markup {
         p.lede {
             (gpu.vendor) " · "
             @if gpu.software { span.tag { "software renderer" } " (one entry per CPU model and thread count)" } @else { "hardware renderer" }
-            " · " (gpu.runs) " runs since " (day(&gpu.first_seen)) " · "
+            " · " (count(gpu.runs, "run")) " since " (day(&gpu.first_seen)) " · "
             a href={ "/compare?gpu=" (encode(&gpu.slug)) } { "compare with other GPUs" }
             " · " a href={ "/changes?gpu=" (encode(&gpu.slug)) } { "driver changes" }
         }
@@ -311,7 +311,8 @@ fn scenes_table(rows: &[SummaryRow]) -> Markup {
         div.table-wrap { table.results {
             thead { tr {
                 th { "scene" } th.num { "runs" } th.num { "median FPS" } th.num { "IQR (FPS)" }
-                th.num { "best FPS" } th.num { "median ms" } th.num { "failed runs" }
+                th.num { "best FPS" } th.num title="Median over the runs of each run's median frame time (its frame-time percentiles), not 1000 / FPS" { "median frame time (ms)" }
+                th.num { "failed runs" }
             } }
             tbody {
                 @for r in rows {
@@ -332,6 +333,20 @@ fn scenes_table(rows: &[SummaryRow]) -> Markup {
     }
 }
 
+/// `1234 FPS · 1000 / FPS = 0.810 ms`: a bar's frame rate with its inverse, labelled as such,
+/// because the results table of the same page shows the median frame time, a different figure.
+fn inverse_fps_note(fps: f64) -> String {
+    if fps > 0.0 {
+        format!(
+            "{} FPS · 1000 / FPS = {} ms",
+            fmt_sig(fps),
+            fmt_sig(1000.0 / fps)
+        )
+    } else {
+        fps_note(fps)
+    }
+}
+
 /// The bars of the per-driver chart: one per scene × driver, grouped by scene.
 fn driver_bars(drivers: &[DriverSummary]) -> Vec<Bar> {
     drivers
@@ -349,7 +364,7 @@ fn driver_bars(drivers: &[DriverSummary]) -> Vec<Bar> {
                 low: d.q1_fps,
                 high: d.q3_fps,
                 marked: false,
-                note: format!("{} (n={}{audit})", fps_note(fps), d.runs),
+                note: format!("{} (n={}{audit})", inverse_fps_note(fps), d.runs),
             })
         })
         .collect()
@@ -369,8 +384,8 @@ fn drivers_section(d: &GpuData) -> Markup {
     };
     html! {
         p.note {
-            "Median FPS of each driver version's runs, per scene (" (versions.len()) " driver version"
-            @if versions.len() != 1 { "s" } "). The API gives the same per driver: "
+            "Median FPS of each driver version's runs, per scene (" (count(versions.len(), "driver version"))
+            "). The API gives the same per driver: "
             code { "/api/v1/gpus/" (d.gpu.slug) "/scenes?driver=VERSION" } "."
         }
         (scale_switch(&path, &d.params, &[&bars]))
@@ -379,7 +394,7 @@ fn drivers_section(d: &GpuData) -> Markup {
             title: format!("{}: median FPS per driver version and scene", d.gpu.name),
             axis_label: "frames per second (FPS), higher is better".to_owned(),
             bars,
-            caption: Some("Bars: median FPS of the driver's runs; whiskers: interquartile range.".to_owned()),
+            caption: Some("Bars: median FPS of the driver's runs; whiskers: interquartile range. The ms beside each bar is 1000 / median FPS, not the median frame time of the results table.".to_owned()),
             log: log_scale(&d.params),
         }))
         div.table-wrap { table.results.drivers {

@@ -6,7 +6,7 @@
 use super::charts::{bar_chart, Bar, BarChart};
 use super::components::bars::{log_scale, scale_switch, summary_bar};
 use super::components::facts;
-use super::components::format::{day, num};
+use super::components::format::{count, day, num};
 use super::layout::{self, Nav};
 use super::params::Params;
 use super::table::{Cell, Table};
@@ -296,7 +296,7 @@ pub fn render(d: &IndexData) -> Markup {
         }
         (filters(d, suite))
         p.summary {
-            (d.lines.len()) " GPUs · " (total_runs) " runs of suite " code { (layout::short_suite(&suite.suite_version)) }
+            (count(d.lines.len(), "GPU")) " · " (count(total_runs, "run")) " of suite " code { (layout::short_suite(&suite.suite_version)) }
             " (first seen " (day(&suite.first_seen)) ")"
         }
         @if d.lines.is_empty() {

@@ -1,7 +1,7 @@
 //! The page shell shared by every page, and the selectors and links around a page's content
 //! (suite selector, export links). Pieces of content live in [`super::components`].
 
-use super::components::format::day;
+use super::components::format::{count, day};
 use super::params::Params;
 use crate::db::pages::Suite;
 use maud::{html, Markup, DOCTYPE};
@@ -84,7 +84,7 @@ pub fn suite_select(suites: &[Suite], current: &str) -> Markup {
                 @for (i, s) in suites.iter().enumerate() {
                     option value=(s.suite_version) selected[s.suite_version == current] {
                         (short_suite(&s.suite_version))
-                        " (" (s.runs) " runs, last " (day(&s.last_seen)) ")"
+                        " (" (count(s.runs, "run")) ", last " (day(&s.last_seen)) ")"
                         @if i == 0 { " — newest" }
                     }
                 }

@@ -6,7 +6,7 @@ use super::charts::{bar_chart, fmt_sig, xy_chart, Axis, Bar, BarChart, Mark, Ser
 use super::components::audit::audit_over_drivers;
 use super::components::bars::{log_scale, scale_switch, summary_bar};
 use super::components::error_chart::{error_chart, points_of};
-use super::components::format::num;
+use super::components::format::{count, num};
 use super::components::{fact_chart, facts};
 use super::layout::{self, Nav};
 use super::params::{encode, Params};
@@ -265,7 +265,7 @@ pub fn render(d: &SceneData) -> Markup {
         (scale_switch(&path, &d.params, &[&bars]))
         (bar_chart(&BarChart {
             id: format!("chart-scene-{n}"),
-            title: format!("Scene {n} across {} GPUs", measured.len()),
+            title: format!("Scene {n} across {}", count(measured.len(), "GPU")),
             axis_label: "frames per second (FPS), higher is better".to_owned(),
             bars,
             caption: Some("Bars: median FPS across runs; whiskers: interquartile range. ★ fastest.".to_owned()),
@@ -280,7 +280,7 @@ pub fn render(d: &SceneData) -> Markup {
         h2 { "Error against run time" }
         @if d.lines.len() < measured.len() {
             p.note {
-                "Showing " (d.lines.len()) " of " (measured.len()) " GPUs (those with the most runs). "
+                "Showing " (d.lines.len()) " of " (count(measured.len(), "GPU")) " (those with the most runs). "
                 "Choose others with " code { "?gpu=SLUG&gpu=SLUG" } "."
             }
         }

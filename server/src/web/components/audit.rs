@@ -1,6 +1,7 @@
 //! "Error bars hold for 9 of 10 runs": the self-audit of the agents' intervals
 //! ([`glperf_shared::audit`]) as a page shows it.
 
+use super::format::count;
 use crate::db::derived::AuditTotal;
 use glperf_shared::audit::CiAudit;
 use maud::{html, Markup};
@@ -27,7 +28,7 @@ pub fn audit_over_drivers(a: &AuditTotal) -> Markup {
     html! {
         span.audit.audit-low[low] title="Summed over the GPU's driver versions with at least 5 runs each; per version on the GPU page." {
             (total.sentence())
-            @if a.drivers > 1 { " (" (a.drivers) " drivers)" }
+            @if a.drivers > 1 { " (" (count(a.drivers, "driver")) ")" }
         }
     }
 }

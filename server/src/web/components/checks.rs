@@ -1,7 +1,7 @@
 //! The stability-check section (`glperf-agent check`): which extreme cases a run's shaders
 //! failed, shown on the GPU page (its newest checked run) and on the run page.
 
-use super::format::day;
+use super::format::{count, day};
 use crate::db::pages::StoredRun;
 use crate::web::charts::fmt_sig;
 use glperf_shared::CheckReport;
@@ -27,16 +27,16 @@ pub fn check_section(run: Option<&StoredRun>) -> Markup {
             " of " (day(&stored.run.started_at.to_rfc3339())) ": "
             @if report.passed && failed.is_empty() {
                 strong.pass { "every case finite and bounded" }
-                " (" (report.cases.len()) " cases)."
+                " (" (count(report.cases.len(), "case")) ")."
             } @else {
-                strong.fail { (failed.len()) " of " (report.cases.len()) " cases failed" } "."
+                strong.fail { (failed.len()) " of " (count(report.cases.len(), "case")) " failed" } "."
             }
         }
         @if !failed.is_empty() {
             (cases_table(&failed))
         }
         details {
-            summary { "All " (report.cases.len()) " cases" }
+            summary { "All " (count(report.cases.len(), "case")) }
             (cases_table(&report.cases.iter().collect::<Vec<_>>()))
         }
     }

@@ -2,6 +2,7 @@
 //! measured, log–log, with a 1/√t guide. On the scene page (one line per GPU) and the run page
 //! (one line per scene).
 
+use super::format::count;
 use crate::db::pages::StoredRun;
 use crate::stats::quantile;
 use crate::web::charts::{fmt_percent, fmt_sig, xy_chart, Axis, Mark, Series, XyChart};
@@ -23,10 +24,10 @@ pub fn error_chart(
         for p in pts.iter().filter(|p| p.t_s > 0.0 && p.rel_ci95 > 0.0) {
             s.points.push((p.t_s, p.rel_ci95));
             s.labels.push(format!(
-                "{}: {} s, {} frames, ±{} ",
+                "{}: {} s, {}, ±{} ",
                 s.name,
                 fmt_sig(p.t_s),
-                p.frames,
+                count(p.frames, "frame"),
                 fmt_percent(p.rel_ci95)
             ));
             consts.push(p.rel_ci95 * p.t_s.sqrt());

@@ -41,6 +41,17 @@ pub fn change_text(ratio: f64) -> String {
     format!("{sign}{}%", fmt_sig(pct.abs()))
 }
 
+/// A count with its noun, singular for exactly one: `1 run`, `0 runs`, `2 runs`. Every count
+/// a page writes before a noun goes through this (`noun` is the singular; the plural adds `s`).
+pub fn count(n: impl std::fmt::Display, noun: &str) -> String {
+    let n = n.to_string();
+    if n == "1" {
+        format!("1 {noun}")
+    } else {
+        format!("{n} {noun}s")
+    }
+}
+
 /// A driver version for display: `–` when the runs named none.
 pub fn driver(v: &str) -> &str {
     if v.is_empty() {
@@ -53,6 +64,15 @@ pub fn driver(v: &str) -> &str {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn counts_are_singular_only_for_one() {
+        assert_eq!(count(1, "run"), "1 run");
+        assert_eq!(count(0usize, "run"), "0 runs");
+        assert_eq!(count(2i64, "GPU"), "2 GPUs");
+        assert_eq!(count(11u64, "case"), "11 cases");
+        assert_eq!(count(21, "run"), "21 runs");
+    }
 
     #[test]
     fn ratios_and_changes_read_naturally() {

@@ -3,7 +3,7 @@
 //! a time), a run's five frames, and a GPU's drivers grouped by the frame they drew; with the
 //! loaders that read them for a page.
 
-use super::format::fmt_sig;
+use super::format::{count, fmt_sig};
 use crate::db::Store;
 use crate::images::diff::{DIFF_LEVEL, VISIBLE_PSNR_DB};
 use crate::images::store::{self, Usage};
@@ -94,7 +94,7 @@ pub fn beside_spec(spec: &Markup, images: &SceneImages) -> Markup {
                     figcaption {
                         "Frame " code title=(g.reference.sha256) { (short(&g.reference.sha256)) }
                         ", " (g.width) "×" (g.height) ", drawn by " (g.reference.runs) " of "
-                        (g.runs) " runs"
+                        (count(g.runs, "run"))
                     }
                 }
             } @else if let Some(g) = main {
@@ -152,12 +152,16 @@ fn pager(g: &SizeGroup, params: &Params) -> Markup {
 fn size_group(g: &SizeGroup, params: &Params) -> Markup {
     let hidden = g.visibly_different.len().saturating_sub(DIFFERENT_SHOWN);
     html! {
-        h3 { (g.width) "×" (g.height) ": " (g.distinct_images) " distinct frames in " (g.runs) " runs" }
+        h3 { (g.width) "×" (g.height) ": " (count(g.distinct_images, "distinct frame")) " in " (count(g.runs, "run")) }
         @if g.visibly_different.is_empty() {
             p.same-frames { "No GPU × driver draws it visibly differently from the reference." }
         } @else {
             p.differs {
-                strong { (g.visibly_different.len()) " GPU × driver pairs draw it visibly differently: " }
+                strong {
+                    (count(g.visibly_different.len(), "GPU × driver pair"))
+                    @if g.visibly_different.len() == 1 { " draws" } @else { " draw" }
+                    " it visibly differently: "
+                }
                 @for (i, d) in g.visibly_different.iter().take(DIFFERENT_SHOWN).enumerate() {
                     @if i > 0 { ", " }
                     a href={ "/gpus/" (d.gpu) } { (d.name) } " " (d.driver.as_deref().unwrap_or("")) " (" (psnr(d.psnr_db)) ")"
@@ -166,7 +170,10 @@ fn size_group(g: &SizeGroup, params: &Params) -> Markup {
             }
         }
         @if g.uncompared > 0 {
-            p.note { (g.uncompared) " frames are not compared with the reference yet (being compared now, or not uploaded)." }
+            p.note {
+                (count(g.uncompared, "frame")) @if g.uncompared == 1 { " is" } @else { " are" }
+                " not compared with the reference yet (being compared now, or not uploaded)."
+            }
         }
         (pager(g, params))
         div.table-wrap { table.results.frames {
