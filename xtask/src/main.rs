@@ -2,7 +2,9 @@
 //!
 //! `demo` is the one-command tour for a new user: it builds everything in release mode, starts
 //! `glperf-server` on its embedded SQLite default, runs `glperf-agent` once against it and leaves
-//! the results page up until Ctrl-C.
+//! the results page up until Ctrl-C. `dist` builds the release packages ([`dist`]).
+
+mod dist;
 
 use anyhow::{bail, Context, Result};
 use std::net::{SocketAddr, TcpStream};
@@ -14,6 +16,12 @@ const USAGE: &str = "\
 usage: cargo xtask <task>
 
 tasks:
+  dist [--no-build]
+        build in release mode and write to target/dist/ the Debian packages
+        glperf-agent_VERSION-1_ARCH.deb and glperf-server_VERSION-1_ARCH.deb,
+        a .tar.gz of each binary (with README and licences) and SHA256SUMS.
+        Needs dpkg-deb, dpkg-shlibdeps (dpkg-dev), objcopy, tar and gzip.
+        --no-build packages the release binaries already in target/release/.
   demo [--listen ADDR] [--database URL] [AGENT FLAGS...]
         build in release mode, start glperf-server (default 127.0.0.1:8080,
         sqlite://glperf.db), run glperf-agent once against it, keep the server
@@ -24,6 +32,10 @@ fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let result = match args.first().map(String::as_str) {
         Some("demo") => demo(&args[1..]),
+        Some("dist") => {
+            let root = workspace_root();
+            dist::dist(&args[1..], &root, &target_dir(&root))
+        }
         Some("-h" | "--help" | "help") | None => {
             println!("{USAGE}");
             Ok(())
@@ -83,12 +95,7 @@ fn demo(args: &[String]) -> Result<()> {
     if !status.success() {
         bail!("cargo build failed");
     }
-    // Where cargo put them: `CARGO_TARGET_DIR` when the user set one (relative to the
-    // workspace, as cargo reads it), else `target/`.
-    let target = std::env::var_os("CARGO_TARGET_DIR")
-        .map(PathBuf::from)
-        .map_or_else(|| root.join("target"), |t| root.join(t));
-    let bin = target.join("release");
+    let bin = target_dir(&root).join("release");
 
     if TcpStream::connect_timeout(&addr, Duration::from_millis(200)).is_ok() {
         bail!("something already listens on {addr}; pass --listen 127.0.0.1:PORT");
@@ -153,6 +160,14 @@ fn wait_for_port(addr: SocketAddr, limit: Duration) -> Result<()> {
         std::thread::sleep(Duration::from_millis(100));
     }
     bail!("glperf-server did not start listening on {addr} within {limit:?}")
+}
+
+/// Where cargo puts what it builds: `CARGO_TARGET_DIR` when the user set one (relative to the
+/// workspace, as cargo reads it), else `target/`.
+fn target_dir(root: &Path) -> PathBuf {
+    std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .map_or_else(|| root.join("target"), |t| root.join(t))
 }
 
 fn workspace_root() -> PathBuf {
