@@ -201,7 +201,7 @@ async fn insert_postgres(pool: &sqlx::PgPool, run: &Run) -> Result<Inserted, Err
     loop {
         attempt += 1;
         let mut tx = pool.begin().await?;
-        match postgres::insert_in(&mut tx, run).await {
+        match per_run::insert_in(&mut Tx::Postgres(&mut tx), run).await {
             Ok(Inserted::Created) => match tx.commit().await {
                 Ok(()) => return Ok(Inserted::Created),
                 Err(e) => {
@@ -232,7 +232,7 @@ pub async fn delete_run(store: &Store, id: &str) -> Result<Option<Deleted>, Erro
             let mut cache = s.write_lock.lock().await;
             cache.clear();
             let mut tx = s.writer.begin_with("BEGIN IMMEDIATE").await?;
-            let deleted = sqlite::delete_in(&mut tx, id).await?;
+            let deleted = per_run::delete_in(&mut Tx::Sqlite(&mut tx), id).await?;
             tx.commit().await?;
             deleted
         }
@@ -244,7 +244,7 @@ pub async fn delete_run(store: &Store, id: &str) -> Result<Option<Deleted>, Erro
             loop {
                 attempt += 1;
                 let mut tx = p.pool.begin().await?;
-                let result = postgres::delete_in(&mut tx, id).await;
+                let result = per_run::delete_in(&mut Tx::Postgres(&mut tx), id).await;
                 let result = match result {
                     Ok(d) => tx.commit().await.map(|()| d).map_err(Error::from),
                     Err(e) => Err(e),
@@ -271,7 +271,7 @@ pub async fn rebuild_summaries(store: &Store) -> Result<usize, Error> {
             let mut cache = s.write_lock.lock().await;
             cache.clear();
             let mut tx = s.writer.begin_with("BEGIN IMMEDIATE").await?;
-            let n = sqlite::rebuild_all(&mut tx).await?;
+            let n = per_run::rebuild_all(&mut Tx::Sqlite(&mut tx)).await?;
             tx.commit().await?;
             Ok(n)
         }
@@ -279,7 +279,7 @@ pub async fn rebuild_summaries(store: &Store) -> Result<usize, Error> {
             let mut cache = p.cache.lock().await;
             cache.clear();
             let mut tx = p.pool.begin().await?;
-            let n = postgres::rebuild_all(&mut tx).await?;
+            let n = per_run::rebuild_all(&mut Tx::Postgres(&mut tx)).await?;
             tx.commit().await?;
             Ok(n)
         }
@@ -488,10 +488,12 @@ async fn run_by_run(
         let run = &job.prep.run;
         let outcome = async {
             let mut savepoint = tx.begin().await?;
-            let stored = match sqlite::insert_rows(&mut savepoint, run).await {
-                Ok(Some(stored)) => sqlite::count_in_suite(&mut savepoint, &stored)
-                    .await
-                    .map(|()| Some(stored)),
+            let stored = match per_run::insert_rows(&mut Tx::Sqlite(&mut savepoint), run).await {
+                Ok(Some(stored)) => {
+                    per_run::count_in_suite(&mut Tx::Sqlite(&mut savepoint), &stored)
+                        .await
+                        .map(|()| Some(stored))
+                }
                 other => other,
             };
             match stored {
@@ -731,552 +733,8 @@ struct Previous {
     median_frame_ms: Option<f64>,
 }
 
-/// The ingest, delete and rebuild code of one engine, written once: `$db` is the sqlx database
-/// type, `$advisory` whether writers of other processes must be kept out of a summary group by
-/// an advisory lock (PostgreSQL) or are already kept out by the engine's single writer (SQLite).
-macro_rules! engine {
-    ($db:ty, $advisory:expr) => {
-        use super::*;
-        use chrono::{SecondsFormat, Utc};
-        use glperf_shared::{SceneResult, SceneStatus};
-
-        type Tx<'t> = sqlx::Transaction<'t, $db>;
-
-        /// Keeps other processes' writers out of group `g` until this transaction ends.
-        async fn lock_group(tx: &mut Tx<'_>, g: &Group<'_>) -> Result<(), Error> {
-            if $advisory {
-                sqlx::query(
-                    "SELECT pg_advisory_xact_lock(
-                         hashtextextended($1::text || ':' || $2 || ':' || $3::text, 0))",
-                )
-                .bind(g.gpu_id)
-                .bind(g.suite)
-                .bind(g.scene)
-                .execute(&mut **tx)
-                .await?;
-            }
-            Ok(())
-        }
-
-        /// Keeps a whole-table rebuild and the group updates of ingest and delete apart: they
-        /// take the table's ROW EXCLUSIVE lock, the rebuild SHARE ROW EXCLUSIVE, which conflict.
-        async fn lock_summaries(tx: &mut Tx<'_>, whole_table: bool) -> Result<(), Error> {
-            if $advisory {
-                let sql = if whole_table {
-                    "LOCK TABLE gpu_scene_summary IN SHARE ROW EXCLUSIVE MODE"
-                } else {
-                    "LOCK TABLE gpu_scene_summary IN ROW EXCLUSIVE MODE"
-                };
-                sqlx::query(sql).execute(&mut **tx).await?;
-            }
-            Ok(())
-        }
-
-        /// [`insert_run`] inside an open transaction: writes nothing when the run is already
-        /// stored.
-        pub(super) async fn insert_in(tx: &mut Tx<'_>, run: &Run) -> Result<Inserted, Error> {
-            let Some(stored) = insert_rows(tx, run).await? else {
-                return Ok(Inserted::Unchanged);
-            };
-            // Each scene appears at most once (validation, and the primary key of
-            // scene_results); groups are locked in scene order, the same order everywhere.
-            let mut scenes: Vec<&SceneResult> = run.scenes.iter().collect();
-            scenes.sort_by_key(|s| s.scene);
-            lock_summaries(tx, false).await?;
-            for scene in scenes {
-                let group = Group {
-                    gpu_id: stored.gpu_id,
-                    suite: &stored.suite,
-                    scene: i64::from(scene.scene),
-                };
-                lock_group(tx, &group).await?;
-                update_summary(tx, &group, stored.seq, scene).await?;
-            }
-            count_in_suite(tx, &stored).await?;
-            Ok(Inserted::Created)
-        }
-
-        /// The rows of a run (GPU and suite counts, the run, its scene results) without its
-        /// summaries: `None` when the same run is already stored, a conflict when another body
-        /// is stored under its id.
-        pub(super) async fn insert_rows(tx: &mut Tx<'_>, run: &Run) -> Result<Option<StoredRun>, Error> {
-            let body = run.canonical_json();
-            let sha = run.body_sha256();
-            let id = run.id.to_string();
-
-            let existing: Option<String> =
-                sqlx::query_scalar("SELECT body_sha256 FROM runs WHERE id = $1")
-                    .bind(&id)
-                    .fetch_optional(&mut **tx)
-                    .await?;
-            if let Some(existing) = existing {
-                return if existing == sha {
-                    Ok(None)
-                } else {
-                    Err(Error::Conflict(format!(
-                        "run {id} is already stored with a different body"
-                    )))
-                };
-            }
-
-            let now = Utc::now().to_rfc3339_opts(SecondsFormat::Millis, true);
-            let gpu = gpu_identity(&run.machine);
-            let suite = comparison_set(run);
-
-            let gpu_id: i64 = sqlx::query_scalar(
-                "INSERT INTO gpus (slug, name, vendor, software, first_seen, runs)
-                 VALUES ($1, $2, $3, $4, $5, 1)
-                 ON CONFLICT (slug) DO UPDATE SET runs = gpus.runs + 1
-                 RETURNING id",
-            )
-            .bind(&gpu.slug)
-            .bind(&gpu.name)
-            .bind(&gpu.vendor)
-            .bind(gpu.software)
-            .bind(&now)
-            .fetch_one(&mut **tx)
-            .await?;
-
-            let seq: i64 = sqlx::query_scalar(
-                "INSERT INTO runs (id, gpu_id, suite_version, agent_version, started_at,
-                                   received_at, gl_vendor, gl_renderer, gl_version,
-                                   driver_version, check_passed, body_sha256, body)
-                 VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13)
-                 RETURNING seq",
-            )
-            .bind(&id)
-            .bind(gpu_id)
-            .bind(suite.as_ref())
-            .bind(&run.agent_version)
-            .bind(run.started_at.to_rfc3339_opts(SecondsFormat::AutoSi, true))
-            .bind(&now)
-            .bind(&run.machine.gl_vendor)
-            .bind(&run.machine.gl_renderer)
-            .bind(&run.machine.gl_version)
-            .bind(gpu.driver_version.as_deref())
-            .bind(run.check.as_ref().map(|c| c.passed))
-            .bind(&sha)
-            .bind(&body)
-            .fetch_one(&mut **tx)
-            .await?;
-
-            // All scene rows in one statement (one round trip to the database).
-            if !run.scenes.is_empty() {
-                let mut q = sqlx::QueryBuilder::<$db>::new(scene_results_insert!());
-                q.push_values(&run.scenes, |mut b, scene| {
-                    push_scene_row!(b, seq, gpu_id, suite.to_string(), scene);
-                });
-                q.build().execute(&mut **tx).await?;
-            }
-            Ok(Some(StoredRun {
-                gpu_id,
-                suite: suite.into_owned(),
-                seq,
-                received_at: now,
-            }))
-        }
-
-        /// Counts a stored run in its suite's row. Every run of a suite version updates this
-        /// one row, and the row stays locked until the transaction ends: ingest and delete
-        /// take it last, after the summary groups, so that runs of different GPUs overlap
-        /// until their commits instead of queueing on it from their first statements.
-        pub(super) async fn count_in_suite(tx: &mut Tx<'_>, stored: &StoredRun) -> Result<(), Error> {
-            sqlx::query(
-                "INSERT INTO suites (suite_version, first_seen, last_seen, runs, first_run_seq)
-                 VALUES ($1, $2, $2, 1, $3)
-                 ON CONFLICT (suite_version) DO UPDATE
-                 SET last_seen = excluded.last_seen, runs = suites.runs + 1",
-            )
-            .bind(&stored.suite)
-            .bind(&stored.received_at)
-            .bind(stored.seq)
-            .execute(&mut **tx)
-            .await?;
-            Ok(())
-        }
-
-        async fn nth(tx: &mut Tx<'_>, col: Col, g: &Group<'_>, rank: i64) -> Result<Option<Key>, Error> {
-            Ok(sqlx::query_as(col.nth_sql())
-                .bind(g.gpu_id)
-                .bind(g.suite)
-                .bind(g.scene)
-                .bind(rank)
-                .fetch_optional(&mut **tx)
-                .await?)
-        }
-
-        async fn neighbour(
-            tx: &mut Tx<'_>,
-            col: Col,
-            g: &Group<'_>,
-            key: Key,
-            after: bool,
-        ) -> Result<Option<Key>, Error> {
-            Ok(sqlx::query_as(col.neighbour_sql(after))
-                .bind(g.gpu_id)
-                .bind(g.suite)
-                .bind(g.scene)
-                .bind(key.0)
-                .bind(key.1)
-                .fetch_optional(&mut **tx)
-                .await?)
-        }
-
-        async fn value_of(
-            tx: &mut Tx<'_>,
-            col: Col,
-            g: &Group<'_>,
-            seq: i64,
-        ) -> Result<Option<f64>, Error> {
-            Ok(sqlx::query_scalar(col.value_sql())
-                .bind(seq)
-                .bind(g.scene)
-                .fetch_optional(&mut **tx)
-                .await?)
-        }
-
-        /// Quantile `p` of the group's `n` values (the new one included), and the key at its
-        /// lower rank to anchor the next update. `previous` is the anchor for the `n - 1` values
-        /// before this ingest and `added` the key just added; without them the rank is found by
-        /// OFFSET.
-        ///
-        /// Moving the anchor: adding one value below the anchor shifts the anchor up one rank,
-        /// so the value now at the old rank is the anchor's predecessor; a value above leaves it
-        /// in place. The rank itself, floor((n - 1) p), grows by 0 or 1 with n: then step to
-        /// the successor.
-        #[allow(clippy::too_many_arguments)]
-        async fn quantile(
-            tx: &mut Tx<'_>,
-            col: Col,
-            g: &Group<'_>,
-            n: i64,
-            p: f64,
-            previous: Option<i64>,
-            added: Key,
-        ) -> Result<Option<(f64, i64)>, Error> {
-            if n == 0 {
-                return Ok(None);
-            }
-            let (lo, frac) = quantile_position(n, p);
-            let mut at = None;
-            // Incremental once the previous n - 1 values reach INCREMENTAL_FROM.
-            if let Some(anchor_seq) = previous.filter(|_| n > INCREMENTAL_FROM) {
-                if let Some(anchor_value) = value_of(tx, col, g, anchor_seq).await? {
-                    let anchor = (anchor_value, anchor_seq);
-                    let (old_lo, _) = quantile_position(n - 1, p);
-                    let mut cur = if key_less(added, anchor) {
-                        neighbour(tx, col, g, anchor, false).await?
-                    } else {
-                        Some(anchor)
-                    };
-                    if lo == old_lo + 1 {
-                        if let Some(c) = cur {
-                            cur = neighbour(tx, col, g, c, true).await?;
-                        }
-                    }
-                    at = cur;
-                }
-            }
-            let at = match at {
-                Some(at) => Some(at),
-                None => nth(tx, col, g, lo).await?,
-            };
-            let Some(at) = at else {
-                return Ok(None);
-            };
-            let value = if frac > 0.0 {
-                match neighbour(tx, col, g, at, true).await? {
-                    Some(next) => at.0 + frac * (next.0 - at.0),
-                    None => at.0,
-                }
-            } else {
-                at.0
-            };
-            Ok(Some((value, at.1)))
-        }
-
-        /// Recomputes group `g`'s summary row from its results by OFFSET walks, or deletes the
-        /// row when the group has no results left.
-        async fn rebuild_group(tx: &mut Tx<'_>, g: &Group<'_>) -> Result<(), Error> {
-            let (runs, failed_runs, frame_ms_runs): (i64, i64, i64) = sqlx::query_as(
-                "SELECT COUNT(CASE WHEN status = 'ok' THEN 1 END),
-                        COUNT(CASE WHEN status <> 'ok' THEN 1 END),
-                        COUNT(CASE WHEN status = 'ok' AND median_ms IS NOT NULL THEN 1 END)
-                 FROM scene_results WHERE gpu_id = $1 AND suite_version = $2 AND scene = $3",
-            )
-            .bind(g.gpu_id)
-            .bind(g.suite)
-            .bind(g.scene)
-            .fetch_one(&mut **tx)
-            .await?;
-            if runs + failed_runs == 0 {
-                sqlx::query(
-                    "DELETE FROM gpu_scene_summary
-                     WHERE gpu_id = $1 AND suite_version = $2 AND scene = $3",
-                )
-                .bind(g.gpu_id)
-                .bind(g.suite)
-                .bind(g.scene)
-                .execute(&mut **tx)
-                .await?;
-                return Ok(());
-            }
-            // No anchors: every quantile is found by OFFSET. `added` is irrelevant then.
-            let none = (0.0, 0);
-            let q1 = quantile(tx, Col::Fps, g, runs, 0.25, None, none).await?;
-            let median = quantile(tx, Col::Fps, g, runs, 0.5, None, none).await?;
-            let q3 = quantile(tx, Col::Fps, g, runs, 0.75, None, none).await?;
-            let frame_ms = quantile(tx, Col::FrameMs, g, frame_ms_runs, 0.5, None, none).await?;
-            let row = Summary {
-                runs,
-                failed_runs,
-                frame_ms_runs,
-                q1,
-                median,
-                q3,
-                frame_ms,
-            };
-            write_summary(tx, g, &row).await
-        }
-
-        /// [`rebuild_summaries`] inside an open transaction.
-        pub(super) async fn rebuild_all(tx: &mut Tx<'_>) -> Result<usize, Error> {
-            lock_summaries(tx, true).await?;
-            sqlx::query("DELETE FROM gpu_scene_summary")
-                .execute(&mut **tx)
-                .await?;
-            let groups: Vec<(i64, String, i64)> = sqlx::query_as(
-                "SELECT DISTINCT gpu_id, suite_version, scene FROM scene_results
-                 ORDER BY gpu_id, suite_version, scene",
-            )
-            .fetch_all(&mut **tx)
-            .await?;
-            for (gpu_id, suite, scene) in &groups {
-                let g = Group {
-                    gpu_id: *gpu_id,
-                    suite,
-                    scene: *scene,
-                };
-                rebuild_group(tx, &g).await?;
-            }
-            Ok(groups.len())
-        }
-
-        /// [`delete_run`] inside an open transaction. Row locks are taken in the order ingest
-        /// takes them (GPU, summary groups by scene, suite), so the two never deadlock.
-        pub(super) async fn delete_in(tx: &mut Tx<'_>, id: &str) -> Result<Option<Deleted>, Error> {
-            let found: Option<(i64, i64, String, String)> = sqlx::query_as(
-                "SELECT r.seq, r.gpu_id, r.suite_version, g.slug
-                 FROM runs r JOIN gpus g ON g.id = r.gpu_id WHERE r.id = $1",
-            )
-            .bind(id)
-            .fetch_optional(&mut **tx)
-            .await?;
-            let Some((seq, gpu_id, suite, gpu_slug)) = found else {
-                return Ok(None);
-            };
-            sqlx::query("UPDATE gpus SET runs = runs - 1 WHERE id = $1")
-                .bind(gpu_id)
-                .execute(&mut **tx)
-                .await?;
-            let scenes: Vec<i64> = sqlx::query_scalar(
-                "SELECT scene FROM scene_results WHERE run_seq = $1 ORDER BY scene",
-            )
-            .bind(seq)
-            .fetch_all(&mut **tx)
-            .await?;
-            sqlx::query("DELETE FROM scene_results WHERE run_seq = $1")
-                .bind(seq)
-                .execute(&mut **tx)
-                .await?;
-            sqlx::query("DELETE FROM runs WHERE seq = $1")
-                .bind(seq)
-                .execute(&mut **tx)
-                .await?;
-            lock_summaries(tx, false).await?;
-            for scene in &scenes {
-                let g = Group {
-                    gpu_id,
-                    suite: &suite,
-                    scene: *scene,
-                };
-                lock_group(tx, &g).await?;
-                rebuild_group(tx, &g).await?;
-            }
-
-            // The suite and GPU rows as if the run had never arrived: gone when it was their
-            // only run, else first and last seen from the runs that remain. The suite row is
-            // taken last, as ingest takes it.
-            sqlx::query("UPDATE suites SET runs = runs - 1 WHERE suite_version = $1")
-                .bind(&suite)
-                .execute(&mut **tx)
-                .await?;
-            sqlx::query("DELETE FROM suites WHERE suite_version = $1 AND runs <= 0")
-                .bind(&suite)
-                .execute(&mut **tx)
-                .await?;
-            sqlx::query(
-                "UPDATE suites SET
-                     first_run_seq = (SELECT MIN(seq) FROM runs WHERE suite_version = $1),
-                     first_seen = (SELECT received_at FROM runs WHERE seq =
-                                   (SELECT MIN(seq) FROM runs WHERE suite_version = $1)),
-                     last_seen = (SELECT received_at FROM runs WHERE seq =
-                                  (SELECT MAX(seq) FROM runs WHERE suite_version = $1))
-                 WHERE suite_version = $1",
-            )
-            .bind(&suite)
-            .execute(&mut **tx)
-            .await?;
-            sqlx::query("DELETE FROM gpus WHERE id = $1 AND runs <= 0")
-                .bind(gpu_id)
-                .execute(&mut **tx)
-                .await?;
-            sqlx::query(
-                "UPDATE gpus SET first_seen = (SELECT received_at FROM runs WHERE seq =
-                                               (SELECT MIN(seq) FROM runs WHERE gpu_id = $1))
-                 WHERE id = $1",
-            )
-            .bind(gpu_id)
-            .execute(&mut **tx)
-            .await?;
-            Ok(Some(Deleted {
-                seq,
-                gpu_slug,
-                suite,
-                groups: scenes.len(),
-            }))
-        }
-
-        /// Writes a group's summary row; the best run is read here, one seek at the top of
-        /// `scene_results_group`.
-        async fn write_summary(tx: &mut Tx<'_>, g: &Group<'_>, row: &Summary) -> Result<(), Error> {
-            // Ties on FPS go to the newest run (the index is ordered by fps, then run_seq).
-            let best: Option<(f64, String)> = sqlx::query_as(
-                "SELECT s.fps, r.id FROM scene_results s JOIN runs r ON r.seq = s.run_seq
-                 WHERE s.gpu_id = $1 AND s.suite_version = $2 AND s.scene = $3
-                   AND s.status = 'ok'
-                 ORDER BY s.fps DESC, s.run_seq DESC LIMIT 1",
-            )
-            .bind(g.gpu_id)
-            .bind(g.suite)
-            .bind(g.scene)
-            .fetch_optional(&mut **tx)
-            .await?;
-            write_summary_row(tx, g, row, best).await
-        }
-
-        /// Upserts group `g`'s summary row, with `best` its best (FPS, run id).
-        pub(super) async fn write_summary_row(
-            tx: &mut Tx<'_>,
-            g: &Group<'_>,
-            row: &Summary,
-            best: Option<(f64, String)>,
-        ) -> Result<(), Error> {
-            let (best_fps, best_run_id) =
-                best.map_or((None, None), |(f, id)| (Some(f), Some(id)));
-            let value = |q: Option<(f64, i64)>| q.map(|q| q.0);
-            let anchor = |q: Option<(f64, i64)>| q.map(|q| q.1);
-            sqlx::query(concat!(
-                summary_insert!(),
-                " VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16)",
-                summary_upsert!()
-            ))
-            .bind(g.gpu_id)
-            .bind(g.suite)
-            .bind(g.scene)
-            .bind(row.runs)
-            .bind(row.failed_runs)
-            .bind(value(row.median))
-            .bind(value(row.q1))
-            .bind(value(row.q3))
-            .bind(best_fps)
-            .bind(best_run_id)
-            .bind(value(row.frame_ms))
-            .bind(row.frame_ms_runs)
-            .bind(anchor(row.q1))
-            .bind(anchor(row.median))
-            .bind(anchor(row.q3))
-            .bind(anchor(row.frame_ms))
-            .execute(&mut **tx)
-            .await?;
-            Ok(())
-        }
-
-        /// Brings the summary row of one (GPU, suite version, scene) group up to date with the
-        /// scene result of run `seq` (already inserted). Counts are carried forward; quantiles
-        /// move from their previous anchors with a handful of index seeks (see [`quantile`]),
-        /// so the cost does not grow with the group; the best run is one seek at the end of
-        /// `scene_results_group`.
-        async fn update_summary(
-            tx: &mut Tx<'_>,
-            g: &Group<'_>,
-            seq: i64,
-            scene: &SceneResult,
-        ) -> Result<(), Error> {
-            let prev: Previous = sqlx::query_as(
-                "SELECT runs, failed_runs, frame_ms_runs, q1_seq, median_seq, q3_seq,
-                        frame_ms_seq, median_fps, q1_fps, q3_fps, median_frame_ms
-                 FROM gpu_scene_summary WHERE gpu_id = $1 AND suite_version = $2 AND scene = $3",
-            )
-            .bind(g.gpu_id)
-            .bind(g.suite)
-            .bind(g.scene)
-            .fetch_optional(&mut **tx)
-            .await?
-            .unwrap_or_default();
-
-            let ok = scene.status == SceneStatus::Ok;
-            let runs = prev.runs + i64::from(ok);
-            let failed_runs = prev.failed_runs + i64::from(!ok);
-
-            // A failed scene leaves the quantiles where they were.
-            let kept = |value: Option<f64>, seq: Option<i64>| value.zip(seq);
-            let mut row = Summary {
-                runs,
-                failed_runs,
-                frame_ms_runs: prev.frame_ms_runs,
-                q1: kept(prev.q1_fps, prev.q1_seq),
-                median: kept(prev.median_fps, prev.median_seq),
-                q3: kept(prev.q3_fps, prev.q3_seq),
-                frame_ms: kept(prev.median_frame_ms, prev.frame_ms_seq),
-            };
-            if ok {
-                let added = (scene.fps, seq);
-                row.q1 = quantile(tx, Col::Fps, g, runs, 0.25, prev.q1_seq, added).await?;
-                row.median = quantile(tx, Col::Fps, g, runs, 0.5, prev.median_seq, added).await?;
-                row.q3 = quantile(tx, Col::Fps, g, runs, 0.75, prev.q3_seq, added).await?;
-                if let Some(stats) = &scene.frame_ms {
-                    row.frame_ms_runs += 1;
-                    let added = (stats.median, seq);
-                    row.frame_ms = quantile(
-                        tx,
-                        Col::FrameMs,
-                        g,
-                        row.frame_ms_runs,
-                        0.5,
-                        prev.frame_ms_seq,
-                        added,
-                    )
-                    .await?;
-                }
-            }
-            write_summary(tx, g, &row).await
-        }
-    };
-}
-
-/// The SQLite instance of [`engine`]. Its writer updates summaries from its cache
-/// ([`update_batch_summaries`]); the per-run summary path is PostgreSQL's, kept generic so the
-/// two engines' statements stay one text.
-mod sqlite {
-    #![allow(dead_code)]
-    engine!(sqlx::Sqlite, false);
-}
-
-/// The PostgreSQL instance of [`engine`].
-mod postgres {
-    engine!(sqlx::Postgres, true);
-}
+mod per_run;
+use per_run::Tx;
 
 #[cfg(test)]
 mod tests {
