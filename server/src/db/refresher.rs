@@ -18,6 +18,11 @@ use tokio::sync::Notify;
 /// After a failed pass (the database away, say), how long the task waits before it tries again.
 const RETRY_AFTER: Duration = Duration::from_secs(1);
 
+/// How long the task lets writes gather after a wake before it passes: under steady ingest a
+/// GPU's figures are recomputed a few times a second at most, not after every group commit,
+/// and the figures lag a commit by about this much.
+const GATHER: Duration = Duration::from_millis(200);
+
 /// The handle writers wake the task with. Cheap to clone.
 #[derive(Clone, Default)]
 pub(crate) struct Refresher {
@@ -52,6 +57,7 @@ impl Refresher {
                     }
                 }
                 this.wake.notified().await;
+                tokio::time::sleep(GATHER).await;
             }
         });
         *self.task.lock().unwrap_or_else(|e| e.into_inner()) = Some(task);
