@@ -79,3 +79,52 @@ fn full_check_with_the_large_target() {
     println!("full check: {:.1} s", start.elapsed().as_secs_f64());
     assert!(stability::report(&results).passed);
 }
+
+/// A case whose targets the driver cannot allocate is skipped, not failed: the 4096×4096 case
+/// under a memory cap that refuses it (the machine at hand never runs out; the cap fails the
+/// allocation as `GL_OUT_OF_MEMORY` does).
+#[test]
+fn a_case_whose_targets_do_not_fit_is_skipped_and_the_check_still_passes() {
+    use glperf_agent::gl::target::{ColorFormat, RenderTarget, TargetError};
+    let ctx = context();
+    let refused = RenderTarget::new(
+        ctx.gl(),
+        4096,
+        4096,
+        ColorFormat::Rgba32f,
+        2,
+        Some(64 << 20),
+    );
+    assert!(
+        matches!(refused, Err(TargetError::OutOfMemory { .. })),
+        "{:?}",
+        refused.err()
+    );
+    assert!(RenderTarget::new(ctx.gl(), 8, 8, ColorFormat::Rgba32f, 2, Some(64 << 20)).is_ok());
+
+    let opts = CheckOptions {
+        width: 8,
+        height: 8,
+        scenes: vec![2],
+        large: true,
+        target_memory_cap: Some(64 << 20),
+        ..CheckOptions::default()
+    };
+    let results = stability::run_all(&ctx, &opts).expect("the check runs");
+    let table = stability::table(&results);
+    print!("{table}");
+    let (large, rest): (Vec<_>, Vec<_>) = results.iter().partition(|r| r.case.case == "size_4096");
+    assert_eq!(large.len(), 1);
+    assert!(
+        large[0].skipped && large[0].case.passed,
+        "{:?}",
+        large[0].case
+    );
+    assert_eq!(
+        large[0].case.detail.as_deref(),
+        Some(stability::SKIPPED_NO_MEMORY)
+    );
+    assert!(rest.iter().all(|r| !r.skipped && r.case.passed));
+    assert!(stability::report(&results).passed);
+    assert!(table.contains("size_4096") && table.contains("skipped: not enough memory"));
+}

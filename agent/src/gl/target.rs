@@ -13,6 +13,30 @@ pub enum ColorFormat {
     Rgba32f,
 }
 
+/// Why a render target could not be made.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum TargetError {
+    /// The driver could not allocate the attachments: `GL_OUT_OF_MEMORY`, or the framebuffer
+    /// incomplete for an attachment after its storage was requested (what a failed allocation
+    /// leaves), or more bytes than the testing cap of [`RenderTarget::new`].
+    #[error("not enough memory for a {width}x{height} render target: {why}")]
+    OutOfMemory {
+        width: u32,
+        height: u32,
+        why: String,
+    },
+    /// Anything else (a size out of range, an object GL would not create, an unsupported
+    /// combination of attachments).
+    #[error("{0}")]
+    Other(String),
+}
+
+impl From<String> for TargetError {
+    fn from(s: String) -> Self {
+        TargetError::Other(s)
+    }
+}
+
 /// An FBO with its attachments.
 pub struct RenderTarget<'gl> {
     gl: &'gl glow::Context,
@@ -28,17 +52,30 @@ pub struct RenderTarget<'gl> {
 
 impl<'gl> RenderTarget<'gl> {
     /// `extra` adds that many RGBA32F attachments (1, 2, …) after the colour attachment.
+    ///
+    /// `memory_cap` is a testing aid: a target needing more bytes than this ([`Self::bytes`])
+    /// fails as a driver that ran out of memory does, with [`TargetError::OutOfMemory`], so the
+    /// callers' handling of that case can be tested on a machine that never runs out.
     pub fn new(
         gl: &'gl glow::Context,
         width: u32,
         height: u32,
         format: ColorFormat,
         extra: usize,
-    ) -> Result<Self, String> {
+        memory_cap: Option<u64>,
+    ) -> Result<Self, TargetError> {
         if width == 0 || height == 0 || width > 16384 || height > 16384 {
-            return Err(format!(
+            return Err(TargetError::Other(format!(
                 "render target size {width}x{height} is out of range"
-            ));
+            )));
+        }
+        let bytes = Self::bytes(width, height, format, extra);
+        if let Some(cap) = memory_cap.filter(|&cap| bytes > cap) {
+            return Err(TargetError::OutOfMemory {
+                width,
+                height,
+                why: format!("{bytes} bytes, over the cap of {cap}"),
+            });
         }
         let (w, h) = (width as i32, height as i32);
         // SAFETY: objects are created and attached here; all are deleted on drop (also when the
@@ -95,13 +132,46 @@ impl<'gl> RenderTarget<'gl> {
             }
             gl.draw_buffers(&target.draw_buffers);
             gl.bind_renderbuffer(glow::RENDERBUFFER, None);
+            // Read in every build (not only through `check_gl!`): running out of memory is an
+            // answer for the caller, not a bug.
+            if let Err(e) = super::check_error(gl, "allocating the render target") {
+                if e.code == super::error_name(glow::OUT_OF_MEMORY) {
+                    return Err(TargetError::OutOfMemory {
+                        width,
+                        height,
+                        why: e.to_string(),
+                    });
+                }
+                if cfg!(debug_assertions) {
+                    panic!("{} ({}:{})", e, file!(), line!());
+                }
+            }
             let status = gl.check_framebuffer_status(glow::FRAMEBUFFER);
+            if status == glow::FRAMEBUFFER_INCOMPLETE_ATTACHMENT {
+                return Err(TargetError::OutOfMemory {
+                    width,
+                    height,
+                    why: format!("framebuffer incomplete (status 0x{status:x})"),
+                });
+            }
             if status != glow::FRAMEBUFFER_COMPLETE {
-                return Err(format!("framebuffer incomplete (status 0x{status:x})"));
+                return Err(TargetError::Other(format!(
+                    "framebuffer incomplete (status 0x{status:x})"
+                )));
             }
             crate::check_gl!(gl, "creating the render target");
             Ok(target)
         }
+    }
+
+    /// Bytes of a target's attachments: the colour (4 or 16 per pixel), the 24-bit depth
+    /// (stored in 4) and 16 per pixel for each extra RGBA32F attachment.
+    pub fn bytes(width: u32, height: u32, format: ColorFormat, extra: usize) -> u64 {
+        let color = match format {
+            ColorFormat::Rgba8 => 4,
+            ColorFormat::Rgba32f => 16,
+        };
+        u64::from(width) * u64::from(height) * (color + 4 + 16 * extra as u64)
     }
 
     pub fn size(&self) -> (u32, u32) {

@@ -29,7 +29,7 @@ use crate::gl::buffer::UniformBuffer;
 use crate::gl::calls::{self, GlCalls};
 use crate::gl::mesh::Mesh;
 use crate::gl::program::{Program, ProgramError};
-use crate::gl::target::{ColorFormat, RenderTarget};
+use crate::gl::target::{ColorFormat, RenderTarget, TargetError};
 use crate::gl::texture::{self, TexelFormat, Texture};
 use crate::gl::{state, GlContext};
 
@@ -51,6 +51,10 @@ pub enum SceneError {
     Program(#[from] ProgramError),
     #[error("GL: {0}")]
     Gl(String),
+    /// The driver could not allocate the render target (or the testing cap
+    /// [`Overrides::target_memory_cap`] refused it).
+    #[error("GL: {0}")]
+    OutOfMemory(String),
     #[error("asset: {0}")]
     Asset(String),
 }
@@ -63,6 +67,11 @@ impl SceneError {
             self,
             SceneError::Program(ProgramError::Compile { .. } | ProgramError::Link { .. })
         )
+    }
+
+    /// The render target did not fit in the memory the driver had.
+    pub fn is_out_of_memory(&self) -> bool {
+        matches!(self, SceneError::OutOfMemory(_))
     }
 }
 
@@ -94,6 +103,9 @@ pub struct Overrides {
     /// Appends an `#error` to the fragment source, so callers can test their compile-failure
     /// path on any driver.
     pub force_compile_error: bool,
+    /// Testing aid: a render target needing more bytes than this fails as if the driver ran
+    /// out of memory ([`SceneError::OutOfMemory`]); see [`RenderTarget::new`].
+    pub target_memory_cap: Option<u64>,
 }
 
 impl Default for Overrides {
@@ -111,6 +123,7 @@ impl Default for Overrides {
             safe_math: true,
             debug_outputs: false,
             force_compile_error: false,
+            target_memory_cap: None,
         }
     }
 }
@@ -342,14 +355,17 @@ fn create_target<'a>(
     width: u32,
     height: u32,
     format: TargetFormat,
-    debug_outputs: bool,
+    ov: &Overrides,
 ) -> Result<RenderTarget<'a>, SceneError> {
     let color = match format {
         TargetFormat::Rgba8 => ColorFormat::Rgba8,
         TargetFormat::Rgba32f => ColorFormat::Rgba32f,
     };
-    let extra = if debug_outputs { 2 } else { 0 };
-    RenderTarget::new(gl, width, height, color, extra).map_err(SceneError::Gl)
+    let extra = if ov.debug_outputs { 2 } else { 0 };
+    RenderTarget::new(gl, width, height, color, extra, ov.target_memory_cap).map_err(|e| match e {
+        TargetError::OutOfMemory { .. } => SceneError::OutOfMemory(e.to_string()),
+        TargetError::Other(why) => SceneError::Gl(why),
+    })
 }
 
 /// Size, texels and format of one texture: the embedded PNG, or the overriding height map.
@@ -445,7 +461,7 @@ impl<'a> SceneRenderer<'a> {
         let lights = fixed_lights(ov)?;
         let geo = geometry::scene_mesh(features.extra_geometry);
         let (room, objects) = build_passes(ctx, &features, &geo, ov)?;
-        let target = create_target(gl, width, height, format, ov.debug_outputs)?;
+        let target = create_target(gl, width, height, format, ov)?;
         let textures = create_textures(gl, &features, ov)?;
         let mesh = Mesh::new(gl, &geo.data.vertices, &geo.data.indices).map_err(SceneError::Gl)?;
         let parts = mesh_parts(&geo);

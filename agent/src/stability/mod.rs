@@ -49,6 +49,9 @@ pub struct CheckOptions {
     pub safe_math: bool,
     /// Include the 4096×4096 target.
     pub large: bool,
+    /// Testing aid: render targets needing more bytes than this fail as if the driver ran out
+    /// of memory ([`crate::scene::Overrides::target_memory_cap`]), so their cases are skipped.
+    pub target_memory_cap: Option<u64>,
 }
 
 impl Default for CheckOptions {
@@ -60,6 +63,7 @@ impl Default for CheckOptions {
             scenes: glperf_shared::scenes::ids().collect(),
             safe_math: true,
             large: true,
+            target_memory_cap: None,
         }
     }
 }
@@ -83,7 +87,14 @@ pub struct CaseResult {
     pub limits: Limits,
     pub stats: Stats,
     pub elapsed_ms: f64,
+    /// Not rendered: the driver could not allocate its targets. The wire case then passes,
+    /// with [`SKIPPED_NO_MEMORY`] as its detail (the full check's 4096×4096 float targets need
+    /// about 0.9 GB of GPU memory, and the read-back as much again).
+    pub skipped: bool,
 }
+
+/// The detail of a case skipped because its targets did not fit in memory.
+pub const SKIPPED_NO_MEMORY: &str = "skipped: not enough memory";
 
 /// Renders `case` with scene `scene_id` and judges it.
 pub fn run_case(
@@ -102,15 +113,27 @@ pub fn run_case(
         .map_or(crate::assets::TEXTURE_SIZE, |m| m.width());
     let height_scale = f64::from(ov.height_scale.unwrap_or(scene::params::HEIGHT_SCALE));
     let start = Instant::now();
-    let mut r = SceneRenderer::new(
+    let mut r = match SceneRenderer::new(
         ctx,
         desc,
         case.width,
         case.height,
         TargetFormat::Rgba32f,
         &ov,
-    )
-    .with_context(|| format!("scene {scene_id}, case {}", case.name))?;
+    ) {
+        Ok(r) => r,
+        Err(e) if e.is_out_of_memory() => {
+            tracing::warn!(scene = scene_id, case = %case.name, "case skipped: {e}");
+            let features = scene::renderer::effective_features(desc, &ov);
+            let limits = Limits::new(&features, height_scale, texture_size);
+            return Ok(skipped(scene_id, case, limits, start));
+        }
+        Err(e) => {
+            return Err(
+                anyhow::Error::new(e).context(format!("scene {scene_id}, case {}", case.name))
+            )
+        }
+    };
     r.draw(FRAME);
     r.finish();
     let color = r.read_rgba32f();
@@ -141,12 +164,39 @@ pub fn run_case(
         limits,
         stats,
         elapsed_ms,
+        skipped: false,
     })
+}
+
+/// The result of a case whose targets did not fit in memory: nothing measured, passed, and
+/// [`SKIPPED_NO_MEMORY`] as the detail.
+fn skipped(scene_id: u8, case: &Case, limits: Limits, start: Instant) -> CaseResult {
+    CaseResult {
+        case: CheckCase {
+            case: case.name.clone(),
+            scene: scene_id,
+            width: case.width,
+            height: case.height,
+            nonfinite_pixels: 0,
+            out_of_range_pixels: 0,
+            max_offset_texels: 0.0,
+            max_iterations: 0,
+            passed: true,
+            detail: Some(SKIPPED_NO_MEMORY.to_owned()),
+        },
+        limits,
+        stats: Stats::default(),
+        elapsed_ms: start.elapsed().as_secs_f64() * 1e3,
+        skipped: true,
+    }
 }
 
 /// Every case of `opts` with every scene of `opts`, in scene order.
 pub fn run_all(ctx: &GlContext, opts: &CheckOptions) -> anyhow::Result<Vec<CaseResult>> {
-    let list = cases::all(opts.width, opts.height, opts.large);
+    let mut list = cases::all(opts.width, opts.height, opts.large);
+    for case in &mut list {
+        case.overrides.target_memory_cap = opts.target_memory_cap;
+    }
     let mut out = Vec::with_capacity(list.len() * opts.scenes.len());
     for &id in &opts.scenes {
         for case in &list {
@@ -202,17 +252,23 @@ pub fn table(results: &[CaseResult]) -> String {
             r.limits.iteration_cap,
             r.elapsed_ms,
             match &c.detail {
+                _ if r.skipped => SKIPPED_NO_MEMORY.to_owned(),
                 None => "ok".to_owned(),
                 Some(why) => format!("FAIL: {why}"),
             }
         ));
     }
     let failed = results.iter().filter(|r| !r.case.passed).count();
+    let skipped = results.iter().filter(|r| r.skipped).count();
     s.push_str(&format!(
-        "{} of {} cases passed\n",
-        results.len() - failed,
+        "{} of {} cases passed",
+        results.len() - failed - skipped,
         results.len()
     ));
+    if skipped > 0 {
+        s.push_str(&format!(", {skipped} {SKIPPED_NO_MEMORY}"));
+    }
+    s.push('\n');
     s
 }
 
@@ -265,6 +321,7 @@ pub fn run_check_command(args: &CheckArgs) -> anyhow::Result<ExitCode> {
         scenes: args.scenes.clone(),
         safe_math: !args.unguarded,
         large: !args.no_large,
+        target_memory_cap: None,
     };
     println!(
         "{} / {} — {} shaders",
