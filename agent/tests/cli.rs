@@ -122,3 +122,42 @@ fn upload_with_an_empty_spool_sends_nothing_and_succeeds() {
     assert_eq!(code, 0, "{stdout} {stderr}");
     assert!(stdout.contains("0 sent, 0 rejected, 0 kept"), "{stdout}");
 }
+
+/// `compile_ms` is a cold compile: the agent turns Mesa's on-disk shader cache off unless the
+/// user set `MESA_SHADER_CACHE_DISABLE`, so a check leaves an empty cache folder empty; with
+/// the variable set to `false` by the user, Mesa fills it.
+#[test]
+fn the_shader_disk_cache_is_off_unless_the_user_set_it() {
+    let check = |cache_off: Option<&str>| {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let cache = dir.path().join("cache");
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_glperf-agent"));
+        cmd.args(["check", "--scenes", "2", "--size", "4x4", "--no-large"])
+            .env_remove("MESA_SHADER_CACHE_DISABLE")
+            .env_remove("__GL_SHADER_DISK_CACHE")
+            .env("XDG_CACHE_HOME", &cache)
+            .env("HOME", dir.path());
+        if let Some(v) = cache_off {
+            cmd.env("MESA_SHADER_CACHE_DISABLE", v);
+        }
+        let out = cmd.output().expect("the agent runs");
+        let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "{stdout}{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let files = std::fs::read_dir(&cache).map_or(0, |d| d.count());
+        (stdout, files)
+    };
+    let (stdout, files) = check(None);
+    assert_eq!(files, 0, "the shader cache was written:\n{stdout}");
+    if stdout.lines().next().is_some_and(|l| l.contains("Mesa")) {
+        let (_, files) = check(Some("false"));
+        assert!(
+            files > 0,
+            "Mesa wrote no cache with MESA_SHADER_CACHE_DISABLE=false"
+        );
+    }
+}

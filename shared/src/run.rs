@@ -202,6 +202,9 @@ pub struct SceneResult {
     pub effective_samples: f64,
     /// 1% low: frames per second at the 99th percentile of frame time (1000 / p99).
     pub fps_1pct_low: f64,
+    /// Compile and link time of the scene's program(s), ms: a cold compile, because the agent
+    /// turns the driver's on-disk shader cache off (`MESA_SHADER_CACHE_DISABLE=true`,
+    /// `__GL_SHADER_DISK_CACHE=0`) unless the user set those variables.
     pub compile_ms: f64,
     pub error_vs_time: Vec<ErrorPoint>,
     pub image: Option<ImageInfo>,
