@@ -293,30 +293,229 @@ async fn error_bars_audit_themselves_on_the_pages_and_in_the_api(db: Store) {
         (Some(10), Some(8))
     );
     assert_eq!(s1["driver_version"], "23.1.9");
+    // 8 of 10 is what honest intervals reach in 95% of groups of 10 (the others' median is
+    // uncertain too): not flagged.
+    assert_eq!(s1["verdict"], "holds");
+    assert_eq!(s1["busy_runs"], 0);
     assert_eq!(s1["sentence"], "error bars hold for 8 of 10 runs");
-    // Scene 2's bars (±1% of 5 ms) all hold its identical runs.
+    // Scene 2's bars (±1% of 5 ms) all hold its identical runs: wider than their spread of 0.
     let s2 = audits
         .iter()
         .find(|a| a["scene"] == 2)
         .expect("scene 2 audited");
     assert_eq!(s2["holding"], 10);
+    assert_eq!(s2["verdict"], "too_wide");
     let v = json(&db, "/api/v1/scenes/1/results").await;
     let a = &v["results"][0]["ci_audits"][0];
     assert_eq!(
         (a["runs"].as_u64(), a["holding"].as_u64()),
         (Some(10), Some(8))
     );
+    assert_eq!(a["verdict"], "holds");
     let (_, html) = get(&db, &format!("/gpus/{rx}")).await;
     assert!(html.contains("error bars hold for 8 of 10 runs"));
-    // 8 of 10 is below what honest 95% intervals give: flagged.
-    assert!(html.contains("class=\"audit audit-low\""));
+    assert!(!html.contains("audit audit-low"), "8 of 10 is not flagged");
+    assert!(html.contains("error bars hold for 10 of 10 runs: too wide"));
     let (_, html) = get(&db, "/scenes/1").await;
     assert!(
         html.contains("error bars hold for 8 of 10 runs"),
         "scene page"
     );
     let (_, html) = get(&db, "/scenes/2").await;
-    assert!(html.contains("error bars hold for 10 of 10 runs"));
+    assert!(html.contains("error bars hold for 10 of 10 runs: too wide"));
+}
+
+/// Scene `scene` measured at a mean of `ms` with a 95% half-width of `ci` ms.
+fn bar(scene: u8, ms: f64, ci: f64) -> SceneResult {
+    SceneResult {
+        ci95_ms: ci,
+        rel_ci95: ci / ms,
+        ..fixtures::measured_scene(scene, 1000.0 / ms, Vec::new())
+    }
+}
+
+/// The audit of `driver` in `scene` from both endpoints (which must agree), without `sentence`.
+async fn audit_of(db: &Store, rx: &str, scene: u8, driver: &str) -> Value {
+    let v = json(db, &format!("/api/v1/gpus/{rx}/scenes")).await;
+    let mut a = v["suites"][0]["ci_audits"]
+        .as_array()
+        .expect("audits")
+        .iter()
+        .find(|a| a["scene"] == scene && a["driver_version"] == driver)
+        .unwrap_or_else(|| panic!("scene {scene}, driver {driver}: {v}"))
+        .clone();
+    let v = json(db, &format!("/api/v1/scenes/{scene}/results")).await;
+    let b = v["results"][0]["ci_audits"]
+        .as_array()
+        .expect("audits")
+        .iter()
+        .find(|a| a["driver_version"] == driver)
+        .unwrap_or_else(|| panic!("scene {scene}, driver {driver}: {v}"))
+        .clone();
+    let obj = a.as_object_mut().expect("object");
+    obj.remove("scene");
+    assert_eq!(a, b, "both endpoints, scene {scene}");
+    a.as_object_mut().expect("object").remove("sentence");
+    a
+}
+
+/// Five quiet runs of Mesa 23.1.9 at means 9.8 … 10.2 ms (SD 0.16 ms, honest half-width about
+/// 0.31 ms), per scene: 1 with ±0.31 ms (holds), 2 with ±0.05 ms (too narrow: only the middle
+/// run holds), 3 with ±1 ms (too wide: over 3 × 1.96 × 0.16), 4 the leave-one-out case (all five
+/// hold a median that includes the run itself, four the others' median). Two more runs of it
+/// whose scenes 1 to 4 were measured on a busy machine, far off (20 ms, ±0.01), quiet in scene
+/// 5; three runs of Mesa 24.0.9 (too few).
+async fn seed_verdicts(db: &Store) {
+    let t0 = Utc::now() - Duration::days(1);
+    let m = machine(RX6800, "AMD", "23.1.9");
+    let loo = [
+        (10.0, 0.4),
+        (10.1, 0.3),
+        (10.2, 0.01),
+        (10.5, 0.4),
+        (10.6, 0.5),
+    ];
+    let mut k = 0;
+    let mut at = || {
+        k += 1;
+        t0 + Duration::minutes(k)
+    };
+    for (i, &ms) in [9.8, 9.9, 10.0, 10.1, 10.2].iter().enumerate() {
+        let mut r = run_at(&m, &[100.0; 7], at());
+        r.scenes[0] = bar(1, ms, 0.31);
+        r.scenes[1] = bar(2, ms, 0.05);
+        r.scenes[2] = bar(3, ms, 1.0);
+        r.scenes[3] = bar(4, loo[i].0, loo[i].1);
+        r.scenes[4] = bar(5, ms, 0.31);
+        insert(db, &r).await;
+    }
+    for _ in 0..2 {
+        let mut r = run_at(&m, &[100.0; 7], at());
+        for s in 0..4u8 {
+            r.scenes[usize::from(s)] = bar(s + 1, 20.0, 0.01);
+            r.scenes[usize::from(s)].diagnostics.load = Some(LoadInfo {
+                steal_frac: Some(0.0),
+                other_busy_frac: Some(0.6),
+                loadavg_1m: Some(4.0),
+                cpu_mhz_min: None,
+                cpu_mhz_max: None,
+                busy: true,
+            });
+        }
+        r.scenes[4] = bar(5, 10.0, 0.31);
+        insert(db, &r).await;
+    }
+    let m = machine(RX6800, "AMD", "24.0.9");
+    for ms in [9.0, 9.1, 9.2] {
+        let mut r = run_at(&m, &[100.0; 7], at());
+        r.scenes[0] = bar(1, ms, 0.2);
+        insert(db, &r).await;
+    }
+}
+
+both_engines!(every_verdict_through_the_api_with_busy_runs_left_out);
+async fn every_verdict_through_the_api_with_busy_runs_left_out(db: Store) {
+    seed_verdicts(&db).await;
+    let rx = slug(&db, RX6800).await;
+    let audit = |runs: u32, holding: u32, busy_runs: u32, verdict: &str| {
+        serde_json::json!({
+            "driver_version": "23.1.9",
+            "runs": runs,
+            "holding": holding,
+            "busy_runs": busy_runs,
+            "verdict": verdict,
+        })
+    };
+    // The busy runs (far off, with narrow bars) are left out and counted: in, they would make
+    // seven runs.
+    assert_eq!(
+        audit_of(&db, &rx, 1, "23.1.9").await,
+        audit(5, 5, 2, "holds")
+    );
+    assert_eq!(
+        audit_of(&db, &rx, 2, "23.1.9").await,
+        audit(5, 1, 2, "too_narrow")
+    );
+    assert_eq!(
+        audit_of(&db, &rx, 3, "23.1.9").await,
+        audit(5, 5, 2, "too_wide")
+    );
+    // Leave-one-out: the middle run's ±0.01 ms holds the median of all five (its own mean) but
+    // not the median of the other four (0.1 ms away).
+    assert_eq!(
+        audit_of(&db, &rx, 4, "23.1.9").await,
+        audit(5, 4, 2, "holds")
+    );
+    // Busy is per scene: in scene 5 the two runs were quiet, so they are audited.
+    let s5 = audit_of(&db, &rx, 5, "23.1.9").await;
+    assert_eq!(
+        (s5["runs"].as_u64(), s5["busy_runs"].as_u64()),
+        (Some(7), Some(0))
+    );
+    let few = audit_of(&db, &rx, 1, "24.0.9").await;
+    assert_eq!(
+        (
+            few["runs"].as_u64(),
+            few["holding"].as_u64(),
+            few["verdict"].as_str()
+        ),
+        (Some(3), Some(3), Some("too_few"))
+    );
+    let v = json(&db, &format!("/api/v1/gpus/{rx}/scenes")).await;
+    let narrow = v["suites"][0]["ci_audits"]
+        .as_array()
+        .expect("audits")
+        .iter()
+        .find(|a| a["scene"] == 2 && a["driver_version"] == "23.1.9")
+        .expect("scene 2")
+        .clone();
+    assert_eq!(
+        narrow["sentence"],
+        "error bars hold for 1 of 5 runs: too narrow; 2 busy runs left out"
+    );
+    // ?driver= audits that driver's runs alone, the same way.
+    let v = json(&db, &format!("/api/v1/gpus/{rx}/scenes?driver=24.0.9")).await;
+    assert!(v["suites"][0]["ci_audits"]
+        .as_array()
+        .expect("audits")
+        .iter()
+        .all(|a| a["verdict"] == "too_few" && a["driver_version"] == "24.0.9"));
+    // The pages show the verdicts.
+    let (_, html) = get(&db, &format!("/gpus/{rx}")).await;
+    assert!(html.contains("error bars hold for 1 of 5 runs: too narrow; 2 busy runs left out"));
+    assert!(html.contains("data-verdict=\"too_narrow\""));
+    assert!(html.contains("data-verdict=\"too_wide\""));
+    assert!(html.contains("data-verdict=\"too_few\""));
+    assert!(html.contains("too few runs to audit the error bars (3, at least 5 needed)"));
+    let (_, html) = get(&db, "/scenes/2").await;
+    assert!(
+        html.contains("class=\"audit audit-low\""),
+        "scene page flags it"
+    );
+    assert!(html.contains("error bars hold for 1 of 5 runs: too narrow"));
+    let (_, html) = get(&db, "/scenes/1").await;
+    assert!(html.contains("error bars hold for 5 of 5 runs; 2 busy runs left out"));
+    assert!(!html.contains("audit audit-low"));
+    // The OpenAPI document names the fields and the verdicts.
+    let (_, doc) = get(&db, "/api/openapi.json").await;
+    let doc: Value = serde_json::from_str(&doc).expect("JSON");
+    let schemas = &doc["components"]["schemas"];
+    for schema in ["DriverAudit", "SceneAudit"] {
+        for field in ["runs", "holding", "busy_runs", "verdict"] {
+            assert!(
+                schemas[schema]["properties"][field].is_object(),
+                "{schema}.{field}: {}",
+                schemas[schema]
+            );
+        }
+    }
+    let verdicts: Vec<&str> = schemas["Verdict"]["enum"]
+        .as_array()
+        .unwrap_or_else(|| panic!("Verdict: {}", schemas["Verdict"]))
+        .iter()
+        .filter_map(Value::as_str)
+        .collect();
+    assert_eq!(verdicts, ["holds", "too_narrow", "too_wide", "too_few"]);
 }
 
 both_engines!(a_busy_run_is_flagged_on_its_page_and_in_the_api);

@@ -8,6 +8,7 @@ use crate::error::{Error, ErrorBody, FieldProblem, Result};
 use crate::AppState;
 use axum::extract::{Path, State};
 use axum::Json;
+use glperf_shared::audit::Verdict;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use utoipa::{IntoParams, ToSchema};
@@ -121,9 +122,11 @@ pub struct GpuScenesParams {
     pub driver: Option<String>,
 }
 
-/// The error-bar audit of one driver version × scene: of its runs (at least 5), how many have
-/// a 95% interval of the mean frame time that holds the group's median. Honest intervals hold
-/// for about 19 of 20.
+/// The error-bar audit of one driver version × scene: of its non-busy runs, how many have a 95%
+/// interval of the mean frame time that holds the median of the *other* runs' means, and the
+/// verdict. Honest intervals hold for a little under 19 of 20 (the others' median is itself
+/// uncertain); `too_narrow` when fewer hold than honest intervals give in 95% of groups of that
+/// size, `too_wide` when the median half-width is over 3 × 1.96 × the SD of the runs' means.
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
 pub struct DriverAudit {
     pub scene: i64,
@@ -131,7 +134,13 @@ pub struct DriverAudit {
     pub driver_version: String,
     pub runs: u32,
     pub holding: u32,
-    /// E.g. `error bars hold for 9 of 10 runs`.
+    /// Runs audited: the group's ok runs measured on a machine that was not busy.
+    /// Ok runs measured on a busy machine (their scene's `load.busy`): left out of the audit.
+    pub busy_runs: u32,
+    /// `holds`, `too_narrow`, `too_wide`, or `too_few` (under 5 audited runs).
+    pub verdict: Verdict,
+    /// E.g. `error bars hold for 9 of 10 runs`, `error bars hold for 5 of 10 runs: too narrow`.
+    /// Audited runs whose interval holds the median mean of the other audited runs.
     pub sentence: String,
 }
 
@@ -140,7 +149,8 @@ pub struct DriverAudit {
 pub struct SuiteScenes {
     pub suite_version: String,
     pub scenes: Vec<SceneSummary>,
-    /// Error-bar audits of every driver × scene of this suite with at least 5 runs.
+    /// Error-bar audits of every driver × scene of this suite with an ok run (`too_few` below 5
+    /// non-busy runs).
     #[serde(default)]
     pub ci_audits: Vec<DriverAudit>,
 }
@@ -176,6 +186,8 @@ fn audits_by_suite(rows: &[GpuResult]) -> BTreeMap<String, Vec<DriverAudit>> {
                 holding: a.holding,
                 sentence: a.sentence(),
             });
+                busy_runs: a.busy_runs,
+                verdict: a.verdict,
         }
     }
     out

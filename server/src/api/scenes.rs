@@ -8,6 +8,7 @@ use crate::error::{ErrorBody, Result};
 use crate::AppState;
 use axum::extract::{Path, State};
 use axum::Json;
+use glperf_shared::audit::Verdict;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use utoipa::{IntoParams, ToSchema};
@@ -24,20 +25,30 @@ pub struct SceneGpuResult {
     pub gpu: GpuRef,
     #[serde(flatten)]
     pub summary: SceneSummary,
-    /// Error-bar audits of this GPU's driver versions with at least 5 runs of the scene.
+    /// Error-bar audits of this GPU's driver versions with an ok run of the scene (`too_few`
+    /// below 5 non-busy runs).
     #[serde(default)]
     pub ci_audits: Vec<SceneAudit>,
 }
 
-/// The error-bar audit of one driver version of a GPU in this scene.
+/// The error-bar audit of one driver version of a GPU in this scene (as `DriverAudit` of
+/// `GET /api/v1/gpus/{slug}/scenes`).
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
 pub struct SceneAudit {
     /// Empty when the runs' `GL_VERSION` names no driver version.
     pub driver_version: String,
     pub runs: u32,
-    /// Runs whose 95% interval of the mean frame time holds the group's median.
+    /// Runs audited: the group's ok runs measured on a machine that was not busy.
+    /// Audited runs whose 95% interval of the mean frame time holds the median mean of the other
+    /// audited runs.
     pub holding: u32,
     /// E.g. `error bars hold for 9 of 10 runs`.
+    /// Ok runs measured on a busy machine (their scene's `load.busy`): left out of the audit.
+    pub busy_runs: u32,
+    /// `holds`, `too_narrow` (fewer hold than honest 95% intervals give in 95% of groups of
+    /// that size), `too_wide` (median half-width over 3 × 1.96 × the SD of the runs' means), or
+    /// `too_few` (under 5 audited runs).
+    pub verdict: Verdict,
     pub sentence: String,
 }
 
@@ -79,6 +90,8 @@ pub async fn results(
                     runs: audit.runs,
                     holding: audit.holding,
                     sentence: audit.sentence(),
+                    busy_runs: audit.busy_runs,
+                    verdict: audit.verdict,
                 });
             }
             q::scene_results(&state.db, suite, scene)

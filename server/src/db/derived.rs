@@ -18,7 +18,7 @@ use super::api::SceneSummary;
 use super::Store;
 use crate::stats::{self, RatioCi};
 use crate::{with_pool, with_writer};
-use glperf_shared::audit::{audit, CiAudit};
+use glperf_shared::audit::{audit, CiAudit, Verdict};
 use glperf_shared::gpu::cmp_versions;
 use std::collections::BTreeMap;
 
@@ -37,6 +37,9 @@ pub struct GpuResult {
     pub mean_ms: Option<f64>,
     pub median_ms: Option<f64>,
     pub ci95_ms: f64,
+    /// The machine was busy while this scene of the run was measured (its `load.busy`): left
+    /// out of the error-bar audit.
+    pub busy: bool,
 }
 
 impl GpuResult {
@@ -45,15 +48,48 @@ impl GpuResult {
     }
 }
 
-const RESULT_SQL: &str = "SELECT r.id AS run_id, r.seq AS run_seq, r.received_at,
-        COALESCE(r.driver_version, '') AS driver_version, sr.suite_version, sr.scene, sr.status,
-        sr.fps, sr.mean_ms, sr.median_ms, sr.ci95_ms
-    FROM scene_results sr JOIN runs r ON r.seq = sr.run_seq
-    WHERE sr.gpu_id = $1 ORDER BY sr.run_seq, sr.scene";
+/// [`GpuResult`]s of GPU `$1`. `busy`: the canonical body holds `"busy":true` only inside a
+/// scene's `load` (as in [`super::api::list_runs`]), so a substring test passes over quiet runs
+/// without a JSON parse; only a body that holds it is parsed, to find whether it is this scene's.
+macro_rules! result_sql {
+    ($busy:literal) => {
+        concat!(
+            "SELECT r.id AS run_id, r.seq AS run_seq, r.received_at,
+                COALESCE(r.driver_version, '') AS driver_version, sr.suite_version, sr.scene,
+                sr.status, sr.fps, sr.mean_ms, sr.median_ms, sr.ci95_ms, ",
+            $busy,
+            " AS busy
+            FROM scene_results sr JOIN runs r ON r.seq = sr.run_seq
+            WHERE sr.gpu_id = $1 ORDER BY sr.run_seq, sr.scene"
+        )
+    };
+}
+
+const RESULT_SQL_SQLITE: &str = result_sql!(
+    "CASE WHEN instr(r.body, '\"busy\":true') = 0 THEN 0 ELSE EXISTS (
+        SELECT 1 FROM json_each(r.body, '$.scenes') s
+        WHERE json_extract(s.value, '$.scene') = sr.scene
+          AND json_extract(s.value, '$.load.busy') = 1) END"
+);
+
+const RESULT_SQL_POSTGRES: &str = result_sql!(
+    "CASE WHEN strpos(r.body, '\"busy\":true') = 0 THEN false ELSE EXISTS (
+        SELECT 1 FROM jsonb_array_elements(r.body::jsonb -> 'scenes') s
+        WHERE (s ->> 'scene')::bigint = sr.scene
+          AND (s -> 'load' ->> 'busy') = 'true') END"
+);
+
+fn result_sql(db: &Store) -> &'static str {
+    match db {
+        Store::Sqlite(_) => RESULT_SQL_SQLITE,
+        Store::Postgres(_) => RESULT_SQL_POSTGRES,
+    }
+}
 
 /// Every scene result of GPU `gpu_id`, oldest run first (index `scene_results_group`).
 pub async fn gpu_results(db: &Store, gpu_id: i64) -> sqlx::Result<Vec<GpuResult>> {
-    with_pool!(db, pool => sqlx::query_as(RESULT_SQL).bind(gpu_id).fetch_all(pool).await)
+    let sql = result_sql(db);
+    with_pool!(db, pool => sqlx::query_as(sql).bind(gpu_id).fetch_all(pool).await)
 }
 
 /// One GPU × suite × scene × driver version.
@@ -70,8 +106,9 @@ pub struct DriverSummary {
     pub q3_fps: Option<f64>,
     /// The first run with this driver (arrival order).
     pub first_seq: i64,
-    /// How many runs' intervals hold the group median, from [`glperf_shared::audit::MIN_AUDIT_RUNS`]
-    /// runs on.
+    /// The error-bar audit of the group's non-busy runs ([`glperf_shared::audit`]): how many
+    /// intervals hold the others' median, the busy runs left out, the verdict (`too_few` below
+    /// [`glperf_shared::audit::MIN_AUDIT_RUNS`] non-busy runs). `Some` for every group.
     pub ci_audit: Option<CiAudit>,
 }
 
@@ -102,15 +139,17 @@ pub fn per_driver(rows: &[GpuResult]) -> Vec<DriverSummary> {
             fps.sort_by(f64::total_cmp);
             let bars: Vec<(f64, f64)> = rs
                 .iter()
+                .filter(|r| !r.busy)
                 .filter_map(|r| r.mean_ms.map(|m| (m, r.ci95_ms)))
                 .collect();
+            let busy = rs.iter().filter(|r| r.busy).count();
             DriverSummary {
                 runs: rs.len() as i64,
                 median_fps: stats::quantile(&fps, 0.5),
                 q1_fps: stats::quantile(&fps, 0.25),
                 q3_fps: stats::quantile(&fps, 0.75),
                 first_seq: rs.iter().map(|r| r.run_seq).min().unwrap_or(0),
-                ci_audit: audit(&bars),
+                ci_audit: Some(audit(&bars, u32::try_from(busy).unwrap_or(u32::MAX))),
                 suite_version,
                 scene,
                 driver_version,
@@ -275,7 +314,7 @@ async fn compute(db: &Store, gpu_id: i64) -> sqlx::Result<Computed> {
             .fetch_optional(&mut *tx)
             .await?;
         let rows = match state {
-            Some(_) => sqlx::query_as(RESULT_SQL).bind(gpu_id).fetch_all(&mut *tx).await?,
+            Some(_) => sqlx::query_as(result_sql(db)).bind(gpu_id).fetch_all(&mut *tx).await?,
             None => Vec::new(),
         };
         tx.commit().await?;
@@ -343,8 +382,9 @@ async fn store_computed(db: &Store, computed: &[Computed]) -> sqlx::Result<()> {
             for d in &c.drivers {
                 sqlx::query(
                     "INSERT INTO driver_summary (gpu_id, suite_version, scene, driver_version,
-                         runs, median_fps, q1_fps, q3_fps, first_seq, audit_runs, audit_holding)
-                     VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11)",
+                         runs, median_fps, q1_fps, q3_fps, first_seq, audit_runs, audit_holding,
+                         audit_busy, audit_verdict)
+                     VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13)",
                 )
                 .bind(gpu_id)
                 .bind(&d.suite_version)
@@ -357,6 +397,8 @@ async fn store_computed(db: &Store, computed: &[Computed]) -> sqlx::Result<()> {
                 .bind(d.first_seq)
                 .bind(d.ci_audit.map(|a| i64::from(a.runs)))
                 .bind(d.ci_audit.map(|a| i64::from(a.holding)))
+                .bind(d.ci_audit.map(|a| i64::from(a.busy_runs)))
+                .bind(d.ci_audit.map(|a| a.verdict.as_str()))
                 .execute(&mut *tx)
                 .await?;
             }
@@ -442,48 +484,77 @@ pub async fn list_changes(
     .await)
 }
 
-/// An audit from its stored counts (never negative; saturating past `u32`).
-fn ci_audit(runs: i64, holding: i64) -> CiAudit {
-    CiAudit {
-        runs: u32::try_from(runs).unwrap_or(u32::MAX),
-        holding: u32::try_from(holding).unwrap_or(u32::MAX),
-    }
+/// A stored count as a `u32` (never negative; saturating past `u32`).
+fn count32(n: i64) -> u32 {
+    u32::try_from(n.max(0)).unwrap_or(u32::MAX)
 }
 
-/// One cached audit of a scene: GPU, driver, how many bars hold.
+/// One cached audit of a scene: GPU, driver, how many bars hold, the busy runs left out and the
+/// verdict.
 #[derive(Debug, Clone, sqlx::FromRow)]
 pub struct AuditRow {
     pub slug: String,
     pub driver_version: String,
     pub audit_runs: i64,
     pub audit_holding: i64,
+    pub audit_busy: i64,
+    /// `holds`, `too_narrow`, `too_wide` or `too_few`.
+    pub audit_verdict: String,
 }
 
 impl AuditRow {
     pub fn audit(&self) -> CiAudit {
-        ci_audit(self.audit_runs, self.audit_holding)
+        CiAudit {
+            runs: count32(self.audit_runs),
+            holding: count32(self.audit_holding),
+            busy_runs: count32(self.audit_busy),
+            verdict: Verdict::parse(&self.audit_verdict).unwrap_or(Verdict::TooFew),
+        }
     }
 }
 
-/// A GPU's audits of one scene summed over its audited driver versions (each group against its
-/// own median): what a scene page of a thousand GPUs shows per row.
+/// A GPU's audits of one scene summed over its audited driver versions (verdict other than
+/// `too_few`; each group against its own medians): what a scene page of a thousand GPUs shows
+/// per row.
 #[derive(Debug, Clone, sqlx::FromRow)]
 pub struct AuditTotal {
     pub gpu_id: i64,
+    /// Driver versions audited.
     pub drivers: i64,
     pub audit_runs: i64,
     pub audit_holding: i64,
+    /// Busy runs left out of those drivers' audits.
+    pub audit_busy: i64,
+    /// Driver versions whose verdict is `too_narrow`.
+    pub too_narrow: i64,
+    /// Driver versions whose verdict is `too_wide`.
+    pub too_wide: i64,
 }
 
 impl AuditTotal {
+    /// The sums, with the worst verdict of the drivers: `too_narrow` if any is, else `too_wide`
+    /// if any is, else `holds`.
     pub fn audit(&self) -> CiAudit {
-        ci_audit(self.audit_runs, self.audit_holding)
+        CiAudit {
+            runs: count32(self.audit_runs),
+            holding: count32(self.audit_holding),
+            busy_runs: count32(self.audit_busy),
+            verdict: if self.too_narrow > 0 {
+                Verdict::TooNarrow
+            } else if self.too_wide > 0 {
+                Verdict::TooWide
+            } else {
+                Verdict::Holds
+            },
+        }
     }
 }
 
 /// [`AuditTotal`] of every GPU of scene `scene` in suite `suite`, summed in the database
 /// (index `driver_summary_scene`). A thousand GPUs give a thousand
-/// rows, so SQLite packs them as JSON, as [`super::pages::suite_summary`] does.
+/// rows, so SQLite packs them as JSON, as [`super::pages::suite_summary`] does. Rows cached
+/// before verdicts (null `audit_verdict`, until the refresh after migration
+/// `0009_audit_verdicts`) are left out.
 pub async fn scene_audit_totals(
     db: &Store,
     suite: &str,
@@ -491,30 +562,53 @@ pub async fn scene_audit_totals(
 ) -> sqlx::Result<Vec<AuditTotal>> {
     const GROUPED: &str = "SELECT gpu_id, COUNT(*) AS drivers,
                 CAST(SUM(audit_runs) AS BIGINT) AS audit_runs,
-                CAST(SUM(audit_holding) AS BIGINT) AS audit_holding
+                CAST(SUM(audit_holding) AS BIGINT) AS audit_holding,
+                CAST(SUM(audit_busy) AS BIGINT) AS audit_busy,
+                CAST(SUM(CASE WHEN audit_verdict = 'too_narrow' THEN 1 ELSE 0 END) AS BIGINT)
+                    AS too_narrow,
+                CAST(SUM(CASE WHEN audit_verdict = 'too_wide' THEN 1 ELSE 0 END) AS BIGINT)
+                    AS too_wide
          FROM driver_summary
-         WHERE suite_version = $1 AND scene = $2 AND audit_runs IS NOT NULL
+         WHERE suite_version = $1 AND scene = $2
+           AND audit_verdict IN ('holds', 'too_narrow', 'too_wide')
          GROUP BY gpu_id";
     match db {
         Store::Sqlite(s) => {
             let json: String = sqlx::query_scalar(&format!(
-                "SELECT json_group_array(json_array(gpu_id, drivers, audit_runs, audit_holding))
+                "SELECT json_group_array(json_array(gpu_id, drivers, audit_runs, audit_holding,
+                        audit_busy, too_narrow, too_wide))
                  FROM ({GROUPED}) AS t"
             ))
             .bind(suite)
             .bind(scene)
             .fetch_one(&s.pool)
             .await?;
-            let packed: Vec<(i64, i64, i64, i64)> =
+            type Packed = (i64, i64, i64, i64, i64, i64, i64);
+            let packed: Vec<Packed> =
                 serde_json::from_str(&json).map_err(super::pages::decode_error)?;
             Ok(packed
                 .into_iter()
-                .map(|(gpu_id, drivers, audit_runs, audit_holding)| AuditTotal {
-                    gpu_id,
-                    drivers,
-                    audit_runs,
-                    audit_holding,
-                })
+                .map(
+                    |(
+                        gpu_id,
+                        drivers,
+                        audit_runs,
+                        audit_holding,
+                        audit_busy,
+                        too_narrow,
+                        too_wide,
+                    )| {
+                        AuditTotal {
+                            gpu_id,
+                            drivers,
+                            audit_runs,
+                            audit_holding,
+                            audit_busy,
+                            too_narrow,
+                            too_wide,
+                        }
+                    },
+                )
                 .collect())
         }
         Store::Postgres(crate::db::postgres::PostgresStore { pool, .. }) => {
@@ -527,13 +621,16 @@ pub async fn scene_audit_totals(
     }
 }
 
-/// The audited groups of scene `scene` in suite `suite`, every GPU (index
-/// `driver_summary_scene`).
+/// Every cached group of scene `scene` in suite `suite` with its audit, every GPU, `too_few`
+/// ones included (index `driver_summary_scene`). Rows cached before verdicts are left out.
 pub async fn scene_audits(db: &Store, suite: &str, scene: i64) -> sqlx::Result<Vec<AuditRow>> {
     with_pool!(db, pool => sqlx::query_as(
-        "SELECT g.slug, d.driver_version, d.audit_runs, d.audit_holding
+        "SELECT g.slug, d.driver_version, d.audit_runs, d.audit_holding,
+                COALESCE(d.audit_busy, 0) AS audit_busy, d.audit_verdict
          FROM driver_summary d JOIN gpus g ON g.id = d.gpu_id
-         WHERE d.suite_version = $1 AND d.scene = $2 AND d.audit_runs IS NOT NULL
+         WHERE d.suite_version = $1 AND d.scene = $2
+           AND d.audit_verdict IS NOT NULL AND d.audit_runs IS NOT NULL
+           AND d.audit_holding IS NOT NULL
          ORDER BY g.slug, d.driver_version",
     )
     .bind(suite)
@@ -559,6 +656,7 @@ mod tests {
             mean_ms: Some(mean_ms),
             median_ms: Some(mean_ms),
             ci95_ms: ci,
+            busy: false,
         }
     }
 
@@ -594,8 +692,9 @@ mod tests {
     }
 
     #[test]
-    fn audits_count_the_bars_that_hold_the_median() {
-        // Ten runs around 10 ms; two have bars too narrow to reach the median.
+    fn audits_count_the_bars_that_hold_the_median_and_leave_busy_runs_out() {
+        // Ten runs around 10 ms; two have bars too narrow to reach the others' median. 8 of 10
+        // is what honest intervals reach in 95% of groups of 10: holds.
         let mut rows: Vec<GpuResult> = (0..10)
             .map(|i| row(i, "23.1.9", 1, 100.0, 10.0 + 0.01 * (i as f64 - 4.5), 0.1))
             .collect();
@@ -607,10 +706,30 @@ mod tests {
             d[0].ci_audit,
             Some(CiAudit {
                 runs: 10,
-                holding: 8
+                holding: 8,
+                busy_runs: 0,
+                verdict: Verdict::Holds,
             })
         );
-        assert_eq!(per_driver(&rows[..4])[0].ci_audit, None, "below five runs");
+        // Three busy runs (one of them a far one) are left out and counted.
+        for r in &mut rows[..3] {
+            r.busy = true;
+        }
+        assert_eq!(
+            per_driver(&rows)[0].ci_audit,
+            Some(CiAudit {
+                runs: 7,
+                holding: 6,
+                busy_runs: 3,
+                verdict: Verdict::Holds,
+            })
+        );
+        let few = per_driver(&rows[..6])[0].ci_audit.expect("audited");
+        assert_eq!(
+            (few.runs, few.busy_runs, few.verdict),
+            (3, 3, Verdict::TooFew),
+            "below five non-busy runs"
+        );
     }
 
     #[test]
