@@ -1,7 +1,8 @@
 //! `/reference/thesis-2012`: the thesis's own results (its chapter 6), reproduced as its table
-//! and five charts. These numbers were read off an on-screen FPS counter by the original
-//! application in 2012: FPS only, no averaging, no error. They are embedded data, never read
-//! from the database, so they can never be mixed with live results.
+//! and five charts, and the two GPUs it could not measure. These numbers were read off an
+//! on-screen FPS counter by the original application in 2012: FPS only, no averaging, no error.
+//! They are embedded data, never read from the database, so they can never be mixed with live
+//! results.
 
 use super::charts::{bar_chart, Bar, BarChart};
 use super::layout::{self, Nav};
@@ -15,6 +16,11 @@ use maud::{html, Markup};
 /// The thesis's results (its chapter 6 table), as transcribed into
 /// `server/data/thesis-results-2012.csv`.
 pub const CSV: &str = include_str!("../../data/thesis-results-2012.csv");
+
+/// GPUs the thesis tested but printed no numbers for: the shaders of every parallax technique
+/// failed to compile on them (its section "Pokračovanie a možné rozšírenia", after chapter 6;
+/// the author suspected their older drivers).
+pub const NOT_COMPILED: [&str; 2] = ["GeForce 6100", "Radeon X1650 Pro"];
 
 /// Scenes the thesis measured: its five, numbered as in the catalogue. A scene added to the
 /// suite later has no 2012 numbers, so this stays five whatever the catalogue holds.
@@ -181,10 +187,12 @@ pub fn render(d: &ReferenceData) -> Markup {
             strong { "Measured in 2012 by the original application, FPS only." }
             " These are the numbers printed in chapter 6 of "
             em { "Měření výkonnosti OpenGL" } " (Rehorčík, Brno University of Technology, 2012), "
-            "read off the application's on-screen FPS counter at 700×700. The application stored "
-            "nothing and averaged nothing, so the thesis itself calls the high values indicative: "
-            "they fluctuated by hundreds of FPS. There is no error estimate, and these numbers are "
-            "never mixed with the live results on the other pages."
+            "read off the application's on-screen FPS counter. Chapter 6 does not give the size; "
+            "the application opens a fixed 700 × 700 window (chapter 5, which asks not to resize "
+            "it so that tests stay comparable), so they are taken to be at 700×700. The "
+            "application stored nothing and averaged nothing, so the thesis itself calls the high "
+            "values indicative: they fluctuated by hundreds of FPS. There is no error estimate, "
+            "and these numbers are never mixed with the live results on the other pages."
         }
         (layout::export_links("/reference/thesis-2012", &d.params))
         (thesis_table(d))
@@ -194,6 +202,17 @@ pub fn render(d: &ReferenceData) -> Markup {
                     li id={ "note-" (i + 1) } { (n) }
                 }
             }
+        }
+        h2 id="not-compiled" { "GPUs the thesis could not measure" }
+        p {
+            "On " @for (i, gpu) in NOT_COMPILED.iter().enumerate() {
+                @if i > 0 { " and " } strong.gpu-name { (gpu) }
+            }
+            " the shaders of the parallax techniques did not compile, so the thesis printed no "
+            "numbers for them (section “Pokračovanie a možné rozšírenia”, after chapter 6; the "
+            "author suspected their older drivers). Its application did not check whether a shader "
+            "compiled, which the thesis notes it should have; the agent reports such a scene as "
+            code { "compile_failed" } ", with the driver's log."
         }
         h2 { "The thesis's five charts" }
         p.note { "Redrawn from the table above, fastest first. Measured in 2012, FPS only, no error bars." }
@@ -264,6 +283,19 @@ mod tests {
             .unwrap();
         assert_eq!(broken.fps, [None; 5]);
         assert!(broken.note.contains("475/950"));
+    }
+
+    #[test]
+    fn the_page_names_the_gpus_that_failed_and_where_the_size_comes_from() {
+        let html = render(&load(Params::parse(None))).into_string();
+        for gpu in ["GeForce 6100", "Radeon X1650 Pro"] {
+            assert!(html.contains(gpu), "{gpu} not on the page");
+        }
+        assert!(html.contains("did not compile"));
+        // Chapter 6 gives no size: the page says where 700×700 comes from.
+        assert!(html.contains("Chapter 6 does not give the size"));
+        assert!(html.contains("fixed 700 × 700 window (chapter 5"));
+        assert!(!html.contains("FPS counter at 700×700"));
     }
 
     #[test]
