@@ -159,6 +159,9 @@ async fn deleting_a_run_leaves_what_a_server_without_it_shows(db: Store) {
         let r = post_as(&fresh_app, run, Some(SUBMIT)).await;
         assert_eq!(r.status, StatusCode::CREATED, "{}", r.text);
     }
+    // The fresh server's derived figures follow its runs in the background; bring them up to
+    // date before comparing (the delete above refreshed the other server's before answering).
+    fresh.store.refresh_derived().await.expect("refresh");
     assert_eq!(
         visible(&app, &[&gtx, &llvm]).await,
         visible(&fresh_app, &[&gtx, &llvm]).await

@@ -53,7 +53,7 @@ fn validate_run(run: &Run) -> Result<()> {
 /// with a stored `id` is a 409. Nothing is stored unless the answer is 2xx, and a 2xx means the
 /// run is on disk.
 #[utoipa::path(
-    post, path = "/api/v1/runs", tag = "runs",
+    post, path = "/api/v1/runs", tag = "runs", operation_id = "create_run",
     request_body(content = Run, content_type = "application/json"),
     security((), ("bearer" = [])),
     responses(
@@ -93,8 +93,8 @@ pub async fn create(
                 .await?
                 .ok_or_else(|| anyhow::anyhow!("run {} vanished after insert", run.id))?;
             let gpu = SubmittedGpu {
-                slug: stored.slug,
-                name: stored.name,
+                slug: stored.gpu.slug,
+                name: stored.gpu.name,
             };
             (StatusCode::OK, gpu)
         }
@@ -125,7 +125,7 @@ pub struct DeletedRun {
 /// The run, its scene results and its share of every summary are removed: every page, export
 /// and aggregate is afterwards as if it had never been submitted. Each deletion is logged.
 #[utoipa::path(
-    delete, path = "/api/v1/runs/{id}", tag = "runs",
+    delete, path = "/api/v1/runs/{id}", tag = "runs", operation_id = "delete_run",
     params(("id" = String, Path, description = "Run id (UUID)")),
     security(("bearer" = [])),
     responses(
@@ -174,7 +174,7 @@ pub struct RunDetail {
 
 /// One stored run.
 #[utoipa::path(
-    get, path = "/api/v1/runs/{id}", tag = "runs",
+    get, path = "/api/v1/runs/{id}", tag = "runs", operation_id = "get_run",
     params(("id" = String, Path, description = "Run id (UUID)")),
     responses(
         (status = 200, body = RunDetail),
@@ -192,22 +192,22 @@ pub async fn get_one(
     let stored = q::run_by_id(&state.db, &uuid.to_string())
         .await?
         .ok_or_else(not_found)?;
-    let run: Run = serde_json::from_str(&stored.body)
-        .map_err(|e| anyhow::anyhow!("stored body of run {uuid} does not parse: {e}"))?;
+    let run = stored.run;
     Ok(Json(RunDetail {
         busy: run.busy(),
         run,
         gpu: GpuRef {
-            slug: stored.slug,
-            name: stored.name,
-            vendor: stored.vendor,
-            software: stored.software,
+            slug: stored.gpu.slug,
+            name: stored.gpu.name,
+            vendor: stored.gpu.vendor,
+            software: stored.gpu.software,
         },
         received_at: stored.received_at,
     }))
 }
 
 #[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
 pub struct ListParams {
     /// Only runs of this GPU (slug).
     pub gpu: Option<String>,
@@ -268,7 +268,7 @@ fn parse_cursor(raw: Option<&str>) -> Result<i64, FieldProblem> {
 
 /// Runs, newest first, optionally of one GPU. Paginated by cursor: pass `next` as `before`.
 #[utoipa::path(
-    get, path = "/api/v1/runs", tag = "runs",
+    get, path = "/api/v1/runs", tag = "runs", operation_id = "list_runs",
     params(ListParams),
     responses(
         (status = 200, body = RunList),

@@ -4,6 +4,7 @@
 
 use super::Store;
 use crate::with_pool;
+use glperf_shared::Run;
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
@@ -92,26 +93,50 @@ pub async fn gpu_by_slug(db: &Store, slug: &str) -> sqlx::Result<Option<GpuRow>>
         .await)
 }
 
-/// One stored run: its canonical body and where it came from.
-#[derive(Debug, Clone, sqlx::FromRow)]
+/// A run as stored, with its GPU.
+#[derive(Debug, Clone)]
 pub struct StoredRun {
-    pub seq: i64,
+    pub run: Run,
     pub received_at: String,
-    pub body: String,
-    pub slug: String,
-    pub name: String,
-    pub vendor: String,
-    pub software: bool,
+    pub driver_version: Option<String>,
+    pub gpu: GpuRow,
 }
 
+#[derive(sqlx::FromRow)]
+pub(super) struct StoredRunRow {
+    body: String,
+    received_at: String,
+    driver_version: Option<String>,
+    #[sqlx(flatten)]
+    gpu: GpuRow,
+}
+
+impl StoredRunRow {
+    pub(super) fn parse(self) -> sqlx::Result<StoredRun> {
+        let run = serde_json::from_str(&self.body).map_err(|e| sqlx::Error::Decode(Box::new(e)))?;
+        Ok(StoredRun {
+            run,
+            received_at: self.received_at,
+            driver_version: self.driver_version,
+            gpu: self.gpu,
+        })
+    }
+}
+
+pub(super) const STORED_RUN_COLUMNS: &str =
+    "r.body, r.received_at, r.driver_version, g.id, g.slug, g.name,
+    g.vendor, g.software, g.first_seen, g.runs";
+
+/// The run stored under `id` (hyphenated lower-case UUID), parsed, with its GPU: the one
+/// lookup of a run by id, for the API and the pages alike.
 pub async fn run_by_id(db: &Store, id: &str) -> sqlx::Result<Option<StoredRun>> {
-    with_pool!(db, pool => sqlx::query_as(
-        "SELECT r.seq, r.received_at, r.body, g.slug, g.name, g.vendor, g.software
-         FROM runs r JOIN gpus g ON g.id = r.gpu_id WHERE r.id = $1",
-    )
+    let row: Option<StoredRunRow> = with_pool!(db, pool => sqlx::query_as(&format!(
+        "SELECT {STORED_RUN_COLUMNS} FROM runs r JOIN gpus g ON g.id = r.gpu_id WHERE r.id = $1"
+    ))
     .bind(id)
     .fetch_optional(pool)
-    .await)
+    .await)?;
+    row.map(StoredRunRow::parse).transpose()
 }
 
 /// A run in a list, without its body.

@@ -91,8 +91,8 @@ use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-/// Where a newly stored run's rows went.
-struct StoredRun {
+/// Where a newly stored run's rows went (the GPU row, comparison set and seq it was given).
+struct PlacedRun {
     gpu_id: i64,
     suite: String,
     seq: i64,

@@ -8,7 +8,6 @@
 use super::api::{SceneSummary, GPU_COLUMNS};
 use super::Store;
 use crate::with_pool;
-use glperf_shared::Run;
 
 /// One suite version (hash of shaders and scene parameters) and how many runs it has.
 #[derive(Debug, Clone, sqlx::FromRow)]
@@ -30,7 +29,8 @@ pub async fn suites(db: &Store) -> sqlx::Result<Vec<Suite>> {
 }
 
 /// A GPU as the server identified it: the same row as the API reads.
-pub use super::api::{gpu_by_slug, GpuRow as Gpu};
+pub use super::api::{gpu_by_slug, run_by_id, GpuRow as Gpu, StoredRun};
+use super::api::{StoredRunRow, STORED_RUN_COLUMNS};
 
 /// Every GPU, by name (for the compare page's chooser).
 pub async fn gpus(db: &Store) -> sqlx::Result<Vec<Gpu>> {
@@ -285,49 +285,6 @@ pub async fn gpu_failures(db: &Store, gpu_id: i64, limit: i64) -> sqlx::Result<V
     .bind(limit)
     .fetch_all(pool)
     .await)
-}
-
-/// A run as stored, with its GPU.
-#[derive(Debug, Clone)]
-pub struct StoredRun {
-    pub run: Run,
-    pub received_at: String,
-    pub driver_version: Option<String>,
-    pub gpu: Gpu,
-}
-
-#[derive(sqlx::FromRow)]
-struct StoredRunRow {
-    body: String,
-    received_at: String,
-    driver_version: Option<String>,
-    #[sqlx(flatten)]
-    gpu: Gpu,
-}
-
-impl StoredRunRow {
-    fn parse(self) -> sqlx::Result<StoredRun> {
-        let run = serde_json::from_str(&self.body).map_err(|e| sqlx::Error::Decode(Box::new(e)))?;
-        Ok(StoredRun {
-            run,
-            received_at: self.received_at,
-            driver_version: self.driver_version,
-            gpu: self.gpu,
-        })
-    }
-}
-
-const STORED_RUN_COLUMNS: &str = "r.body, r.received_at, r.driver_version, g.id, g.slug, g.name,
-    g.vendor, g.software, g.first_seen, g.runs";
-
-pub async fn run_by_id(db: &Store, id: &str) -> sqlx::Result<Option<StoredRun>> {
-    let row: Option<StoredRunRow> = with_pool!(db, pool => sqlx::query_as(&format!(
-        "SELECT {STORED_RUN_COLUMNS} FROM runs r JOIN gpus g ON g.id = r.gpu_id WHERE r.id = $1"
-    ))
-    .bind(id)
-    .fetch_optional(pool)
-    .await)?;
-    row.map(StoredRunRow::parse).transpose()
 }
 
 /// The newest run of a GPU that carries a `check` report.

@@ -94,7 +94,7 @@ pub(super) async fn insert_in(tx: &mut Tx<'_, '_>, run: &Run) -> Result<Inserted
 pub(super) async fn insert_rows(
     tx: &mut Tx<'_, '_>,
     run: &Run,
-) -> Result<Option<StoredRun>, Error> {
+) -> Result<Option<PlacedRun>, Error> {
     let body = run.canonical_json();
     let sha = run.body_sha256();
     let id = run.id.to_string();
@@ -164,7 +164,7 @@ pub(super) async fn insert_rows(
                 q.build().execute(&mut *c).await.map(|_| ())
         })?;
     }
-    Ok(Some(StoredRun {
+    Ok(Some(PlacedRun {
         gpu_id,
         suite: suite.into_owned(),
         seq,
@@ -176,7 +176,7 @@ pub(super) async fn insert_rows(
 /// one row, and the row stays locked until the transaction ends: ingest and delete
 /// take it last, after the summary groups, so that runs of different GPUs overlap
 /// until their commits instead of queueing on it from their first statements.
-pub(super) async fn count_in_suite(tx: &mut Tx<'_, '_>, stored: &StoredRun) -> Result<(), Error> {
+pub(super) async fn count_in_suite(tx: &mut Tx<'_, '_>, stored: &PlacedRun) -> Result<(), Error> {
     on_tx!(tx, c => sqlx::query(
         "INSERT INTO suites (suite_version, first_seen, last_seen, runs, first_run_seq)
          VALUES ($1, $2, $2, 1, $3)
