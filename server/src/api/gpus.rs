@@ -132,15 +132,15 @@ pub struct DriverAudit {
     pub scene: i64,
     /// Empty when the runs' `GL_VERSION` names no driver version.
     pub driver_version: String,
-    pub runs: u32,
-    pub holding: u32,
     /// Runs audited: the group's ok runs measured on a machine that was not busy.
+    pub runs: u32,
+    /// Audited runs whose interval holds the median mean of the other audited runs.
+    pub holding: u32,
     /// Ok runs measured on a busy machine (their scene's `load.busy`): left out of the audit.
     pub busy_runs: u32,
     /// `holds`, `too_narrow`, `too_wide`, or `too_few` (under 5 audited runs).
     pub verdict: Verdict,
     /// E.g. `error bars hold for 9 of 10 runs`, `error bars hold for 5 of 10 runs: too narrow`.
-    /// Audited runs whose interval holds the median mean of the other audited runs.
     pub sentence: String,
 }
 
@@ -184,10 +184,10 @@ fn audits_by_suite(rows: &[GpuResult]) -> BTreeMap<String, Vec<DriverAudit>> {
                 driver_version: d.driver_version,
                 runs: a.runs,
                 holding: a.holding,
-                sentence: a.sentence(),
-            });
                 busy_runs: a.busy_runs,
                 verdict: a.verdict,
+                sentence: a.sentence(),
+            });
         }
     }
     out

@@ -37,18 +37,18 @@ pub struct SceneGpuResult {
 pub struct SceneAudit {
     /// Empty when the runs' `GL_VERSION` names no driver version.
     pub driver_version: String,
-    pub runs: u32,
     /// Runs audited: the group's ok runs measured on a machine that was not busy.
+    pub runs: u32,
     /// Audited runs whose 95% interval of the mean frame time holds the median mean of the other
     /// audited runs.
     pub holding: u32,
-    /// E.g. `error bars hold for 9 of 10 runs`.
     /// Ok runs measured on a busy machine (their scene's `load.busy`): left out of the audit.
     pub busy_runs: u32,
     /// `holds`, `too_narrow` (fewer hold than honest 95% intervals give in 95% of groups of
     /// that size), `too_wide` (median half-width over 3 × 1.96 × the SD of the runs' means), or
     /// `too_few` (under 5 audited runs).
     pub verdict: Verdict,
+    /// E.g. `error bars hold for 9 of 10 runs`.
     pub sentence: String,
 }
 
@@ -89,9 +89,9 @@ pub async fn results(
                     driver_version: a.driver_version,
                     runs: audit.runs,
                     holding: audit.holding,
-                    sentence: audit.sentence(),
                     busy_runs: audit.busy_runs,
                     verdict: audit.verdict,
+                    sentence: audit.sentence(),
                 });
             }
             q::scene_results(&state.db, suite, scene)
