@@ -10,6 +10,7 @@ use anyhow::{bail, Context, Result};
 use std::net::{SocketAddr, TcpStream};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitCode};
+use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 const USAGE: &str = "\
@@ -51,13 +52,49 @@ fn main() -> ExitCode {
     }
 }
 
-/// Kills the server when the demo ends, however it ends.
-struct Server(Child);
+/// The demo's server, where the signal handler can reach it.
+static SERVER: Mutex<Option<Child>> = Mutex::new(None);
+
+/// Kills the server when the demo ends, however it ends: returning or failing (drop), or a
+/// SIGINT, SIGTERM or SIGHUP sent to xtask alone (the handler [`demo`] installs), which would
+/// otherwise leave the server running on its own.
+struct Server;
+
+impl Server {
+    fn start(cmd: &mut Command) -> Result<Server> {
+        let child = cmd.spawn().context("starting glperf-server")?;
+        *lock_server() = Some(child);
+        Ok(Server)
+    }
+
+    /// Until the server exits (Ctrl-C in the terminal reaches it too) or a signal stops it.
+    fn wait(&self) {
+        loop {
+            match lock_server().as_mut().map(Child::try_wait) {
+                Some(Ok(None)) => {}
+                _ => return,
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+}
 
 impl Drop for Server {
     fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
+        stop_server();
+    }
+}
+
+fn lock_server() -> std::sync::MutexGuard<'static, Option<Child>> {
+    SERVER
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+fn stop_server() {
+    if let Some(mut child) = lock_server().take() {
+        let _ = child.kill();
+        let _ = child.wait();
     }
 }
 
@@ -101,13 +138,16 @@ fn demo(args: &[String]) -> Result<()> {
         bail!("something already listens on {addr}; pass --listen 127.0.0.1:PORT");
     }
     println!("==> starting glperf-server on http://{addr} ({database})");
-    let mut server = Server(
+    ctrlc::set_handler(|| {
+        stop_server();
+        std::process::exit(130);
+    })
+    .context("installing the signal handler")?;
+    let server = Server::start(
         Command::new(bin.join("glperf-server"))
             .current_dir(&root)
-            .args(["--listen", &listen, "--database", &database])
-            .spawn()
-            .context("starting glperf-server")?,
-    );
+            .args(["--listen", &listen, "--database", &database]),
+    )?;
     wait_for_port(addr, Duration::from_secs(30))?;
 
     let url = format!("http://{addr}");
@@ -129,7 +169,7 @@ fn demo(args: &[String]) -> Result<()> {
     }
     println!("\n    results: {url}/\n    press Ctrl-C to stop the server\n");
     // The server child shares our process group, so Ctrl-C reaches it too; wait for it.
-    let _ = server.0.wait();
+    server.wait();
     Ok(())
 }
 
