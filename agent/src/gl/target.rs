@@ -100,65 +100,25 @@ impl<'gl> RenderTarget<'gl> {
                 ColorFormat::Rgba8 => glow::RGBA8,
                 ColorFormat::Rgba32f => glow::RGBA32F,
             };
-            gl.bind_renderbuffer(glow::RENDERBUFFER, Some(color));
-            gl.renderbuffer_storage(glow::RENDERBUFFER, internal, w, h);
-            gl.framebuffer_renderbuffer(
-                glow::FRAMEBUFFER,
-                glow::COLOR_ATTACHMENT0,
-                glow::RENDERBUFFER,
-                Some(color),
-            );
-            gl.bind_renderbuffer(glow::RENDERBUFFER, Some(depth));
-            gl.renderbuffer_storage(glow::RENDERBUFFER, glow::DEPTH_COMPONENT24, w, h);
-            gl.framebuffer_renderbuffer(
-                glow::FRAMEBUFFER,
+            attach(gl, color, internal, glow::COLOR_ATTACHMENT0, w, h);
+            attach(
+                gl,
+                depth,
+                glow::DEPTH_COMPONENT24,
                 glow::DEPTH_ATTACHMENT,
-                glow::RENDERBUFFER,
-                Some(depth),
+                w,
+                h,
             );
             for i in 0..extra {
                 let rb = gl.create_renderbuffer()?;
                 target.extra.push(rb);
-                gl.bind_renderbuffer(glow::RENDERBUFFER, Some(rb));
-                gl.renderbuffer_storage(glow::RENDERBUFFER, glow::RGBA32F, w, h);
                 let attachment = glow::COLOR_ATTACHMENT1 + i as u32;
-                gl.framebuffer_renderbuffer(
-                    glow::FRAMEBUFFER,
-                    attachment,
-                    glow::RENDERBUFFER,
-                    Some(rb),
-                );
+                attach(gl, rb, glow::RGBA32F, attachment, w, h);
                 target.draw_buffers.push(attachment);
             }
             gl.draw_buffers(&target.draw_buffers);
             gl.bind_renderbuffer(glow::RENDERBUFFER, None);
-            // Read in every build (not only through `check_gl!`): running out of memory is an
-            // answer for the caller, not a bug.
-            if let Err(e) = super::check_error(gl, "allocating the render target") {
-                if e.code == super::error_name(glow::OUT_OF_MEMORY) {
-                    return Err(TargetError::OutOfMemory {
-                        width,
-                        height,
-                        why: e.to_string(),
-                    });
-                }
-                if cfg!(debug_assertions) {
-                    panic!("{} ({}:{})", e, file!(), line!());
-                }
-            }
-            let status = gl.check_framebuffer_status(glow::FRAMEBUFFER);
-            if status == glow::FRAMEBUFFER_INCOMPLETE_ATTACHMENT {
-                return Err(TargetError::OutOfMemory {
-                    width,
-                    height,
-                    why: format!("framebuffer incomplete (status 0x{status:x})"),
-                });
-            }
-            if status != glow::FRAMEBUFFER_COMPLETE {
-                return Err(TargetError::Other(format!(
-                    "framebuffer incomplete (status 0x{status:x})"
-                )));
-            }
+            allocated(gl, width, height)?;
             crate::check_gl!(gl, "creating the render target");
             Ok(target)
         }
@@ -277,6 +237,59 @@ impl<'gl> RenderTarget<'gl> {
     pub fn extra_count(&self) -> usize {
         self.extra.len()
     }
+}
+
+/// Allocates `rb` as `internal` storage of `w`×`h` and attaches it to the bound framebuffer.
+///
+/// # Safety
+/// `rb` is a live renderbuffer of `gl` and a framebuffer is bound to `GL_FRAMEBUFFER`.
+unsafe fn attach(
+    gl: &glow::Context,
+    rb: glow::Renderbuffer,
+    internal: u32,
+    attachment: u32,
+    w: i32,
+    h: i32,
+) {
+    gl.bind_renderbuffer(glow::RENDERBUFFER, Some(rb));
+    gl.renderbuffer_storage(glow::RENDERBUFFER, internal, w, h);
+    gl.framebuffer_renderbuffer(glow::FRAMEBUFFER, attachment, glow::RENDERBUFFER, Some(rb));
+}
+
+/// Whether the attachments of the bound framebuffer were allocated: `GL_OUT_OF_MEMORY`, or an
+/// attachment incomplete (what a failed allocation leaves), is [`TargetError::OutOfMemory`].
+/// Read in every build (not only through `check_gl!`): running out of memory is an answer for
+/// the caller, not a bug; any other pending error still panics in debug builds.
+///
+/// # Safety
+/// A framebuffer of `gl` is bound to `GL_FRAMEBUFFER`.
+unsafe fn allocated(gl: &glow::Context, width: u32, height: u32) -> Result<(), TargetError> {
+    if let Err(e) = super::check_error(gl, "allocating the render target") {
+        if e.code == super::error_name(glow::OUT_OF_MEMORY) {
+            return Err(TargetError::OutOfMemory {
+                width,
+                height,
+                why: e.to_string(),
+            });
+        }
+        if cfg!(debug_assertions) {
+            panic!("{} ({}:{})", e, file!(), line!());
+        }
+    }
+    let status = gl.check_framebuffer_status(glow::FRAMEBUFFER);
+    if status == glow::FRAMEBUFFER_INCOMPLETE_ATTACHMENT {
+        return Err(TargetError::OutOfMemory {
+            width,
+            height,
+            why: format!("framebuffer incomplete (status 0x{status:x})"),
+        });
+    }
+    if status != glow::FRAMEBUFFER_COMPLETE {
+        return Err(TargetError::Other(format!(
+            "framebuffer incomplete (status 0x{status:x})"
+        )));
+    }
+    Ok(())
 }
 
 fn flip_rows(data: &mut [u8], row: usize) {
