@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 use utoipa::{IntoParams, ToSchema};
 
 #[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
 pub struct ChangeParams {
     /// Only GPUs of this vendor (as in `/api/v1/gpus`, e.g. `AMD`).
     pub vendor: Option<String>,
@@ -74,7 +75,7 @@ pub const MAX_LIMIT: i64 = 500;
 
 /// Significant changes between consecutive driver versions, every GPU and scene, newest first.
 #[utoipa::path(
-    get, path = "/api/v1/changes", tag = "gpus",
+    get, path = "/api/v1/changes", tag = "gpus", operation_id = "list_changes",
     params(ChangeParams),
     responses(
         (status = 200, body = ChangeList),

@@ -23,6 +23,7 @@ pub(super) async fn resolve_suite(state: &AppState, suite: Option<&str>) -> Resu
 }
 
 #[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
 pub struct GpuListParams {
     /// Suite version of the per-scene summaries (default: the newest).
     pub suite: Option<String>,
@@ -63,7 +64,7 @@ pub const MAX_LIMIT: i64 = 500;
 
 /// Every GPU seen, with its per-scene summary for one suite version. Paginated by slug.
 #[utoipa::path(
-    get, path = "/api/v1/gpus", tag = "gpus",
+    get, path = "/api/v1/gpus", tag = "gpus", operation_id = "list_gpus",
     params(GpuListParams),
     responses(
         (status = 200, body = GpuList),
@@ -114,6 +115,7 @@ pub async fn list(
 }
 
 #[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
 pub struct GpuScenesParams {
     /// Only this suite version (default: every suite version this GPU ran).
     pub suite: Option<String>,
@@ -231,7 +233,7 @@ fn check_driver(slug: &str, driver: &str, known: &[String]) -> Result<()> {
 /// Per-scene results of one GPU, one aggregate per (suite version, scene), overall or of one
 /// driver version (`?driver=`), with the error-bar audit of each driver × scene.
 #[utoipa::path(
-    get, path = "/api/v1/gpus/{slug}/scenes", tag = "gpus",
+    get, path = "/api/v1/gpus/{slug}/scenes", tag = "gpus", operation_id = "gpu_scenes",
     params(("slug" = String, Path, description = "GPU slug"), GpuScenesParams),
     responses(
         (status = 200, body = GpuScenes),

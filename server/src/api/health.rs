@@ -17,7 +17,7 @@ pub struct Health {
 
 /// Liveness and database check, for load balancers and the demo script.
 #[utoipa::path(
-    get, path = "/healthz", tag = "health",
+    get, path = "/healthz", tag = "health", operation_id = "healthz",
     responses(
         (status = 200, body = Health),
         (status = 503, description = "The database does not answer", body = ErrorBody),

@@ -71,12 +71,20 @@ impl<S: Send + Sync> FromRequest<S> for PngBody {
 }
 
 #[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
 pub struct PutParams {
     /// The frame's width as the run reports it; the PNG must match (422 otherwise).
     pub width: Option<u32>,
     /// The frame's height; the PNG must match.
     pub height: Option<u32>,
 }
+
+/// PNG bytes: in the document a binary string (`format: binary`), what client generators
+/// read as a file.
+#[derive(ToSchema)]
+#[allow(dead_code)]
+#[schema(value_type = String, format = Binary)]
+pub struct PngFile(Vec<u8>);
 
 /// Answer to an uploaded frame.
 #[derive(Debug, Serialize, Deserialize, ToSchema)]
@@ -98,9 +106,9 @@ pub struct StoredImage {
 /// must hash to `sha256`; the same frame sent again is answered 200 and stored once. Nothing is
 /// stored unless the answer is 2xx.
 #[utoipa::path(
-    put, path = "/api/v1/images/{sha256}", tag = "images",
-    params(("sha256" = String, Path, description = "SHA-256 (hex) of the frame's RGBA8 pixels"), PutParams),
-    request_body(content = Vec<u8>, content_type = "image/png"),
+    put, path = "/api/v1/images/{sha256}", tag = "images", operation_id = "put_image",
+    params(("sha256" = String, Path, description = "SHA-256 (hex) of the frame's RGBA8 pixels, lower case", pattern = "^[0-9a-f]{64}$"), PutParams),
+    request_body(content = PngFile, content_type = "image/png"),
     security((), ("bearer" = [])),
     responses(
         (status = 201, description = "Stored", body = StoredImage),
@@ -153,8 +161,8 @@ pub async fn put(
 /// Whether a frame is stored (200) or not (404), without its bytes: an agent skips the upload
 /// of a frame the server already has.
 #[utoipa::path(
-    head, path = "/api/v1/images/{sha256}", tag = "images",
-    params(("sha256" = String, Path, description = "SHA-256 (hex) of the frame's RGBA8 pixels")),
+    head, path = "/api/v1/images/{sha256}", tag = "images", operation_id = "head_image",
+    params(("sha256" = String, Path, description = "SHA-256 (hex) of the frame's RGBA8 pixels, lower case", pattern = "^[0-9a-f]{64}$")),
     responses(
         (status = 200, description = "Stored"),
         (status = 404, description = "Not stored"),
@@ -170,10 +178,10 @@ pub async fn head(State(state): State<AppState>, Path(sha256): Path<String>) -> 
 
 /// The PNG of a stored frame, as uploaded.
 #[utoipa::path(
-    get, path = "/api/v1/images/{sha256}", tag = "images",
-    params(("sha256" = String, Path, description = "SHA-256 (hex) of the frame's RGBA8 pixels")),
+    get, path = "/api/v1/images/{sha256}", tag = "images", operation_id = "get_image",
+    params(("sha256" = String, Path, description = "SHA-256 (hex) of the frame's RGBA8 pixels, lower case", pattern = "^[0-9a-f]{64}$")),
     responses(
-        (status = 200, description = "The PNG", content_type = "image/png", body = Vec<u8>),
+        (status = 200, description = "The PNG", content_type = "image/png", body = PngFile),
         (status = 404, description = "Not stored", body = ErrorBody),
     )
 )]
@@ -202,7 +210,7 @@ pub fn png_response(png: Vec<u8>) -> Response {
 
 /// How large the image store is: distinct frames, their PNG bytes, and the thumbnail cache.
 #[utoipa::path(
-    get, path = "/api/v1/images", tag = "images",
+    get, path = "/api/v1/images", tag = "images", operation_id = "image_store_size",
     responses((status = 200, body = StoreSize))
 )]
 pub async fn store_size(State(state): State<AppState>) -> Result<Json<StoreSize>> {
@@ -210,6 +218,7 @@ pub async fn store_size(State(state): State<AppState>) -> Result<Json<StoreSize>
 }
 
 #[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
 pub struct SceneImagesParams {
     /// Suite version (default: the newest).
     pub suite: Option<String>,
@@ -253,8 +262,8 @@ fn parse_window(p: &SceneImagesParams) -> Result<Window> {
 /// from `offset` are listed (reference first, then the visibly different ones, then by runs);
 /// `distinct_images` counts them all, and `visibly_different` is always complete.
 #[utoipa::path(
-    get, path = "/api/v1/scenes/{n}/images", tag = "scenes",
-    params(("n" = u8, Path, description = "Scene, 1 to 5"), SceneImagesParams),
+    get, path = "/api/v1/scenes/{n}/images", tag = "scenes", operation_id = "scene_images",
+    params(("n" = u8, Path, description = "Scene, 1 to 5", minimum = 1, maximum = 5), SceneImagesParams),
     responses(
         (status = 200, body = SceneImages),
         (status = 404, description = "No such scene or suite version", body = ErrorBody),

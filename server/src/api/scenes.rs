@@ -14,6 +14,7 @@ use std::collections::BTreeMap;
 use utoipa::{IntoParams, ToSchema};
 
 #[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
 pub struct SceneParams {
     /// Suite version (default: the newest).
     pub suite: Option<String>,
@@ -64,8 +65,8 @@ pub struct SceneResults {
 /// Scene `n` (an id of the scene catalogue, 1 to 5 today) across all GPUs, for one suite
 /// version, with the error-bar audit of each GPU's driver versions.
 #[utoipa::path(
-    get, path = "/api/v1/scenes/{n}/results", tag = "scenes",
-    params(("n" = u8, Path, description = "Scene id (1 to the number of scenes)"), SceneParams),
+    get, path = "/api/v1/scenes/{n}/results", tag = "scenes", operation_id = "scene_results",
+    params(("n" = u8, Path, description = "Scene id, 1 to 5 (the number of scenes)", minimum = 1, maximum = 5), SceneParams),
     responses(
         (status = 200, body = SceneResults),
         (status = 404, description = "No such scene or suite version", body = ErrorBody),
