@@ -398,10 +398,17 @@ fn ratios(table: &[Level], raw_rate: f64) {
     }
 }
 
-#[tokio::main]
-async fn main() -> anyhow::Result<()> {
-    // Silent unless asked: `RUST_LOG=glperf_server=debug` shows every group commit's timings,
-    // `RUST_LOG=sqlx=debug` every statement's.
+/// A whole number from the environment variable `name`, else `default`.
+fn env_usize(name: &str, default: usize) -> usize {
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
+/// Silent unless asked: `RUST_LOG=glperf_server=debug` shows every group commit's timings,
+/// `RUST_LOG=sqlx=debug` every statement's.
+fn init_tracing() {
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
@@ -410,10 +417,91 @@ async fn main() -> anyhow::Result<()> {
         )
         .with_writer(std::io::stderr)
         .init();
-    let per_level: usize = std::env::var("GLPERF_BENCH_RUNS")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(2000);
+}
+
+/// Who checkpoints SQLite's WAL, compared at 32 clients on fresh files, alternated.
+async fn checkpoint_levels(
+    dir: &std::path::Path,
+    rounds: usize,
+    runs: &mut impl Iterator<Item = Run>,
+    per_level: usize,
+) -> anyhow::Result<Vec<Level>> {
+    let mut table = Vec::new();
+    for round in 1..=rounds {
+        for (mode, name) in [
+            (Checkpoints::Inline, "inline"),
+            (Checkpoints::Background, "background"),
+        ] {
+            let path = dir.join(format!("checkpoints-{name}-{round}.db"));
+            let url = format!("sqlite://{}", path.display());
+            let db = sqlite::open_with(&url, mode).await?;
+            let label = format!("SQLite, {name} checkpoints (round {round})");
+            table.extend(over_http(&db, &label, &[32], runs, per_level).await?);
+            db.close().await;
+        }
+    }
+    Ok(table)
+}
+
+/// The per-run path (each run its own transaction, what the group commit replaced) beside the
+/// group commit, each on a fresh database of the PostgreSQL server at `url`.
+async fn postgres_levels(
+    url: &str,
+    levels: &[usize],
+    runs: &mut impl Iterator<Item = Run>,
+    per_level: usize,
+) -> anyhow::Result<Vec<Level>> {
+    let mut table = Vec::new();
+    for (ingest, engine, suffix) in [
+        (Ingest::PerRun, "PostgreSQL, per-run", "per_run"),
+        (Ingest::GroupCommit, "PostgreSQL", "group"),
+    ] {
+        let (db_url, admin, name) = postgres_database(url, suffix).await?;
+        let options = PgConnectOptions::from_str(&db_url)?;
+        let db = postgres::open_with_ingest(options, &db_url, ingest).await?;
+        let batch: Vec<Run> = runs.by_ref().take(per_level).collect();
+        let level = direct(&db, engine, &batch).await?;
+        level.print();
+        table.push(level);
+        table.extend(over_http(&db, engine, levels, runs, per_level).await?);
+        db.close().await;
+        sqlx::query(&format!("DROP DATABASE {name} WITH (FORCE)"))
+            .execute(&admin)
+            .await?;
+    }
+    Ok(table)
+}
+
+/// The table of every level as Markdown: rate, rate against the raw inserts, latencies.
+fn print_table(table: &[Level], raw_rate: f64) {
+    println!();
+    println!("| what | runs | runs/s | × raw | p50 ms | p99 ms |");
+    println!("|---|---:|---:|---:|---:|---:|");
+    for l in table {
+        let rate = l.runs as f64 / l.elapsed.as_secs_f64();
+        let (p50, p99) = if l.latencies.is_empty() {
+            ("–".to_owned(), "–".to_owned())
+        } else {
+            (
+                format!("{:.2}", ms(percentile(&l.latencies, 0.50))),
+                format!("{:.2}", ms(percentile(&l.latencies, 0.99))),
+            )
+        };
+        println!(
+            "| {} | {} | {:.0} | {:.2} | {p50} | {p99} |",
+            l.label,
+            l.runs,
+            rate,
+            rate / raw_rate
+        );
+    }
+    println!();
+}
+
+#[tokio::main]
+async fn main() -> anyhow::Result<()> {
+    init_tracing();
+    let per_level = env_usize("GLPERF_BENCH_RUNS", 2000);
     let postgres = std::env::var("GLPERF_BENCH_POSTGRES")
         .or_else(|_| std::env::var("GLPERF_TEST_POSTGRES"))
         .ok()
@@ -421,11 +509,7 @@ async fn main() -> anyhow::Result<()> {
     let levels = [1usize, 32];
     // SQLite, and on PostgreSQL the per-run path beside the group commit.
     let engines = if postgres.is_some() { 3 } else { 1 };
-    // Who checkpoints SQLite's WAL, compared at 32 clients on fresh files, alternated.
-    let checkpoint_rounds: usize = std::env::var("GLPERF_BENCH_CHECKPOINT_ROUNDS")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(2);
+    let checkpoint_rounds = env_usize("GLPERF_BENCH_CHECKPOINT_ROUNDS", 2);
     let total = per_level * (engines * (levels.len() + 1) + 1 + 2 * checkpoint_rounds);
     let mut runs = realistic_runs(total, 2012).into_iter();
 
@@ -457,70 +541,15 @@ async fn main() -> anyhow::Result<()> {
     table.extend(over_http(&db, "SQLite", &levels, &mut runs, per_level).await?);
     db.close().await;
 
-    for round in 1..=checkpoint_rounds {
-        for (mode, name) in [
-            (Checkpoints::Inline, "inline"),
-            (Checkpoints::Background, "background"),
-        ] {
-            let path = dir.path().join(format!("checkpoints-{name}-{round}.db"));
-            let url = format!("sqlite://{}", path.display());
-            let db = sqlite::open_with(&url, mode).await?;
-            let label = format!("SQLite, {name} checkpoints (round {round})");
-            table.extend(over_http(&db, &label, &[32], &mut runs, per_level).await?);
-            db.close().await;
-        }
-    }
-
+    table.extend(checkpoint_levels(dir.path(), checkpoint_rounds, &mut runs, per_level).await?);
     if let Some(url) = &postgres {
-        // The per-run path (each run its own transaction, what the group commit replaced)
-        // beside the group commit, each on a fresh database.
-        for (ingest, engine, suffix) in [
-            (Ingest::PerRun, "PostgreSQL, per-run", "per_run"),
-            (Ingest::GroupCommit, "PostgreSQL", "group"),
-        ] {
-            let (db_url, admin, name) = postgres_database(url, suffix).await?;
-            let options = PgConnectOptions::from_str(&db_url)?;
-            let db = postgres::open_with_ingest(options, &db_url, ingest).await?;
-            let batch: Vec<Run> = runs.by_ref().take(per_level).collect();
-            let level = direct(&db, engine, &batch).await?;
-            level.print();
-            table.push(level);
-            table.extend(over_http(&db, engine, &levels, &mut runs, per_level).await?);
-            db.close().await;
-            sqlx::query(&format!("DROP DATABASE {name} WITH (FORCE)"))
-                .execute(&admin)
-                .await?;
-        }
+        table.extend(postgres_levels(url, &levels, &mut runs, per_level).await?);
     }
 
-    println!();
-    println!("| what | runs | runs/s | × raw | p50 ms | p99 ms |");
-    println!("|---|---:|---:|---:|---:|---:|");
-    for l in &table {
-        let rate = l.runs as f64 / l.elapsed.as_secs_f64();
-        let (p50, p99) = if l.latencies.is_empty() {
-            ("–".to_owned(), "–".to_owned())
-        } else {
-            (
-                format!("{:.2}", ms(percentile(&l.latencies, 0.50))),
-                format!("{:.2}", ms(percentile(&l.latencies, 0.99))),
-            )
-        };
-        println!(
-            "| {} | {} | {:.0} | {:.2} | {p50} | {p99} |",
-            l.label,
-            l.runs,
-            rate,
-            rate / raw_rate
-        );
-    }
-    println!();
+    print_table(&table, raw_rate);
     ratios(&table, raw_rate);
 
-    let group: usize = std::env::var("GLPERF_BENCH_GROUP")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(100_000);
+    let group = env_usize("GLPERF_BENCH_GROUP", 100_000);
     if group > 0 {
         let url = format!("sqlite://{}", dir.path().join("group.db").display());
         big_group(&url, group, &batch).await?.print();

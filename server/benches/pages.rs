@@ -318,6 +318,51 @@ async fn seed(store: &Store, gpus: usize, runs_per_gpu: usize) -> anyhow::Result
         .context("date")?;
     let mut tx = db.begin().await?;
     let mut groups: Groups = BTreeMap::new();
+    let gpu_ids = insert_gpus(&mut tx, gpus, runs_per_gpu, &mut rng, t0).await?;
+    let mut seq: i64 = 0;
+    let mut suites: BTreeMap<&str, (String, String, i64, i64)> = BTreeMap::new();
+    // Runs interleave GPUs in time, as submissions from many machines do.
+    for r in 0..runs_per_gpu {
+        for (g, &(gpu_id, scale)) in gpu_ids.iter().enumerate() {
+            seq += 1;
+            let t = t0 + TimeDelta::minutes(seq);
+            let run = make_run(g, r, runs_per_gpu, scale, &mut rng, t);
+            let at = rfc3339(t);
+            insert_run_row(&mut tx, seq, gpu_id, &run, &at).await?;
+            let suite = suites
+                .entry(if run.suite_version == SUITE_OLD {
+                    SUITE_OLD
+                } else {
+                    SUITE_NEW
+                })
+                .or_insert_with(|| (at.clone(), at.clone(), 0, seq));
+            suite.1 = at.clone();
+            suite.2 += 1;
+            insert_scene_rows(&mut tx, seq, gpu_id, &run, &mut groups).await?;
+        }
+    }
+    insert_suites(&mut tx, &suites).await?;
+    tx.commit().await?;
+    // Summary rows (with ingest's quantile bookkeeping) come from ingest's own rebuild.
+    let rebuilt = rebuild_summaries(store)
+        .await
+        .context("rebuild_summaries")?;
+    ensure!(
+        rebuilt == groups.len(),
+        "rebuilt {rebuilt} groups of {}",
+        groups.len()
+    );
+    Ok(groups)
+}
+
+/// The GPU rows of [`seed`], each with its speed factor.
+async fn insert_gpus(
+    tx: &mut sqlx::SqliteConnection,
+    gpus: usize,
+    runs_per_gpu: usize,
+    rng: &mut Rng,
+    t0: DateTime<Utc>,
+) -> anyhow::Result<Vec<(i64, f64)>> {
     let mut gpu_ids = Vec::with_capacity(gpus);
     for g in 0..gpus {
         let id = gpu_identity(&machine(g));
@@ -336,85 +381,95 @@ async fn seed(store: &Store, gpus: usize, runs_per_gpu: usize) -> anyhow::Result
         // Speeds spread log-uniformly over two orders of magnitude, as real GPUs do.
         gpu_ids.push((gpu_id, 10f64.powf(rng.next() * 2.2 - 1.3)));
     }
-    let mut seq: i64 = 0;
-    let mut suites: BTreeMap<&str, (String, String, i64, i64)> = BTreeMap::new();
-    // Runs interleave GPUs in time, as submissions from many machines do.
-    for r in 0..runs_per_gpu {
-        for (g, &(gpu_id, scale)) in gpu_ids.iter().enumerate() {
-            seq += 1;
-            let t = t0 + TimeDelta::minutes(seq);
-            let run = make_run(g, r, runs_per_gpu, scale, &mut rng, t);
-            let id = gpu_identity(&run.machine);
-            let at = rfc3339(t);
-            sqlx::query(
-                "INSERT INTO runs (seq, id, gpu_id, suite_version, agent_version, started_at,
-                                   received_at, gl_vendor, gl_renderer, gl_version,
-                                   driver_version, check_passed, body_sha256, body)
-                 VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, NULL, ?, ?)",
-            )
-            .bind(seq)
-            .bind(run.id.to_string())
-            .bind(gpu_id)
-            .bind(&run.suite_version)
-            .bind(&run.agent_version)
-            .bind(&at)
-            .bind(&at)
-            .bind(&run.machine.gl_vendor)
-            .bind(&run.machine.gl_renderer)
-            .bind(&run.machine.gl_version)
-            .bind(id.driver_version.as_deref())
-            .bind(run.body_sha256())
-            .bind(run.canonical_json())
-            .execute(&mut *tx)
-            .await?;
-            let suite = suites
-                .entry(if run.suite_version == SUITE_OLD {
-                    SUITE_OLD
-                } else {
-                    SUITE_NEW
-                })
-                .or_insert_with(|| (at.clone(), at.clone(), 0, seq));
-            suite.1 = at.clone();
-            suite.2 += 1;
-            for s in &run.scenes {
-                let median_ms = s.frame_ms.map(|f| f.median);
-                sqlx::query(
-                    "INSERT INTO scene_results (run_seq, gpu_id, suite_version, scene, status,
-                         error, frames, fps, mean_ms, median_ms, p1_ms, p99_ms, ci95_ms,
-                         rel_ci95, timing_source)
-                     VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                )
-                .bind(seq)
-                .bind(gpu_id)
-                .bind(&run.suite_version)
-                .bind(i64::from(s.scene))
-                .bind(s.status.as_str())
-                .bind(s.error.as_deref())
-                .bind(s.frames as i64)
-                .bind(s.fps)
-                .bind(s.frame_ms.map(|f| f.mean))
-                .bind(median_ms)
-                .bind(s.frame_ms.map(|f| f.p1))
-                .bind(s.frame_ms.map(|f| f.p99))
-                .bind(s.ci95_ms)
-                .bind(s.rel_ci95)
-                .bind(s.timing_source.as_str())
-                .execute(&mut *tx)
-                .await?;
-                groups
-                    .entry((gpu_id, run.suite_version.clone(), i64::from(s.scene)))
-                    .or_default()
-                    .push(Cell {
-                        seq,
-                        run_id: run.id.to_string(),
-                        ok: s.status == SceneStatus::Ok,
-                        fps: s.fps,
-                        median_ms,
-                    });
-            }
-        }
+    Ok(gpu_ids)
+}
+
+/// One run's row of [`seed`].
+async fn insert_run_row(
+    tx: &mut sqlx::SqliteConnection,
+    seq: i64,
+    gpu_id: i64,
+    run: &Run,
+    at: &str,
+) -> anyhow::Result<()> {
+    let id = gpu_identity(&run.machine);
+    sqlx::query(
+        "INSERT INTO runs (seq, id, gpu_id, suite_version, agent_version, started_at,
+                           received_at, gl_vendor, gl_renderer, gl_version,
+                           driver_version, check_passed, body_sha256, body)
+         VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, NULL, ?, ?)",
+    )
+    .bind(seq)
+    .bind(run.id.to_string())
+    .bind(gpu_id)
+    .bind(&run.suite_version)
+    .bind(&run.agent_version)
+    .bind(at)
+    .bind(at)
+    .bind(&run.machine.gl_vendor)
+    .bind(&run.machine.gl_renderer)
+    .bind(&run.machine.gl_version)
+    .bind(id.driver_version.as_deref())
+    .bind(run.body_sha256())
+    .bind(run.canonical_json())
+    .execute(&mut *tx)
+    .await?;
+    Ok(())
+}
+
+/// One run's scene rows of [`seed`], each also added to its group in `groups`.
+async fn insert_scene_rows(
+    tx: &mut sqlx::SqliteConnection,
+    seq: i64,
+    gpu_id: i64,
+    run: &Run,
+    groups: &mut Groups,
+) -> anyhow::Result<()> {
+    for s in &run.scenes {
+        let median_ms = s.frame_ms.map(|f| f.median);
+        sqlx::query(
+            "INSERT INTO scene_results (run_seq, gpu_id, suite_version, scene, status,
+                 error, frames, fps, mean_ms, median_ms, p1_ms, p99_ms, ci95_ms,
+                 rel_ci95, timing_source)
+             VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+        )
+        .bind(seq)
+        .bind(gpu_id)
+        .bind(&run.suite_version)
+        .bind(i64::from(s.scene))
+        .bind(s.status.as_str())
+        .bind(s.error.as_deref())
+        .bind(s.frames as i64)
+        .bind(s.fps)
+        .bind(s.frame_ms.map(|f| f.mean))
+        .bind(median_ms)
+        .bind(s.frame_ms.map(|f| f.p1))
+        .bind(s.frame_ms.map(|f| f.p99))
+        .bind(s.ci95_ms)
+        .bind(s.rel_ci95)
+        .bind(s.timing_source.as_str())
+        .execute(&mut *tx)
+        .await?;
+        groups
+            .entry((gpu_id, run.suite_version.clone(), i64::from(s.scene)))
+            .or_default()
+            .push(Cell {
+                seq,
+                run_id: run.id.to_string(),
+                ok: s.status == SceneStatus::Ok,
+                fps: s.fps,
+                median_ms,
+            });
     }
-    for (suite, (first, last, runs, first_seq)) in &suites {
+    Ok(())
+}
+
+/// The suite rows of [`seed`]: first and last run, runs, first run's seq.
+async fn insert_suites(
+    tx: &mut sqlx::SqliteConnection,
+    suites: &BTreeMap<&str, (String, String, i64, i64)>,
+) -> anyhow::Result<()> {
+    for (suite, (first, last, runs, first_seq)) in suites {
         sqlx::query(
             "INSERT INTO suites (suite_version, first_seen, last_seen, runs, first_run_seq)
              VALUES (?, ?, ?, ?, ?)",
@@ -427,17 +482,7 @@ async fn seed(store: &Store, gpus: usize, runs_per_gpu: usize) -> anyhow::Result
         .execute(&mut *tx)
         .await?;
     }
-    tx.commit().await?;
-    // Summary rows (with ingest's quantile bookkeeping) come from ingest's own rebuild.
-    let rebuilt = rebuild_summaries(store)
-        .await
-        .context("rebuild_summaries")?;
-    ensure!(
-        rebuilt == groups.len(),
-        "rebuilt {rebuilt} groups of {}",
-        groups.len()
-    );
-    Ok(groups)
+    Ok(())
 }
 
 async fn stored_summary(
@@ -781,14 +826,58 @@ async fn main() -> anyhow::Result<()> {
     } else {
         prepare(&store, &db, gpus, runs_per_gpu).await?;
     }
+    let endpoints = endpoints(&db, runs_per_gpu).await?;
+    let state = AppState { db: store.clone() };
+    println!();
+    println!("idle:");
+    let (idle, failures, over) = time_all(&state, &endpoints, requests).await;
+    ensure!(failures.is_empty(), "endpoints failed: {failures:?}");
+    let under_load = env_usize("GLPERF_BENCH_INGEST_RATE", 100);
+    if under_load > 0 {
+        println!();
+        println!("while {under_load} runs/s arrive through insert_run:");
+        let ingest = steady_ingest(&store, gpus, runs_per_gpu, under_load);
+        let (loaded, failures, _) = time_all(&state, &endpoints, requests).await;
+        let (sent, errors) = ingest.stop().await;
+        println!("ingest beside the requests: {sent} runs stored, {errors} errors");
+        ensure!(
+            failures.is_empty(),
+            "endpoints failed under ingest: {failures:?}"
+        );
+        ensure!(
+            errors == 0,
+            "{errors} submissions failed under the page load"
+        );
+        if !loaded.is_empty() {
+            print_loaded(&idle, &loaded);
+        }
+    }
+    let size = glperf_server::images::store::size(&store).await?;
+    println!(
+        "\nimage store after the requests: {} frames, {:.1} MB; thumbnail cache {} \
+         thumbnails, {:.2} MB",
+        size.images,
+        size.bytes as f64 / 1e6,
+        size.thumbnails,
+        size.thumbnail_bytes as f64 / 1e6
+    );
+    // A loaded machine can say so: GLPERF_BENCH_NO_BUDGET=1 reports without failing.
+    if std::env::var_os("GLPERF_BENCH_NO_BUDGET").is_none() {
+        ensure!(over.is_empty(), "pages over their latency budget: {over:?}");
+    }
+    Ok(())
+}
+
+/// The newest run's GPU slug and id, and a compare path of that GPU and three others.
+async fn newest_run(db: &SqlitePool) -> anyhow::Result<(String, String, String)> {
     let (slug, run_id): (String, String) = sqlx::query_as(
         "SELECT g.slug, r.id FROM runs r JOIN gpus g ON g.id = r.gpu_id ORDER BY r.seq DESC LIMIT 1",
     )
-    .fetch_one(&db)
+    .fetch_one(db)
     .await?;
     let others: Vec<String> =
         sqlx::query_scalar("SELECT slug FROM gpus ORDER BY id LIMIT 3 OFFSET 10")
-            .fetch_all(&db)
+            .fetch_all(db)
             .await?;
     let compare = format!(
         "/compare?gpu={slug}{}",
@@ -797,8 +886,17 @@ async fn main() -> anyhow::Result<()> {
             .map(|s| format!("&gpu={s}"))
             .collect::<String>()
     );
-    let state = AppState { db: store.clone() };
-    let endpoints: Vec<(&str, String)> = vec![
+    Ok((slug, run_id, compare))
+}
+
+/// Every endpoint timed, labelled, on the newest run's GPU and three others
+/// (`GLPERF_BENCH_ONLY` keeps those whose label contains it).
+async fn endpoints(
+    db: &SqlitePool,
+    runs_per_gpu: usize,
+) -> anyhow::Result<Vec<(&'static str, String)>> {
+    let (slug, run_id, compare) = newest_run(db).await?;
+    let endpoints: Vec<(&'static str, String)> = vec![
         ("page  /", "/".to_owned()),
         (
             "page  /?renderer=hardware&vendor=AMD",
@@ -855,72 +953,36 @@ async fn main() -> anyhow::Result<()> {
         ("api   /healthz", "/healthz".to_owned()),
     ];
     let only = std::env::var("GLPERF_BENCH_ONLY").unwrap_or_default();
-    let endpoints: Vec<(&str, String)> = endpoints
+    Ok(endpoints
         .into_iter()
         .filter(|(l, _)| l.contains(only.as_str()))
-        .collect();
+        .collect())
+}
+
+/// Each endpoint's p99 idle and under ingest, and which got over twice slower.
+fn print_loaded(idle: &[Timing], loaded: &[Timing]) {
     println!();
-    println!("idle:");
-    let (idle, failures, over) = time_all(&state, &endpoints, requests).await;
-    ensure!(failures.is_empty(), "endpoints failed: {failures:?}");
-    let under_load = env_usize("GLPERF_BENCH_INGEST_RATE", 100);
-    let loaded = if under_load > 0 {
-        println!();
-        println!("while {under_load} runs/s arrive through insert_run:");
-        let ingest = steady_ingest(&store, gpus, runs_per_gpu, under_load);
-        let (loaded, failures, _) = time_all(&state, &endpoints, requests).await;
-        let (sent, errors) = ingest.stop().await;
-        println!("ingest beside the requests: {sent} runs stored, {errors} errors");
-        ensure!(
-            failures.is_empty(),
-            "endpoints failed under ingest: {failures:?}"
-        );
-        ensure!(
-            errors == 0,
-            "{errors} submissions failed under the page load"
-        );
-        loaded
-    } else {
-        Vec::new()
-    };
-    if !loaded.is_empty() {
-        println!();
-        println!(
-            "{:<44} {:>12} {:>14} {:>8}",
-            "endpoint", "idle p99 ms", "ingest p99 ms", "ratio"
-        );
-        let mut slower = Vec::new();
-        for (i, l) in idle.iter().zip(&loaded) {
-            let ratio = l.p99.as_secs_f64() / i.p99.as_secs_f64().max(1e-9);
-            println!(
-                "{:<44} {:>12.2} {:>14.2} {:>8.2}",
-                i.label,
-                i.p99.as_secs_f64() * 1e3,
-                l.p99.as_secs_f64() * 1e3,
-                ratio
-            );
-            if ratio > 2.0 {
-                slower.push(format!("{}: {ratio:.2}x", i.label));
-            }
-        }
-        if slower.is_empty() {
-            println!("every p99 under ingest is within 2x its idle p99");
-        } else {
-            println!("over 2x its idle p99 under ingest: {slower:?}");
-        }
-    }
-    let size = glperf_server::images::store::size(&store).await?;
     println!(
-        "\nimage store after the requests: {} frames, {:.1} MB; thumbnail cache {} \
-         thumbnails, {:.2} MB",
-        size.images,
-        size.bytes as f64 / 1e6,
-        size.thumbnails,
-        size.thumbnail_bytes as f64 / 1e6
+        "{:<44} {:>12} {:>14} {:>8}",
+        "endpoint", "idle p99 ms", "ingest p99 ms", "ratio"
     );
-    // A loaded machine can say so: GLPERF_BENCH_NO_BUDGET=1 reports without failing.
-    if std::env::var_os("GLPERF_BENCH_NO_BUDGET").is_none() {
-        ensure!(over.is_empty(), "pages over their latency budget: {over:?}");
+    let mut slower = Vec::new();
+    for (i, l) in idle.iter().zip(loaded) {
+        let ratio = l.p99.as_secs_f64() / i.p99.as_secs_f64().max(1e-9);
+        println!(
+            "{:<44} {:>12.2} {:>14.2} {:>8.2}",
+            i.label,
+            i.p99.as_secs_f64() * 1e3,
+            l.p99.as_secs_f64() * 1e3,
+            ratio
+        );
+        if ratio > 2.0 {
+            slower.push(format!("{}: {ratio:.2}x", i.label));
+        }
     }
-    Ok(())
+    if slower.is_empty() {
+        println!("every p99 under ingest is within 2x its idle p99");
+    } else {
+        println!("over 2x its idle p99 under ingest: {slower:?}");
+    }
 }
