@@ -413,6 +413,29 @@ async fn seed_verdicts(db: &Store) {
     }
 }
 
+both_engines!(audits_cached_before_verdicts_are_left_out_until_recomputed);
+/// Rows cached by the old audit (no verdict) after migration `0009_audit_verdicts` (SQLite) or
+/// `0008` (PostgreSQL), which also made every GPU stale: the scene-wide audits leave them out
+/// rather than show a count of the old rule, and the next refresh recomputes them.
+async fn audits_cached_before_verdicts_are_left_out_until_recomputed(db: Store) {
+    seed_verdicts(&db).await;
+    let rx = slug(&db, RX6800).await;
+    let before = audit_of(&db, &rx, 2, "23.1.9").await;
+    for sql in [
+        "UPDATE driver_summary SET audit_busy = NULL, audit_verdict = NULL",
+        "UPDATE derived_state SET generation = NULL",
+    ] {
+        glperf_server::with_writer!(&db, p => sqlx::query(sql).execute(p).await.map(|_| ()))
+            .expect(sql);
+    }
+    let v = json(&db, "/api/v1/scenes/2/results").await;
+    assert_eq!(v["results"][0]["ci_audits"], serde_json::json!([]), "{v}");
+    let (_, html) = get(&db, "/scenes/2").await;
+    assert!(!html.contains("error bars hold"), "scene page");
+    assert!(db.refresh_derived().await.expect("refresh") >= 1);
+    assert_eq!(audit_of(&db, &rx, 2, "23.1.9").await, before);
+}
+
 both_engines!(every_verdict_through_the_api_with_busy_runs_left_out);
 async fn every_verdict_through_the_api_with_busy_runs_left_out(db: Store) {
     seed_verdicts(&db).await;
