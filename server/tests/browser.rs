@@ -182,7 +182,7 @@ async fn pages_render_in_headless_chromium() {
         (
             "compare",
             compare,
-            (1..=5)
+            glperf_shared::scenes::ids()
                 .map(|n| (format!("chart-scene-{n}"), if n == 3 { 2 } else { 3 }))
                 .collect(),
         ),
@@ -291,7 +291,7 @@ async fn seed_driver_step(db: &glperf_server::db::Store) {
     for (mesa, gain) in [("24.0.9", 1.0), ("24.1.0", 1.15)] {
         for f in [0.995, 1.0, 1.005] {
             k += 1;
-            let scenes = (1..=5u8)
+            let scenes = glperf_shared::scenes::ids()
                 .map(|n| ok_scene(n, RX6800_FPS[usize::from(n) - 1] * gain * f))
                 .collect();
             let mut r = run(
@@ -313,7 +313,7 @@ async fn expected_bars(
     id: impl Fn(i64) -> String,
 ) -> Vec<ChartBars> {
     let mut v = Vec::new();
-    for n in 1..=5 {
+    for n in glperf_shared::scenes::ids().map(i64::from) {
         v.push((id(n), measured_gpus(db, n).await));
     }
     v

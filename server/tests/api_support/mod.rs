@@ -15,6 +15,7 @@ use chrono::{TimeZone, Utc};
 pub use fixtures::{GTX480, LLVMPIPE};
 use glperf_server::db::Store;
 use glperf_server::{app, app_with, serve_with, AppState, Options};
+use glperf_shared::scenes::SCENE_COUNT;
 use glperf_shared::{ErrorPoint, Run, SceneResult, SceneStatus};
 use http_body_util::BodyExt;
 use serde_json::Value;
@@ -62,12 +63,12 @@ pub fn run_with(renderer: &str, suite: &str, scenes: Vec<SceneResult>) -> Run {
     )
 }
 
-/// A run with all five scenes, scene `n` at `fps[n - 1]`.
-pub fn run_fps(renderer: &str, suite: &str, fps: [f64; 5]) -> Run {
+/// A run with every scene of the catalogue, scene `n` at `fps[n - 1]`.
+pub fn run_fps(renderer: &str, suite: &str, fps: [f64; SCENE_COUNT]) -> Run {
     run_with(
         renderer,
         suite,
-        (1..=5)
+        glperf_shared::scenes::ids()
             .map(|n| ok_scene(n, fps[usize::from(n) - 1]))
             .collect(),
     )

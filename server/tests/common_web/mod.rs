@@ -11,6 +11,7 @@ use chrono::{DateTime, Duration, Utc};
 #[allow(unused_imports)]
 pub use fixtures::{GTX480, LLVMPIPE};
 use glperf_server::db::Store;
+use glperf_shared::scenes::SCENE_COUNT;
 use glperf_shared::{
     CheckCase, CheckReport, ErrorPoint, QualityPoint, QualityReport, Run, SceneResult, SceneStatus,
 };
@@ -23,12 +24,12 @@ pub const EVIL: &str = "<script>alert(1)</script>";
 
 /// Median FPS per scene of each GPU in the new suite (each GPU's runs are spread symmetrically
 /// around these, so the stored median is exactly this).
-pub const GTX480_FPS: [f64; 5] = [25.0, 2800.0, 1900.0, 1800.0, 280.0];
-pub const RX6800_FPS: [f64; 5] = [60.0, 5000.0, 3000.0, 2900.0, 600.0];
-pub const LLVMPIPE_FPS: [f64; 5] = [1.0, 40.0, 20.0, 19.0, 2.0];
-pub const EVIL_FPS: [f64; 5] = [5.0, 100.0, 50.0, 45.0, 8.0];
+pub const GTX480_FPS: [f64; SCENE_COUNT] = [25.0, 2800.0, 1900.0, 1800.0, 280.0];
+pub const RX6800_FPS: [f64; SCENE_COUNT] = [60.0, 5000.0, 3000.0, 2900.0, 600.0];
+pub const LLVMPIPE_FPS: [f64; SCENE_COUNT] = [1.0, 40.0, 20.0, 19.0, 2.0];
+pub const EVIL_FPS: [f64; SCENE_COUNT] = [5.0, 100.0, 50.0, 45.0, 8.0];
 /// The GTX 480 in the old suite.
-pub const GTX480_OLD_FPS: [f64; 5] = [20.0, 2000.0, 1500.0, 1400.0, 200.0];
+pub const GTX480_OLD_FPS: [f64; SCENE_COUNT] = [20.0, 2000.0, 1500.0, 1400.0, 200.0];
 
 pub const COMPILE_LOG: &str =
     "0:12(3): error: syntax error, unexpected '<' in \"while (h < height)\"";
@@ -72,8 +73,8 @@ pub fn run(
 
 /// Scenes at `base` FPS × `factor`. The error curves differ per GPU (faster GPUs measure more
 /// frames, so their error falls lower), as they would on real machines.
-fn spread(base: [f64; 5], factor: f64) -> Vec<SceneResult> {
-    (1..=5u8)
+fn spread(base: [f64; SCENE_COUNT], factor: f64) -> Vec<SceneResult> {
+    glperf_shared::scenes::ids()
         .map(|n| {
             let fps = base[usize::from(n) - 1] * factor;
             let mut s = ok_scene(n, fps);
