@@ -693,7 +693,10 @@ async fn counts_of_one_are_singular_and_the_gpu_page_says_which_ms_is_which(db: 
     let gtx = slug_of(&db, GTX480).await;
     let gpu = page(&db, &format!("/gpus/{evil}")).await;
     assert!(gpu.contains(" · 1 run since "), "no \"1 run since\"");
-    assert!(gpu.contains("(1 driver version)"), "no \"1 driver version\"");
+    assert!(
+        gpu.contains("(1 driver version)"),
+        "no \"1 driver version\""
+    );
     // Two different ms figures, each saying what it is.
     assert!(gpu.contains("median frame time (ms)"));
     let drivers = svg(&gpu, "chart-drivers");
