@@ -86,8 +86,9 @@ pub struct Config {
 pub enum Command {
     /// Serve (what runs without a command).
     Serve,
-    /// Write a consistent copy of the live SQLite database (`--database`) to FILE, which must
-    /// not exist; the copy opens as a glperf database. For PostgreSQL use `pg_dump`.
+    /// Write a consistent copy of the live SQLite database (`--database`, opened read-only and
+    /// never created) to FILE, which must not exist; the copy appears whole or not at all and
+    /// opens as a glperf database. For PostgreSQL use `pg_dump`.
     Backup { file: PathBuf },
 }
 

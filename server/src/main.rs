@@ -20,10 +20,8 @@ async fn main() -> anyhow::Result<()> {
     }
 
     if let Some(Command::Backup { file }) = &config.command {
-        let db = open_database(&config.database).await?;
-        let result = glperf_server::db::backup::backup(&db, file).await;
-        db.close().await;
-        result?;
+        // Read-only: the source is never created or migrated (see db::backup).
+        glperf_server::db::backup::backup(&config.database, file).await?;
         tracing::info!(file = %file.display(), "backup written");
         return Ok(());
     }
