@@ -1,8 +1,26 @@
 //! System facts for the run's `machine` section, read from `/etc` and `/proc` (Linux). On other
 //! systems, or when a file is missing, a field says `unknown` (or 0) rather than failing the run:
-//! these facts describe a result, they are not needed to measure it.
+//! these facts describe a result, they are not needed to measure it. Also where the agent keeps
+//! its own files ([`data_dir`]). With `gl::context` this is what a port to another system
+//! changes (`docs/porting.md`).
 
 use std::fs;
+use std::path::PathBuf;
+
+/// The folder of the agent's spool and history: `$XDG_DATA_HOME/glperf`, else
+/// `~/.local/share/glperf`; `None` when neither variable is set (callers then use the current
+/// folder).
+pub fn data_dir() -> Option<PathBuf> {
+    let data = std::env::var_os("XDG_DATA_HOME")
+        .filter(|v| !v.is_empty())
+        .map(PathBuf::from)
+        .or_else(|| {
+            std::env::var_os("HOME")
+                .filter(|v| !v.is_empty())
+                .map(|h| PathBuf::from(h).join(".local/share"))
+        })?;
+    Some(data.join("glperf"))
+}
 
 /// OS, kernel, CPU and memory of this machine.
 #[derive(Debug, Clone, PartialEq, Eq)]

@@ -5,6 +5,15 @@
 //! window surfaces, which a device display does not have) → a GL 3.3 core context →
 //! `make_current_surfaceless()`. Everything is then drawn into an FBO ([`super::target`]), so no
 //! window and no display server are needed.
+//!
+//! This file and [`super::facts`] (the EGL device's DRM node, probe contexts) are the agent's
+//! only EGL code; `docs/porting.md` says what replaces them with WGL (Windows) or CGL (macOS).
+
+#[cfg(not(target_os = "linux"))]
+compile_error!(
+    "glperf-agent makes its OpenGL context through EGL devices, on Linux only: docs/porting.md \
+     says what a port changes (agent/src/gl/context.rs, agent/src/gl/facts.rs)"
+);
 
 use std::cell::Cell;
 use std::ffi::CStr;

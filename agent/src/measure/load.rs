@@ -107,6 +107,16 @@ impl LoadProbe for ProcLoad {
 /// Reads nothing (simulated sources, platforms without `/proc`).
 pub struct NoLoad;
 
+/// The probe a real run measures with: Linux `/proc`; on other systems nothing yet, so their
+/// runs' load fields are null (`docs/porting.md`: a port reads its system's counters here).
+pub fn system_probe() -> Box<dyn LoadProbe> {
+    #[cfg(target_os = "linux")]
+    let probe = Box::new(ProcLoad);
+    #[cfg(not(target_os = "linux"))]
+    let probe = Box::new(NoLoad);
+    probe
+}
+
 impl LoadProbe for NoLoad {
     fn cpu_times(&mut self) -> Option<CpuTimes> {
         None

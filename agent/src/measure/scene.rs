@@ -5,7 +5,7 @@ use glperf_shared::{
     ClockTotals, ImageInfo, SceneDiagnostics, SceneResult, SceneStatus, TimingSource,
 };
 
-use super::load::ProcLoad;
+use super::load;
 use super::rounds::{measure_rounds, SceneTiming, Slot};
 use super::{stats, warm_up, FrameSource, FrameTimer, Normalized, ProgressSink, WallClock, WarmUp};
 use crate::frame::Frame;
@@ -236,7 +236,13 @@ pub fn measure_scenes(
                 expected_fps: warm.frames as f64 / warm.wall_s.max(1e-9),
             })
             .collect();
-        measure_rounds(&mut slots, &clock, &mut ProcLoad, opts, progress)
+        measure_rounds(
+            &mut slots,
+            &clock,
+            &mut *load::system_probe(),
+            opts,
+            progress,
+        )
     };
     drop(rings);
 

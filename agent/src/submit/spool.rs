@@ -24,20 +24,11 @@ impl Spool {
         Self { dir: dir.into() }
     }
 
-    /// `$XDG_DATA_HOME/glperf/spool`, else `~/.local/share/glperf/spool`, else `./glperf-spool`.
+    /// `spool` in [`crate::sysinfo::data_dir`] (`$XDG_DATA_HOME/glperf/spool`, else
+    /// `~/.local/share/glperf/spool`), else `./glperf-spool`.
     pub fn default_dir() -> PathBuf {
-        let data = std::env::var_os("XDG_DATA_HOME")
-            .filter(|v| !v.is_empty())
-            .map(PathBuf::from)
-            .or_else(|| {
-                std::env::var_os("HOME")
-                    .filter(|v| !v.is_empty())
-                    .map(|h| PathBuf::from(h).join(".local/share"))
-            });
-        match data {
-            Some(d) => d.join("glperf").join("spool"),
-            None => PathBuf::from("glperf-spool"),
-        }
+        crate::sysinfo::data_dir()
+            .map_or_else(|| PathBuf::from("glperf-spool"), |d| d.join("spool"))
     }
 
     pub fn dir(&self) -> &Path {
