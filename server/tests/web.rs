@@ -85,7 +85,7 @@ async fn index_has_one_row_and_one_bar_per_gpu_with_the_stored_medians(db: Store
     let llvm = slug_of(&db, LLVMPIPE).await;
     let html = page(&db, "/").await;
     assert_eq!(rows(&html), 4, "one row per GPU of the newest suite");
-    for n in 1..=5usize {
+    for n in 1..=glperf_shared::scenes::SCENE_COUNT {
         let chart = svg(&html, &format!("chart-scene-{n}"));
         // llvmpipe never compiled scene 3: no bar for it there.
         let expected = if n == 3 { 3 } else { 4 };
@@ -354,7 +354,7 @@ async fn compare_puts_gpus_side_by_side_with_ratios(db: Store) {
     let rx = slug_of(&db, RX6800).await;
     let llvm = slug_of(&db, LLVMPIPE).await;
     let html = page(&db, &format!("/compare?gpu={gtx}&gpu={rx}&gpu={llvm}")).await;
-    for n in 1..=5usize {
+    for n in 1..=glperf_shared::scenes::SCENE_COUNT {
         let chart = svg(&html, &format!("chart-scene-{n}"));
         assert_eq!(bar_count(chart), if n == 3 { 2 } else { 3 });
         assert_eq!(bar_fps(chart, &rx), Some(RX6800_FPS[n - 1]));
@@ -559,7 +559,7 @@ async fn every_page_renders_for_realistic_fixture_runs(db: Store) {
     .await;
     assert!(gpus >= 10, "{gpus}");
     assert_eq!(rows(&html), gpus);
-    for n in 1..=5 {
+    for n in glperf_shared::scenes::ids().map(i64::from) {
         let expected = count(
             "SELECT COUNT(*) FROM gpu_scene_summary WHERE suite_version = $1 AND scene = $2
                AND median_fps IS NOT NULL",
