@@ -106,19 +106,20 @@ impl Tokens {
         }
     }
 
-    /// May this request moderate? Only with the admin token: 401 without a (known) token, 403
-    /// with a submit token, or with any token when no admin token is configured.
+    /// May this request moderate? Only with the admin token: 401 without credentials (whether
+    /// or not an admin token is configured) or with an unknown token, 403 with a submit token,
+    /// or with any token when no admin token is configured.
     pub fn check_admin(&self, headers: &HeaderMap) -> Result<(), Error> {
         match self.role(headers) {
             Role::Admin => Ok(()),
             Role::Submitter => Err(Error::Forbidden(
                 "a submit token cannot do this; it needs the admin token".to_owned(),
             )),
-            _ if self.admin.is_none() => Err(Error::Forbidden(
-                "no admin token is configured on this server".to_owned(),
-            )),
             Role::Anonymous => Err(Error::Unauthorized(
                 "this needs the admin token: Authorization: Bearer TOKEN".to_owned(),
+            )),
+            Role::Invalid if self.admin.is_none() => Err(Error::Forbidden(
+                "no admin token is configured on this server".to_owned(),
             )),
             Role::Invalid => Err(Error::Unauthorized("unknown token".to_owned())),
         }

@@ -2,6 +2,7 @@
 //! `GLPERF_LISTEN`, `DATABASE_URL`).
 
 use crate::auth::Secret;
+use crate::db::postgres::redact;
 use crate::limits::Limits;
 use clap::{Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
@@ -102,8 +103,9 @@ impl Config {
                 .ok_or_else(|| anyhow::anyhow!("{flag} must be a positive number of seconds"))
         };
         anyhow::ensure!(
-            self.post_rate.is_finite() && self.post_rate >= 0.0,
-            "--post-rate must be 0 or more"
+            self.post_rate.is_finite()
+                && (self.post_rate == 0.0 || self.post_rate >= MIN_POST_RATE),
+            "--post-rate must be 0 (no limit) or at least {MIN_POST_RATE} POSTs per second"
         );
         anyhow::ensure!(
             self.post_burst.is_finite() && self.post_burst >= 1.0,
@@ -118,6 +120,21 @@ impl Config {
             post_burst: self.post_burst,
         })
     }
+}
+
+/// The smallest `--post-rate` above 0 (one POST per 1000 s per client): smaller rates are
+/// refused at start-up, not turned into waits too long to represent.
+pub const MIN_POST_RATE: f64 = 0.001;
+
+/// Checks that a PostgreSQL `--database` URL parses, with an error that never shows its
+/// password (the URL is shown redacted). SQLite URLs are checked when opened.
+pub fn check_database_url(url: &str) -> anyhow::Result<()> {
+    if url.starts_with("postgres:") || url.starts_with("postgresql:") {
+        if let Err(e) = <sqlx::postgres::PgConnectOptions as std::str::FromStr>::from_str(url) {
+            anyhow::bail!("bad database URL {}: {e}", redact(url));
+        }
+    }
+    Ok(())
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -170,6 +187,14 @@ mod tests {
         let bad =
             Config::try_parse_from(["glperf-server", "--request-timeout", "0"]).expect("parses");
         assert!(bad.limits().is_err());
+        for tiny in ["1e-300", "0.0001", "-1", "NaN"] {
+            let flag = format!("--post-rate={tiny}");
+            let c = Config::try_parse_from(["glperf-server", flag.as_str()]).expect("parses");
+            let err = c.limits().expect_err(tiny).to_string();
+            assert!(err.contains("--post-rate"), "{err}");
+        }
+        let c = Config::try_parse_from(["glperf-server", "--post-rate", "0.001"]).expect("parses");
+        assert_eq!(c.limits().expect("limits").post_rate, 0.001);
 
         let b = Config::try_parse_from([
             "glperf-server",
@@ -183,5 +208,20 @@ mod tests {
             matches!(b.command, Some(Command::Backup { ref file }) if file.ends_with("copy.db"))
         );
         assert_eq!(b.database, "sqlite://x.db");
+    }
+
+    #[test]
+    fn a_bad_postgres_url_never_shows_its_password() {
+        for url in [
+            "postgres://glperf:s3cret-pw@db:99999999/glperf",
+            "postgres://glperf@db:not-a-port/glperf?password=s3cret-pw",
+            "postgresql://glperf:s3cret-pw@db/glperf?sslmode=sometimes",
+        ] {
+            let err = format!("{:#}", check_database_url(url).expect_err(url));
+            assert!(err.contains("bad database URL"), "{err}");
+            assert!(!err.contains("s3cret"), "{err}");
+        }
+        assert!(check_database_url("postgres://glperf:s3cret-pw@db:5432/glperf").is_ok());
+        assert!(check_database_url("sqlite://glperf.db").is_ok());
     }
 }

@@ -26,7 +26,7 @@ use std::sync::Arc;
 
 use axum::body::Body;
 use axum::extract::ConnectInfo;
-use axum::http::{HeaderName, HeaderValue, Request, StatusCode};
+use axum::http::{header, HeaderName, HeaderValue, Request, StatusCode};
 use axum::middleware::from_fn_with_state;
 use axum::response::{IntoResponse, Response};
 use axum::{Extension, Json, Router};
@@ -95,7 +95,21 @@ pub fn app_with(state: AppState, options: &Options) -> Router {
             HeaderName::from_static(PROTOCOL_HEADER),
             HeaderValue::from(PROTOCOL_VERSION),
         ))
+        // Every answer, the limits' refusals and the JSON 500 included: never sniffed as
+        // another type, and whatever is not a page (JSON, PNG, the OpenAPI document) may load
+        // nothing and be framed by nobody. The pages set their own policy, which stays.
+        .layer(SetResponseHeaderLayer::overriding(
+            header::X_CONTENT_TYPE_OPTIONS,
+            HeaderValue::from_static("nosniff"),
+        ))
+        .layer(SetResponseHeaderLayer::if_not_present(
+            header::CONTENT_SECURITY_POLICY,
+            HeaderValue::from_static(NOT_A_PAGE_CSP),
+        ))
 }
+
+/// The `Content-Security-Policy` of every answer that is not an HTML page.
+pub const NOT_A_PAGE_CSP: &str = "default-src 'none'; frame-ancestors 'none'";
 
 // CatchPanicLayer hands the panic payload over by value.
 #[allow(clippy::needless_pass_by_value)]

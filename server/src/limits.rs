@@ -141,7 +141,10 @@ impl PostRate {
             bucket.tokens -= 1.0;
             Ok(())
         } else {
-            Err(Duration::from_secs_f64((1.0 - bucket.tokens) / self.rate))
+            // A tiny rate makes the wait overflow a Duration (the flag refuses such rates;
+            // this keeps a Limits built in code from panicking): wait "forever".
+            let wait = (1.0 - bucket.tokens) / self.rate;
+            Err(Duration::try_from_secs_f64(wait).unwrap_or(Duration::MAX))
         }
     }
 }
@@ -182,6 +185,14 @@ fn refuse(status: StatusCode, code: &str, message: &str, retry_after_s: u64) -> 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_tiny_rate_never_panics() {
+        let rate = PostRate::new(1e-300, 1.0);
+        let (client, now) = (IpAddr::from([192, 0, 2, 1]), Instant::now());
+        assert_eq!(rate.take(client, now), Ok(()));
+        assert_eq!(rate.take(client, now), Err(Duration::MAX));
+    }
 
     #[test]
     fn buckets_allow_a_burst_then_the_rate() {

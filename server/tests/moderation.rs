@@ -186,7 +186,9 @@ async fn without_an_admin_token_nobody_deletes(db: Store) {
     assert_eq!(post_run(&app, &run).await.status, StatusCode::CREATED);
     let r = delete_as(&app, &run.id.to_string(), Some(ADMIN)).await;
     assert_eq!(r.status, StatusCode::FORBIDDEN, "{}", r.text);
+    // No credentials: 401 (authenticate), as on a server with an admin token.
     let r = delete_as(&app, &run.id.to_string(), None).await;
-    assert_eq!(r.status, StatusCode::FORBIDDEN, "{}", r.text);
+    assert_eq!(r.status, StatusCode::UNAUTHORIZED, "{}", r.text);
+    assert_eq!(r.json["error"]["code"], "unauthorized");
     assert_eq!(counts(&db).await[0], 1);
 }

@@ -92,17 +92,34 @@ pub async fn open_with_ingest(
     Ok(store)
 }
 
-/// A database URL without its password, for logs and errors.
+/// A database URL without its password, for logs and errors: neither a `password=` query
+/// parameter nor the one in the user information (`user:PASSWORD@`). Where the URL is
+/// ambiguous (an `@` or `?` inside a password) more is hidden, never less.
 pub fn redact(url: &str) -> String {
-    match (url.find("://"), url.rfind('@')) {
+    // Every `password=` value, up to the next `&` (ASCII lower-casing keeps byte offsets).
+    let lower = url.to_ascii_lowercase();
+    let mut out = String::with_capacity(url.len());
+    let mut copied = 0;
+    let mut from = 0;
+    while let Some(found) = lower[from..].find("password=") {
+        let value = from + found + "password=".len();
+        let end = url[value..].find('&').map_or(url.len(), |i| value + i);
+        out.push_str(&url[copied..value]);
+        out.push_str("***");
+        copied = end;
+        from = end;
+    }
+    out.push_str(&url[copied..]);
+    // Then the user information's password: everything between its first `:` and the last `@`.
+    match (out.find("://"), out.rfind('@')) {
         (Some(scheme), Some(at)) if at > scheme => {
-            let userinfo = &url[scheme + 3..at];
+            let userinfo = &out[scheme + 3..at];
             match userinfo.split_once(':') {
-                Some((user, _)) => format!("{}{user}:***{}", &url[..scheme + 3], &url[at..]),
-                None => url.to_owned(),
+                Some((user, _)) => format!("{}{user}:***{}", &out[..scheme + 3], &out[at..]),
+                None => out,
             }
         }
-        _ => url.to_owned(),
+        _ => out,
     }
 }
 
@@ -121,5 +138,34 @@ mod tests {
             "postgres://glperf@db/glperf"
         );
         assert_eq!(redact("sqlite://glperf.db"), "sqlite://glperf.db");
+    }
+
+    #[test]
+    fn password_query_parameters_are_hidden_too() {
+        assert_eq!(
+            redact("postgres://glperf@db/glperf?password=s3cret&sslmode=require"),
+            "postgres://glperf@db/glperf?password=***&sslmode=require"
+        );
+        assert_eq!(
+            redact("postgres:///glperf?host=/run/pg&PASSWORD=s3cret"),
+            "postgres:///glperf?host=/run/pg&PASSWORD=***"
+        );
+        assert_eq!(
+            redact("postgres://glperf:one@db/glperf?password=two"),
+            "postgres://glperf:***@db/glperf?password=***"
+        );
+        // A password with `?` or `@` in it: never shown in part.
+        for url in [
+            "postgres://glperf:pa?ss@db/glperf",
+            "postgres://glperf:p@ss@db:99999/glperf",
+            "postgres://glperf@db/glperf?password=a@b?c",
+        ] {
+            let shown = redact(url);
+            assert!(!shown.contains("ss@") && !shown.contains("a@b"), "{shown}");
+        }
+        assert_eq!(
+            redact("postgres://db/glperf?sslmode=require"),
+            "postgres://db/glperf?sslmode=require"
+        );
     }
 }
