@@ -1,6 +1,6 @@
 //! The one quantile rule of the project: linear interpolation between order statistics
 //! (Hyndman–Fan type 7, numpy's and R's default). The agent's frame-time percentiles, the
-//! server's summaries (kept incrementally by rank, see `server/src/db/ingest.rs`), its charts
+//! server's summaries (kept incrementally by rank, see `server/src/db/ingest/`), its charts
 //! and the benches all take quantiles through here, so a median means the same everywhere.
 
 /// Where quantile `p` (clamped to [0, 1]) of `n` sorted values falls: the rank `lo` just below

@@ -101,7 +101,31 @@ pub(super) async fn insert_set(
         return Ok(outcomes);
     }
 
-    // 2. The GPUs (one row per slug, its run count raised by the batch's runs of it).
+    // 2. GPUs, runs, suites, scene results.
+    let gpu_ids = upsert_gpus(tx, &fresh, now).await?;
+    let stored_runs = insert_runs(tx, &fresh, &gpu_ids, now).await?;
+    upsert_suites(tx, &stored_runs, now).await?;
+    let (scenes, touched) = scene_rows(&stored_runs);
+    for chunk in scenes.chunks(ROWS_PER_STATEMENT) {
+        let mut q = sqlx::QueryBuilder::<sqlx::Sqlite>::new(scene_results_insert!());
+        q.push_values(chunk, |mut b, (p, gpu_id, seq, scene)| {
+            push_scene_row!(b, *seq, *gpu_id, p.suite.as_str(), scene);
+        });
+        q.build().persistent(false).execute(&mut **tx).await?;
+    }
+
+    // 3. The summaries.
+    update_batch_summaries(tx, cache, touched).await?;
+    Ok(outcomes)
+}
+
+/// Upserts the batch's GPUs (one row per slug, its run count raised by the batch's runs of
+/// it); their ids by slug.
+async fn upsert_gpus(
+    tx: &mut Tx<'_>,
+    fresh: &[&Prepared],
+    now: &str,
+) -> Result<HashMap<String, i64>, Error> {
     let gpus = gpu_counts(&fresh);
     let mut q = sqlx::QueryBuilder::<sqlx::Sqlite>::new(
         "INSERT INTO gpus (slug, name, vendor, software, first_seen, runs) ",
@@ -122,6 +146,16 @@ pub(super) async fn insert_set(
         .await?
         .into_iter()
         .collect();
+    Ok(gpu_ids)
+}
+
+/// Inserts the runs in batch order (so their seqs follow it); each with its GPU id and seq.
+async fn insert_runs<'a>(
+    tx: &mut Tx<'_>,
+    fresh: &[&'a Prepared],
+    gpu_ids: &HashMap<String, i64>,
+    now: &str,
+) -> Result<Vec<StoredBatchRun<'a>>, Error> {
     let gpu_id = |p: &Prepared| {
         gpu_ids
             .get(&p.gpu.slug)
@@ -129,9 +163,8 @@ pub(super) async fn insert_set(
             .ok_or_else(|| Error::Anyhow(anyhow::anyhow!("no id for GPU {}", p.gpu.slug)))
     };
 
-    // The runs, in batch order (so their seqs follow it).
     let mut rows = Vec::with_capacity(fresh.len());
-    for p in &fresh {
+    for p in fresh {
         rows.push((*p, gpu_id(p)?));
     }
     let mut q = sqlx::QueryBuilder::<sqlx::Sqlite>::new(
@@ -171,7 +204,16 @@ pub(super) async fn insert_set(
         stored_runs.push((p, gpu_id, seq));
     }
 
-    // The suites: run count raised, last seen now, first run the batch's first if new.
+    Ok(stored_runs)
+}
+
+/// Counts the runs in their suites' rows: run count raised, last seen now, first run the
+/// batch's first if new.
+async fn upsert_suites(
+    tx: &mut Tx<'_>,
+    stored_runs: &[StoredBatchRun<'_>],
+    now: &str,
+) -> Result<(), Error> {
     let suites = suite_counts(&stored_runs);
     let mut q = sqlx::QueryBuilder::<sqlx::Sqlite>::new(
         "INSERT INTO suites (suite_version, first_seen, last_seen, runs, first_run_seq) ",
@@ -189,19 +231,7 @@ pub(super) async fn insert_set(
     );
     q.build().persistent(false).execute(&mut **tx).await?;
 
-    // Every scene result of the batch, and the summary groups they add to.
-    let (scenes, touched) = scene_rows(&stored_runs);
-    for chunk in scenes.chunks(ROWS_PER_STATEMENT) {
-        let mut q = sqlx::QueryBuilder::<sqlx::Sqlite>::new(scene_results_insert!());
-        q.push_values(chunk, |mut b, (p, gpu_id, seq, scene)| {
-            push_scene_row!(b, *seq, *gpu_id, p.suite.as_str(), scene);
-        });
-        q.build().persistent(false).execute(&mut **tx).await?;
-    }
-
-    // 3. The summaries.
-    update_batch_summaries(tx, cache, touched).await?;
-    Ok(outcomes)
+    Ok(())
 }
 
 /// A group's new values and summary row, and its best (FPS, run id), to be written.

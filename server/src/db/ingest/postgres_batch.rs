@@ -22,10 +22,11 @@
 //! the row (its run count, at least), and the group is read again.
 
 use super::batch::{
-    classify, gpu_counts, remember, scene_rows, suite_counts, summarise, StoredBatchRun, Written,
+    classify, gpu_counts, remember, scene_rows, suite_counts, summarise, Prepared, SceneRow,
+    StoredBatchRun, Written,
 };
-use super::{Error, GroupKey, GroupValues, Inserted, Job, StoredRow, SummaryCache};
-use std::collections::HashMap;
+use super::{Added, Error, GroupKey, GroupValues, Inserted, Job, StoredRow, SummaryCache};
+use std::collections::{BTreeMap, HashMap};
 
 type Tx<'t> = sqlx::Transaction<'t, sqlx::Postgres>;
 
@@ -51,8 +52,25 @@ pub(super) async fn insert_set(
     if fresh.is_empty() {
         return Ok(outcomes);
     }
+    // 2. GPUs, runs, scene results.
+    let rows = upsert_gpus(tx, &fresh, now).await?;
+    let stored_runs = insert_runs(tx, rows, now).await?;
+    let (scenes, touched) = scene_rows(&stored_runs);
+    insert_scene_results(tx, &scenes).await?;
+    // 3 and 4. The summaries.
+    update_summaries(tx, cache, touched).await?;
+    // 5. The suites, last.
+    upsert_suites(tx, &stored_runs, now).await?;
+    Ok(outcomes)
+}
 
-    // 2. The GPUs, in slug order (two batches of two processes lock their rows in one order).
+/// Upserts the batch's GPUs in slug order (two batches of two processes lock their rows in one
+/// order) and pairs each new run with its GPU's id.
+async fn upsert_gpus<'a>(
+    tx: &mut Tx<'_>,
+    fresh: &[&'a Prepared],
+    now: &str,
+) -> Result<Vec<(&'a Prepared, i64)>, Error> {
     let mut gpus = gpu_counts(&fresh);
     gpus.sort_by(|a, b| a.0.slug.cmp(&b.0.slug));
     let gpu_ids: HashMap<String, i64> = sqlx::query_as(
@@ -75,15 +93,22 @@ pub(super) async fn insert_set(
     .into_iter()
     .collect();
     let mut rows = Vec::with_capacity(fresh.len());
-    for p in &fresh {
+    for p in fresh {
         let id = gpu_ids
             .get(&p.gpu.slug)
             .copied()
             .ok_or_else(|| Error::Anyhow(anyhow::anyhow!("no id for GPU {}", p.gpu.slug)))?;
         rows.push((*p, id));
     }
+    Ok(rows)
+}
 
-    // The runs, in batch order (so their seqs follow it).
+/// Inserts the runs in batch order (so their seqs follow it); each run with its GPU id and seq.
+async fn insert_runs<'a>(
+    tx: &mut Tx<'_>,
+    rows: Vec<(&'a Prepared, i64)>,
+    now: &str,
+) -> Result<Vec<StoredBatchRun<'a>>, Error> {
     let seqs: HashMap<String, i64> = sqlx::query_as(
         "INSERT INTO runs (id, gpu_id, suite_version, agent_version, started_at, received_at,
                            gl_vendor, gl_renderer, gl_version, driver_version, check_passed,
@@ -151,8 +176,11 @@ pub(super) async fn insert_set(
             .ok_or_else(|| Error::Anyhow(anyhow::anyhow!("no seq for run {}", p.id)))?;
         stored_runs.push((p, gpu_id, seq));
     }
+    Ok(stored_runs)
+}
 
-    let (scenes, touched) = scene_rows(&stored_runs);
+/// Inserts every scene result of the batch, one statement.
+async fn insert_scene_results(tx: &mut Tx<'_>, scenes: &[SceneRow<'_>]) -> Result<(), Error> {
     let stats = |f: fn(&glperf_shared::FrameStats) -> f64| {
         scenes
             .iter()
@@ -215,8 +243,16 @@ pub(super) async fn insert_set(
     )
     .execute(&mut **tx)
     .await?;
+    Ok(())
+}
 
-    // 3 and 4. The summaries.
+/// Locks the touched groups, reads their rows, takes each group's values from the cache or
+/// (one statement for all the others) from `scene_results`, and writes every summary row.
+async fn update_summaries(
+    tx: &mut Tx<'_>,
+    cache: &mut SummaryCache,
+    touched: BTreeMap<GroupKey, Vec<Added>>,
+) -> Result<(), Error> {
     let keys: Vec<&GroupKey> = touched.keys().collect();
     lock_groups(tx, &keys).await?;
     let mut stored = summary_rows(tx, &keys).await?;
@@ -249,8 +285,16 @@ pub(super) async fn insert_set(
     }
     write_summaries(tx, &written).await?;
     remember(cache, written);
+    Ok(())
+}
 
-    // 5. The suites, last, in suite order.
+/// Counts the runs in their suites' rows, in suite order: last in the transaction, since every
+/// run of a suite updates its row and holds it until commit.
+async fn upsert_suites(
+    tx: &mut Tx<'_>,
+    stored_runs: &[StoredBatchRun<'_>],
+    now: &str,
+) -> Result<(), Error> {
     let mut suites = suite_counts(&stored_runs);
     suites.sort_by(|a, b| a.0.cmp(b.0));
     sqlx::query(
@@ -268,7 +312,7 @@ pub(super) async fn insert_set(
     .bind(suites.iter().map(|s| s.2).collect::<Vec<_>>())
     .execute(&mut **tx)
     .await?;
-    Ok(outcomes)
+    Ok(())
 }
 
 /// Column arrays of group keys, in the keys' order.
