@@ -502,7 +502,7 @@ async fn pages_show_the_frames(db: Store) {
     assert_eq!(scene.status, StatusCode::OK);
     assert!(
         scene.text.contains("spec-with-frame"),
-        "the picture sits beside the SPEC row"
+        "the picture sits beside the scene's row of the design table"
     );
     assert!(scene.text.contains(&format!("/images/{}/thumb", a.sha)));
     assert!(scene

@@ -20,7 +20,7 @@ pub struct Health {
     get, path = "/healthz", tag = "health", operation_id = "healthz",
     responses(
         (status = 200, body = Health),
-        (status = 503, description = "The database does not answer", body = ErrorBody),
+        (status = 503, description = "The database does not answer, or the writer has stopped", body = ErrorBody),
     )
 )]
 pub async fn healthz(State(state): State<AppState>) -> Response {
@@ -32,7 +32,7 @@ pub async fn healthz(State(state): State<AppState>) -> Response {
                 StatusCode::SERVICE_UNAVAILABLE,
                 Json(ErrorBody::new(
                     "unavailable",
-                    "the database does not answer",
+                    "the database does not answer or cannot take runs",
                 )),
             )
                 .into_response()

@@ -133,8 +133,17 @@ impl Store {
         derived::refresh_stale(self).await
     }
 
-    /// One round trip to the database, for `/healthz`.
+    /// One round trip to the database, for `/healthz`; an error too when this process's
+    /// group-commit writer has stopped (submissions would all fail, so the server is not
+    /// healthy even though the database answers).
     pub async fn ping(&self) -> sqlx::Result<()> {
+        let commits = match self {
+            Store::Sqlite(s) => Some(&s.commits),
+            Store::Postgres(p) => p.commits.as_ref(),
+        };
+        if commits.is_some_and(ingest::CommitQueue::is_closed) {
+            return Err(sqlx::Error::WorkerCrashed);
+        }
         with_pool!(self, pool => sqlx::query_scalar::<_, i32>("SELECT 1").fetch_one(pool).await)
             .map(|_| ())
     }
@@ -184,5 +193,26 @@ pub async fn open_database(url: &str) -> anyhow::Result<Store> {
     match Engine::of_url(url) {
         Engine::Sqlite => sqlite::open(url).await,
         Engine::Postgres => postgres::open(url).await,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[tokio::test]
+    async fn a_stopped_writer_fails_the_health_check() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let url = format!("sqlite://{}", dir.path().join("t.db").display());
+        let mut store = open_database(&url).await.expect("open");
+        store.ping().await.expect("healthy");
+        if let Store::Sqlite(s) = &mut store {
+            s.commits = ingest::CommitQueue::stopped();
+        }
+        assert!(matches!(
+            store.ping().await,
+            Err(sqlx::Error::WorkerCrashed)
+        ));
+        store.close().await;
     }
 }

@@ -246,32 +246,7 @@ async fn size_group(
 
     let mut uncompared = 0;
     if ref_stored {
-        // The frames came with their comparisons against the most common frame; another
-        // reference (a chosen GPU's) has its own.
-        let known: HashMap<String, Comparison> = if rows.iter().all(|f| f.reference == ref_sha) {
-            rows.iter()
-                .filter_map(|f| Some((f.sha256.clone(), f.comparison()?)))
-                .collect()
-        } else {
-            store::comparisons_with(db, &ref_sha).await?
-        };
-        let mut reference_pixels = None;
-        let mut left = Vec::new();
-        for e in images.iter_mut().filter(|e| !e.identical && e.stored) {
-            if let Some(c) = known.get(&e.sha256) {
-                e.comparison = Some(*c);
-            } else if !budget.is_zero() {
-                let started = Instant::now();
-                e.comparison = compute(db, &e.sha256, &ref_sha, &mut reference_pixels).await?;
-                *budget = budget.saturating_sub(started.elapsed());
-            }
-            if e.comparison.is_none() {
-                left.push(e.sha256.clone());
-            }
-            e.visibly_different = e.comparison.is_some_and(|c| c.visibly_different());
-        }
-        uncompared = left.len();
-        compare_in_background(db, &ref_sha, left);
+        uncompared = compare_with_reference(db, rows, &ref_sha, &mut images, budget).await?;
     }
     uncompared += images.iter().filter(|e| !e.identical && !e.stored).count();
     images.sort_by(|a, b| {
@@ -299,6 +274,45 @@ async fn size_group(
         images,
         visibly_different: Vec::new(),
     })
+}
+
+/// Compares each stored frame of `images` with the reference `ref_sha`: with the comparison
+/// stored beside the frame where there is one, else computed here while `budget` lasts; the
+/// rest go to the background comparer. Returns how many are left uncompared.
+async fn compare_with_reference(
+    db: &Store,
+    rows: &[&FrameCount],
+    ref_sha: &str,
+    images: &mut [ImageEntry],
+    budget: &mut Duration,
+) -> sqlx::Result<usize> {
+    // The frames came with their comparisons against the most common frame; another reference
+    // (a chosen GPU's) has its own.
+    let known: HashMap<String, Comparison> = if rows.iter().all(|f| f.reference == ref_sha) {
+        rows.iter()
+            .filter_map(|f| Some((f.sha256.clone(), f.comparison()?)))
+            .collect()
+    } else {
+        store::comparisons_with(db, ref_sha).await?
+    };
+    let mut reference_pixels = None;
+    let mut left = Vec::new();
+    for e in images.iter_mut().filter(|e| !e.identical && e.stored) {
+        if let Some(c) = known.get(&e.sha256) {
+            e.comparison = Some(*c);
+        } else if !budget.is_zero() {
+            let started = Instant::now();
+            e.comparison = compute(db, &e.sha256, ref_sha, &mut reference_pixels).await?;
+            *budget = budget.saturating_sub(started.elapsed());
+        }
+        if e.comparison.is_none() {
+            left.push(e.sha256.clone());
+        }
+        e.visibly_different = e.comparison.is_some_and(|c| c.visibly_different());
+    }
+    let uncompared = left.len();
+    compare_in_background(db, ref_sha, left);
+    Ok(uncompared)
 }
 
 /// Cuts `group` to `window` and reads the GPU × driver pairs of the frames it lists and of the

@@ -126,7 +126,7 @@ async fn upsert_gpus(
     fresh: &[&Prepared],
     now: &str,
 ) -> Result<HashMap<String, i64>, Error> {
-    let gpus = gpu_counts(&fresh);
+    let gpus = gpu_counts(fresh);
     let mut q = sqlx::QueryBuilder::<sqlx::Sqlite>::new(
         "INSERT INTO gpus (slug, name, vendor, software, first_seen, runs) ",
     );
@@ -214,7 +214,7 @@ async fn upsert_suites(
     stored_runs: &[StoredBatchRun<'_>],
     now: &str,
 ) -> Result<(), Error> {
-    let suites = suite_counts(&stored_runs);
+    let suites = suite_counts(stored_runs);
     let mut q = sqlx::QueryBuilder::<sqlx::Sqlite>::new(
         "INSERT INTO suites (suite_version, first_seen, last_seen, runs, first_run_seq) ",
     );

@@ -358,6 +358,19 @@ impl CommitQueue {
         CommitQueue { tx }
     }
 
+    /// True once the writer task has ended (it panicked, or its runtime is gone): nothing
+    /// submitted can be stored any more.
+    pub(crate) fn is_closed(&self) -> bool {
+        self.tx.is_closed()
+    }
+
+    /// A queue whose writer has already stopped, for tests of what depends on it.
+    #[cfg(test)]
+    pub(crate) fn stopped() -> CommitQueue {
+        let (tx, _) = tokio::sync::mpsc::channel(1);
+        CommitQueue { tx }
+    }
+
     /// Queues `run` for the next group commit; what the writer needs of it (canonical body,
     /// hash, GPU identity) is computed here, in the submitting task.
     async fn submit(&self, run: Run) -> Result<Inserted, Error> {

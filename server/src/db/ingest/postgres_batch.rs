@@ -71,7 +71,7 @@ async fn upsert_gpus<'a>(
     fresh: &[&'a Prepared],
     now: &str,
 ) -> Result<Vec<(&'a Prepared, i64)>, Error> {
-    let mut gpus = gpu_counts(&fresh);
+    let mut gpus = gpu_counts(fresh);
     gpus.sort_by(|a, b| a.0.slug.cmp(&b.0.slug));
     let gpu_ids: HashMap<String, i64> = sqlx::query_as(
         "INSERT INTO gpus (slug, name, vendor, software, first_seen, runs)
@@ -295,7 +295,7 @@ async fn upsert_suites(
     stored_runs: &[StoredBatchRun<'_>],
     now: &str,
 ) -> Result<(), Error> {
-    let mut suites = suite_counts(&stored_runs);
+    let mut suites = suite_counts(stored_runs);
     suites.sort_by(|a, b| a.0.cmp(b.0));
     sqlx::query(
         "INSERT INTO suites (suite_version, first_seen, last_seen, runs, first_run_seq)
