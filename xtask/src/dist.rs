@@ -335,6 +335,19 @@ fn gzip(bytes: &[u8], dir: &Path, name: &str) -> Result<Vec<u8>> {
     fs::read(&gz).with_context(|| format!("reading {}", gz.display()))
 }
 
+/// What every package's build needs: where things go, the version and the time stamps.
+struct Ctx<'a> {
+    root: &'a Path,
+    dist: PathBuf,
+    stage: PathBuf,
+    version: &'static str,
+    deb_version: String,
+    arch: &'static str,
+    rust_arch: &'static str,
+    epoch: String,
+    readme: Vec<u8>,
+}
+
 pub fn dist(args: &[String], root: &Path, target: &Path) -> Result<()> {
     let mut build = true;
     for a in args {
@@ -344,7 +357,6 @@ pub fn dist(args: &[String], root: &Path, target: &Path) -> Result<()> {
         }
     }
     let version = env!("CARGO_PKG_VERSION");
-    let deb_version = format!("{version}-{REVISION}");
     let rust_arch = std::env::consts::ARCH;
     let arch = deb_arch(rust_arch)
         .with_context(|| format!("no Debian architecture known for {rust_arch}"))?;
@@ -352,19 +364,56 @@ pub fn dist(args: &[String], root: &Path, target: &Path) -> Result<()> {
         std::env::consts::OS == "linux",
         "dist builds Linux packages, on Linux"
     );
-
     if build {
-        println!("==> building glperf-agent and glperf-server (release)");
-        run(Command::new(env!("CARGO")).current_dir(root).args([
-            "build",
-            "--release",
-            "--locked",
-            "--bin",
-            "glperf-agent",
-            "--bin",
-            "glperf-server",
-        ]))?;
+        build_release(root)?;
     }
+    let ctx = Ctx {
+        root,
+        dist: target.join("dist"),
+        stage: target.join("dist-stage"),
+        version,
+        deb_version: format!("{version}-{REVISION}"),
+        arch,
+        rust_arch,
+        epoch: source_epoch(root),
+        readme: fs::read(root.join("README.md")).context("reading README.md")?,
+    };
+    for d in [&ctx.dist, &ctx.stage] {
+        if d.exists() {
+            fs::remove_dir_all(d).with_context(|| format!("removing {}", d.display()))?;
+        }
+        mkdirs(d)?;
+    }
+    let readme_gz = gzip(&ctx.readme, &ctx.stage, "README.md")?;
+    // dpkg-shlibdeps wants a debian/control naming the packages.
+    put(
+        &ctx.stage.join("debian/control"),
+        b"Source: glperf\n\nPackage: glperf-agent\nArchitecture: any\n\n\
+          Package: glperf-server\nArchitecture: any\n",
+        0o644,
+    )?;
+    let mut artifacts = Vec::new();
+    for pkg in packages(&target.join("release"), &readme_gz) {
+        println!("==> {}_{}_{}.deb", pkg.name, ctx.deb_version, ctx.arch);
+        let (deb_name, bin_from, bin_path) = build_deb(&ctx, &pkg)?;
+        artifacts.push(deb_name);
+        artifacts.push(build_tarball(&ctx, &pkg, &bin_from, &bin_path)?);
+    }
+    write_sums(&ctx.dist, &artifacts)
+}
+
+/// The release build of both binaries, and a warning when the tree has uncommitted changes.
+fn build_release(root: &Path) -> Result<()> {
+    println!("==> building glperf-agent and glperf-server (release)");
+    run(Command::new(env!("CARGO")).current_dir(root).args([
+        "build",
+        "--release",
+        "--locked",
+        "--bin",
+        "glperf-agent",
+        "--bin",
+        "glperf-server",
+    ]))?;
     if git(root, &["status", "--porcelain", "--untracked-files=no"]).is_some_and(|s| !s.is_empty())
     {
         eprintln!(
@@ -372,116 +421,122 @@ pub fn dist(args: &[String], root: &Path, target: &Path) -> Result<()> {
              the last commit, not quite what they were built from"
         );
     }
-    // Reproducible time stamps: dpkg-deb and tar take the last commit's time, unless set.
-    let epoch = std::env::var("SOURCE_DATE_EPOCH")
+    Ok(())
+}
+
+/// Reproducible time stamps: dpkg-deb and tar take the last commit's time, unless
+/// `SOURCE_DATE_EPOCH` is set.
+fn source_epoch(root: &Path) -> String {
+    std::env::var("SOURCE_DATE_EPOCH")
         .ok()
         .or_else(|| git(root, &["log", "-1", "--format=%ct"]))
         .filter(|e| !e.is_empty() && e.bytes().all(|b| b.is_ascii_digit()))
-        .unwrap_or_else(|| "0".into());
+        .unwrap_or_else(|| "0".into())
+}
 
-    let bin_dir = target.join("release");
-    let dist = target.join("dist");
-    let stage = target.join("dist-stage");
-    for d in [&dist, &stage] {
-        if d.exists() {
-            fs::remove_dir_all(d).with_context(|| format!("removing {}", d.display()))?;
-        }
-        mkdirs(d)?;
-    }
-    let readme = fs::read(root.join("README.md")).context("reading README.md")?;
-    let readme_gz = gzip(&readme, &stage, "README.md")?;
-    // dpkg-shlibdeps wants a debian/control naming the packages.
-    put(
-        &stage.join("debian/control"),
-        b"Source: glperf\n\nPackage: glperf-agent\nArchitecture: any\n\n\
-          Package: glperf-server\nArchitecture: any\n",
-        0o644,
-    )?;
-
-    let mut artifacts = Vec::new();
-    for pkg in packages(&bin_dir, &readme_gz) {
-        println!("==> {}_{deb_version}_{arch}.deb", pkg.name);
-        let tree = stage.join("debian").join(pkg.name);
-        let mut binary = None;
-        for f in &pkg.files {
-            let path = tree.join(&f.path);
-            match &f.content {
-                Content::Bytes(b) => put(&path, b, f.mode)?,
-                Content::Binary(from) => {
-                    copy_binary(from, &path)?;
-                    binary = Some((from.clone(), path.clone()));
-                }
+/// Stages `pkg`'s tree with its control files and builds its .deb; returns the .deb's name and
+/// where its binary came from and went.
+fn build_deb(ctx: &Ctx<'_>, pkg: &Package) -> Result<(String, PathBuf, PathBuf)> {
+    let (stage, dist, deb_version, arch, epoch) = (
+        &ctx.stage,
+        &ctx.dist,
+        &ctx.deb_version,
+        ctx.arch,
+        &ctx.epoch,
+    );
+    let tree = stage.join("debian").join(pkg.name);
+    let mut binary = None;
+    for f in &pkg.files {
+        let path = tree.join(&f.path);
+        match &f.content {
+            Content::Bytes(b) => put(&path, b, f.mode)?,
+            Content::Binary(from) => {
+                copy_binary(from, &path)?;
+                binary = Some((from.clone(), path.clone()));
             }
         }
-        let (bin_from, bin_path) = binary.context("a package without its binary")?;
-        let mut depends = shlibs(&stage, &bin_path)?;
-        depends.extend(pkg.depends.iter().map(|d| (*d).to_owned()));
-        let control = Control {
-            name: pkg.name,
-            version: &deb_version,
-            arch,
-            section: pkg.section,
-            installed_kib: installed_size_kib(&tree)?,
-            depends: &depends,
-            recommends: pkg.recommends,
-            summary: pkg.summary,
-            description: pkg.description,
-        }
-        .render();
-        put(&tree.join("DEBIAN/control"), control.as_bytes(), 0o644)?;
-        if !pkg.conffiles.is_empty() {
-            let list: String = pkg.conffiles.iter().map(|c| format!("{c}\n")).collect();
-            put(&tree.join("DEBIAN/conffiles"), list.as_bytes(), 0o644)?;
-        }
-        for (name, script) in pkg.scripts {
-            put(&tree.join("DEBIAN").join(name), script.as_bytes(), 0o755)?;
-        }
-        let deb_name = format!("{}_{deb_version}_{arch}.deb", pkg.name);
-        run(Command::new("dpkg-deb")
-            .env("SOURCE_DATE_EPOCH", &epoch)
-            .args(["--build", "--root-owner-group", "-Zxz"])
-            .arg(&tree)
-            .arg(dist.join(&deb_name)))?;
-        artifacts.push(deb_name);
-
-        // The tarball: the same binary, the README, the licences (and the server's unit and
-        // settings file, for a hand-made install elsewhere).
-        let tar_dir = format!("{}-{version}-{rust_arch}-linux", pkg.name);
-        let top = stage.join("tar").join(&tar_dir);
-        let bin_name = bin_from.file_name().context("binary name")?;
-        mkdirs(&top)?;
-        fs::copy(&bin_path, top.join(bin_name)).context("copying the binary")?;
-        put(&top.join("README.md"), &readme, 0o644)?;
-        for licence in ["LICENSE-MIT", "LICENSE-APACHE"] {
-            let text =
-                fs::read(root.join(licence)).with_context(|| format!("reading {licence}"))?;
-            put(&top.join(licence), &text, 0o644)?;
-        }
-        if pkg.name == "glperf-server" {
-            put(&top.join("glperf-server.service"), UNIT.as_bytes(), 0o644)?;
-            put(&top.join("server.env"), SERVER_ENV.as_bytes(), 0o644)?;
-        }
-        let tar_name = format!("{tar_dir}.tar");
-        run(Command::new("tar")
-            .args([
-                "--sort=name",
-                "--owner=0",
-                "--group=0",
-                "--numeric-owner",
-                "--format=gnu",
-            ])
-            .arg(format!("--mtime=@{epoch}"))
-            .arg("-cf")
-            .arg(dist.join(&tar_name))
-            .arg("-C")
-            .arg(stage.join("tar"))
-            .arg(&tar_dir))?;
-        run(Command::new("gzip").arg("-9n").arg(dist.join(&tar_name)))?;
-        artifacts.push(format!("{tar_name}.gz"));
     }
+    let (bin_from, bin_path) = binary.context("a package without its binary")?;
+    let mut depends = shlibs(stage, &bin_path)?;
+    depends.extend(pkg.depends.iter().map(|d| (*d).to_owned()));
+    let control = Control {
+        name: pkg.name,
+        version: deb_version,
+        arch,
+        section: pkg.section,
+        installed_kib: installed_size_kib(&tree)?,
+        depends: &depends,
+        recommends: pkg.recommends,
+        summary: pkg.summary,
+        description: pkg.description,
+    }
+    .render();
+    put(&tree.join("DEBIAN/control"), control.as_bytes(), 0o644)?;
+    if !pkg.conffiles.is_empty() {
+        let list: String = pkg.conffiles.iter().map(|c| format!("{c}\n")).collect();
+        put(&tree.join("DEBIAN/conffiles"), list.as_bytes(), 0o644)?;
+    }
+    for (name, script) in pkg.scripts {
+        put(&tree.join("DEBIAN").join(name), script.as_bytes(), 0o755)?;
+    }
+    let deb_name = format!("{}_{deb_version}_{arch}.deb", pkg.name);
+    run(Command::new("dpkg-deb")
+        .env("SOURCE_DATE_EPOCH", epoch)
+        .args(["--build", "--root-owner-group", "-Zxz"])
+        .arg(&tree)
+        .arg(dist.join(&deb_name)))?;
+    Ok((deb_name, bin_from, bin_path))
+}
 
+/// The tarball of `pkg`: the same binary, the README, the licences (and the server's unit and
+/// settings file, for a hand-made install elsewhere); returns its name.
+fn build_tarball(ctx: &Ctx<'_>, pkg: &Package, bin_from: &Path, bin_path: &Path) -> Result<String> {
+    let (stage, dist, version, rust_arch, epoch, readme, root) = (
+        &ctx.stage,
+        &ctx.dist,
+        ctx.version,
+        ctx.rust_arch,
+        &ctx.epoch,
+        &ctx.readme,
+        ctx.root,
+    );
+    let tar_dir = format!("{}-{version}-{rust_arch}-linux", pkg.name);
+    let top = stage.join("tar").join(&tar_dir);
+    let bin_name = bin_from.file_name().context("binary name")?;
+    mkdirs(&top)?;
+    fs::copy(bin_path, top.join(bin_name)).context("copying the binary")?;
+    put(&top.join("README.md"), readme, 0o644)?;
+    for licence in ["LICENSE-MIT", "LICENSE-APACHE"] {
+        let text = fs::read(root.join(licence)).with_context(|| format!("reading {licence}"))?;
+        put(&top.join(licence), &text, 0o644)?;
+    }
+    if pkg.name == "glperf-server" {
+        put(&top.join("glperf-server.service"), UNIT.as_bytes(), 0o644)?;
+        put(&top.join("server.env"), SERVER_ENV.as_bytes(), 0o644)?;
+    }
+    let tar_name = format!("{tar_dir}.tar");
+    run(Command::new("tar")
+        .args([
+            "--sort=name",
+            "--owner=0",
+            "--group=0",
+            "--numeric-owner",
+            "--format=gnu",
+        ])
+        .arg(format!("--mtime=@{epoch}"))
+        .arg("-cf")
+        .arg(dist.join(&tar_name))
+        .arg("-C")
+        .arg(stage.join("tar"))
+        .arg(&tar_dir))?;
+    run(Command::new("gzip").arg("-9n").arg(dist.join(&tar_name)))?;
+    Ok(format!("{tar_name}.gz"))
+}
+
+/// `SHA256SUMS` of the artifacts in `dist`, and a listing of them.
+fn write_sums(dist: &Path, artifacts: &[String]) -> Result<()> {
     let mut hashed = Vec::new();
-    for name in &artifacts {
+    for name in artifacts {
         let bytes = fs::read(dist.join(name)).with_context(|| format!("reading {name}"))?;
         hashed.push((name.clone(), bytes));
     }
