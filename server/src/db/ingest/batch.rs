@@ -195,16 +195,7 @@ async fn insert_runs<'a>(
         .await?
         .into_iter()
         .collect();
-    let mut stored_runs: Vec<StoredBatchRun<'_>> = Vec::with_capacity(rows.len());
-    for (p, gpu_id) in rows {
-        let seq = seqs
-            .get(&p.id)
-            .copied()
-            .ok_or_else(|| Error::Anyhow(anyhow::anyhow!("no seq for run {}", p.id)))?;
-        stored_runs.push((p, gpu_id, seq));
-    }
-
-    Ok(stored_runs)
+    with_seqs(rows, &seqs)
 }
 
 /// Counts the runs in their suites' rows: run count raised, last seen now, first run the
@@ -393,6 +384,22 @@ pub(super) fn suite_counts<'a>(stored_runs: &[StoredBatchRun<'a>]) -> Vec<(&'a s
     suites
 }
 
+/// Each run with its GPU id and the seq the database gave it (`seqs`: run id → seq).
+pub(super) fn with_seqs<'a>(
+    rows: Vec<(&'a Prepared, i64)>,
+    seqs: &HashMap<String, i64>,
+) -> Result<Vec<StoredBatchRun<'a>>, Error> {
+    rows.into_iter()
+        .map(|(p, gpu_id)| {
+            let seq = seqs
+                .get(&p.id)
+                .copied()
+                .ok_or_else(|| Error::Anyhow(anyhow::anyhow!("no seq for run {}", p.id)))?;
+            Ok((p, gpu_id, seq))
+        })
+        .collect()
+}
+
 /// A scene result to insert: its run, GPU id, seq and the result.
 pub(super) type SceneRow<'a> = (&'a Prepared, i64, i64, &'a glperf_shared::SceneResult);
 
@@ -459,89 +466,7 @@ pub(super) fn remember(cache: &mut SummaryCache, written: Vec<Written>) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::db::ingest::{insert_run, rebuild_summaries, summary_snapshot};
-    use crate::db::Store;
-
-    async fn store(dir: &tempfile::TempDir) -> Store {
-        let url = format!("sqlite://{}", dir.path().join("t.db").display());
-        crate::open_database(&url).await.expect("open")
-    }
-
-    async fn count(store: &Store, table: &str) -> i64 {
-        let pool = store.as_sqlite().expect("sqlite");
-        sqlx::query_scalar(&format!("SELECT COUNT(*) FROM {table}"))
-            .fetch_one(pool)
-            .await
-            .expect("count")
-    }
-
-    async fn equals_rebuild(store: &Store) {
-        let incremental = summary_snapshot(store).await.expect("rows");
-        rebuild_summaries(store).await.expect("rebuild");
-        assert_eq!(summary_snapshot(store).await.expect("rows"), incremental);
-    }
-
-    /// Submitted together (one batch, or several: the answers are the same), the same run twice
-    /// and another body under its id: one is stored, one is a retry, one a conflict.
-    #[tokio::test]
-    async fn one_batch_checks_runs_against_each_other() {
-        let dir = tempfile::tempdir().expect("tempdir");
-        let store = store(&dir).await;
-        let mut runs = glperf_shared::fixture::realistic_runs(3, 11);
-        let run = runs.remove(0);
-        let mut other = run.clone();
-        other.agent_version = format!("{}-other", other.agent_version);
-        let (a, b, c, d, e) = tokio::join!(
-            insert_run(&store, &run),
-            insert_run(&store, &run),
-            insert_run(&store, &other),
-            insert_run(&store, &runs[0]),
-            insert_run(&store, &runs[1]),
-        );
-        assert_eq!(a.expect("first"), Inserted::Created);
-        assert_eq!(b.expect("retry"), Inserted::Unchanged);
-        assert!(matches!(c, Err(Error::Conflict(_))), "{c:?}");
-        assert_eq!(d.expect("d"), Inserted::Created);
-        assert_eq!(e.expect("e"), Inserted::Created);
-        assert_eq!(count(&store, "runs").await, 3);
-        equals_rebuild(&store).await;
-        // Later, against the stored rows.
-        assert_eq!(
-            insert_run(&store, &run).await.expect("retry"),
-            Inserted::Unchanged
-        );
-        assert!(matches!(
-            insert_run(&store, &other).await,
-            Err(Error::Conflict(_))
-        ));
-    }
-
-    /// A run the database refuses (two results of one scene: the primary key of
-    /// scene_results) fails the set-based statements; the batch is stored again run by run,
-    /// the bad run answered with its error and the others stored with their summaries.
-    #[tokio::test]
-    async fn a_bad_run_fails_alone() {
-        let dir = tempfile::tempdir().expect("tempdir");
-        let store = store(&dir).await;
-        let runs = glperf_shared::fixture::realistic_runs(4, 12);
-        let mut bad = runs[3].clone();
-        let twice = bad.scenes[0].clone();
-        bad.scenes.push(twice);
-        let (a, b, c, d) = tokio::join!(
-            insert_run(&store, &runs[0]),
-            insert_run(&store, &bad),
-            insert_run(&store, &runs[1]),
-            insert_run(&store, &runs[2]),
-        );
-        assert!(b.is_err(), "{b:?}");
-        for r in [a, c, d] {
-            assert_eq!(r.expect("good run"), Inserted::Created);
-        }
-        assert_eq!(count(&store, "runs").await, 3);
-        let scenes: usize = runs[..3].iter().map(|r| r.scenes.len()).sum();
-        assert_eq!(count(&store, "scene_results").await, scenes as i64);
-        equals_rebuild(&store).await;
-    }
+    // The batch's behaviour on both engines is tested in server/tests/group_commit.rs.
 
     #[test]
     fn hex_is_lower_case_sha256_hex() {

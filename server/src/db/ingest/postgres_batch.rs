@@ -22,8 +22,8 @@
 //! the row (its run count, at least), and the group is read again.
 
 use super::batch::{
-    classify, gpu_counts, remember, scene_rows, suite_counts, summarise, Prepared, SceneRow,
-    StoredBatchRun, Written,
+    classify, gpu_counts, remember, scene_rows, suite_counts, summarise, with_seqs, Prepared,
+    SceneRow, StoredBatchRun, Written,
 };
 use super::{Added, Error, GroupKey, GroupValues, Inserted, Job, StoredRow, SummaryCache};
 use std::collections::{BTreeMap, HashMap};
@@ -168,15 +168,7 @@ async fn insert_runs<'a>(
     .await?
     .into_iter()
     .collect();
-    let mut stored_runs: Vec<StoredBatchRun<'_>> = Vec::with_capacity(rows.len());
-    for (p, gpu_id) in rows {
-        let seq = seqs
-            .get(&p.id)
-            .copied()
-            .ok_or_else(|| Error::Anyhow(anyhow::anyhow!("no seq for run {}", p.id)))?;
-        stored_runs.push((p, gpu_id, seq));
-    }
-    Ok(stored_runs)
+    with_seqs(rows, &seqs)
 }
 
 /// Inserts every scene result of the batch, one statement.
