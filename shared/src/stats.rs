@@ -39,6 +39,13 @@ mod tests {
         assert!((quantile(&v, 0.99).expect("q") - 3.97).abs() < 1e-12);
         assert_eq!(quantile(&[7.0], 0.3), Some(7.0));
         assert_eq!(quantile(&[], 0.5), None);
+        // The fraction scales the gap to the next value, whatever its size.
+        assert_eq!(quantile(&[0.0, 10.0], 0.25), Some(2.5));
+        assert_eq!(quantile(&[-4.0, 0.0, 100.0], 0.75), Some(50.0));
+        // At an exact rank the value is taken as it is, never interpolated towards a neighbour
+        // (an infinite one would give NaN).
+        assert_eq!(quantile(&[1.0, f64::INFINITY], 0.0), Some(1.0));
+        assert_eq!(quantile(&[1.0, 2.0, f64::INFINITY], 0.5), Some(2.0));
         // Out of range p is clamped, never an index past the end.
         assert_eq!(quantile(&v, 1.5), Some(4.0));
         assert_eq!(quantile(&v, -1.0), Some(1.0));
