@@ -168,18 +168,7 @@ impl GlContext {
     }
 
     fn on_device(info: &DeviceInfo, device: &Device) -> Result<GlContext, String> {
-        // SAFETY: no raw display handle is passed; glutin owns the EGLDisplay it opens.
-        let display = unsafe { Display::with_device(device, None) }
-            .map_err(|e| format!("eglGetPlatformDisplay: {e}"))?;
-        let template = ConfigTemplateBuilder::new()
-            .with_api(Api::OPENGL)
-            .with_surface_type(ConfigSurfaceTypes::empty())
-            .build();
-        // SAFETY: the template holds no raw window handle.
-        let config = unsafe { display.find_configs(template) }
-            .map_err(|e| format!("eglChooseConfig: {e}"))?
-            .next()
-            .ok_or("no EGL config for desktop OpenGL without surfaces")?;
+        let (display, config) = surfaceless_display(device)?;
         let attributes = ContextAttributesBuilder::new()
             .with_profile(GlProfile::Core)
             .with_context_api(ContextApi::OpenGl(Some(Version::new(3, 3))))
@@ -264,6 +253,28 @@ impl GlContext {
             context,
         }
     }
+}
+
+/// The EGL display of `device` and a desktop-OpenGL config without surfaces (the default
+/// template asks for window surfaces, which a headless device has none of): what both the
+/// benchmark's context and the GPU-facts probe contexts are made from.
+pub(super) fn surfaceless_display(
+    device: &Device,
+) -> Result<(Display, glutin::api::egl::config::Config), String> {
+    // SAFETY: no raw display handle is passed; glutin owns the EGLDisplay it opens (and
+    // terminates it on drop only where EGL counts references to it).
+    let display = unsafe { Display::with_device(device, None) }
+        .map_err(|e| format!("eglGetPlatformDisplay: {e}"))?;
+    let template = ConfigTemplateBuilder::new()
+        .with_api(Api::OPENGL)
+        .with_surface_type(ConfigSurfaceTypes::empty())
+        .build();
+    // SAFETY: the template holds no raw window handle.
+    let config = unsafe { display.find_configs(template) }
+        .map_err(|e| format!("eglChooseConfig: {e}"))?
+        .next()
+        .ok_or("no EGL config for desktop OpenGL without surfaces")?;
+    Ok((display, config))
 }
 
 #[cfg(test)]

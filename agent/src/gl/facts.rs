@@ -10,7 +10,6 @@ use glow::HasContext;
 use glutin::api::egl::config::Config;
 use glutin::api::egl::device::Device;
 use glutin::api::egl::display::Display;
-use glutin::config::{Api, ConfigSurfaceTypes, ConfigTemplateBuilder};
 use glutin::context::{ContextApi, ContextAttributesBuilder, GlProfile, Version};
 use glutin::prelude::*;
 
@@ -68,19 +67,7 @@ impl Prober {
             .map_err(|e| format!("querying EGL devices: {e}"))?
             .nth(index)
             .ok_or_else(|| format!("EGL device {index} is gone"))?;
-        // SAFETY: no raw display handle is passed; glutin owns the EGLDisplay it opens (and
-        // terminates it on drop only where EGL counts references to it).
-        let display = unsafe { Display::with_device(&device, None) }
-            .map_err(|e| format!("eglGetPlatformDisplay: {e}"))?;
-        let template = ConfigTemplateBuilder::new()
-            .with_api(Api::OPENGL)
-            .with_surface_type(ConfigSurfaceTypes::empty())
-            .build();
-        // SAFETY: the template holds no raw window handle.
-        let config = unsafe { display.find_configs(template) }
-            .map_err(|e| format!("eglChooseConfig: {e}"))?
-            .next()
-            .ok_or("no EGL config for desktop OpenGL without surfaces")?;
+        let (display, config) = super::context::surfaceless_display(&device)?;
         Ok(Prober { display, config })
     }
 
