@@ -587,6 +587,40 @@ async fn a_busy_run_is_flagged_on_its_page_and_in_the_api(db: Store) {
     );
 }
 
+both_engines!(the_busy_migration_fills_stored_results_from_their_bodies);
+/// Migration `0011_scene_results_busy` (both engines): results stored before it have no `busy`
+/// column; its UPDATE sets the flag from each run body's scene `load.busy`, scene by scene, and
+/// the flags then equal those ingest writes.
+async fn the_busy_migration_fills_stored_results_from_their_bodies(db: Store) {
+    seed_verdicts(&db).await;
+    let read = |db: Store| async move {
+        with_pool!(&db, p => sqlx::query_as::<_, (i64, i64, bool)>(
+            "SELECT run_seq, scene, busy FROM scene_results ORDER BY run_seq, scene",
+        )
+        .fetch_all(p)
+        .await)
+        .expect("flags")
+    };
+    let written = read(db.clone()).await;
+    let busy: Vec<(i64, i64)> = written.iter().filter(|r| r.2).map(|r| (r.0, r.1)).collect();
+    assert_eq!(busy.len(), 8, "two runs, scenes 1 to 4: {written:?}");
+    let file = match db.engine() {
+        glperf_server::db::Engine::Sqlite => "sqlite",
+        glperf_server::db::Engine::Postgres => "postgres",
+    };
+    let sql = std::fs::read_to_string(format!(
+        "{}/../migrations/{file}/0011_scene_results_busy.sql",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .expect("migration");
+    let update = &sql[sql.find("UPDATE").expect("the backfill")..];
+    glperf_server::with_writer!(&db, p => {
+        sqlx::query("UPDATE scene_results SET busy = false").execute(p).await.expect("as before");
+        sqlx::query(update).execute(p).await.expect("backfill");
+    });
+    assert_eq!(read(db.clone()).await, written);
+}
+
 fn llvmpipe(cpu: &str, threads: u32) -> Machine {
     Machine {
         cpu: cpu.to_owned(),
@@ -808,6 +842,92 @@ async fn a_deleted_driver_leaves_every_derived_figure(db: Store) {
     assert_eq!(status, StatusCode::NOT_FOUND, "{body}");
     let v = json(&db, &format!("/api/v1/gpus/{rx}/scenes?driver=23.0.4")).await;
     assert!(v.to_string().contains("\"runs\":12"), "{v}");
+}
+
+/// Every cached per-driver row (all of one GPU here) and change, in key order.
+async fn derived_snapshot(db: &Store) -> (Vec<Vec<String>>, Vec<Vec<String>>) {
+    type DriverRow = (
+        String,
+        i64,
+        String,
+        i64,
+        Option<f64>,
+        Option<f64>,
+        Option<f64>,
+        i64,
+        Option<i64>,
+        Option<i64>,
+        Option<i64>,
+        Option<String>,
+    );
+    type ChangeRow = (
+        i64,
+        String,
+        i64,
+        String,
+        String,
+        i64,
+        i64,
+        f64,
+        f64,
+        f64,
+        i64,
+        String,
+    );
+    let drivers: Vec<DriverRow> = with_pool!(db, p => sqlx::query_as(
+        "SELECT suite_version, scene, driver_version, runs, median_fps, q1_fps, q3_fps,
+                first_seq, audit_runs, audit_holding, audit_busy, audit_verdict
+         FROM driver_summary ORDER BY gpu_id, suite_version, scene, driver_version",
+    )
+    .fetch_all(p)
+    .await)
+    .expect("driver rows");
+    let changes: Vec<ChangeRow> = with_pool!(db, p => sqlx::query_as(
+        "SELECT gpu_id, suite_version, scene, from_driver, to_driver, from_runs, to_runs, ratio,
+                ci_low, ci_high, to_first_seq, to_first_seen
+         FROM driver_changes ORDER BY gpu_id, suite_version, scene, to_driver",
+    )
+    .fetch_all(p)
+    .await)
+    .expect("change rows");
+    (
+        drivers.iter().map(|r| vec![format!("{r:?}")]).collect(),
+        changes.iter().map(|r| vec![format!("{r:?}")]).collect(),
+    )
+}
+
+// The refresh writes only the rows whose figures moved: after inserts, a new driver, deletes
+// and more inserts, each followed by a refresh, the cache equals one computed from nothing.
+both_engines!(an_incremental_refresh_equals_a_fresh_computation);
+async fn an_incremental_refresh_equals_a_fresh_computation(db: Store) {
+    seed_verdicts(&db).await;
+    db.refresh_derived().await.expect("refresh");
+    six_runs(&db, "23.0.4", 1.0, 30).await;
+    db.refresh_derived().await.expect("refresh");
+    let newer = six_runs(&db, "23.1.9", 0.9, 20).await;
+    db.refresh_derived().await.expect("refresh");
+    for run in &newer[..4] {
+        glperf_server::db::ingest::delete_run(&db, &run.id.to_string())
+            .await
+            .expect("delete")
+            .expect("stored");
+    }
+    db.refresh_derived().await.expect("refresh");
+    six_runs(&db, "24.0.9", 1.2, 10).await;
+    db.refresh_derived().await.expect("refresh");
+    let incremental = derived_snapshot(&db).await;
+    assert!(
+        !incremental.1.is_empty(),
+        "a change is cached: {incremental:?}"
+    );
+
+    glperf_server::with_writer!(&db, p => {
+        for table in ["driver_summary", "driver_changes", "derived_state"] {
+            sqlx::query(&format!("DELETE FROM {table}")).execute(p).await.expect(table);
+        }
+    });
+    assert!(db.refresh_derived().await.expect("refresh") >= 1);
+    assert_eq!(derived_snapshot(&db).await, incremental);
 }
 
 // Nobody calls for a refresh here: the server's own background task brings the cached changes

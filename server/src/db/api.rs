@@ -172,19 +172,12 @@ pub async fn list_runs(
     before: i64,
     limit: i64,
 ) -> sqlx::Result<Vec<RunListRow>> {
-    // The canonical body holds `"busy":true` only inside a scene's `load` (no other field has
-    // that name, and an escaped string cannot hold unescaped quotes): a substring test over the
-    // page's bodies, no JSON parse.
-    let busy = match db {
-        Store::Sqlite(_) => "instr(r.body, '\"busy\":true') > 0",
-        Store::Postgres(_) => "strpos(r.body, '\"busy\":true') > 0",
-    };
-    let columns = format!(
-        "SELECT r.seq, r.id, r.suite_version, r.agent_version, r.started_at,
-                r.received_at, g.slug, g.name, g.vendor, g.software, {busy} AS busy
-         FROM runs r JOIN gpus g ON g.id = r.gpu_id"
-    );
-    let columns = columns.as_str();
+    // Ingest's per-scene `busy` flag (primary key `(run_seq, scene)`): no run body is read.
+    let columns = "SELECT r.seq, r.id, r.suite_version, r.agent_version, r.started_at,
+                r.received_at, g.slug, g.name, g.vendor, g.software,
+                EXISTS (SELECT 1 FROM scene_results sr WHERE sr.run_seq = r.seq AND sr.busy)
+                    AS busy
+         FROM runs r JOIN gpus g ON g.id = r.gpu_id";
     // Two statements rather than `($1 IS NULL OR r.gpu_id = $1)`, which would keep SQLite from
     // using `runs_gpu_seq`.
     match gpu_id {

@@ -48,48 +48,17 @@ impl GpuResult {
     }
 }
 
-/// [`GpuResult`]s of GPU `$1`. `busy`: the canonical body holds `"busy":true` only inside a
-/// scene's `load` (as in [`super::api::list_runs`]), so a substring test passes over quiet runs
-/// without a JSON parse; only a body that holds it is parsed, to find whether it is this scene's.
-macro_rules! result_sql {
-    ($busy:literal) => {
-        concat!(
-            "SELECT r.id AS run_id, r.seq AS run_seq, r.received_at,
-                COALESCE(r.driver_version, '') AS driver_version, sr.suite_version, sr.scene,
-                sr.status, sr.fps, sr.mean_ms, sr.median_ms, sr.ci95_ms, ",
-            $busy,
-            " AS busy
-            FROM scene_results sr JOIN runs r ON r.seq = sr.run_seq
-            WHERE sr.gpu_id = $1 ORDER BY sr.run_seq, sr.scene"
-        )
-    };
-}
-
-const RESULT_SQL_SQLITE: &str = result_sql!(
-    "CASE WHEN instr(r.body, '\"busy\":true') = 0 THEN 0 ELSE EXISTS (
-        SELECT 1 FROM json_each(r.body, '$.scenes') s
-        WHERE json_extract(s.value, '$.scene') = sr.scene
-          AND json_extract(s.value, '$.load.busy') = 1) END"
-);
-
-const RESULT_SQL_POSTGRES: &str = result_sql!(
-    "CASE WHEN strpos(r.body, '\"busy\":true') = 0 THEN false ELSE EXISTS (
-        SELECT 1 FROM jsonb_array_elements(r.body::jsonb -> 'scenes') s
-        WHERE (s ->> 'scene')::bigint = sr.scene
-          AND (s -> 'load' ->> 'busy') = 'true') END"
-);
-
-fn result_sql(db: &Store) -> &'static str {
-    match db {
-        Store::Sqlite(_) => RESULT_SQL_SQLITE,
-        Store::Postgres(_) => RESULT_SQL_POSTGRES,
-    }
-}
+/// [`GpuResult`]s of GPU `$1`, oldest run first (index `scene_results_group`). `busy` is the
+/// column ingest writes from the scene's `load.busy`: no run body is read.
+const RESULT_SQL: &str = "SELECT r.id AS run_id, r.seq AS run_seq, r.received_at,
+        COALESCE(r.driver_version, '') AS driver_version, sr.suite_version, sr.scene,
+        sr.status, sr.fps, sr.mean_ms, sr.median_ms, sr.ci95_ms, sr.busy
+    FROM scene_results sr JOIN runs r ON r.seq = sr.run_seq
+    WHERE sr.gpu_id = $1 ORDER BY sr.run_seq, sr.scene";
 
 /// Every scene result of GPU `gpu_id`, oldest run first (index `scene_results_group`).
 pub async fn gpu_results(db: &Store, gpu_id: i64) -> sqlx::Result<Vec<GpuResult>> {
-    let sql = result_sql(db);
-    with_pool!(db, pool => sqlx::query_as(sql).bind(gpu_id).fetch_all(pool).await)
+    with_pool!(db, pool => sqlx::query_as(RESULT_SQL).bind(gpu_id).fetch_all(pool).await)
 }
 
 /// One GPU × suite × scene × driver version.
@@ -314,7 +283,7 @@ async fn compute(db: &Store, gpu_id: i64) -> sqlx::Result<Computed> {
             .fetch_optional(&mut *tx)
             .await?;
         let rows = match state {
-            Some(_) => sqlx::query_as(result_sql(db)).bind(gpu_id).fetch_all(&mut *tx).await?,
+            Some(_) => sqlx::query_as(RESULT_SQL).bind(gpu_id).fetch_all(&mut *tx).await?,
             None => Vec::new(),
         };
         tx.commit().await?;
@@ -345,7 +314,11 @@ pub async fn refresh(db: &Store, ids: &[i64]) -> sqlx::Result<()> {
     Ok(())
 }
 
-/// Stores [`compute`]'s figures in one transaction; see [`refresh`].
+/// Stores [`compute`]'s figures in one transaction; see [`refresh`]. Only what changed is
+/// written: a new run moves the figures of its own driver (and the changes next to it), so the
+/// GPU's other rows are compared with the stored ones and left alone. That keeps the refresh
+/// after each commit to a few statements per GPU instead of a rewrite of all its rows, which
+/// is what readers beside a steady ingest competed with for the two cores.
 async fn store_computed(db: &Store, computed: &[Computed]) -> sqlx::Result<()> {
     let _guard = match db {
         Store::Sqlite(s) => Some(s.write_lock.lock().await),
@@ -362,77 +335,273 @@ async fn store_computed(db: &Store, computed: &[Computed]) -> sqlx::Result<()> {
                     .execute(&mut *tx)
                     .await?;
             }
-            if let Some((_, generation)) = c.state {
-                let stored: Option<Option<i64>> =
-                    sqlx::query_scalar("SELECT generation FROM derived_state WHERE gpu_id = $1")
-                        .bind(gpu_id)
-                        .fetch_optional(&mut *tx)
-                        .await?;
-                if matches!(stored, Some(Some(g)) if g >= generation) {
-                    continue;
-                }
-            }
-            for table in ["driver_summary", "driver_changes", "derived_state"] {
-                sqlx::query(&format!("DELETE FROM {table} WHERE gpu_id = $1"))
+            let stored: Option<Option<i64>> =
+                sqlx::query_scalar("SELECT generation FROM derived_state WHERE gpu_id = $1")
                     .bind(gpu_id)
-                    .execute(&mut *tx)
+                    .fetch_optional(&mut *tx)
                     .await?;
+            let Some((runs, generation)) = c.state else {
+                for table in ["driver_summary", "driver_changes", "derived_state"] {
+                    sqlx::query(&format!("DELETE FROM {table} WHERE gpu_id = $1"))
+                        .bind(gpu_id)
+                        .execute(&mut *tx)
+                        .await?;
+                }
+                continue;
+            };
+            if matches!(stored, Some(Some(g)) if g >= generation) {
+                continue;
             }
-            let Some((runs, generation)) = c.state else { continue };
-            for d in &c.drivers {
-                sqlx::query(
-                    "INSERT INTO driver_summary (gpu_id, suite_version, scene, driver_version,
-                         runs, median_fps, q1_fps, q3_fps, first_seq, audit_runs, audit_holding,
-                         audit_busy, audit_verdict)
-                     VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13)",
-                )
+            let old: Vec<DriverRow> = sqlx::query_as(DRIVER_ROW_SELECT)
                 .bind(gpu_id)
-                .bind(&d.suite_version)
-                .bind(d.scene)
-                .bind(&d.driver_version)
-                .bind(d.runs)
-                .bind(d.median_fps)
-                .bind(d.q1_fps)
-                .bind(d.q3_fps)
-                .bind(d.first_seq)
-                .bind(d.ci_audit.map(|a| i64::from(a.runs)))
-                .bind(d.ci_audit.map(|a| i64::from(a.holding)))
-                .bind(d.ci_audit.map(|a| i64::from(a.busy_runs)))
-                .bind(d.ci_audit.map(|a| a.verdict.as_str()))
-                .execute(&mut *tx)
+                .fetch_all(&mut *tx)
                 .await?;
+            for step in diff(&old, c.drivers.iter().map(DriverRow::from), DriverRow::key) {
+                match step {
+                    Step::Put(d) => DriverRow::upsert(gpu_id, &d).execute(&mut *tx).await?,
+                    Step::Remove(k) => sqlx::query(
+                        "DELETE FROM driver_summary WHERE gpu_id = $1 AND suite_version = $2
+                           AND scene = $3 AND driver_version = $4",
+                    )
+                    .bind(gpu_id)
+                    .bind(k.0)
+                    .bind(k.1)
+                    .bind(k.2)
+                    .execute(&mut *tx)
+                    .await?,
+                };
             }
-            for c in &c.changes {
-                sqlx::query(
-                    "INSERT INTO driver_changes (gpu_id, suite_version, scene, from_driver,
-                         to_driver, from_runs, to_runs, ratio, ci_low, ci_high, to_first_seq,
-                         to_first_seen)
-                     VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12)",
-                )
+            let old: Vec<ChangeRecord> = sqlx::query_as(CHANGE_RECORD_SELECT)
                 .bind(gpu_id)
-                .bind(&c.suite_version)
-                .bind(c.scene)
-                .bind(&c.from_driver)
-                .bind(&c.to_driver)
-                .bind(c.from_runs)
-                .bind(c.to_runs)
-                .bind(c.ratio.ratio)
-                .bind(c.ratio.low)
-                .bind(c.ratio.high)
-                .bind(c.to_first_seq)
-                .bind(&c.to_first_seen)
-                .execute(&mut *tx)
+                .fetch_all(&mut *tx)
                 .await?;
+            for step in diff(&old, c.changes.iter().map(ChangeRecord::from), ChangeRecord::key) {
+                match step {
+                    Step::Put(ch) => ChangeRecord::upsert(gpu_id, &ch).execute(&mut *tx).await?,
+                    Step::Remove(k) => sqlx::query(
+                        "DELETE FROM driver_changes WHERE gpu_id = $1 AND suite_version = $2
+                           AND scene = $3 AND to_driver = $4",
+                    )
+                    .bind(gpu_id)
+                    .bind(k.0)
+                    .bind(k.1)
+                    .bind(k.2)
+                    .execute(&mut *tx)
+                    .await?,
+                };
             }
-            sqlx::query("INSERT INTO derived_state (gpu_id, runs, generation) VALUES ($1, $2, $3)")
-                .bind(gpu_id)
-                .bind(runs)
-                .bind(generation)
-                .execute(&mut *tx)
-                .await?;
+            sqlx::query(
+                "INSERT INTO derived_state (gpu_id, runs, generation) VALUES ($1, $2, $3)
+                 ON CONFLICT (gpu_id) DO UPDATE SET runs = excluded.runs,
+                     generation = excluded.generation",
+            )
+            .bind(gpu_id)
+            .bind(runs)
+            .bind(generation)
+            .execute(&mut *tx)
+            .await?;
         }
         tx.commit().await
     })
+}
+
+/// What [`diff`] asks the store to do with one cached row.
+#[derive(Debug, PartialEq)]
+enum Step<R, K> {
+    /// Insert the row, or replace the stored row of its key.
+    Put(R),
+    /// Delete the stored row of this key: the figures no longer have it.
+    Remove(K),
+}
+
+/// The writes that turn the `old` rows into the `new` ones: rows equal to the stored row of
+/// their key are left out, and stored keys that the new figures lack are removed.
+fn diff<R: PartialEq, K: Ord>(
+    old: &[R],
+    new: impl IntoIterator<Item = R>,
+    key: fn(&R) -> K,
+) -> Vec<Step<R, K>> {
+    let mut stored: BTreeMap<K, &R> = old.iter().map(|r| (key(r), r)).collect();
+    let mut steps = Vec::new();
+    for row in new {
+        match stored.remove(&key(&row)) {
+            Some(was) if *was == row => {}
+            _ => steps.push(Step::Put(row)),
+        }
+    }
+    steps.extend(stored.into_keys().map(Step::Remove));
+    steps
+}
+
+/// A `driver_summary` row as stored: [`DriverSummary`] in the table's columns.
+#[derive(Debug, Clone, PartialEq, sqlx::FromRow)]
+struct DriverRow {
+    suite_version: String,
+    scene: i64,
+    driver_version: String,
+    runs: i64,
+    median_fps: Option<f64>,
+    q1_fps: Option<f64>,
+    q3_fps: Option<f64>,
+    first_seq: i64,
+    audit_runs: Option<i64>,
+    audit_holding: Option<i64>,
+    audit_busy: Option<i64>,
+    audit_verdict: Option<String>,
+}
+
+const DRIVER_ROW_SELECT: &str = "SELECT suite_version, scene, driver_version, runs, median_fps,
+        q1_fps, q3_fps, first_seq, audit_runs, audit_holding, audit_busy, audit_verdict
+    FROM driver_summary WHERE gpu_id = $1";
+
+impl From<&DriverSummary> for DriverRow {
+    fn from(d: &DriverSummary) -> DriverRow {
+        DriverRow {
+            suite_version: d.suite_version.clone(),
+            scene: d.scene,
+            driver_version: d.driver_version.clone(),
+            runs: d.runs,
+            median_fps: d.median_fps,
+            q1_fps: d.q1_fps,
+            q3_fps: d.q3_fps,
+            first_seq: d.first_seq,
+            audit_runs: d.ci_audit.map(|a| i64::from(a.runs)),
+            audit_holding: d.ci_audit.map(|a| i64::from(a.holding)),
+            audit_busy: d.ci_audit.map(|a| i64::from(a.busy_runs)),
+            audit_verdict: d.ci_audit.map(|a| a.verdict.as_str().to_owned()),
+        }
+    }
+}
+
+/// One sqlx query of either engine, with its arguments bound.
+type Bound<'q, DB> = sqlx::query::Query<'q, DB, <DB as sqlx::Database>::Arguments<'q>>;
+
+impl DriverRow {
+    fn key(&self) -> (String, i64, String) {
+        (
+            self.suite_version.clone(),
+            self.scene,
+            self.driver_version.clone(),
+        )
+    }
+
+    fn upsert<'q, DB: sqlx::Database>(gpu_id: i64, d: &'q DriverRow) -> Bound<'q, DB>
+    where
+        i64: sqlx::Encode<'q, DB> + sqlx::Type<DB>,
+        f64: sqlx::Encode<'q, DB> + sqlx::Type<DB>,
+        &'q str: sqlx::Encode<'q, DB> + sqlx::Type<DB>,
+        Option<i64>: sqlx::Encode<'q, DB> + sqlx::Type<DB>,
+        Option<f64>: sqlx::Encode<'q, DB> + sqlx::Type<DB>,
+        Option<&'q str>: sqlx::Encode<'q, DB> + sqlx::Type<DB>,
+    {
+        sqlx::query(
+            "INSERT INTO driver_summary (gpu_id, suite_version, scene, driver_version, runs,
+                 median_fps, q1_fps, q3_fps, first_seq, audit_runs, audit_holding, audit_busy,
+                 audit_verdict)
+             VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13)
+             ON CONFLICT (gpu_id, suite_version, scene, driver_version) DO UPDATE SET
+                 runs = excluded.runs, median_fps = excluded.median_fps,
+                 q1_fps = excluded.q1_fps, q3_fps = excluded.q3_fps,
+                 first_seq = excluded.first_seq, audit_runs = excluded.audit_runs,
+                 audit_holding = excluded.audit_holding, audit_busy = excluded.audit_busy,
+                 audit_verdict = excluded.audit_verdict",
+        )
+        .bind(gpu_id)
+        .bind(d.suite_version.as_str())
+        .bind(d.scene)
+        .bind(d.driver_version.as_str())
+        .bind(d.runs)
+        .bind(d.median_fps)
+        .bind(d.q1_fps)
+        .bind(d.q3_fps)
+        .bind(d.first_seq)
+        .bind(d.audit_runs)
+        .bind(d.audit_holding)
+        .bind(d.audit_busy)
+        .bind(d.audit_verdict.as_deref())
+    }
+}
+
+/// A `driver_changes` row as stored: [`Change`] in the table's columns.
+#[derive(Debug, Clone, PartialEq, sqlx::FromRow)]
+struct ChangeRecord {
+    suite_version: String,
+    scene: i64,
+    from_driver: String,
+    to_driver: String,
+    from_runs: i64,
+    to_runs: i64,
+    ratio: f64,
+    ci_low: f64,
+    ci_high: f64,
+    to_first_seq: i64,
+    to_first_seen: String,
+}
+
+const CHANGE_RECORD_SELECT: &str = "SELECT suite_version, scene, from_driver, to_driver,
+        from_runs, to_runs, ratio, ci_low, ci_high, to_first_seq, to_first_seen
+    FROM driver_changes WHERE gpu_id = $1";
+
+impl From<&Change> for ChangeRecord {
+    fn from(c: &Change) -> ChangeRecord {
+        ChangeRecord {
+            suite_version: c.suite_version.clone(),
+            scene: c.scene,
+            from_driver: c.from_driver.clone(),
+            to_driver: c.to_driver.clone(),
+            from_runs: c.from_runs,
+            to_runs: c.to_runs,
+            ratio: c.ratio.ratio,
+            ci_low: c.ratio.low,
+            ci_high: c.ratio.high,
+            to_first_seq: c.to_first_seq,
+            to_first_seen: c.to_first_seen.clone(),
+        }
+    }
+}
+
+impl ChangeRecord {
+    /// The table's key: a scene's change is named by the newer driver.
+    fn key(&self) -> (String, i64, String) {
+        (
+            self.suite_version.clone(),
+            self.scene,
+            self.to_driver.clone(),
+        )
+    }
+
+    fn upsert<'q, DB: sqlx::Database>(gpu_id: i64, c: &'q ChangeRecord) -> Bound<'q, DB>
+    where
+        i64: sqlx::Encode<'q, DB> + sqlx::Type<DB>,
+        f64: sqlx::Encode<'q, DB> + sqlx::Type<DB>,
+        &'q str: sqlx::Encode<'q, DB> + sqlx::Type<DB>,
+        Option<i64>: sqlx::Encode<'q, DB> + sqlx::Type<DB>,
+        Option<f64>: sqlx::Encode<'q, DB> + sqlx::Type<DB>,
+        Option<&'q str>: sqlx::Encode<'q, DB> + sqlx::Type<DB>,
+    {
+        sqlx::query(
+            "INSERT INTO driver_changes (gpu_id, suite_version, scene, from_driver, to_driver,
+                 from_runs, to_runs, ratio, ci_low, ci_high, to_first_seq, to_first_seen)
+             VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12)
+             ON CONFLICT (gpu_id, suite_version, scene, to_driver) DO UPDATE SET
+                 from_driver = excluded.from_driver, from_runs = excluded.from_runs,
+                 to_runs = excluded.to_runs, ratio = excluded.ratio, ci_low = excluded.ci_low,
+                 ci_high = excluded.ci_high, to_first_seq = excluded.to_first_seq,
+                 to_first_seen = excluded.to_first_seen",
+        )
+        .bind(gpu_id)
+        .bind(c.suite_version.as_str())
+        .bind(c.scene)
+        .bind(c.from_driver.as_str())
+        .bind(c.to_driver.as_str())
+        .bind(c.from_runs)
+        .bind(c.to_runs)
+        .bind(c.ratio)
+        .bind(c.ci_low)
+        .bind(c.ci_high)
+        .bind(c.to_first_seq)
+        .bind(c.to_first_seen.as_str())
+    }
 }
 
 /// A cached change with its GPU.
@@ -642,6 +811,25 @@ pub async fn scene_audits(db: &Store, suite: &str, scene: i64) -> sqlx::Result<V
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The refresh writes only what changed: equal rows are left, changed and new rows put,
+    /// rows the figures lost removed.
+    #[test]
+    fn diff_writes_only_what_changed() {
+        let key = |r: &(u8, f64)| r.0;
+        let old = [(1, 1.0), (2, 2.0), (3, 3.0)];
+        let steps = diff(&old, [(1, 1.0), (2, 2.5), (4, 4.0)], key);
+        assert_eq!(
+            steps,
+            [Step::Put((2, 2.5)), Step::Put((4, 4.0)), Step::Remove(3)]
+        );
+        assert!(diff(&old, old, key).is_empty());
+        assert_eq!(
+            diff(&old, [], key),
+            [Step::Remove(1), Step::Remove(2), Step::Remove(3)]
+        );
+        assert_eq!(diff(&[], old, key).len(), 3);
+    }
 
     fn row(seq: i64, driver: &str, scene: i64, fps: f64, mean_ms: f64, ci: f64) -> GpuResult {
         GpuResult {

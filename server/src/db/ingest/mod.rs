@@ -53,7 +53,7 @@ macro_rules! scene_results_insert {
     () => {
         "INSERT INTO scene_results (run_seq, gpu_id, suite_version, scene, status, error,
                                     frames, fps, mean_ms, median_ms, p1_ms, p99_ms, ci95_ms,
-                                    rel_ci95, timing_source) "
+                                    rel_ci95, timing_source, busy) "
     };
 }
 
@@ -77,7 +77,8 @@ macro_rules! push_scene_row {
             .push_bind(stats.map(|s| s.p99))
             .push_bind(scene.ci95_ms)
             .push_bind(scene.rel_ci95)
-            .push_bind(scene.timing_source.as_str());
+            .push_bind(scene.timing_source.as_str())
+            .push_bind(scene.diagnostics.load.as_ref().is_some_and(|l| l.busy));
     }};
 }
 

@@ -182,11 +182,11 @@ async fn insert_scene_results(tx: &mut Tx<'_>, scenes: &[SceneRow<'_>]) -> Resul
     sqlx::query(
         "INSERT INTO scene_results (run_seq, gpu_id, suite_version, scene, status, error,
                                     frames, fps, mean_ms, median_ms, p1_ms, p99_ms, ci95_ms,
-                                    rel_ci95, timing_source)
+                                    rel_ci95, timing_source, busy)
          SELECT * FROM UNNEST($1::bigint[], $2::bigint[], $3::text[], $4::bigint[], $5::text[],
                               $6::text[], $7::bigint[], $8::float8[], $9::float8[],
                               $10::float8[], $11::float8[], $12::float8[], $13::float8[],
-                              $14::float8[], $15::text[])",
+                              $14::float8[], $15::text[], $16::boolean[])",
     )
     .bind(scenes.iter().map(|s| s.2).collect::<Vec<_>>())
     .bind(scenes.iter().map(|s| s.1).collect::<Vec<_>>())
@@ -231,6 +231,12 @@ async fn insert_scene_results(tx: &mut Tx<'_>, scenes: &[SceneRow<'_>]) -> Resul
         scenes
             .iter()
             .map(|s| s.3.timing_source.as_str())
+            .collect::<Vec<_>>(),
+    )
+    .bind(
+        scenes
+            .iter()
+            .map(|s| s.3.diagnostics.load.as_ref().is_some_and(|l| l.busy))
             .collect::<Vec<_>>(),
     )
     .execute(&mut **tx)
