@@ -46,30 +46,10 @@ impl GpuRow {
     }
 }
 
-/// Aggregate of one scene over the runs of one GPU and one suite version. Only runs whose scene
-/// status is `ok` count toward the FPS statistics; the others are `failed_runs`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, sqlx::FromRow, ToSchema)]
-pub struct SceneSummary {
-    pub scene: i64,
-    /// Runs in which this scene was measured.
-    pub runs: i64,
-    /// Runs in which this scene failed (compile failure or other error).
-    pub failed_runs: i64,
-    /// Median of the runs' FPS (linear interpolation between the middle two).
-    pub median_fps: Option<f64>,
-    /// First quartile of the runs' FPS (type-7 quantile, as numpy's default).
-    pub q1_fps: Option<f64>,
-    /// Third quartile of the runs' FPS; `q3_fps - q1_fps` is the interquartile range.
-    pub q3_fps: Option<f64>,
-    pub best_fps: Option<f64>,
-    /// The run that reached `best_fps`.
-    pub best_run_id: Option<String>,
-    /// Median of the runs' median frame time, ms.
-    pub median_frame_ms: Option<f64>,
-}
+pub use super::summary_row::SceneSummary;
 
-const SUMMARY_COLUMNS: &str = "scene, runs, failed_runs, median_fps, q1_fps, q3_fps, best_fps, \
-                               best_run_id, median_frame_ms";
+/// [`SceneSummary`]'s columns, unqualified.
+const SUMMARY_COLUMNS: &str = crate::summary_columns!("");
 
 /// The newest suite version: the one whose first run arrived last.
 pub async fn newest_suite(db: &Store) -> sqlx::Result<Option<String>> {
@@ -272,11 +252,10 @@ pub async fn summaries_of_gpu(
     suite: Option<&str>,
 ) -> sqlx::Result<Vec<SuiteSummaryRow>> {
     with_pool!(db, pool => sqlx::query_as(
-        "SELECT s.suite_version, u.first_run_seq, s.scene, s.runs, s.failed_runs, s.median_fps,
-                s.q1_fps, s.q3_fps, s.best_fps, s.best_run_id, s.median_frame_ms
+        concat!("SELECT s.suite_version, u.first_run_seq, ", crate::summary_columns!("s."), "
          FROM gpu_scene_summary s JOIN suites u ON u.suite_version = s.suite_version
          WHERE s.gpu_id = $1 AND ($2 IS NULL OR s.suite_version = $2)
-         ORDER BY u.first_run_seq DESC, s.scene",
+         ORDER BY u.first_run_seq DESC, s.scene"),
     )
     .bind(gpu_id)
     .bind(suite)
@@ -297,11 +276,10 @@ pub struct SceneGpuRow {
 /// the scene never ran go last.
 pub async fn scene_results(db: &Store, suite: &str, scene: i64) -> sqlx::Result<Vec<SceneGpuRow>> {
     with_pool!(db, pool => sqlx::query_as(
-        "SELECT g.slug, g.name, g.vendor, g.software, s.scene, s.runs, s.failed_runs,
-                s.median_fps, s.q1_fps, s.q3_fps, s.best_fps, s.best_run_id, s.median_frame_ms
+        concat!("SELECT g.slug, g.name, g.vendor, g.software, ", crate::summary_columns!("s."), "
          FROM gpu_scene_summary s JOIN gpus g ON g.id = s.gpu_id
          WHERE s.suite_version = $1 AND s.scene = $2
-         ORDER BY s.median_fps IS NULL, s.median_fps DESC, g.slug",
+         ORDER BY s.median_fps IS NULL, s.median_fps DESC, g.slug"),
     )
     .bind(suite)
     .bind(scene)

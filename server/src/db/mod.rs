@@ -24,6 +24,7 @@ mod refresher;
 pub mod regroup;
 pub mod sqlite;
 pub mod summary_cache;
+pub mod summary_row;
 
 use glperf_shared::Machine;
 

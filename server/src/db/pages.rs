@@ -62,9 +62,10 @@ pub struct SummaryRow {
     pub summary: SceneSummary,
 }
 
-const SUMMARY_COLUMNS: &str = "g.id AS gpu_id, g.slug, g.name, g.vendor, g.software,
-    s.suite_version, s.scene, s.runs, s.failed_runs, s.median_fps, s.q1_fps, s.q3_fps,
-    s.best_fps, s.best_run_id, s.median_frame_ms";
+const SUMMARY_COLUMNS: &str = concat!(
+    "g.id AS gpu_id, g.slug, g.name, g.vendor, g.software, s.suite_version, ",
+    crate::summary_columns!("s.")
+);
 
 /// Every summary cell of one suite version (index `gpu_scene_summary_scene`): the data of `/`.
 pub async fn suite_summary(db: &Store, suite: &str) -> sqlx::Result<Vec<SummaryRow>> {
@@ -112,17 +113,22 @@ async fn summary_cells(
             };
         }
     };
+    // [`SceneSummary`]'s columns, each REAL one as exact text.
+    let cells: Vec<String> = crate::summary_columns!("s.")
+        .split(", ")
+        .map(|c| match c {
+            "s.median_fps" | "s.q1_fps" | "s.q3_fps" | "s.best_fps" | "s.median_frame_ms" => {
+                exact_real(c)
+            }
+            _ => c.to_owned(),
+        })
+        .collect();
     let sql = format!(
         "SELECT json_group_array(json_array(g.id, g.slug, g.name, g.vendor, g.software,
-                    s.suite_version, s.scene, s.runs, s.failed_runs, {}, {}, {}, {},
-                    s.best_run_id, {}))
+                    s.suite_version, {}))
          FROM gpu_scene_summary s JOIN gpus g ON g.id = s.gpu_id
          WHERE {filter}",
-        exact_real("s.median_fps"),
-        exact_real("s.q1_fps"),
-        exact_real("s.q3_fps"),
-        exact_real("s.best_fps"),
-        exact_real("s.median_frame_ms"),
+        cells.join(", ")
     );
     let q = sqlx::query_scalar(&sql).bind(suite);
     let json: String = match scene {

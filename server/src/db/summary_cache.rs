@@ -36,17 +36,7 @@ pub struct Added {
 }
 
 /// The summary row as stored: what a cached group must still find in the table to be used.
-#[derive(Debug, Clone, PartialEq, sqlx::FromRow)]
-pub struct StoredRow {
-    pub runs: i64,
-    pub failed_runs: i64,
-    pub frame_ms_runs: i64,
-    pub median_fps: Option<f64>,
-    pub q1_fps: Option<f64>,
-    pub q3_fps: Option<f64>,
-    pub median_frame_ms: Option<f64>,
-    pub best_run_id: Option<String>,
-}
+pub use super::summary_row::StoredSummary;
 
 /// A group's values, sorted as the database's indexes sort them.
 #[derive(Debug, Clone, Default)]
@@ -59,7 +49,7 @@ pub struct GroupValues {
     /// Id of the run at the top of `fps` (the best; ties go to the newest run).
     pub best_run_id: Option<String>,
     /// The row this group last wrote.
-    pub written: Option<StoredRow>,
+    pub written: Option<StoredSummary>,
 }
 
 /// Quantile `p` (type 7) of sorted `values` and the run at its lower rank, as the database
@@ -161,7 +151,7 @@ impl SummaryCache {
     pub fn take_valid(
         &mut self,
         key: &GroupKey,
-        stored: Option<&StoredRow>,
+        stored: Option<&StoredSummary>,
     ) -> Option<GroupValues> {
         let g = self.groups.remove(key)?;
         self.values -= g.len();
@@ -243,26 +233,26 @@ mod tests {
     fn a_group_is_used_only_while_its_row_is_unchanged() {
         let mut cache = SummaryCache::new();
         let key: GroupKey = (1, "s".into(), 2);
-        let row = StoredRow {
-            runs: 1,
-            failed_runs: 0,
-            frame_ms_runs: 1,
-            median_fps: Some(50.0),
-            q1_fps: Some(50.0),
-            q3_fps: Some(50.0),
-            median_frame_ms: Some(20.0),
-            best_run_id: Some("run-1".into()),
-        };
+        let at = Some((50.0, 1));
+        let row = StoredSummary::new(
+            2,
+            (1, 0, 1),
+            super::super::summary_row::Quantiles {
+                q1: at,
+                median: at,
+                q3: at,
+                frame_ms: Some((20.0, 1)),
+            },
+            Some((50.0, "run-1".into())),
+        );
         let mut g = GroupValues::default();
         g.add(&added(1, 50.0));
         g.written = Some(row.clone());
         cache.put(key.clone(), g.clone());
         assert!(cache.take_valid(&key, Some(&row)).is_some());
         cache.put(key.clone(), g.clone());
-        let changed = StoredRow {
-            runs: 2,
-            ..row.clone()
-        };
+        let mut changed = row.clone();
+        changed.shown.runs = 2;
         assert!(cache.take_valid(&key, Some(&changed)).is_none());
         assert!(cache.is_empty(), "a stale group is dropped");
         cache.put(key.clone(), g);

@@ -20,7 +20,7 @@
 //! the others still land.
 
 use super::{comparison_set, load_group, Added, Error, GroupKey, GroupValues, Inserted, Job};
-use super::{StoredRow, Summary, SummaryCache};
+use super::{Quantiles, StoredSummary, SummaryCache};
 use crate::db::{gpu_identity, GpuIdentity};
 use chrono::SecondsFormat;
 use glperf_shared::{Run, SceneStatus};
@@ -225,17 +225,17 @@ async fn upsert_suites(
     Ok(())
 }
 
-/// A group's new values and summary row, and its best (FPS, run id), to be written.
-pub(super) type Written = (GroupKey, GroupValues, Summary, Option<(f64, String)>);
+/// A group's new values and its summary row, to be written.
+pub(super) type Written = (GroupKey, GroupValues, StoredSummary);
 
 /// A stored summary row with its key.
 #[derive(sqlx::FromRow)]
 struct KeyedRow {
     gpu_id: i64,
     suite_version: String,
-    scene: i64,
+    /// Its scene is the key's third part.
     #[sqlx(flatten)]
-    row: StoredRow,
+    row: StoredSummary,
 }
 
 /// Updates the summary row of every group in `touched` with the results the batch added, in
@@ -251,19 +251,21 @@ pub(super) async fn update_batch_summaries(
         return Ok(());
     }
     let keys: Vec<&GroupKey> = touched.keys().collect();
-    let mut stored: HashMap<GroupKey, StoredRow> = sqlx::query_as::<_, KeyedRow>(
-        "SELECT s.gpu_id, s.suite_version, s.scene, s.runs, s.failed_runs, s.frame_ms_runs,
-                s.median_fps, s.q1_fps, s.q3_fps, s.median_frame_ms, s.best_run_id
-         FROM json_each($1) AS j CROSS JOIN gpu_scene_summary AS s
-         WHERE s.gpu_id = json_extract(j.value, '$[0]')
-           AND s.suite_version = json_extract(j.value, '$[1]')
-           AND s.scene = json_extract(j.value, '$[2]')",
-    )
+    let mut stored: HashMap<GroupKey, StoredSummary> = sqlx::query_as::<_, KeyedRow>(concat!(
+        "SELECT s.gpu_id, s.suite_version, ",
+        crate::summary_columns!("s."),
+        ", ",
+        crate::anchor_columns!("s."),
+        " FROM json_each($1) AS j CROSS JOIN gpu_scene_summary AS s
+             WHERE s.gpu_id = json_extract(j.value, '$[0]')
+               AND s.suite_version = json_extract(j.value, '$[1]')
+               AND s.scene = json_extract(j.value, '$[2]')"
+    ))
     .bind(json(&keys)?)
     .fetch_all(&mut **tx)
     .await?
     .into_iter()
-    .map(|k| ((k.gpu_id, k.suite_version, k.scene), k.row))
+    .map(|k| ((k.gpu_id, k.suite_version, k.row.shown.scene), k.row))
     .collect();
 
     let mut written: Vec<Written> = Vec::with_capacity(touched.len());
@@ -284,29 +286,28 @@ pub(super) async fn update_batch_summaries(
         written.push(summarise(key, values));
     }
 
-    let value = |q: Option<(f64, i64)>| q.map(|q| q.0);
-    let anchor = |q: Option<(f64, i64)>| q.map(|q| q.1);
     for chunk in written.chunks(ROWS_PER_STATEMENT) {
-        let mut q = sqlx::QueryBuilder::<sqlx::Sqlite>::new(concat!(summary_insert!(), " "));
-        q.push_values(chunk, |mut b, (key, _, row, best)| {
+        let mut q = sqlx::QueryBuilder::<sqlx::Sqlite>::new(concat!(crate::summary_insert!(), " "));
+        q.push_values(chunk, |mut b, (key, _, row)| {
+            let s = &row.shown;
             b.push_bind(key.0)
                 .push_bind(key.1.as_str())
-                .push_bind(key.2)
-                .push_bind(row.runs)
-                .push_bind(row.failed_runs)
-                .push_bind(value(row.median))
-                .push_bind(value(row.q1))
-                .push_bind(value(row.q3))
-                .push_bind(best.as_ref().map(|b| b.0))
-                .push_bind(best.as_ref().map(|b| b.1.as_str()))
-                .push_bind(value(row.frame_ms))
+                .push_bind(s.scene)
+                .push_bind(s.runs)
+                .push_bind(s.failed_runs)
+                .push_bind(s.median_fps)
+                .push_bind(s.q1_fps)
+                .push_bind(s.q3_fps)
+                .push_bind(s.best_fps)
+                .push_bind(s.best_run_id.as_deref())
+                .push_bind(s.median_frame_ms)
                 .push_bind(row.frame_ms_runs)
-                .push_bind(anchor(row.q1))
-                .push_bind(anchor(row.median))
-                .push_bind(anchor(row.q3))
-                .push_bind(anchor(row.frame_ms));
+                .push_bind(row.q1_seq)
+                .push_bind(row.median_seq)
+                .push_bind(row.q3_seq)
+                .push_bind(row.frame_ms_seq);
         });
-        q.push(summary_upsert!());
+        q.push(crate::summary_upsert!());
         q.build().persistent(false).execute(&mut **tx).await?;
     }
 
@@ -429,36 +430,31 @@ pub(super) fn scene_rows<'a>(
 
 /// A group's summary row from its values (the batch's results already in them).
 pub(super) fn summarise(key: GroupKey, values: GroupValues) -> Written {
-    let summary = Summary {
-        runs: values.fps.len() as i64,
-        failed_runs: values.failed,
-        frame_ms_runs: values.frame_ms.len() as i64,
-        q1: crate::db::summary_cache::quantile(&values.fps, 0.25),
-        median: crate::db::summary_cache::quantile(&values.fps, 0.5),
-        q3: crate::db::summary_cache::quantile(&values.fps, 0.75),
-        frame_ms: crate::db::summary_cache::quantile(&values.frame_ms, 0.5),
+    use crate::db::summary_cache::quantile;
+    let q = Quantiles {
+        q1: quantile(&values.fps, 0.25),
+        median: quantile(&values.fps, 0.5),
+        q3: quantile(&values.fps, 0.75),
+        frame_ms: quantile(&values.frame_ms, 0.5),
     };
+    let counts = (
+        values.fps.len() as i64,
+        values.failed,
+        values.frame_ms.len() as i64,
+    );
     let best = values
         .fps
         .last()
         .map(|top| top.0)
         .zip(values.best_run_id.clone());
-    (key, values, summary, best)
+    let row = StoredSummary::new(key.2, counts, q, best);
+    (key, values, row)
 }
 
 /// Puts the written groups in the cache, each with the row it wrote (what validates it later).
 pub(super) fn remember(cache: &mut SummaryCache, written: Vec<Written>) {
-    for (key, mut values, row, best) in written {
-        values.written = Some(StoredRow {
-            runs: row.runs,
-            failed_runs: row.failed_runs,
-            frame_ms_runs: row.frame_ms_runs,
-            median_fps: row.median.map(|q| q.0),
-            q1_fps: row.q1.map(|q| q.0),
-            q3_fps: row.q3.map(|q| q.0),
-            median_frame_ms: row.frame_ms.map(|q| q.0),
-            best_run_id: best.map(|b| b.1),
-        });
+    for (key, mut values, row) in written {
+        values.written = Some(row);
         cache.put(key, values);
     }
 }

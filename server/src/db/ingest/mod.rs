@@ -20,35 +20,10 @@
 //!   from the same old row.
 
 use crate::db::checkpoint::Checkpointer;
-use crate::db::summary_cache::{Added, GroupKey, GroupValues, StoredRow, SummaryCache};
+use crate::db::summary_cache::{Added, GroupKey, GroupValues, SummaryCache};
+use crate::db::summary_row::{Quantiles, StoredSummary};
 
-/// The summary row's INSERT up to its values, shared by the per-run path (both engines) and the
-/// batch path (SQLite): one column list, one place to add a column.
-macro_rules! summary_insert {
-    () => {
-        "INSERT INTO gpu_scene_summary (gpu_id, suite_version, scene, runs, failed_runs,
-                                        median_fps, q1_fps, q3_fps, best_fps, best_run_id,
-                                        median_frame_ms, frame_ms_runs, q1_seq, median_seq,
-                                        q3_seq, frame_ms_seq)"
-    };
-}
-
-/// What follows the values of [`summary_insert`]: an existing row is replaced.
-macro_rules! summary_upsert {
-    () => {
-        " ON CONFLICT (gpu_id, suite_version, scene) DO UPDATE SET
-             runs = excluded.runs, failed_runs = excluded.failed_runs,
-             median_fps = excluded.median_fps, q1_fps = excluded.q1_fps,
-             q3_fps = excluded.q3_fps, best_fps = excluded.best_fps,
-             best_run_id = excluded.best_run_id,
-             median_frame_ms = excluded.median_frame_ms,
-             frame_ms_runs = excluded.frame_ms_runs, q1_seq = excluded.q1_seq,
-             median_seq = excluded.median_seq, q3_seq = excluded.q3_seq,
-             frame_ms_seq = excluded.frame_ms_seq"
-    };
-}
-
-/// The scene results' INSERT up to its values, shared like [`summary_insert`].
+/// The scene results' INSERT up to its values, shared by the per-run path and SQLite's batch.
 macro_rules! scene_results_insert {
     () => {
         "INSERT INTO scene_results (run_seq, gpu_id, suite_version, scene, status, error,
@@ -104,27 +79,27 @@ struct PlacedRun {
 /// Every summary row, in key order, as text, so that two snapshots compare exactly: what tests
 /// and benchmarks hold against [`rebuild_summaries`].
 pub async fn summary_snapshot(store: &Store) -> Result<Vec<String>, sqlx::Error> {
-    type Row = (
-        i64,
-        String,
-        i64,
-        i64,
-        i64,
-        Option<f64>,
-        Option<f64>,
-        Option<f64>,
-        Option<f64>,
-        Option<String>,
-        Option<f64>,
-    );
-    let rows: Vec<Row> = crate::with_pool!(store, p => sqlx::query_as(
-        "SELECT gpu_id, suite_version, scene, runs, failed_runs, median_fps, q1_fps, q3_fps,
-                best_fps, best_run_id, median_frame_ms
-         FROM gpu_scene_summary ORDER BY gpu_id, suite_version, scene",
-    )
+    /// A row with its GPU and suite.
+    #[derive(Debug, sqlx::FromRow)]
+    struct Keyed {
+        gpu_id: i64,
+        suite_version: String,
+        #[sqlx(flatten)]
+        row: StoredSummary,
+    }
+    let rows: Vec<Keyed> = crate::with_pool!(store, p => sqlx::query_as(concat!(
+        "SELECT gpu_id, suite_version, ",
+        crate::summary_columns!(""),
+        ", ",
+        crate::anchor_columns!(""),
+        " FROM gpu_scene_summary ORDER BY gpu_id, suite_version, scene"
+    ))
     .fetch_all(p)
     .await)?;
-    Ok(rows.into_iter().map(|r| format!("{r:?}")).collect())
+    Ok(rows
+        .into_iter()
+        .map(|r| format!("{} {} {:?}", r.gpu_id, r.suite_version, r.row))
+        .collect())
 }
 
 /// What [`insert_run`] did.
@@ -718,33 +693,6 @@ const INCREMENTAL_FROM: i64 = 64;
 pub(super) fn quantile_position(n: i64, p: f64) -> (i64, f64) {
     let (lo, frac) = glperf_shared::stats::quantile_position(usize::try_from(n).unwrap_or(0), p);
     (i64::try_from(lo).unwrap_or(i64::MAX), frac)
-}
-
-/// A summary row to write: quantiles as (value, anchor run_seq).
-struct Summary {
-    runs: i64,
-    failed_runs: i64,
-    frame_ms_runs: i64,
-    q1: Option<(f64, i64)>,
-    median: Option<(f64, i64)>,
-    q3: Option<(f64, i64)>,
-    frame_ms: Option<(f64, i64)>,
-}
-
-/// The summary row as it was before this ingest.
-#[derive(Debug, Default, sqlx::FromRow)]
-struct Previous {
-    runs: i64,
-    failed_runs: i64,
-    frame_ms_runs: i64,
-    q1_seq: Option<i64>,
-    median_seq: Option<i64>,
-    q3_seq: Option<i64>,
-    frame_ms_seq: Option<i64>,
-    median_fps: Option<f64>,
-    q1_fps: Option<f64>,
-    q3_fps: Option<f64>,
-    median_frame_ms: Option<f64>,
 }
 
 mod per_run;

@@ -328,16 +328,13 @@ async fn rebuild_group(tx: &mut Tx<'_, '_>, g: &Group<'_>) -> Result<(), Error> 
     let median = quantile(tx, Col::Fps, g, runs, 0.5, None, none).await?;
     let q3 = quantile(tx, Col::Fps, g, runs, 0.75, None, none).await?;
     let frame_ms = quantile(tx, Col::FrameMs, g, frame_ms_runs, 0.5, None, none).await?;
-    let row = Summary {
-        runs,
-        failed_runs,
-        frame_ms_runs,
+    let q = Quantiles {
         q1,
         median,
         q3,
         frame_ms,
     };
-    write_summary(tx, g, &row).await
+    write_summary(tx, g, (runs, failed_runs, frame_ms_runs), q).await
 }
 
 /// [`rebuild_summaries`] inside an open transaction.
@@ -448,9 +445,14 @@ pub(super) async fn delete_in(tx: &mut Tx<'_, '_>, id: &str) -> Result<Option<De
     }))
 }
 
-/// Writes a group's summary row; the best run is read here, one seek at the top of
-/// `scene_results_group`.
-async fn write_summary(tx: &mut Tx<'_, '_>, g: &Group<'_>, row: &Summary) -> Result<(), Error> {
+/// Writes a group's summary row with these counts (ok, failed, with frame times) and
+/// quantiles; the best run is read here, one seek at the top of `scene_results_group`.
+async fn write_summary(
+    tx: &mut Tx<'_, '_>,
+    g: &Group<'_>,
+    counts: (i64, i64, i64),
+    q: Quantiles,
+) -> Result<(), Error> {
     // Ties on FPS go to the newest run (the index is ordered by fps, then run_seq).
     let best: Option<(f64, String)> = on_tx!(tx, c => sqlx::query_as(
         "SELECT s.fps, r.id FROM scene_results s JOIN runs r ON r.seq = s.run_seq
@@ -463,40 +465,28 @@ async fn write_summary(tx: &mut Tx<'_, '_>, g: &Group<'_>, row: &Summary) -> Res
     .bind(g.scene)
     .fetch_optional(&mut *c)
     .await)?;
-    write_summary_row(tx, g, row, best).await
-}
-
-/// Upserts group `g`'s summary row, with `best` its best (FPS, run id).
-pub(super) async fn write_summary_row(
-    tx: &mut Tx<'_, '_>,
-    g: &Group<'_>,
-    row: &Summary,
-    best: Option<(f64, String)>,
-) -> Result<(), Error> {
-    let (best_fps, best_run_id) = best.map_or((None, None), |(f, id)| (Some(f), Some(id)));
-    let value = |q: Option<(f64, i64)>| q.map(|q| q.0);
-    let anchor = |q: Option<(f64, i64)>| q.map(|q| q.1);
+    let row = StoredSummary::new(g.scene, counts, q, best);
     on_tx!(tx, c => sqlx::query(concat!(
-        summary_insert!(),
+        crate::summary_insert!(),
         " VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16)",
-        summary_upsert!()
+        crate::summary_upsert!()
     ))
     .bind(g.gpu_id)
     .bind(g.suite)
-    .bind(g.scene)
-    .bind(row.runs)
-    .bind(row.failed_runs)
-    .bind(value(row.median))
-    .bind(value(row.q1))
-    .bind(value(row.q3))
-    .bind(best_fps)
-    .bind(best_run_id)
-    .bind(value(row.frame_ms))
+    .bind(row.shown.scene)
+    .bind(row.shown.runs)
+    .bind(row.shown.failed_runs)
+    .bind(row.shown.median_fps)
+    .bind(row.shown.q1_fps)
+    .bind(row.shown.q3_fps)
+    .bind(row.shown.best_fps)
+    .bind(row.shown.best_run_id.as_deref())
+    .bind(row.shown.median_frame_ms)
     .bind(row.frame_ms_runs)
-    .bind(anchor(row.q1))
-    .bind(anchor(row.median))
-    .bind(anchor(row.q3))
-    .bind(anchor(row.frame_ms))
+    .bind(row.q1_seq)
+    .bind(row.median_seq)
+    .bind(row.q3_seq)
+    .bind(row.frame_ms_seq)
     .execute(&mut *c)
     .await.map(|_| ()))?;
     Ok(())
@@ -513,46 +503,40 @@ async fn update_summary(
     seq: i64,
     scene: &SceneResult,
 ) -> Result<(), Error> {
-    let prev: Previous = on_tx!(tx, c => sqlx::query_as(
-        "SELECT runs, failed_runs, frame_ms_runs, q1_seq, median_seq, q3_seq,
-                frame_ms_seq, median_fps, q1_fps, q3_fps, median_frame_ms
-         FROM gpu_scene_summary WHERE gpu_id = $1 AND suite_version = $2 AND scene = $3",
-    )
+    let prev: StoredSummary = on_tx!(tx, c => sqlx::query_as(concat!(
+        "SELECT ",
+        crate::summary_columns!(""),
+        ", ",
+        crate::anchor_columns!(""),
+        " FROM gpu_scene_summary WHERE gpu_id = $1 AND suite_version = $2 AND scene = $3"
+    ))
     .bind(g.gpu_id)
     .bind(g.suite)
     .bind(g.scene)
     .fetch_optional(&mut *c)
     .await)?
-    .unwrap_or_default();
+    .unwrap_or_else(|| StoredSummary::empty(g.scene));
 
     let ok = scene.status == SceneStatus::Ok;
-    let runs = prev.runs + i64::from(ok);
-    let failed_runs = prev.failed_runs + i64::from(!ok);
+    let runs = prev.shown.runs + i64::from(ok);
+    let failed_runs = prev.shown.failed_runs + i64::from(!ok);
+    let mut frame_ms_runs = prev.frame_ms_runs;
 
     // A failed scene leaves the quantiles where they were.
-    let kept = |value: Option<f64>, seq: Option<i64>| value.zip(seq);
-    let mut row = Summary {
-        runs,
-        failed_runs,
-        frame_ms_runs: prev.frame_ms_runs,
-        q1: kept(prev.q1_fps, prev.q1_seq),
-        median: kept(prev.median_fps, prev.median_seq),
-        q3: kept(prev.q3_fps, prev.q3_seq),
-        frame_ms: kept(prev.median_frame_ms, prev.frame_ms_seq),
-    };
+    let mut q = prev.quantiles();
     if ok {
         let added = (scene.fps, seq);
-        row.q1 = quantile(tx, Col::Fps, g, runs, 0.25, prev.q1_seq, added).await?;
-        row.median = quantile(tx, Col::Fps, g, runs, 0.5, prev.median_seq, added).await?;
-        row.q3 = quantile(tx, Col::Fps, g, runs, 0.75, prev.q3_seq, added).await?;
+        q.q1 = quantile(tx, Col::Fps, g, runs, 0.25, prev.q1_seq, added).await?;
+        q.median = quantile(tx, Col::Fps, g, runs, 0.5, prev.median_seq, added).await?;
+        q.q3 = quantile(tx, Col::Fps, g, runs, 0.75, prev.q3_seq, added).await?;
         if let Some(stats) = &scene.frame_ms {
-            row.frame_ms_runs += 1;
+            frame_ms_runs += 1;
             let added = (stats.median, seq);
-            row.frame_ms = quantile(
+            q.frame_ms = quantile(
                 tx,
                 Col::FrameMs,
                 g,
-                row.frame_ms_runs,
+                frame_ms_runs,
                 0.5,
                 prev.frame_ms_seq,
                 added,
@@ -560,5 +544,5 @@ async fn update_summary(
             .await?;
         }
     }
-    write_summary(tx, g, &row).await
+    write_summary(tx, g, (runs, failed_runs, frame_ms_runs), q).await
 }

@@ -25,7 +25,7 @@ use super::batch::{
     classify, gpu_counts, remember, scene_rows, suite_counts, summarise, with_seqs, Prepared,
     SceneRow, StoredBatchRun, Written,
 };
-use super::{Added, Error, GroupKey, GroupValues, Inserted, Job, StoredRow, SummaryCache};
+use super::{Added, Error, GroupKey, GroupValues, Inserted, Job, StoredSummary, SummaryCache};
 use std::collections::{BTreeMap, HashMap};
 
 type Tx<'t> = sqlx::Transaction<'t, sqlx::Postgres>;
@@ -349,31 +349,34 @@ async fn lock_groups(tx: &mut Tx<'_>, keys: &[&GroupKey]) -> Result<(), Error> {
 struct KeyedRow {
     gpu_id: i64,
     suite_version: String,
-    scene: i64,
+    /// Its scene is the key's third part.
     #[sqlx(flatten)]
-    row: StoredRow,
+    row: StoredSummary,
 }
 
 /// The stored summary rows of the groups `keys`.
 async fn summary_rows(
     tx: &mut Tx<'_>,
     keys: &[&GroupKey],
-) -> Result<HashMap<GroupKey, StoredRow>, Error> {
+) -> Result<HashMap<GroupKey, StoredSummary>, Error> {
     let (gpu, suite, scene) = key_arrays(keys);
-    Ok(sqlx::query_as::<_, KeyedRow>(
-        "SELECT s.gpu_id, s.suite_version, s.scene, s.runs, s.failed_runs, s.frame_ms_runs,
-                s.median_fps, s.q1_fps, s.q3_fps, s.median_frame_ms, s.best_run_id
-         FROM UNNEST($1::bigint[], $2::text[], $3::bigint[]) AS k(gpu_id, suite_version, scene)
-         JOIN gpu_scene_summary s ON s.gpu_id = k.gpu_id
-              AND s.suite_version = k.suite_version AND s.scene = k.scene",
-    )
+    Ok(sqlx::query_as::<_, KeyedRow>(concat!(
+        "SELECT s.gpu_id, s.suite_version, ",
+        crate::summary_columns!("s."),
+        ", ",
+        crate::anchor_columns!("s."),
+        " FROM UNNEST($1::bigint[], $2::text[], $3::bigint[])
+                 AS k(gpu_id, suite_version, scene)
+             JOIN gpu_scene_summary s ON s.gpu_id = k.gpu_id
+                  AND s.suite_version = k.suite_version AND s.scene = k.scene"
+    ))
     .bind(gpu)
     .bind(suite)
     .bind(scene)
     .fetch_all(&mut **tx)
     .await?
     .into_iter()
-    .map(|k| ((k.gpu_id, k.suite_version, k.scene), k.row))
+    .map(|k| ((k.gpu_id, k.suite_version, k.row.shown.scene), k.row))
     .collect())
 }
 
@@ -445,59 +448,35 @@ async fn load_groups(
 
 /// The summary rows of `written`, one multi-row upsert.
 async fn write_summaries(tx: &mut Tx<'_>, written: &[Written]) -> Result<(), Error> {
-    let value = |f: fn(&super::Summary) -> Option<(f64, i64)>| {
-        written
-            .iter()
-            .map(|w| f(&w.2).map(|q| q.0))
-            .collect::<Vec<_>>()
-    };
-    let anchor = |f: fn(&super::Summary) -> Option<(f64, i64)>| {
-        written
-            .iter()
-            .map(|w| f(&w.2).map(|q| q.1))
-            .collect::<Vec<_>>()
-    };
+    fn column<T>(written: &[Written], f: impl Fn(&StoredSummary) -> T) -> Vec<T> {
+        written.iter().map(|w| f(&w.2)).collect()
+    }
     let keys: Vec<&GroupKey> = written.iter().map(|w| &w.0).collect();
-    let (gpu, suite, scene) = key_arrays(&keys);
+    let (gpu, suite, _) = key_arrays(&keys);
     sqlx::query(concat!(
-        summary_insert!(),
+        crate::summary_insert!(),
         " SELECT * FROM UNNEST($1::bigint[], $2::text[], $3::bigint[], $4::bigint[],
                                $5::bigint[], $6::float8[], $7::float8[], $8::float8[],
                                $9::float8[], $10::text[], $11::float8[], $12::bigint[],
                                $13::bigint[], $14::bigint[], $15::bigint[], $16::bigint[])",
-        summary_upsert!()
+        crate::summary_upsert!()
     ))
     .bind(gpu)
     .bind(suite)
-    .bind(scene)
-    .bind(written.iter().map(|w| w.2.runs).collect::<Vec<_>>())
-    .bind(written.iter().map(|w| w.2.failed_runs).collect::<Vec<_>>())
-    .bind(value(|s| s.median))
-    .bind(value(|s| s.q1))
-    .bind(value(|s| s.q3))
-    .bind(
-        written
-            .iter()
-            .map(|w| w.3.as_ref().map(|b| b.0))
-            .collect::<Vec<_>>(),
-    )
-    .bind(
-        written
-            .iter()
-            .map(|w| w.3.as_ref().map(|b| b.1.as_str()))
-            .collect::<Vec<_>>(),
-    )
-    .bind(value(|s| s.frame_ms))
-    .bind(
-        written
-            .iter()
-            .map(|w| w.2.frame_ms_runs)
-            .collect::<Vec<_>>(),
-    )
-    .bind(anchor(|s| s.q1))
-    .bind(anchor(|s| s.median))
-    .bind(anchor(|s| s.q3))
-    .bind(anchor(|s| s.frame_ms))
+    .bind(column(written, |r| r.shown.scene))
+    .bind(column(written, |r| r.shown.runs))
+    .bind(column(written, |r| r.shown.failed_runs))
+    .bind(column(written, |r| r.shown.median_fps))
+    .bind(column(written, |r| r.shown.q1_fps))
+    .bind(column(written, |r| r.shown.q3_fps))
+    .bind(column(written, |r| r.shown.best_fps))
+    .bind(column(written, |r| r.shown.best_run_id.clone()))
+    .bind(column(written, |r| r.shown.median_frame_ms))
+    .bind(column(written, |r| r.frame_ms_runs))
+    .bind(column(written, |r| r.q1_seq))
+    .bind(column(written, |r| r.median_seq))
+    .bind(column(written, |r| r.q3_seq))
+    .bind(column(written, |r| r.frame_ms_seq))
     .execute(&mut **tx)
     .await?;
     Ok(())
