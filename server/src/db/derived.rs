@@ -15,9 +15,10 @@
 //!   these tables, so its write path and its cost stay as they are.
 
 use super::api::SceneSummary;
+use super::tx::{on_tx, Tx};
 use super::Store;
 use crate::stats::{self, RatioCi};
-use crate::{with_pool, with_writer};
+use crate::with_pool;
 use glperf_shared::audit::{audit, CiAudit, Verdict};
 use glperf_shared::gpu::cmp_versions;
 use std::collections::BTreeMap;
@@ -320,89 +321,131 @@ pub async fn refresh(db: &Store, ids: &[i64]) -> sqlx::Result<()> {
 /// after each commit to a few statements per GPU instead of a rewrite of all its rows, which
 /// is what readers beside a steady ingest competed with for the two cores.
 async fn store_computed(db: &Store, computed: &[Computed]) -> sqlx::Result<()> {
-    let _guard = match db {
-        Store::Sqlite(s) => Some(s.write_lock.lock().await),
-        Store::Postgres(_) => None,
+    match db {
+        Store::Sqlite(s) => {
+            let _writer = s.write_lock.lock().await;
+            let mut tx = s.writer.begin().await?;
+            for c in computed {
+                store_one(&mut Tx::Sqlite(&mut tx), c).await?;
+            }
+            tx.commit().await
+        }
+        Store::Postgres(p) => {
+            let mut tx = p.pool.begin().await?;
+            for c in computed {
+                store_one(&mut Tx::Postgres(&mut tx), c).await?;
+            }
+            tx.commit().await
+        }
+    }
+}
+
+/// Stores one GPU's figures unless newer ones are stored already; a GPU that is gone loses
+/// its rows.
+async fn store_one(tx: &mut Tx<'_, '_>, c: &Computed) -> sqlx::Result<()> {
+    let gpu_id = c.gpu_id;
+    if tx.is_postgres() {
+        on_tx!(tx, t => sqlx::query(
+            "SELECT pg_advisory_xact_lock(hashtextextended('glperf:derived:' || $1::text, 0))",
+        )
+        .bind(gpu_id)
+        .execute(&mut *t)
+        .await
+        .map(|_| ()))?;
+    }
+    let Some((runs, generation)) = c.state else {
+        for table in ["driver_summary", "driver_changes", "derived_state"] {
+            let sql = format!("DELETE FROM {table} WHERE gpu_id = $1");
+            on_tx!(tx, t => sqlx::query(&sql).bind(gpu_id).execute(&mut *t).await.map(|_| ()))?;
+        }
+        return Ok(());
     };
-    let postgres = db.as_postgres().is_some();
-    with_writer!(db, pool => {
-        let mut tx = pool.begin().await?;
-        for c in computed {
-            let gpu_id = c.gpu_id;
-            if postgres {
-                sqlx::query("SELECT pg_advisory_xact_lock(hashtextextended('glperf:derived:' || $1::text, 0))")
-                    .bind(gpu_id)
-                    .execute(&mut *tx)
-                    .await?;
+    let stored: Option<Option<i64>> = on_tx!(tx, t => sqlx::query_scalar(
+        "SELECT generation FROM derived_state WHERE gpu_id = $1",
+    )
+    .bind(gpu_id)
+    .fetch_optional(&mut *t)
+    .await)?;
+    if matches!(stored, Some(Some(g)) if g >= generation) {
+        return Ok(());
+    }
+    store_drivers(tx, gpu_id, &c.drivers).await?;
+    store_changes(tx, gpu_id, &c.changes).await?;
+    on_tx!(tx, t => sqlx::query(
+        "INSERT INTO derived_state (gpu_id, runs, generation) VALUES ($1, $2, $3)
+         ON CONFLICT (gpu_id) DO UPDATE SET runs = excluded.runs,
+             generation = excluded.generation",
+    )
+    .bind(gpu_id)
+    .bind(runs)
+    .bind(generation)
+    .execute(&mut *t)
+    .await
+    .map(|_| ()))?;
+    Ok(())
+}
+
+/// Turns GPU `gpu_id`'s stored `driver_summary` rows into `drivers`, writing only the difference.
+async fn store_drivers(
+    tx: &mut Tx<'_, '_>,
+    gpu_id: i64,
+    drivers: &[DriverSummary],
+) -> sqlx::Result<()> {
+    let old: Vec<DriverRow> = on_tx!(tx, t => sqlx::query_as(DRIVER_ROW_SELECT)
+        .bind(gpu_id)
+        .fetch_all(&mut *t)
+        .await)?;
+    for step in diff(&old, drivers.iter().map(DriverRow::from), DriverRow::key) {
+        match step {
+            Step::Put(d) => {
+                on_tx!(tx, t => DriverRow::upsert(gpu_id, &d).execute(&mut *t).await.map(|_| ()))?
             }
-            let stored: Option<Option<i64>> =
-                sqlx::query_scalar("SELECT generation FROM derived_state WHERE gpu_id = $1")
-                    .bind(gpu_id)
-                    .fetch_optional(&mut *tx)
-                    .await?;
-            let Some((runs, generation)) = c.state else {
-                for table in ["driver_summary", "driver_changes", "derived_state"] {
-                    sqlx::query(&format!("DELETE FROM {table} WHERE gpu_id = $1"))
-                        .bind(gpu_id)
-                        .execute(&mut *tx)
-                        .await?;
-                }
-                continue;
-            };
-            if matches!(stored, Some(Some(g)) if g >= generation) {
-                continue;
-            }
-            let old: Vec<DriverRow> = sqlx::query_as(DRIVER_ROW_SELECT)
-                .bind(gpu_id)
-                .fetch_all(&mut *tx)
-                .await?;
-            for step in diff(&old, c.drivers.iter().map(DriverRow::from), DriverRow::key) {
-                match step {
-                    Step::Put(d) => DriverRow::upsert(gpu_id, &d).execute(&mut *tx).await?,
-                    Step::Remove(k) => sqlx::query(
-                        "DELETE FROM driver_summary WHERE gpu_id = $1 AND suite_version = $2
-                           AND scene = $3 AND driver_version = $4",
-                    )
-                    .bind(gpu_id)
-                    .bind(k.0)
-                    .bind(k.1)
-                    .bind(k.2)
-                    .execute(&mut *tx)
-                    .await?,
-                };
-            }
-            let old: Vec<ChangeRecord> = sqlx::query_as(CHANGE_RECORD_SELECT)
-                .bind(gpu_id)
-                .fetch_all(&mut *tx)
-                .await?;
-            for step in diff(&old, c.changes.iter().map(ChangeRecord::from), ChangeRecord::key) {
-                match step {
-                    Step::Put(ch) => ChangeRecord::upsert(gpu_id, &ch).execute(&mut *tx).await?,
-                    Step::Remove(k) => sqlx::query(
-                        "DELETE FROM driver_changes WHERE gpu_id = $1 AND suite_version = $2
-                           AND scene = $3 AND to_driver = $4",
-                    )
-                    .bind(gpu_id)
-                    .bind(k.0)
-                    .bind(k.1)
-                    .bind(k.2)
-                    .execute(&mut *tx)
-                    .await?,
-                };
-            }
-            sqlx::query(
-                "INSERT INTO derived_state (gpu_id, runs, generation) VALUES ($1, $2, $3)
-                 ON CONFLICT (gpu_id) DO UPDATE SET runs = excluded.runs,
-                     generation = excluded.generation",
+            Step::Remove(k) => on_tx!(tx, t => sqlx::query(
+                "DELETE FROM driver_summary WHERE gpu_id = $1 AND suite_version = $2
+                   AND scene = $3 AND driver_version = $4",
             )
             .bind(gpu_id)
-            .bind(runs)
-            .bind(generation)
-            .execute(&mut *tx)
-            .await?;
-        }
-        tx.commit().await
-    })
+            .bind(&k.0)
+            .bind(k.1)
+            .bind(&k.2)
+            .execute(&mut *t)
+            .await
+            .map(|_| ()))?,
+        };
+    }
+    Ok(())
+}
+
+/// Turns GPU `gpu_id`'s stored `driver_changes` rows into `changes`, writing only the
+/// difference.
+async fn store_changes(tx: &mut Tx<'_, '_>, gpu_id: i64, changes: &[Change]) -> sqlx::Result<()> {
+    let old: Vec<ChangeRecord> = on_tx!(tx, t => sqlx::query_as(CHANGE_RECORD_SELECT)
+        .bind(gpu_id)
+        .fetch_all(&mut *t)
+        .await)?;
+    for step in diff(
+        &old,
+        changes.iter().map(ChangeRecord::from),
+        ChangeRecord::key,
+    ) {
+        match step {
+            Step::Put(c) => {
+                on_tx!(tx, t => ChangeRecord::upsert(gpu_id, &c).execute(&mut *t).await.map(|_| ()))?
+            }
+            Step::Remove(k) => on_tx!(tx, t => sqlx::query(
+                "DELETE FROM driver_changes WHERE gpu_id = $1 AND suite_version = $2
+                   AND scene = $3 AND to_driver = $4",
+            )
+            .bind(gpu_id)
+            .bind(&k.0)
+            .bind(k.1)
+            .bind(&k.2)
+            .execute(&mut *t)
+            .await
+            .map(|_| ()))?,
+        };
+    }
+    Ok(())
 }
 
 /// What [`diff`] asks the store to do with one cached row.

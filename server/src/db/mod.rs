@@ -25,6 +25,7 @@ pub mod regroup;
 pub mod sqlite;
 pub mod summary_cache;
 pub mod summary_row;
+mod tx;
 
 use glperf_shared::Machine;
 

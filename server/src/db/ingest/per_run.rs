@@ -3,36 +3,15 @@
 //! fail, and SQLite's run-by-run fallback for the rows), a run's delete, and the rebuild of
 //! every summary from its results.
 //!
-//! Each function takes a [`Tx`], an open transaction of either engine; [`on_tx!`] runs one
-//! statement on it, written once for both (their SQL is the same text). Where the engines
+//! Each function takes a [`Tx`] (`db/tx.rs`), an open transaction of either engine; [`on_tx!`]
+//! runs one statement on it, written once for both (their SQL is the same text). Where the engines
 //! differ (PostgreSQL's advisory locks between server processes), the function matches on it.
 
 use super::*;
 use chrono::{SecondsFormat, Utc};
 use glperf_shared::{SceneResult, SceneStatus};
 
-/// An open transaction of either engine, borrowed.
-pub(super) enum Tx<'a, 't> {
-    Sqlite(&'a mut sqlx::Transaction<'t, sqlx::Sqlite>),
-    Postgres(&'a mut sqlx::Transaction<'t, sqlx::Postgres>),
-}
-
-/// Runs `$body` with `$c` bound to the connection of the transaction `$tx` (a `&mut Tx`),
-/// whichever engine it is: the statement is written once and type-checked for both.
-macro_rules! on_tx {
-    ($tx:expr, $c:ident => $body:expr) => {
-        match $tx {
-            Tx::Sqlite(t) => {
-                let $c = &mut ***t;
-                $body
-            }
-            Tx::Postgres(t) => {
-                let $c = &mut ***t;
-                $body
-            }
-        }
-    };
-}
+pub(super) use crate::db::tx::{on_tx, Tx};
 
 /// Keeps other processes' writers out of group `g` until this transaction ends.
 async fn lock_group(tx: &mut Tx<'_, '_>, g: &Group<'_>) -> Result<(), Error> {
