@@ -113,7 +113,23 @@ async fn summary_cells(
             };
         }
     };
-    // [`SceneSummary`]'s columns, each REAL one as exact text.
+    let sql = format!(
+        "SELECT json_group_array(json_array(g.id, g.slug, g.name, g.vendor, g.software,
+                    s.suite_version, {}))
+         FROM gpu_scene_summary s JOIN gpus g ON g.id = s.gpu_id
+         WHERE {filter}",
+        packed_columns()
+    );
+    let q = sqlx::query_scalar(&sql).bind(suite);
+    let json: String = match scene {
+        Some(n) => q.bind(n).fetch_one(pool).await?,
+        None => q.fetch_one(pool).await?,
+    };
+    unpack(&json)
+}
+
+/// [`SceneSummary`]'s columns for SQLite's packed rows, each REAL one as exact text.
+fn packed_columns() -> String {
     let cells: Vec<String> = crate::summary_columns!("s.")
         .split(", ")
         .map(|c| match c {
@@ -123,18 +139,12 @@ async fn summary_cells(
             _ => c.to_owned(),
         })
         .collect();
-    let sql = format!(
-        "SELECT json_group_array(json_array(g.id, g.slug, g.name, g.vendor, g.software,
-                    s.suite_version, {}))
-         FROM gpu_scene_summary s JOIN gpus g ON g.id = s.gpu_id
-         WHERE {filter}",
-        cells.join(", ")
-    );
-    let q = sqlx::query_scalar(&sql).bind(suite);
-    let json: String = match scene {
-        Some(n) => q.bind(n).fetch_one(pool).await?,
-        None => q.fetch_one(pool).await?,
-    };
+    cells.join(", ")
+}
+
+/// The rows of [`summary_cells`]' packed JSON: the GPU's columns, the suite, then
+/// [`packed_columns`].
+fn unpack(json: &str) -> sqlx::Result<Vec<SummaryRow>> {
     type Packed = (
         i64,
         String,
@@ -152,7 +162,7 @@ async fn summary_cells(
         Option<String>,
         Option<String>,
     );
-    let packed: Vec<Packed> = serde_json::from_str(&json).map_err(decode_error)?;
+    let packed: Vec<Packed> = serde_json::from_str(json).map_err(decode_error)?;
     packed
         .into_iter()
         .map(|p| {
