@@ -891,6 +891,133 @@ mod tests {
         }
     }
 
+    /// Six runs of 23.0.4 at about 100 FPS and six of 23.1.9 at about 80 in scene 4, and scene
+    /// 2 unchanged: one change.
+    fn two_drivers() -> Vec<GpuResult> {
+        let mut rows = Vec::new();
+        for k in 0..12 {
+            let (driver, fps) = if k < 6 {
+                ("23.0.4", 100.0)
+            } else {
+                ("23.1.9", 80.0)
+            };
+            let fps = fps + k as f64 * 0.1;
+            rows.push(row(k, driver, 4, fps, 1000.0 / fps, 0.2));
+            rows.push(row(k, driver, 2, 50.0 + k as f64 * 0.1, 20.0, 0.2));
+        }
+        rows
+    }
+
+    /// A new run of one driver moves that driver's row of its scene and the change it is part
+    /// of, and nothing else: what the refresh writes after it.
+    #[test]
+    fn a_new_run_rewrites_only_its_drivers_rows() {
+        let mut rows = two_drivers();
+        let drivers = |rows: &[GpuResult]| -> Vec<DriverRow> {
+            per_driver(rows).iter().map(DriverRow::from).collect()
+        };
+        let records = |rows: &[GpuResult]| -> Vec<ChangeRecord> {
+            changes(rows).iter().map(ChangeRecord::from).collect()
+        };
+        let (d0, c0) = (drivers(&rows), records(&rows));
+        assert_eq!((d0.len(), c0.len()), (4, 1), "{c0:?}");
+        rows.push(row(12, "23.1.9", 4, 80.5, 12.4, 0.2));
+        let steps = diff(&d0, drivers(&rows), DriverRow::key);
+        let [Step::Put(put)] = steps.as_slice() else {
+            panic!("one row moved: {steps:?}")
+        };
+        assert_eq!(
+            (put.driver_version.as_str(), put.scene, put.runs),
+            ("23.1.9", 4, 7)
+        );
+        let steps = diff(&c0, records(&rows), ChangeRecord::key);
+        let [Step::Put(put)] = steps.as_slice() else {
+            panic!("the change moved: {steps:?}")
+        };
+        assert_eq!(
+            (
+                put.from_driver.as_str(),
+                put.to_driver.as_str(),
+                put.to_runs
+            ),
+            ("23.0.4", "23.1.9", 7)
+        );
+        // A driver whose runs are all gone takes its rows and its change with it.
+        rows.retain(|r| r.driver_version != "23.1.9");
+        let steps = diff(&d0, drivers(&rows), DriverRow::key);
+        let removed: Vec<_> = steps
+            .iter()
+            .filter_map(|s| match s {
+                Step::Remove(k) => Some(k.clone()),
+                Step::Put(_) => None,
+            })
+            .collect();
+        assert_eq!(
+            removed,
+            [
+                ("s".to_owned(), 2, "23.1.9".to_owned()),
+                ("s".to_owned(), 4, "23.1.9".to_owned())
+            ]
+        );
+        assert_eq!(
+            diff(&c0, records(&rows), ChangeRecord::key),
+            [Step::Remove(("s".to_owned(), 4, "23.1.9".to_owned()))]
+        );
+    }
+
+    /// The stored forms carry every figure, so a row read back equals the one computed.
+    #[test]
+    fn stored_rows_carry_every_figure() {
+        let rows = two_drivers();
+        let d = &per_driver(&rows)[1];
+        let r = DriverRow::from(d);
+        let audit = d.ci_audit.expect("audited");
+        assert_eq!(
+            (
+                r.suite_version.as_str(),
+                r.scene,
+                r.driver_version.as_str(),
+                r.runs
+            ),
+            ("s", d.scene, d.driver_version.as_str(), d.runs)
+        );
+        assert_eq!(
+            (r.median_fps, r.q1_fps, r.q3_fps, r.first_seq),
+            (d.median_fps, d.q1_fps, d.q3_fps, d.first_seq)
+        );
+        assert_eq!(
+            (
+                r.audit_runs,
+                r.audit_holding,
+                r.audit_busy,
+                r.audit_verdict.as_deref()
+            ),
+            (
+                Some(i64::from(audit.runs)),
+                Some(i64::from(audit.holding)),
+                Some(i64::from(audit.busy_runs)),
+                Some(audit.verdict.as_str())
+            )
+        );
+        assert_eq!(r.key(), ("s".to_owned(), d.scene, d.driver_version.clone()));
+        let c = &changes(&rows)[0];
+        let k = ChangeRecord::from(c);
+        assert_eq!(
+            (k.scene, k.from_driver.as_str(), k.to_driver.as_str()),
+            (4, "23.0.4", "23.1.9")
+        );
+        assert_eq!(
+            (k.from_runs, k.to_runs, k.ratio, k.ci_low, k.ci_high),
+            (6, 6, c.ratio.ratio, c.ratio.low, c.ratio.high)
+        );
+        assert_eq!(
+            (k.to_first_seq, k.to_first_seen.as_str()),
+            (6, c.to_first_seen.as_str())
+        );
+        assert_eq!(k.key(), ("s".to_owned(), 4, "23.1.9".to_owned()));
+        assert!(k.ratio < 0.85, "the step is the change: {k:?}");
+    }
+
     #[test]
     fn drivers_are_ordered_as_releases_and_a_clear_step_is_a_change() {
         let mut rows = Vec::new();
