@@ -14,40 +14,146 @@ use sha2::{Digest, Sha256};
 use std::sync::Arc;
 use subtle::ConstantTimeEq;
 
-/// A token as configured. Its `Debug` and `Display` never show it.
+/// A token as configured, with the label the moderation trail records for it. Its `Debug` and
+/// `Display` never show the token.
 #[derive(Clone, PartialEq, Eq)]
-pub struct Secret(String);
+pub struct Secret {
+    token: String,
+    label: String,
+}
+
+/// The longest label: a name for people reading the moderation trail, not a second token.
+pub const MAX_LABEL_CHARS: usize = 64;
 
 impl Secret {
+    /// A bare token, labelled by its digest (see [`Secret::label`]).
     pub fn new(token: impl Into<String>) -> Secret {
-        Secret(token.into())
+        let token = token.into();
+        let label = default_label(&token);
+        Secret { token, label }
+    }
+
+    /// The token under a label of its own.
+    pub fn labelled(label: impl Into<String>, token: impl Into<String>) -> Secret {
+        Secret {
+            token: token.into(),
+            label: label.into(),
+        }
+    }
+
+    /// What the moderation trail and the runs record instead of the token: the label given
+    /// as `label:token`, else `token-` and the first 8 hex digits of the token's SHA-256
+    /// (stable across restarts, and useless for guessing the token).
+    pub fn label(&self) -> &str {
+        &self.label
     }
 
     fn digest(&self) -> [u8; 32] {
-        Sha256::digest(self.0.as_bytes()).into()
+        Sha256::digest(self.token.as_bytes()).into()
     }
+}
+
+/// `token-` and the first 8 hex digits of the token's SHA-256.
+fn default_label(token: &str) -> String {
+    let digest = Sha256::digest(token.as_bytes());
+    let hex: String = digest[..4].iter().map(|b| format!("{b:02x}")).collect();
+    format!("token-{hex}")
 }
 
 impl std::fmt::Debug for Secret {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str("***")
+        write!(f, "*** ({})", self.label)
     }
+}
+
+/// Why a token was refused; never contains the token (it is shown on the terminal and in
+/// logs).
+fn check_token(token: &str) -> Result<(), String> {
+    if token.len() < 16 {
+        return Err("a token must be at least 16 characters".to_owned());
+    }
+    if !token.bytes().all(|b| b.is_ascii_graphic()) {
+        return Err("a token must be printable ASCII without spaces".to_owned());
+    }
+    Ok(())
+}
+
+/// Whether `s` is a label: 1 to [`MAX_LABEL_CHARS`] letters, digits, `.`, `_` or `-`.
+fn is_label(s: &str) -> bool {
+    (1..=MAX_LABEL_CHARS).contains(&s.len())
+        && s.bytes()
+            .all(|b| b.is_ascii_alphanumeric() || matches!(b, b'.' | b'_' | b'-'))
 }
 
 impl std::str::FromStr for Secret {
     type Err = String;
 
-    /// A token for the command line: printable ASCII without spaces, so it can travel in an
-    /// `Authorization` header, and at least 16 characters, so it cannot be guessed.
+    /// A token for the command line, `TOKEN` or `LABEL:TOKEN`: printable ASCII without
+    /// spaces, so it can travel in an `Authorization` header, and at least 16 characters, so
+    /// it cannot be guessed. A `:` after a valid label starts the token; a token that itself
+    /// contains `:` must therefore be written with a label. The error never shows the value.
     fn from_str(s: &str) -> Result<Secret, String> {
-        if s.len() < 16 {
-            return Err("a token must be at least 16 characters".to_owned());
+        if let Some((label, token)) = s.split_once(':') {
+            if is_label(label) {
+                check_token(token)?;
+                return Ok(Secret::labelled(label, token));
+            }
         }
-        if !s.bytes().all(|b| b.is_ascii_graphic()) {
-            return Err("a token must be printable ASCII without spaces".to_owned());
-        }
-        Ok(Secret(s.to_owned()))
+        check_token(s)?;
+        Ok(Secret::new(s))
     }
+}
+
+/// Parses `--submit-token` and `--admin-token` for clap without ever echoing the value: clap's
+/// own error for a rejected value quotes it, and a mistyped token is still a secret.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SecretParser;
+
+impl clap::builder::TypedValueParser for SecretParser {
+    type Value = Secret;
+
+    fn parse_ref(
+        &self,
+        cmd: &clap::Command,
+        arg: Option<&clap::Arg>,
+        value: &std::ffi::OsStr,
+    ) -> Result<Secret, clap::Error> {
+        let flag = arg.map_or_else(|| "a token".to_owned(), |a| format!("--{}", a.get_id()));
+        let refuse = |why: String| {
+            clap::Error::raw(
+                clap::error::ErrorKind::ValueValidation,
+                format!("invalid value for {flag} (not shown): {why}\n"),
+            )
+            .with_cmd(cmd)
+        };
+        let text = value
+            .to_str()
+            .ok_or_else(|| refuse("a token must be printable ASCII".to_owned()))?;
+        text.parse::<Secret>().map_err(refuse)
+    }
+}
+
+/// Reads a tokens file (`--submit-tokens-file`): one `TOKEN` or `LABEL:TOKEN` per line; blank
+/// lines and lines starting with `#` are skipped. A bad line is named by its number only.
+pub fn read_tokens_file(path: &std::path::Path) -> anyhow::Result<Vec<Secret>> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| anyhow::anyhow!("cannot read the tokens file {}: {e}", path.display()))?;
+    parse_tokens(&text).map_err(|(line, why)| {
+        anyhow::anyhow!("{}, line {line}: {why} (the line is not shown)", path.display())
+    })
+}
+
+/// The tokens of a tokens file's text, or the first bad line's number and what is wrong.
+fn parse_tokens(text: &str) -> Result<Vec<Secret>, (usize, String)> {
+    let mut tokens = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        tokens.push(line.parse::<Secret>().map_err(|why| (n + 1, why))?);
+    }
+    Ok(tokens)
 }
 
 /// What a request's credentials allow.
@@ -71,34 +177,39 @@ pub struct Tokens {
 impl Tokens {
     /// The role of the bearer token in `headers`.
     pub fn role(&self, headers: &HeaderMap) -> Role {
+        self.identify(headers).0
+    }
+
+    /// The role of the bearer token in `headers` and, for a configured token, its label.
+    pub fn identify(&self, headers: &HeaderMap) -> (Role, Option<&str>) {
         let Some(presented) = bearer(headers) else {
-            return Role::Anonymous;
+            return (Role::Anonymous, None);
         };
         let presented: [u8; 32] = Sha256::digest(presented.as_bytes()).into();
         let matches = |s: &Secret| bool::from(s.digest().ct_eq(&presented));
         // Every token is compared whatever matched before (no short-circuit).
-        let admin = self.admin.as_ref().is_some_and(matches);
-        let submitter = self
-            .submit
-            .iter()
-            .fold(false, |found, s| matches(s) | found);
-        if admin {
-            Role::Admin
-        } else if submitter {
-            Role::Submitter
-        } else {
-            Role::Invalid
+        let admin = self.admin.as_ref().filter(|s| matches(s));
+        let submitter = self.submit.iter().fold(None, |found, s| {
+            let hit = matches(s);
+            found.or(hit.then_some(s))
+        });
+        match (admin, submitter) {
+            (Some(a), _) => (Role::Admin, Some(a.label())),
+            (None, Some(s)) => (Role::Submitter, Some(s.label())),
+            (None, None) => (Role::Invalid, None),
         }
     }
 
     /// May this request submit a run? Anyone may when no submit token is configured; else a
     /// submit or the admin token is needed (401 otherwise).
-    pub fn check_submit(&self, headers: &HeaderMap) -> Result<(), Error> {
+    /// Returns the label of the token presented, if any matched (recorded with the run).
+    pub fn check_submit(&self, headers: &HeaderMap) -> Result<Option<String>, Error> {
+        let (role, label) = self.identify(headers);
         if self.submit.is_empty() {
-            return Ok(());
+            return Ok(label.map(str::to_owned));
         }
-        match self.role(headers) {
-            Role::Submitter | Role::Admin => Ok(()),
+        match role {
+            Role::Submitter | Role::Admin => Ok(label.map(str::to_owned)),
             Role::Anonymous => Err(Error::Unauthorized(
                 "this server needs a submit token: Authorization: Bearer TOKEN".to_owned(),
             )),
@@ -109,9 +220,11 @@ impl Tokens {
     /// May this request moderate? Only with the admin token: 401 without credentials (whether
     /// or not an admin token is configured) or with an unknown token, 403 with a submit token,
     /// or with any token when no admin token is configured.
-    pub fn check_admin(&self, headers: &HeaderMap) -> Result<(), Error> {
-        match self.role(headers) {
-            Role::Admin => Ok(()),
+    /// Returns the admin token's label, for the moderation trail.
+    pub fn check_admin(&self, headers: &HeaderMap) -> Result<String, Error> {
+        let (role, label) = self.identify(headers);
+        match role {
+            Role::Admin => Ok(label.unwrap_or("admin").to_owned()),
             Role::Submitter => Err(Error::Forbidden(
                 "a submit token cannot do this; it needs the admin token".to_owned(),
             )),
@@ -137,28 +250,41 @@ fn tokens_of(parts: &Parts) -> Arc<Tokens> {
 
 /// Extractor: the request may submit runs (see [`Tokens::check_submit`]). It runs before the
 /// body is read, so a client without a token cannot make the server parse a megabyte.
-#[derive(Debug, Clone, Copy)]
-pub struct MaySubmit;
+#[derive(Debug, Clone)]
+pub struct MaySubmit {
+    /// The label of the token presented (`None` without one), which the run records.
+    pub label: Option<String>,
+}
 
 impl<S: Send + Sync> FromRequestParts<S> for MaySubmit {
     type Rejection = Error;
 
     async fn from_request_parts(parts: &mut Parts, _: &S) -> Result<Self, Error> {
-        tokens_of(parts).check_submit(&parts.headers)?;
-        Ok(MaySubmit)
+        let label = tokens_of(parts).check_submit(&parts.headers)?;
+        Ok(MaySubmit { label })
     }
 }
 
-/// Extractor: the request carries the admin token (see [`Tokens::check_admin`]).
-#[derive(Debug, Clone, Copy)]
-pub struct Admin;
+/// Extractor: the request carries the admin token (see [`Tokens::check_admin`]); who it is,
+/// for the moderation trail.
+#[derive(Debug, Clone)]
+pub struct Admin {
+    /// The admin token's label.
+    pub label: String,
+    /// The client's address, when the request came through [`crate::serve_with`].
+    pub peer: Option<std::net::SocketAddr>,
+}
 
 impl<S: Send + Sync> FromRequestParts<S> for Admin {
     type Rejection = Error;
 
     async fn from_request_parts(parts: &mut Parts, _: &S) -> Result<Self, Error> {
-        tokens_of(parts).check_admin(&parts.headers)?;
-        Ok(Admin)
+        let label = tokens_of(parts).check_admin(&parts.headers)?;
+        let peer = parts
+            .extensions
+            .get::<axum::extract::ConnectInfo<std::net::SocketAddr>>()
+            .map(|c| c.0);
+        Ok(Admin { label, peer })
     }
 }
 

@@ -1,7 +1,8 @@
 //! Command-line flags, each with an environment fallback (docs/design.md, "Fixed interfaces":
 //! `GLPERF_LISTEN`, `DATABASE_URL`).
 
-use crate::auth::Secret;
+use crate::auth::{Secret, SecretParser};
+use crate::db::postgres::SessionTimeouts;
 use crate::db::postgres::redact;
 use crate::limits::Limits;
 use clap::{Parser, Subcommand, ValueEnum};
@@ -38,19 +39,49 @@ pub struct Config {
     )]
     pub database: String,
 
-    /// A token that may submit runs (`Authorization: Bearer TOKEN`); repeat the flag, or
-    /// separate tokens by commas in the variable. When none is given anyone may submit.
+    /// A token that may submit runs (`Authorization: Bearer TOKEN`), as `TOKEN` or
+    /// `LABEL:TOKEN` (the label is what runs and the moderation trail record; a bare token's is
+    /// `token-` and 8 hex digits of its SHA-256); repeat the flag, or separate tokens by commas
+    /// in the variable. When none is given (here or in `--submit-tokens-file`) anyone may
+    /// submit.
     #[arg(
         long = "submit-token",
         env = "GLPERF_SUBMIT_TOKENS",
         value_delimiter = ',',
-        hide_env_values = true
+        hide_env_values = true,
+        value_parser = SecretParser
     )]
     pub submit_tokens: Vec<Secret>,
 
-    /// The token that may delete runs (`DELETE /api/v1/runs/{id}`). Without it nobody can.
-    #[arg(long, env = "GLPERF_ADMIN_TOKEN", hide_env_values = true)]
+    /// A file of submit tokens, one `TOKEN` or `LABEL:TOKEN` per line (`#` starts a comment
+    /// line): keeps them off the command line, where other users of the machine can read them.
+    #[arg(long, env = "GLPERF_SUBMIT_TOKENS_FILE")]
+    pub submit_tokens_file: Option<PathBuf>,
+
+    /// The token that may moderate (delete runs and frames, restore them), as `TOKEN` or
+    /// `LABEL:TOKEN`. Without it nobody can.
+    #[arg(
+        long,
+        env = "GLPERF_ADMIN_TOKEN",
+        hide_env_values = true,
+        value_parser = SecretParser
+    )]
     pub admin_token: Option<Secret>,
+
+    /// PostgreSQL: seconds one statement may run before the database cancels it (answered
+    /// 503), so a request that timed out does not leave its backend working.
+    #[arg(long, env = "GLPERF_PG_STATEMENT_TIMEOUT", default_value_t = 20.0)]
+    pub pg_statement_timeout: f64,
+
+    /// PostgreSQL: seconds a statement may wait for a lock (another process's transaction,
+    /// `VACUUM FULL`, a migration) before it fails (answered 503).
+    #[arg(long, env = "GLPERF_PG_LOCK_TIMEOUT", default_value_t = 5.0)]
+    pub pg_lock_timeout: f64,
+
+    /// PostgreSQL: seconds a session may sit idle inside an open transaction before the
+    /// database ends it, releasing its locks.
+    #[arg(long, env = "GLPERF_PG_IDLE_IN_TRANSACTION_TIMEOUT", default_value_t = 30.0)]
+    pub pg_idle_in_transaction_timeout: f64,
 
     /// Seconds a request may take, body upload included, before it is answered 503.
     #[arg(long, env = "GLPERF_REQUEST_TIMEOUT", default_value_t = 30.0)]
@@ -118,6 +149,35 @@ impl Config {
             max_in_flight: self.max_in_flight,
             post_rate: self.post_rate,
             post_burst: self.post_burst,
+        })
+    }
+}
+
+impl Config {
+    /// Every submit token: the flags' and the tokens file's.
+    pub fn all_submit_tokens(&self) -> anyhow::Result<Vec<Secret>> {
+        let mut tokens = self.submit_tokens.clone();
+        if let Some(path) = &self.submit_tokens_file {
+            tokens.extend(crate::auth::read_tokens_file(path)?);
+        }
+        Ok(tokens)
+    }
+
+    /// The PostgreSQL session timeouts the flags ask for.
+    pub fn pg_timeouts(&self) -> anyhow::Result<SessionTimeouts> {
+        let seconds = |v: f64, flag: &str| {
+            Duration::try_from_secs_f64(v)
+                .ok()
+                .filter(|d| *d >= Duration::from_millis(1))
+                .ok_or_else(|| anyhow::anyhow!("{flag} must be a positive number of seconds"))
+        };
+        Ok(SessionTimeouts {
+            statement: seconds(self.pg_statement_timeout, "--pg-statement-timeout")?,
+            lock: seconds(self.pg_lock_timeout, "--pg-lock-timeout")?,
+            idle_in_transaction: seconds(
+                self.pg_idle_in_transaction_timeout,
+                "--pg-idle-in-transaction-timeout",
+            )?,
         })
     }
 }

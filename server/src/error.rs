@@ -41,6 +41,15 @@ pub enum Error {
     #[error("{0}")]
     NotFound(String),
 
+    /// A frame upload for a sha256 that no stored run names: 404 with its own code, so that an
+    /// agent can tell "send it after its run" from a server without the images endpoint.
+    #[error("{0}")]
+    FrameNotNamed(String),
+
+    /// A frame the admin removed (and did not restore): 410, never stored again by upload.
+    #[error("{0}")]
+    Removed(String),
+
     /// A run with this id is stored with a different body: 409.
     #[error("{0}")]
     Conflict(String),
@@ -98,7 +107,8 @@ impl Error {
             Error::PayloadTooLarge { .. } => StatusCode::PAYLOAD_TOO_LARGE,
             Error::UnsupportedMediaType => StatusCode::UNSUPPORTED_MEDIA_TYPE,
             Error::Invalid(_) => StatusCode::UNPROCESSABLE_ENTITY,
-            Error::NotFound(_) => StatusCode::NOT_FOUND,
+            Error::NotFound(_) | Error::FrameNotNamed(_) => StatusCode::NOT_FOUND,
+            Error::Removed(_) => StatusCode::GONE,
             Error::Conflict(_) => StatusCode::CONFLICT,
             Error::Unauthorized(_) => StatusCode::UNAUTHORIZED,
             Error::Forbidden(_) => StatusCode::FORBIDDEN,
@@ -116,6 +126,8 @@ impl Error {
             Error::UnsupportedMediaType => "unsupported_media_type",
             Error::Invalid(_) => "invalid",
             Error::NotFound(_) => "not_found",
+            Error::FrameNotNamed(_) => FRAME_NOT_NAMED,
+            Error::Removed(_) => "removed",
             Error::Conflict(_) => "conflict",
             Error::Unauthorized(_) => "unauthorized",
             Error::Forbidden(_) => "forbidden",
@@ -126,10 +138,15 @@ impl Error {
     }
 }
 
+/// The code of [`Error::FrameNotNamed`], which the agent matches.
+pub const FRAME_NOT_NAMED: &str = "frame_not_named";
+
 /// Whether a database error is the database being unavailable rather than a bug: the pool has
 /// no connection to give (database down or overloaded), the connection broke, SQLite's
 /// `SQLITE_BUSY`/`SQLITE_LOCKED`, or PostgreSQL shutting down, refusing connections, out of
-/// connections or aborting a transaction that lost a race (SQLSTATE classes 08, 57P, 53, 40).
+/// connections or aborting a transaction that lost a race (SQLSTATE classes 08, 57P, 53, 40),
+/// or stalled past the session timeouts (`57014` statement timeout, `55P03` lock timeout,
+/// `25P03` idle in transaction; see [`crate::db::postgres::SessionTimeouts`]).
 pub fn sqlx_is_busy(e: &sqlx::Error) -> bool {
     match e {
         sqlx::Error::PoolTimedOut
@@ -147,6 +164,7 @@ pub fn sqlx_is_busy(e: &sqlx::Error) -> bool {
                     || code.starts_with("57P")
                     || code.starts_with("53")
                     || code.starts_with("40")
+                    || matches!(&*code, "57014" | "55P03" | "25P03")
             }
         }
         _ => false,

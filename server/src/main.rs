@@ -5,7 +5,7 @@ use anyhow::Context;
 use clap::Parser;
 use glperf_server::config::{Command, Config, LogFormat, VERSION};
 use glperf_server::db::postgres::redact;
-use glperf_server::{auth, open_database, serve_with, AppState, Options};
+use glperf_server::{auth, serve_with, AppState, Options};
 use std::io::IsTerminal;
 use tracing_subscriber::EnvFilter;
 
@@ -31,12 +31,12 @@ async fn main() -> anyhow::Result<()> {
     glperf_server::pci_ids::install(&config.pci_ids);
     let options = Options {
         tokens: auth::Tokens {
-            submit: config.submit_tokens.clone(),
+            submit: config.all_submit_tokens()?,
             admin: config.admin_token.clone(),
         },
         limits: config.limits()?,
     };
-    let db = open_database(&config.database).await?;
+    let db = glperf_server::db::open_database_with(&config.database, config.pg_timeouts()?).await?;
     let listener = tokio::net::TcpListener::bind(&config.listen)
         .await
         .with_context(|| format!("cannot listen on {}", config.listen))?;

@@ -2,19 +2,22 @@
 //! which GPUs × drivers draw it visibly differently.
 //!
 //! `PUT` is idempotent and content-addressed: the body must be a PNG whose RGBA8 pixels hash to
-//! the sha256 in the path (see [`glperf_shared::image`]); sending it again answers 200 and
-//! stores nothing. `HEAD` lets an agent skip the upload of a frame the server already has. The
+//! the sha256 in the path (see [`glperf_shared::image`]) and that a stored run names; sending
+//! it again answers 200 and stores nothing. The server stores a PNG it encodes from the
+//! checked pixels, never the uploaded bytes, so the first uploader of a public hash cannot
+//! attach text, a colour profile or animation to it. `HEAD` lets an agent skip the upload of a frame the server already has. The
 //! same submit-token rules as for runs apply to `PUT`; reading is public, like the pages.
 
 use super::extract::{parse_limit, ApiQuery};
 use super::gpus::resolve_suite;
-use crate::auth::MaySubmit;
+use crate::auth::{Admin, MaySubmit};
+use crate::db::moderation;
 use crate::error::{Error, ErrorBody, FieldProblem, Result};
 use crate::images::store::{self, StoreSize};
 use crate::images::view::{
     scene_images, ReferenceChoice, SceneImages, Window, DEFAULT_FRAMES, MAX_FRAMES,
 };
-use crate::images::{png, thumb};
+use crate::images::{png, thumb, work};
 use crate::AppState;
 use axum::body::Bytes;
 use axum::extract::{DefaultBodyLimit, FromRequest, Path, Request, State};
@@ -31,7 +34,7 @@ use utoipa_axum::routes;
 /// ([`glperf_shared::MAX_BODY_BYTES`]), up to [`MAX_IMAGE_BYTES`].
 pub fn router() -> OpenApiRouter<AppState> {
     OpenApiRouter::new()
-        .routes(routes!(put, head, get))
+        .routes(routes!(put, head, get, delete_image))
         .routes(routes!(store_size))
         .routes(routes!(scene))
         .layer(DefaultBodyLimit::max(MAX_IMAGE_BYTES))
@@ -103,7 +106,9 @@ pub struct StoredImage {
 /// Upload a scene's frame as PNG, under the `image.sha256` a run reports for it.
 ///
 /// Content-addressed and idempotent: the PNG's pixels, decoded to RGBA8 rows top to bottom,
-/// must hash to `sha256`; the same frame sent again is answered 200 and stored once. Nothing is
+/// must hash to `sha256`, and a stored run must name the frame (at the PNG's size); the same
+/// frame sent again is answered 200 and stored once. What is stored is a PNG the server encodes
+/// from the checked pixels (no ancillary chunks, no animation), not the bytes sent. Nothing is
 /// stored unless the answer is 2xx.
 #[utoipa::path(
     put, path = "/api/v1/images/{sha256}", tag = "images", operation_id = "put_image",
@@ -115,7 +120,9 @@ pub struct StoredImage {
         (status = 200, description = "Already stored", body = StoredImage),
         (status = 400, description = "Not a PNG", body = ErrorBody),
         (status = 401, description = "The server takes uploads only with a submit token", body = ErrorBody),
+        (status = 404, description = "No stored run names this frame (code `frame_not_named`): send it after its run", body = ErrorBody),
         (status = 409, description = "The same pixel bytes are stored with other dimensions", body = ErrorBody),
+        (status = 410, description = "Removed by the server's admin", body = ErrorBody),
         (status = 413, description = "Body over 8 MiB", body = ErrorBody),
         (status = 422, description = "The pixels do not hash to sha256, the size is not the one given, or the frame is over 2048×2048 pixels", body = ErrorBody),
     )
@@ -123,22 +130,53 @@ pub struct StoredImage {
 pub async fn put(
     State(state): State<AppState>,
     Path(sha256): Path<String>,
-    _may: MaySubmit,
+    may: MaySubmit,
     ApiQuery(params): ApiQuery<PutParams>,
     PngBody(body): PngBody,
 ) -> Result<(StatusCode, Json<StoredImage>)> {
-    let checked = {
-        let (sha, body) = (sha256.clone(), body.clone());
-        tokio::task::spawn_blocking(move || {
-            png::verify(&sha, &body, (params.width, params.height)).map(|i| i.dimensions())
+    if !is_sha256_hex(&sha256) {
+        return Err(Error::invalid(
+            "sha256",
+            "must be 64 lower-case hex digits (the run's image.sha256)",
+        ));
+    }
+    // Cheap refusals first, before any pixel is inflated.
+    if moderation::is_removed(&state.db, &sha256).await? {
+        return Err(Error::Removed(format!(
+            "frame {sha256} was removed by the server's admin"
+        )));
+    }
+    let sizes = store::named_sizes(&state.db, &sha256).await?;
+    if sizes.is_empty() {
+        return Err(Error::FrameNotNamed(format!(
+            "no stored run names frame {sha256}: upload a frame after the run that names it \
+             (this server hosts only its runs' frames)"
+        )));
+    }
+    let uploaded = body.len();
+    let (width, height, png) = {
+        let sha = sha256.clone();
+        work::blocking(move || {
+            let pixels = png::verify(&sha, &body, (params.width, params.height))?;
+            let canonical = png::canonical(&pixels)?;
+            Ok::<_, Error>((pixels.width(), pixels.height(), canonical))
         })
-        .await
-        .map_err(|e| anyhow::anyhow!("verifying a PNG panicked: {e}"))??
+        .await??
     };
-    let (width, height) = checked;
-    let created = store::put(&state.db, &sha256, width, height, &body).await?;
+    if !sizes.contains(&(i64::from(width), i64::from(height))) {
+        let named: Vec<String> = sizes.iter().map(|(w, h)| format!("{w}×{h}")).collect();
+        return Err(Error::invalid(
+            "png",
+            format!(
+                "the PNG is {width}×{height}; the runs naming it were rendered at {}",
+                named.join(", ")
+            ),
+        ));
+    }
+    let created = store::put(&state.db, &sha256, width, height, &png).await?;
     if created {
-        tracing::info!(image = %sha256, bytes = body.len(), "image stored");
+        tracing::info!(image = %sha256, bytes = png.len(), uploaded,
+                       token = may.label.as_deref().unwrap_or("-"), "image stored");
     }
     let status = if created {
         StatusCode::CREATED
@@ -152,10 +190,58 @@ pub async fn put(
             sha256,
             width,
             height,
-            bytes: body.len(),
+            bytes: png.len(),
             created,
         }),
     ))
+}
+
+/// Answer to a removed frame.
+#[derive(Debug, Serialize, Deserialize, ToSchema)]
+pub struct RemovedImage {
+    pub sha256: String,
+    /// The moderation entry that holds it (`POST /api/v1/moderation/{id}/restore` undoes it).
+    pub entry: i64,
+}
+
+/// Remove a stored frame (moderation; needs the admin token).
+///
+/// The PNG leaves the image store (its thumbnails and comparisons with it) for the moderation
+/// trail, and uploads of it are answered 410 until the delete is restored. The runs that name
+/// it keep their results.
+#[utoipa::path(
+    delete, path = "/api/v1/images/{sha256}", tag = "images", operation_id = "delete_image",
+    params(("sha256" = String, Path, description = "SHA-256 (hex) of the frame's RGBA8 pixels, lower case", pattern = "^[0-9a-f]{64}$")),
+    security(("bearer" = [])),
+    responses(
+        (status = 200, description = "Removed", body = RemovedImage),
+        (status = 401, description = "No token, or an unknown one", body = ErrorBody),
+        (status = 403, description = "Not the admin token", body = ErrorBody),
+        (status = 404, description = "Not stored", body = ErrorBody),
+    )
+)]
+pub async fn delete_image(
+    State(state): State<AppState>,
+    admin: Admin,
+    Path(sha256): Path<String>,
+) -> Result<Json<RemovedImage>> {
+    let not_found = || Error::NotFound(format!("no image {sha256:?}"));
+    if !is_sha256_hex(&sha256) {
+        return Err(not_found());
+    }
+    let actor = moderation::Actor::admin(&admin.label, admin.peer);
+    let entry = moderation::delete_image(&state.db, &sha256, &actor)
+        .await?
+        .ok_or_else(not_found)?;
+    tracing::warn!(
+        target: "glperf_server::audit",
+        image = %sha256,
+        entry,
+        token = %actor.label,
+        peer = actor.peer.as_deref().unwrap_or("-"),
+        "image removed by the admin token"
+    );
+    Ok(Json(RemovedImage { sha256, entry }))
 }
 
 /// Whether a frame is stored (200) or not (404), without its bytes: an agent skips the upload
@@ -176,7 +262,7 @@ pub async fn head(State(state): State<AppState>, Path(sha256): Path<String>) -> 
     }
 }
 
-/// The PNG of a stored frame, as uploaded.
+/// The PNG of a stored frame, as the server encoded it from the checked pixels.
 #[utoipa::path(
     get, path = "/api/v1/images/{sha256}", tag = "images", operation_id = "get_image",
     params(("sha256" = String, Path, description = "SHA-256 (hex) of the frame's RGBA8 pixels, lower case", pattern = "^[0-9a-f]{64}$")),

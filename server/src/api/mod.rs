@@ -12,6 +12,7 @@ pub mod extract;
 pub mod gpus;
 pub mod health;
 pub mod images;
+pub mod moderation;
 pub mod refusals;
 pub mod runs;
 pub mod scenes;
@@ -45,6 +46,7 @@ use utoipa_axum::routes;
         (name = "scenes", description = "One scene across GPUs"),
         (name = "images", description = "Scene frames, stored once per distinct picture"),
         (name = "health", description = "Liveness"),
+        (name = "moderation", description = "The admin's trail of deletes, and their undo"),
     )
 )]
 struct ApiDoc;
@@ -64,6 +66,8 @@ fn parts() -> (Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(changes::list))
         .routes(routes!(scenes::results))
         .routes(routes!(health::healthz))
+        .routes(routes!(moderation::trail))
+        .routes(routes!(moderation::restore))
         .merge(images::router())
         .split_for_parts();
     if let Err(e) = constraints::apply(&mut doc) {

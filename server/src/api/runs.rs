@@ -3,7 +3,8 @@
 use super::extract::{parse_limit, ApiJson, ApiQuery};
 use crate::auth::{Admin, MaySubmit};
 use crate::db::api::{self as q, GpuRef};
-use crate::db::ingest::{delete_run, insert_run, Inserted};
+use crate::db::ingest::{delete_run_by, insert_run_by, Inserted};
+use crate::db::moderation::Actor;
 use crate::error::{Error, ErrorBody, FieldProblem, Result};
 use crate::AppState;
 use axum::extract::{Path, State};
@@ -71,11 +72,11 @@ fn validate_run(run: &Run) -> Result<()> {
 )]
 pub async fn create(
     State(state): State<AppState>,
-    _may: MaySubmit,
+    may: MaySubmit,
     ApiJson(run): ApiJson<Run>,
 ) -> Result<(StatusCode, Json<Submitted>)> {
     validate_run(&run)?;
-    let outcome = insert_run(&state.db, &run).await?;
+    let outcome = insert_run_by(&state.db, &run, may.label.as_deref()).await?;
     let (status, gpu) = match outcome {
         Inserted::Created => {
             // Stored under the identity of this very machine description.
@@ -118,12 +119,17 @@ pub struct DeletedRun {
     pub gpu: String,
     /// Summary groups (GPU × scene) recomputed without it.
     pub groups_recomputed: usize,
+    /// The moderation entry that keeps the run's body (`POST
+    /// /api/v1/moderation/{id}/restore` undoes the delete).
+    pub moderation_entry: i64,
 }
 
 /// Delete a run (moderation; needs the admin token).
 ///
 /// The run, its scene results and its share of every summary are removed: every page, export
-/// and aggregate is afterwards as if it had never been submitted. Each deletion is logged.
+/// and aggregate is afterwards as if it had never been submitted, and its frames that no other
+/// run names leave the image store. Each deletion is recorded in the moderation trail (who,
+/// when, from where) with the run's body, so that it can be undone.
 #[utoipa::path(
     delete, path = "/api/v1/runs/{id}", tag = "runs", operation_id = "delete_run",
     params(("id" = String, Path, description = "Run id (UUID)")),
@@ -137,12 +143,13 @@ pub struct DeletedRun {
 )]
 pub async fn delete(
     State(state): State<AppState>,
-    _admin: Admin,
+    admin: Admin,
     Path(id): Path<String>,
 ) -> Result<Json<DeletedRun>> {
     let not_found = || Error::NotFound(format!("no run with id {id:?}"));
     let uuid = Uuid::parse_str(&id).map_err(|_| not_found())?;
-    let deleted = delete_run(&state.db, &uuid.to_string())
+    let actor = Actor::admin(&admin.label, admin.peer);
+    let deleted = delete_run_by(&state.db, &uuid.to_string(), &actor)
         .await?
         .ok_or_else(not_found)?;
     tracing::warn!(
@@ -151,12 +158,16 @@ pub async fn delete(
         gpu = %deleted.gpu_slug,
         suite = %deleted.suite,
         groups = deleted.groups,
+        entry = deleted.moderation_entry,
+        token = %actor.label,
+        peer = actor.peer.as_deref().unwrap_or("-"),
         "run deleted by the admin token"
     );
     Ok(Json(DeletedRun {
         id: uuid,
         gpu: deleted.gpu_slug,
         groups_recomputed: deleted.groups,
+        moderation_entry: deleted.moderation_entry.unwrap_or_default(),
     }))
 }
 

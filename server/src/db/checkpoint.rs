@@ -17,6 +17,12 @@ use std::time::Duration;
 /// WAL passes this many pages (64 MB at 4 kB pages), which the background task never lets it.
 pub const SAFETY_NET_PAGES: u32 = 16_384;
 
+/// `journal_size_limit` of every connection, bytes: a checkpoint copies the WAL into the
+/// database file but leaves the file as large as it ever grew (a burst of ingest, a rebuild);
+/// with the limit, SQLite truncates it to this size each time the writer starts the WAL over
+/// after a complete checkpoint, which the background checkpoints make happen between batches.
+pub const WAL_SIZE_LIMIT: u64 = 8 << 20;
+
 /// The shortest time between two background checkpoints: each one fsyncs the database file,
 /// and the disk is shared with the commits it is meant to speed up.
 const MIN_INTERVAL: Duration = Duration::from_millis(250);
@@ -82,6 +88,20 @@ impl Checkpointer {
             let _ = poke.try_send(());
         }
     }
+}
+
+/// A TRUNCATE checkpoint: copies the whole WAL into the database file and truncates the WAL to
+/// zero bytes, waiting (busy timeout) for the writer and readers. For shutdown, when nothing
+/// else writes: a WAL is deleted when the last connection closes, but not while another
+/// process (a backup, a second reader) still has the file open.
+pub(crate) async fn truncate(pool: &sqlx::SqlitePool) -> Result<(), sqlx::Error> {
+    let (busy, _, _): (i64, i64, i64) = sqlx::query_as("PRAGMA wal_checkpoint(TRUNCATE)")
+        .fetch_one(pool)
+        .await?;
+    if busy != 0 {
+        tracing::warn!("the WAL could not be truncated: another connection holds it");
+    }
+    Ok(())
 }
 
 /// One PASSIVE checkpoint: copies what it can of the WAL into the database file without

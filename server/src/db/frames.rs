@@ -55,6 +55,20 @@ pub async fn exists(db: &Store, sha: &str) -> sqlx::Result<bool> {
     Ok(found.is_some())
 }
 
+/// The sizes (width, height) at which stored runs name frame `sha`: empty when no stored run
+/// names it, and then its upload is refused (the server hosts only frames of its runs).
+pub async fn named_sizes(db: &Store, sha: &str) -> sqlx::Result<Vec<(i64, i64)>> {
+    with_pool!(db, pool => {
+        sqlx::query_as(
+            "SELECT DISTINCT width, height FROM image_usage WHERE sha256 = $1
+             ORDER BY width, height",
+        )
+        .bind(sha)
+        .fetch_all(pool)
+        .await
+    })
+}
+
 /// Stores a verified frame. `Ok(true)` when it is new, `Ok(false)` when it was already stored
 /// (an idempotent retry, or another run's identical frame); 409 when the same pixel bytes were
 /// stored with other dimensions (the hash does not cover the shape).
@@ -144,7 +158,8 @@ pub async fn thumbnail(db: &Store, sha: &str, side: u32) -> Result<Option<Vec<u8
     let Some(full) = png(db, sha).await? else {
         return Ok(None);
     };
-    let thumb = crate::images::thumb::make(&full, side)?;
+    let thumb = crate::images::work::blocking(move || crate::images::thumb::make(&full, side))
+        .await??;
     cache_in_background(db, "thumbnail", {
         let (sha, thumb) = (sha.to_owned(), thumb.clone());
         move |db| async move {

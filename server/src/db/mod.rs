@@ -18,6 +18,7 @@ pub mod derived;
 pub mod facts;
 pub mod frames;
 pub mod ingest;
+pub mod moderation;
 pub mod pages;
 pub mod postgres;
 mod refresher;
@@ -109,12 +110,16 @@ impl Store {
     }
 
     /// Closes the pools: waits for connections in use to come back, then closes them all (on
-    /// SQLite the writer's pool last, which checkpoints the WAL into the main file).
+    /// SQLite the writer's pool last, after a checkpoint that copies the whole WAL into the main
+    /// file and truncates it, even when another process keeps the file open).
     pub async fn close(&self) {
         self.refresher().stop().await;
         with_pool!(self, pool => pool.close().await);
         if let Store::Sqlite(s) = self {
             s.checkpoints.close().await;
+            if let Err(e) = checkpoint::truncate(&s.writer).await {
+                tracing::warn!(error = %e, "final WAL checkpoint failed");
+            }
             s.writer.close().await;
         }
     }
@@ -190,9 +195,18 @@ impl Store {
 /// Opens (creating a missing SQLite file) and migrates the database at `url`: PostgreSQL for
 /// `postgres://…`, SQLite otherwise.
 pub async fn open_database(url: &str) -> anyhow::Result<Store> {
+    open_database_with(url, postgres::SessionTimeouts::default()).await
+}
+
+/// [`open_database`], with the session timeouts a PostgreSQL database gets (SQLite has none:
+/// its readers never wait for the writer, and its writer waits in one process's queue).
+pub async fn open_database_with(
+    url: &str,
+    pg_timeouts: postgres::SessionTimeouts,
+) -> anyhow::Result<Store> {
     match Engine::of_url(url) {
         Engine::Sqlite => sqlite::open(url).await,
-        Engine::Postgres => postgres::open(url).await,
+        Engine::Postgres => postgres::open_with_timeouts(url, pg_timeouts).await,
     }
 }
 

@@ -40,11 +40,59 @@ pub enum Ingest {
     PerRun,
 }
 
+/// Limits every session of the server's pool gets from PostgreSQL itself (`SET` at connect,
+/// as startup options). A request that timed out on our side leaves its statement running in
+/// its backend otherwise, holding a connection and its locks; a stalled database (a lock held
+/// by another session, a backend that stopped answering) must be answered 503 like one that is
+/// down, not hang the request until the client gives up.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SessionTimeouts {
+    /// `statement_timeout`: one statement, any statement.
+    pub statement: Duration,
+    /// `lock_timeout`: one wait for a lock (row, table or advisory).
+    pub lock: Duration,
+    /// `idle_in_transaction_session_timeout`: a session idle inside an open transaction is
+    /// ended (a task that stopped between statements must not keep its locks).
+    pub idle_in_transaction: Duration,
+}
+
+impl Default for SessionTimeouts {
+    /// Below the 30 s request timeout, so the database gives up before the client does; the
+    /// lock wait well below, since a group commit holds its locks for milliseconds.
+    fn default() -> Self {
+        SessionTimeouts {
+            statement: Duration::from_secs(20),
+            lock: Duration::from_secs(5),
+            idle_in_transaction: Duration::from_secs(30),
+        }
+    }
+}
+
+impl SessionTimeouts {
+    /// The settings as `(name, value)` startup options, in milliseconds.
+    fn settings(&self) -> [(&'static str, String); 3] {
+        let ms = |d: Duration| format!("{}", d.as_millis().max(1));
+        [
+            ("statement_timeout", ms(self.statement)),
+            ("lock_timeout", ms(self.lock)),
+            ("idle_in_transaction_session_timeout", ms(self.idle_in_transaction)),
+        ]
+    }
+}
+
 /// Connects to and migrates the PostgreSQL database at `url`.
 pub async fn open(url: &str) -> anyhow::Result<crate::db::Store> {
-    let options =
-        PgConnectOptions::from_str(url).with_context(|| format!("bad database URL {url:?}"))?;
-    open_with(options, url).await
+    open_with_timeouts(url, SessionTimeouts::default()).await
+}
+
+/// [`open`] with the session timeouts given.
+pub async fn open_with_timeouts(
+    url: &str,
+    timeouts: SessionTimeouts,
+) -> anyhow::Result<crate::db::Store> {
+    let options = PgConnectOptions::from_str(url)
+        .with_context(|| format!("bad database URL {}", redact(url)))?;
+    open_configured(options, url, Ingest::default(), timeouts).await
 }
 
 /// [`open`] with options already parsed (tests put each test in its own schema this way).
@@ -58,16 +106,47 @@ pub async fn open_with_ingest(
     what: &str,
     ingest: Ingest,
 ) -> anyhow::Result<crate::db::Store> {
-    let pool = PgPoolOptions::new()
-        .max_connections(16)
-        .acquire_timeout(ACQUIRE_TIMEOUT)
-        .connect_with(options)
-        .await
-        .with_context(|| format!("cannot connect to database {}", redact(what)))?;
+    open_configured(options, what, ingest, SessionTimeouts::default()).await
+}
+
+/// [`open_with_ingest`], with the session timeouts given.
+///
+/// The migrations (and the one-off data migrations after them) run on connections of their
+/// own without the timeouts: an index built over a large table may take minutes, and the
+/// migrator waits on its advisory lock while another server migrates.
+pub async fn open_configured(
+    options: PgConnectOptions,
+    what: &str,
+    ingest: Ingest,
+    timeouts: SessionTimeouts,
+) -> anyhow::Result<crate::db::Store> {
+    let connect = |options: PgConnectOptions, connections: u32| async move {
+        PgPoolOptions::new()
+            .max_connections(connections)
+            .acquire_timeout(ACQUIRE_TIMEOUT)
+            .connect_with(options)
+            .await
+            .with_context(|| format!("cannot connect to database {}", redact(what)))
+    };
+    let maintenance = connect(options.clone(), 2).await?;
     MIGRATOR
-        .run(&pool)
+        .run(&maintenance)
         .await
         .with_context(|| format!("cannot migrate database {}", redact(what)))?;
+    let migrating = crate::db::Store::Postgres(PostgresStore {
+        pool: maintenance.clone(),
+        commits: None,
+        cache: Arc::new(tokio::sync::Mutex::new(
+            crate::db::summary_cache::SummaryCache::new(),
+        )),
+        refresher: crate::db::refresher::Refresher::default(),
+    });
+    crate::db::regroup::run_pending(&migrating)
+        .await
+        .with_context(|| format!("cannot finish migrating database {}", redact(what)))?;
+    maintenance.close().await;
+
+    let pool = connect(options.options(timeouts.settings()), 16).await?;
     let refresher = crate::db::refresher::Refresher::default();
     let cache = Arc::new(tokio::sync::Mutex::new(
         crate::db::summary_cache::SummaryCache::new(),
@@ -85,9 +164,6 @@ pub async fn open_with_ingest(
         cache,
         refresher,
     });
-    crate::db::regroup::run_pending(&store)
-        .await
-        .with_context(|| format!("cannot finish migrating database {}", redact(what)))?;
     store.refresher().start(store.clone());
     Ok(store)
 }

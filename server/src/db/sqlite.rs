@@ -63,6 +63,10 @@ pub async fn open_with(url: &str, checkpoints: Checkpoints) -> anyhow::Result<cr
         .pragma(
             "wal_autocheckpoint",
             checkpoints.autocheckpoint_pages().to_string(),
+        )
+        .pragma(
+            "journal_size_limit",
+            crate::db::checkpoint::WAL_SIZE_LIMIT.to_string(),
         );
     let connect = |options: SqliteConnectOptions, connections: u32| async move {
         SqlitePoolOptions::new()

@@ -10,6 +10,8 @@
 //! - [`diff`]: PSNR, the max-difference count and the difference image, and the threshold
 //!   above which a frame counts as drawn visibly differently.
 //! - [`thumb`]: thumbnails (made here, cached in the database).
+//! - [`work`]: the semaphore and blocking threads every decode, encode and comparison runs on;
+//!   [`diff_cache`]: difference images kept in memory, bounded by bytes.
 //! - [`store`]: the tables (`images`, `image_thumbs`, `image_usage`, `image_comparisons`),
 //!   whose SQL lives with the rest in [`crate::db::frames`].
 //! - [`view`]: per scene, each distinct picture against the reference picture, and which
@@ -20,7 +22,9 @@
 //! needs no code of its own for it and the counts cannot drift from the runs.
 
 pub mod diff;
+pub mod diff_cache;
 pub mod png;
 pub use crate::db::frames as store;
 pub mod thumb;
 pub mod view;
+pub mod work;

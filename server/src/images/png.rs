@@ -82,8 +82,16 @@ pub fn verify(
     Ok(img)
 }
 
-/// Encodes RGBA8 pixels as PNG (thumbnails, difference images): fast settings, these are made
-/// on request.
+/// The PNG the server stores and serves for checked pixels: encoded here from the pixels, so it
+/// holds nothing the hash does not cover: only `IHDR`, `IDAT` and `IEND` (no text, colour
+/// profile or gamma chunk to recolour it, no animation for a browser to play), however the
+/// upload was encoded.
+pub fn canonical(img: &RgbaImage) -> Result<Vec<u8>, Error> {
+    encode(img)
+}
+
+/// Encodes RGBA8 pixels as PNG (stored frames, thumbnails, difference images): fast settings,
+/// these are made while a client waits.
 pub fn encode(img: &RgbaImage) -> Result<Vec<u8>, Error> {
     use image::codecs::png::{CompressionType, FilterType, PngEncoder};
     use image::ImageEncoder;

@@ -453,7 +453,7 @@ async fn compute(
     let Some(pixels) = decode_blocking(png).await else {
         return Ok(None);
     };
-    let result = tokio::task::spawn_blocking(move || compare(&pixels, &reference_pixels))
+    let result = super::work::blocking(move || compare(&pixels, &reference_pixels))
         .await
         .ok()
         .flatten();
@@ -466,14 +466,14 @@ async fn compute(
 /// Decodes a stored PNG off the async threads; `None` (logged) if it cannot be read, which a
 /// verified upload never is.
 pub async fn decode_blocking(png: Vec<u8>) -> Option<image::RgbaImage> {
-    match tokio::task::spawn_blocking(move || super::png::decode(&png)).await {
+    match super::work::blocking(move || super::png::decode(&png)).await {
         Ok(Ok(img)) => Some(img),
         Ok(Err(e)) => {
             tracing::error!(error = %e, "a stored frame does not decode");
             None
         }
         Err(e) => {
-            tracing::error!(error = %e, "decoding a frame panicked");
+            tracing::error!(error = %e, "decoding a frame failed");
             None
         }
     }

@@ -3,14 +3,14 @@
 //! [`super::components::frames`].
 //!
 //! Every image URL is content-addressed (`/images/{sha256}...`), so answers are cached by
-//! browsers for good; only thumbnails are also cached on the server (they are asked for on every
-//! page view), difference images are made on request from the two stored frames.
+//! browsers for good, and on the server too: thumbnails in the database (asked for on every page
+//! view), difference images in memory ([`crate::images::diff_cache`]).
 
 use super::{Result, WebError};
 use crate::api::images::{png_response, thumbnail_response};
 use crate::images::diff::difference_image;
 use crate::images::store;
-use crate::images::{png, view};
+use crate::images::{diff_cache, png, view, work};
 use crate::AppState;
 use axum::extract::{Path, State};
 use axum::response::{IntoResponse, Response};
@@ -51,11 +51,16 @@ async fn diff(
     State(state): State<AppState>,
     Path((sha, reference)): Path<(String, String)>,
 ) -> Result<Response> {
-    let mut frames = Vec::new();
     for s in [&sha, &reference] {
-        if !is_sha256_hex(s) {
+        if !is_sha256_hex(s) || !store::exists(&state.db, s).await? {
             return Err(no_image(s));
         }
+    }
+    if let Some(png) = diff_cache::get(&sha, &reference) {
+        return Ok(png_response(png.as_ref().clone()));
+    }
+    let mut frames = Vec::new();
+    for s in [&sha, &reference] {
         let png = store::png(&state.db, s).await?.ok_or_else(|| no_image(s))?;
         frames.push(
             view::decode_blocking(png)
@@ -63,14 +68,17 @@ async fn diff(
                 .ok_or_else(|| no_image(s))?,
         );
     }
-    let made = tokio::task::spawn_blocking(move || {
+    let made = work::blocking(move || {
         difference_image(&frames[0], &frames[1]).map(|d| png::encode(&d))
     })
     .await
     .ok()
     .flatten();
     match made {
-        Some(Ok(bytes)) => Ok(png_response(bytes)),
+        Some(Ok(bytes)) => {
+            diff_cache::put(&sha, &reference, std::sync::Arc::new(bytes.clone()));
+            Ok(png_response(bytes))
+        }
         _ => Err(WebError::BadRequest(
             "These two frames have different sizes and are not compared.".to_owned(),
         )),

@@ -45,6 +45,8 @@ pub(super) struct Prepared {
     /// The comparison set (see [`comparison_set`]).
     pub suite: String,
     pub started_at: String,
+    /// The label of the token that submitted it (`runs.submitted_by`).
+    pub submitted_by: Option<String>,
 }
 
 impl Prepared {
@@ -59,6 +61,7 @@ impl Prepared {
             body,
             sha,
             run,
+            submitted_by: None,
         }
     }
 }
@@ -170,7 +173,7 @@ async fn insert_runs<'a>(
     let mut q = sqlx::QueryBuilder::<sqlx::Sqlite>::new(
         "INSERT INTO runs (id, gpu_id, suite_version, agent_version, started_at, received_at,
                            gl_vendor, gl_renderer, gl_version, driver_version, check_passed,
-                           body_sha256, body) ",
+                           body_sha256, body, submitted_by) ",
     );
     q.push_values(&rows, |mut b, (p, gpu_id)| {
         b.push_bind(p.id.as_str())
@@ -185,7 +188,8 @@ async fn insert_runs<'a>(
             .push_bind(p.gpu.driver_version.as_deref())
             .push_bind(p.run.check.as_ref().map(|c| c.passed))
             .push_bind(p.sha.as_str())
-            .push_bind(p.body.as_str());
+            .push_bind(p.body.as_str())
+            .push_bind(p.submitted_by.as_deref());
     });
     q.push(" RETURNING id, seq");
     let seqs: HashMap<String, i64> = q

@@ -144,6 +144,8 @@ pub struct Deleted {
     pub suite: String,
     /// Summary groups recomputed.
     pub groups: usize,
+    /// The moderation trail's entry that keeps the run (see [`crate::db::moderation`]).
+    pub moderation_entry: Option<i64>,
 }
 
 /// The set of runs a run is compared with: its suite version, plus `@WxH` when it was rendered
@@ -166,12 +168,23 @@ pub fn comparison_set(run: &Run) -> Cow<'_, str> {
 /// Idempotent: the same id with the same canonical body gives [`Inserted::Unchanged`] and writes
 /// nothing; the same id with another body is [`Error::Conflict`].
 pub async fn insert_run(store: &Store, run: &Run) -> Result<Inserted, Error> {
+    insert_run_by(store, run, None).await
+}
+
+/// [`insert_run`], recording the label of the token that submitted the run
+/// (`runs.submitted_by`, for the moderation trail).
+pub async fn insert_run_by(
+    store: &Store,
+    run: &Run,
+    submitted_by: Option<&str>,
+) -> Result<Inserted, Error> {
+    let by = submitted_by.map(str::to_owned);
     match store {
-        Store::Sqlite(s) => s.commits.submit(run.clone()).await,
+        Store::Sqlite(s) => s.commits.submit(run.clone(), by).await,
         Store::Postgres(p) => match &p.commits {
-            Some(commits) => commits.submit(run.clone()).await,
+            Some(commits) => commits.submit(run.clone(), by).await,
             None => {
-                let inserted = insert_postgres(&p.pool, run).await?;
+                let inserted = insert_postgres(&p.pool, run, submitted_by).await?;
                 if inserted == Inserted::Created {
                     p.refresher.wake();
                 }
@@ -196,12 +209,16 @@ fn pg_retryable(e: &Error) -> bool {
     }
 }
 
-async fn insert_postgres(pool: &sqlx::PgPool, run: &Run) -> Result<Inserted, Error> {
+async fn insert_postgres(
+    pool: &sqlx::PgPool,
+    run: &Run,
+    submitted_by: Option<&str>,
+) -> Result<Inserted, Error> {
     let mut attempt = 0;
     loop {
         attempt += 1;
         let mut tx = pool.begin().await?;
-        match per_run::insert_in(&mut Tx::Postgres(&mut tx), run).await {
+        match per_run::insert_in(&mut Tx::Postgres(&mut tx), run, submitted_by).await {
             Ok(Inserted::Created) => match tx.commit().await {
                 Ok(()) => return Ok(Inserted::Created),
                 Err(e) => {
@@ -227,12 +244,28 @@ async fn insert_postgres(pool: &sqlx::PgPool, run: &Run) -> Result<Inserted, Err
 /// The deleted run leaves the cached per-driver figures before this returns: a reader after
 /// the answer never sees it (see [`crate::db::refresher`]).
 pub async fn delete_run(store: &Store, id: &str) -> Result<Option<Deleted>, Error> {
+    delete_run_by(store, id, &crate::db::moderation::Actor::internal()).await
+}
+
+/// [`delete_run`] by a moderator: in the same transaction the run's body goes into the
+/// moderation trail ([`crate::db::moderation`]) with who deleted it, and the frames no other
+/// run names leave the image store for the trail too.
+pub async fn delete_run_by(
+    store: &Store,
+    id: &str,
+    actor: &crate::db::moderation::Actor,
+) -> Result<Option<Deleted>, Error> {
+    use crate::db::moderation::{after_run_delete, before_run_delete};
     let deleted = match store {
         Store::Sqlite(s) => {
             let mut cache = s.write_lock.lock().await;
             cache.clear();
             let mut tx = s.writer.begin_with("BEGIN IMMEDIATE").await?;
-            let deleted = per_run::delete_in(&mut Tx::Sqlite(&mut tx), id).await?;
+            let trail = before_run_delete(&mut Tx::Sqlite(&mut tx), id, actor).await?;
+            let mut deleted = per_run::delete_in(&mut Tx::Sqlite(&mut tx), id).await?;
+            if let (Some(trail), Some(d)) = (&trail, &mut deleted) {
+                d.moderation_entry = Some(after_run_delete(&mut Tx::Sqlite(&mut tx), trail).await?);
+            }
             tx.commit().await?;
             deleted
         }
@@ -244,7 +277,16 @@ pub async fn delete_run(store: &Store, id: &str) -> Result<Option<Deleted>, Erro
             loop {
                 attempt += 1;
                 let mut tx = p.pool.begin().await?;
-                let result = per_run::delete_in(&mut Tx::Postgres(&mut tx), id).await;
+                let result = async {
+                    let trail = before_run_delete(&mut Tx::Postgres(&mut tx), id, actor).await?;
+                    let mut deleted = per_run::delete_in(&mut Tx::Postgres(&mut tx), id).await?;
+                    if let (Some(trail), Some(d)) = (&trail, &mut deleted) {
+                        d.moderation_entry =
+                            Some(after_run_delete(&mut Tx::Postgres(&mut tx), trail).await?);
+                    }
+                    Ok::<_, Error>(deleted)
+                }
+                .await;
                 let result = match result {
                     Ok(d) => tx.commit().await.map(|()| d).map_err(Error::from),
                     Err(e) => Err(e),
@@ -373,8 +415,9 @@ impl CommitQueue {
 
     /// Queues `run` for the next group commit; what the writer needs of it (canonical body,
     /// hash, GPU identity) is computed here, in the submitting task.
-    async fn submit(&self, run: Run) -> Result<Inserted, Error> {
-        let prep = batch::Prepared::new(run);
+    async fn submit(&self, run: Run, submitted_by: Option<String>) -> Result<Inserted, Error> {
+        let mut prep = batch::Prepared::new(run);
+        prep.submitted_by = submitted_by;
         let (answer, outcome) = tokio::sync::oneshot::channel();
         self.tx
             .send(Job { prep, answer })
@@ -480,7 +523,8 @@ async fn commit_batch_postgres(pool: &sqlx::PgPool, cache: &mut SummaryCache, ba
                                "set-based group commit failed; storing the batch run by run");
             }
             for job in batch {
-                let outcome = insert_postgres(pool, &job.prep.run).await;
+                let outcome =
+                    insert_postgres(pool, &job.prep.run, job.prep.submitted_by.as_deref()).await;
                 let _ = job.answer.send(outcome);
             }
         }
@@ -501,7 +545,9 @@ async fn run_by_run(
         let run = &job.prep.run;
         let outcome = async {
             let mut savepoint = tx.begin().await?;
-            let stored = match per_run::insert_rows(&mut Tx::Sqlite(&mut savepoint), run).await {
+            let by = job.prep.submitted_by.as_deref();
+            let stored = match per_run::insert_rows(&mut Tx::Sqlite(&mut savepoint), run, by).await
+            {
                 Ok(Some(stored)) => {
                     per_run::count_in_suite(&mut Tx::Sqlite(&mut savepoint), &stored)
                         .await
@@ -747,7 +793,7 @@ struct Previous {
 }
 
 mod per_run;
-use per_run::Tx;
+pub(crate) use per_run::Tx;
 
 #[cfg(test)]
 mod tests {

@@ -12,7 +12,7 @@ use chrono::{SecondsFormat, Utc};
 use glperf_shared::{SceneResult, SceneStatus};
 
 /// An open transaction of either engine, borrowed.
-pub(super) enum Tx<'a, 't> {
+pub(crate) enum Tx<'a, 't> {
     Sqlite(&'a mut sqlx::Transaction<'t, sqlx::Sqlite>),
     Postgres(&'a mut sqlx::Transaction<'t, sqlx::Postgres>),
 }
@@ -66,8 +66,12 @@ async fn lock_summaries(tx: &mut Tx<'_, '_>, whole_table: bool) -> Result<(), Er
 
 /// [`insert_run`] inside an open transaction: writes nothing when the run is already
 /// stored.
-pub(super) async fn insert_in(tx: &mut Tx<'_, '_>, run: &Run) -> Result<Inserted, Error> {
-    let Some(stored) = insert_rows(tx, run).await? else {
+pub(super) async fn insert_in(
+    tx: &mut Tx<'_, '_>,
+    run: &Run,
+    submitted_by: Option<&str>,
+) -> Result<Inserted, Error> {
+    let Some(stored) = insert_rows(tx, run, submitted_by).await? else {
         return Ok(Inserted::Unchanged);
     };
     // Each scene appears at most once (validation, and the primary key of
@@ -94,6 +98,7 @@ pub(super) async fn insert_in(tx: &mut Tx<'_, '_>, run: &Run) -> Result<Inserted
 pub(super) async fn insert_rows(
     tx: &mut Tx<'_, '_>,
     run: &Run,
+    submitted_by: Option<&str>,
 ) -> Result<Option<PlacedRun>, Error> {
     let body = run.canonical_json();
     let sha = run.body_sha256();
@@ -134,8 +139,8 @@ pub(super) async fn insert_rows(
     let seq: i64 = on_tx!(tx, c => sqlx::query_scalar(
         "INSERT INTO runs (id, gpu_id, suite_version, agent_version, started_at,
                            received_at, gl_vendor, gl_renderer, gl_version,
-                           driver_version, check_passed, body_sha256, body)
-         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13)
+                           driver_version, check_passed, body_sha256, body, submitted_by)
+         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14)
          RETURNING seq",
     )
     .bind(&id)
@@ -151,6 +156,7 @@ pub(super) async fn insert_rows(
     .bind(run.check.as_ref().map(|c| c.passed))
     .bind(&sha)
     .bind(&body)
+    .bind(submitted_by)
     .fetch_one(&mut *c)
     .await)?;
 
@@ -445,6 +451,7 @@ pub(super) async fn delete_in(tx: &mut Tx<'_, '_>, id: &str) -> Result<Option<De
         gpu_slug,
         suite,
         groups: scenes.len(),
+        moderation_entry: None,
     }))
 }
 

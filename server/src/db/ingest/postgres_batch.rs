@@ -112,14 +112,16 @@ async fn insert_runs<'a>(
     let seqs: HashMap<String, i64> = sqlx::query_as(
         "INSERT INTO runs (id, gpu_id, suite_version, agent_version, started_at, received_at,
                            gl_vendor, gl_renderer, gl_version, driver_version, check_passed,
-                           body_sha256, body)
+                           body_sha256, body, submitted_by)
          SELECT id, gpu_id, suite_version, agent_version, started_at, $6, gl_vendor,
-                gl_renderer, gl_version, driver_version, check_passed, body_sha256, body
+                gl_renderer, gl_version, driver_version, check_passed, body_sha256, body,
+                submitted_by
          FROM UNNEST($1::text[], $2::bigint[], $3::text[], $4::text[], $5::text[], $7::text[],
-                     $8::text[], $9::text[], $10::text[], $11::bool[], $12::text[], $13::text[])
+                     $8::text[], $9::text[], $10::text[], $11::bool[], $12::text[], $13::text[],
+                     $14::text[])
               WITH ORDINALITY AS r(id, gpu_id, suite_version, agent_version, started_at,
                                    gl_vendor, gl_renderer, gl_version, driver_version,
-                                   check_passed, body_sha256, body, k)
+                                   check_passed, body_sha256, body, submitted_by, k)
          ORDER BY k
          RETURNING id, seq",
     )
@@ -164,6 +166,11 @@ async fn insert_runs<'a>(
     )
     .bind(rows.iter().map(|r| r.0.sha.as_str()).collect::<Vec<_>>())
     .bind(rows.iter().map(|r| r.0.body.as_str()).collect::<Vec<_>>())
+    .bind(
+        rows.iter()
+            .map(|r| r.0.submitted_by.as_deref())
+            .collect::<Vec<_>>(),
+    )
     .fetch_all(&mut **tx)
     .await?
     .into_iter()
