@@ -271,10 +271,11 @@ fn report_images(s: &submit::ImageSummary, quiet: bool) {
     for p in &s.problems {
         eprintln!("warning: {p}");
     }
-    if !quiet && s.sent + s.already_stored + s.refused + s.kept > 0 {
+    if !quiet && s.sent + s.already_stored + s.refused + s.kept + s.waiting > 0 {
         eprintln!(
-            "frames: {} uploaded, {} already on the server, {} refused, {} kept in the spool",
-            s.sent, s.already_stored, s.refused, s.kept
+            "frames: {} uploaded, {} already on the server, {} refused, {} kept in the spool, \
+             {} waiting there for their run",
+            s.sent, s.already_stored, s.refused, s.kept, s.waiting
         );
     }
 }

@@ -262,3 +262,49 @@ fn a_server_of_another_protocol_gets_a_clear_message() {
     assert!(e.to_string().contains("is it a glperf server"), "{e}");
     peer.join().expect("peer");
 }
+
+/// The server takes a frame only once a stored run names it: a frame whose run waits in the
+/// spool is not sent (no request that could only fail), goes once its run is stored, and a
+/// frame that no run names at all is dropped with a warning instead of retried for ever.
+#[test]
+fn frames_wait_in_the_spool_for_their_run() {
+    use glperf_agent::frame::Frame;
+    use glperf_agent::submit::send_spooled_images;
+    let server = Server::start();
+    let up = Submitter::new(fast(&server.url())).expect("client");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let spool = Spool::new(dir.path());
+
+    let mut run = sample_run();
+    let (w, h) = (run.settings.width, run.settings.height);
+    let pixels: Vec<u8> = (0..w * h).flat_map(|i| [(i % 251) as u8, 9, 99, 255]).collect();
+    let frame = Frame::new(1, w, h, pixels);
+    run.scenes[0].image = Some(glperf_shared::ImageInfo {
+        sha256: frame.sha256.clone(),
+        nonfinite_pixels: 0,
+    });
+    let stray = Frame::new(2, w, h, vec![7; (w * h * 4) as usize]);
+    assert_eq!(spool.save_frames(&[&frame, &stray]).len(), 2);
+    spool.save(run.id, &body(&run)).expect("spooled run");
+
+    // The run is still in the spool: its frame waits; the stray one is refused by the server
+    // (no stored run names it) and dropped.
+    let s = send_spooled_images(&up, &spool);
+    assert_eq!((s.sent, s.waiting, s.refused, s.kept), (0, 1, 1, 0), "{s:?}");
+    assert!(
+        s.problems.iter().any(|p| p.contains(&stray.sha256) && p.contains("names it")),
+        "{:?}",
+        s.problems
+    );
+    assert_eq!(spool.images().expect("list").len(), 1, "the run's frame stays");
+    let image_url = format!("{}/api/v1/images/{}", server.url(), frame.sha256);
+    assert_eq!(reqwest::blocking::get(&image_url).expect("get").status(), 404);
+
+    // Once the run is stored, its frame goes.
+    let runs = upload_spool(&up, &spool).expect("upload");
+    assert_eq!(runs.sent, 1);
+    let s = send_spooled_images(&up, &spool);
+    assert_eq!((s.sent, s.waiting, s.refused), (1, 0, 0), "{s:?}");
+    assert!(spool.images().expect("list").is_empty());
+    assert_eq!(reqwest::blocking::get(&image_url).expect("get").status(), 200);
+}

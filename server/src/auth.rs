@@ -362,6 +362,60 @@ mod tests {
     }
 
     #[test]
+    fn tokens_carry_labels_given_or_derived_from_their_digest() {
+        let labelled: Secret = "lab-7.b_x:submit-token-aaaaaaaa".parse().expect("token");
+        assert_eq!(labelled.label(), "lab-7.b_x");
+        let bare: Secret = "submit-token-aaaaaaaa".parse().expect("token");
+        // sha256("submit-token-aaaaaaaa") starts with these 8 hex digits.
+        let digest = Sha256::digest(b"submit-token-aaaaaaaa");
+        let want = format!(
+            "token-{:02x}{:02x}{:02x}{:02x}",
+            digest[0], digest[1], digest[2], digest[3]
+        );
+        assert_eq!(bare.label(), want);
+        // The label is not part of the token: both present the same bearer token.
+        let t = Tokens {
+            submit: vec![labelled],
+            admin: Some("ops:admin-token-cccccccc".parse().expect("token")),
+        };
+        assert_eq!(
+            t.identify(&with("Bearer submit-token-aaaaaaaa")),
+            (Role::Submitter, Some("lab-7.b_x"))
+        );
+        assert_eq!(
+            t.check_admin(&with("Bearer admin-token-cccccccc")).ok(),
+            Some("ops".to_owned())
+        );
+        assert_eq!(
+            t.check_submit(&with("Bearer submit-token-aaaaaaaa")).ok(),
+            Some(Some("lab-7.b_x".to_owned()))
+        );
+        // Not a label (a space, too long): the whole text is the token, and must be one.
+        let not_label = format!("{}:submit-token-aaaaaaaa", "l".repeat(MAX_LABEL_CHARS + 1));
+        assert!(not_label.parse::<Secret>().expect("a long token").label().starts_with("token-"));
+        assert!("lab:short".parse::<Secret>().is_err(), "the token after a label is checked");
+    }
+
+    #[test]
+    fn a_tokens_file_has_one_token_per_line_and_comments() {
+        let text = "# lab machines\n\nlab-one:submit-token-aaaaaaaa\n  submit-token-bbbbbbbb  \n";
+        let tokens = parse_tokens(text).expect("parses");
+        assert_eq!(tokens.len(), 2);
+        assert_eq!(tokens[0].label(), "lab-one");
+        assert!(tokens[1].label().starts_with("token-"));
+        let (line, why) = parse_tokens("# ok\nsubmit-token-aaaaaaaa\na-short-secret\n")
+            .expect_err("short token");
+        assert_eq!(line, 3);
+        assert!(!why.contains("a-short-secret"), "{why}");
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("tokens");
+        std::fs::write(&path, "oops-a-secret\n").expect("write");
+        let err = read_tokens_file(&path).expect_err("bad line").to_string();
+        assert!(err.contains("line 1") && !err.contains("oops-a-secret"), "{err}");
+        assert!(read_tokens_file(&dir.path().join("missing")).is_err());
+    }
+
+    #[test]
     fn secrets_never_print_and_weak_tokens_are_refused() {
         let t = tokens();
         let shown = format!("{t:?}");

@@ -271,6 +271,66 @@ mod tests {
     }
 
     #[test]
+    fn a_rejected_token_is_never_echoed() {
+        for args in [
+            ["glperf-server", "--submit-token", "short-secret-x"],
+            ["glperf-server", "--admin-token", "short-secret-x"],
+            ["glperf-server", "--submit-token", "lab:short-secret-x"],
+        ] {
+            let err = Config::try_parse_from(args).expect_err("too short").to_string();
+            assert!(err.contains("at least 16 characters"), "{err}");
+            assert!(!err.contains("short-secret"), "{err}");
+        }
+        let c = Config::try_parse_from([
+            "glperf-server",
+            "--submit-token",
+            "lab:submit-token-aaaaaaaa",
+        ])
+        .expect("parses");
+        assert_eq!(c.submit_tokens[0].label(), "lab");
+    }
+
+    #[test]
+    fn tokens_come_from_the_flags_and_the_tokens_file() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let file = dir.path().join("tokens");
+        std::fs::write(&file, "# one per line\nfile:submit-token-ffffffff\n").expect("write");
+        let c = Config::try_parse_from([
+            "glperf-server",
+            "--submit-token",
+            "flag:submit-token-aaaaaaaa",
+            "--submit-tokens-file",
+            file.to_str().expect("utf-8"),
+        ])
+        .expect("parses");
+        let labels: Vec<String> = c
+            .all_submit_tokens()
+            .expect("tokens")
+            .iter()
+            .map(|t| t.label().to_owned())
+            .collect();
+        assert_eq!(labels, ["flag", "file"]);
+    }
+
+    #[test]
+    fn postgres_session_timeouts_have_defaults_and_refuse_nonsense() {
+        let c = Config::try_parse_from(["glperf-server"]).expect("parses");
+        assert_eq!(c.pg_timeouts().expect("defaults"), SessionTimeouts::default());
+        let c = Config::try_parse_from(["glperf-server", "--pg-lock-timeout", "0.25"])
+            .expect("parses");
+        assert_eq!(
+            c.pg_timeouts().expect("timeouts").lock,
+            Duration::from_millis(250)
+        );
+        for bad in ["0", "-1", "NaN"] {
+            let flag = format!("--pg-statement-timeout={bad}");
+            let c = Config::try_parse_from(["glperf-server", flag.as_str()]).expect("parses");
+            let err = c.pg_timeouts().expect_err(bad).to_string();
+            assert!(err.contains("--pg-statement-timeout"), "{err}");
+        }
+    }
+
+    #[test]
     fn a_bad_postgres_url_never_shows_its_password() {
         for url in [
             "postgres://glperf:s3cret-pw@db:99999999/glperf",

@@ -66,3 +66,50 @@ async fn inline_checkpoints_leave_a_small_wal_alone() {
         "SQLite checkpoints by itself only past 1,000 pages"
     );
 }
+
+/// The WAL never stays as large as it once grew: every connection has a `journal_size_limit`
+/// (SQLite truncates the WAL to it whenever the writer starts it over), and closing the store
+/// truncates it to nothing even while another process (here a second pool, as a backup would
+/// be) keeps the file open, when SQLite's own delete-on-last-close does not happen.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_wal_is_truncated_at_close_even_with_another_reader_open() {
+    use glperf_server::db::checkpoint::WAL_SIZE_LIMIT;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("glperf.db");
+    let url = format!("sqlite://{}", path.display());
+    let db = sqlite::open_with(&url, Checkpoints::default())
+        .await
+        .expect("open");
+    let limit: i64 = sqlx::query_scalar("PRAGMA journal_size_limit")
+        .fetch_one(db.sqlite_writer().expect("SQLite"))
+        .await
+        .expect("pragma");
+    assert_eq!(u64::try_from(limit).expect("positive"), WAL_SIZE_LIMIT);
+    for fps in [25.0, 24.0, 26.0, 27.0] {
+        insert_run(
+            &db,
+            &run_fps(GTX480, SUITE_A, [fps, 2800.0, 1900.0, 1800.0, 280.0]),
+        )
+        .await
+        .expect("insert");
+    }
+    let other = sqlx::sqlite::SqlitePoolOptions::new()
+        .max_connections(1)
+        .connect_with(
+            sqlx::sqlite::SqliteConnectOptions::new()
+                .filename(&path)
+                .read_only(true),
+        )
+        .await
+        .expect("another reader");
+    let runs: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM runs")
+        .fetch_one(&other)
+        .await
+        .expect("read");
+    assert_eq!(runs, 4);
+    let wal = dir.path().join("glperf.db-wal");
+    assert!(size(&wal) > 0, "the runs went through the WAL");
+    db.close().await;
+    assert_eq!(size(&wal), 0, "closing truncated the WAL");
+    other.close().await;
+}

@@ -39,13 +39,19 @@ async fn api_answers_are_never_sniffed_or_framed() {
     assert_eq!(NOT_A_PAGE_CSP, "default-src 'none'; frame-ancestors 'none'");
     let db = engines::sqlite().await;
     let app = router(&db.store);
-    let run = sample_run();
+    // A run that names the frame uploaded below (the server hosts only its runs' frames).
+    let img = RgbaImage::from_fn(16, 16, |x, y| Rgba([x as u8 * 9, y as u8 * 9, 7, 255]));
+    let sha = pixels_sha256(img.as_raw());
+    let mut run = sample_run();
+    (run.settings.width, run.settings.height) = (16, 16);
+    run.scenes[0].image = Some(glperf_shared::ImageInfo {
+        sha256: sha.clone(),
+        nonfinite_pixels: 0,
+    });
     let created = post_run(&app, &run).await;
     assert_eq!(created.status, StatusCode::CREATED, "{}", created.text);
     assert_locked_down("POST /api/v1/runs", &created);
 
-    let img = RgbaImage::from_fn(16, 16, |x, y| Rgba([x as u8 * 9, y as u8 * 9, 7, 255]));
-    let sha = pixels_sha256(img.as_raw());
     let uri = format!("/api/v1/images/{sha}");
     let put = send(
         &app,

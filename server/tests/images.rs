@@ -102,11 +102,33 @@ both_engines!(
     many_frames_are_listed_one_window_at_a_time,
 );
 
+/// Posts one run per frame in `shas`, each naming it in scene 2: the server takes a frame's
+/// upload only once a stored run names it.
+async fn name_frames(app: &axum::Router, shas: &[&str]) {
+    for sha in shas {
+        let r = post_run(app, &run_drawing(LLVMPIPE, sha)).await;
+        assert_eq!(r.status, StatusCode::CREATED, "{}", r.text);
+    }
+}
+
 async fn upload_is_content_addressed_and_idempotent(db: Store) {
     let app = router(&db);
     let u = upload_of(&picture(0, false));
     let uri = format!("/api/v1/images/{}", u.sha);
     assert_eq!(head(&app, &u.sha).await, StatusCode::NOT_FOUND);
+    // No stored run names it yet: refused with a code of its own, nothing stored.
+    let early = put(&app, &uri, u.png.clone(), None).await;
+    assert_eq!(early.status, StatusCode::NOT_FOUND, "{}", early.text);
+    assert_eq!(early.json["error"]["code"], "frame_not_named");
+    assert!(
+        early.json["error"]["message"]
+            .as_str()
+            .is_some_and(|m| m.contains("no stored run names")),
+        "{}",
+        early.text
+    );
+    assert_eq!(images_stored(&db).await, 0);
+    name_frames(&app, &[&u.sha]).await;
     let first = put(
         &app,
         &format!("{uri}?width={SIZE}&height={SIZE}"),
@@ -166,6 +188,12 @@ async fn upload_is_content_addressed_and_idempotent(db: Store) {
 async fn bad_uploads_are_refused_and_store_nothing(db: Store) {
     let app = router(&db);
     let u = upload_of(&picture(0, false));
+    let giant_sha = pixels_sha256(RgbaImage::new(4096, 4097).as_raw());
+    name_frames(
+        &app,
+        &[&u.sha, &upload_of(&picture(3, false)).sha, &giant_sha],
+    )
+    .await;
     let cases: Vec<(String, Vec<u8>, u16, &str)> = vec![
         // Wrong hash: the pixels of another picture.
         (
@@ -217,8 +245,7 @@ async fn bad_uploads_are_refused_and_store_nothing(db: Store) {
     }
     // A frame with too many pixels (compresses to almost nothing, would inflate to 64 MiB).
     let giant = encode(&RgbaImage::new(4096, 4097)).expect("png");
-    let sha = pixels_sha256(RgbaImage::new(4096, 4097).as_raw());
-    let r = put(&app, &format!("/api/v1/images/{sha}"), giant, None).await;
+    let r = put(&app, &format!("/api/v1/images/{giant_sha}"), giant, None).await;
     assert_eq!(r.status.as_u16(), 422, "{}", r.text);
     assert_eq!(
         images_stored(&db).await,
@@ -241,6 +268,20 @@ async fn uploads_follow_the_submit_token_rules(db: Store) {
     );
     let u = upload_of(&picture(0, false));
     let uri = format!("/api/v1/images/{}", u.sha);
+    let mut run = run_drawing(LLVMPIPE, &u.sha);
+    run.id = uuid::Uuid::new_v4();
+    let r = send(
+        &app,
+        Request::builder()
+            .method(Method::POST)
+            .uri("/api/v1/runs")
+            .header(header::CONTENT_TYPE, "application/json")
+            .header(header::AUTHORIZATION, format!("Bearer {SUBMIT}"))
+            .body(Body::from(serde_json::to_vec(&run).expect("json")))
+            .expect("request"),
+    )
+    .await;
+    assert_eq!(r.status, StatusCode::CREATED, "{}", r.text);
     assert_eq!(
         put(&app, &uri, u.png.clone(), None).await.status,
         StatusCode::UNAUTHORIZED
@@ -281,16 +322,6 @@ async fn shifted_frames_are_flagged_identical_ones_are_not(db: Store) {
     let reference = upload_of(&picture(0, false));
     let noisy = upload_of(&picture(0, true));
     let shifted = upload_of(&picture(3, false));
-    for u in [&reference, &noisy, &shifted] {
-        let r = put(
-            &app,
-            &format!("/api/v1/images/{}", u.sha),
-            u.png.clone(),
-            None,
-        )
-        .await;
-        assert_eq!(r.status, StatusCode::CREATED, "{}", r.text);
-    }
     // Two runs of one driver and one of another GPU draw the reference; a third GPU's driver
     // rounds differently; a fourth draws the parallax offset shifted.
     for (renderer, sha) in [
@@ -304,6 +335,16 @@ async fn shifted_frames_are_flagged_identical_ones_are_not(db: Store) {
         ),
     ] {
         let r = post_run(&app, &run_drawing(renderer, sha)).await;
+        assert_eq!(r.status, StatusCode::CREATED, "{}", r.text);
+    }
+    for u in [&reference, &noisy, &shifted] {
+        let r = put(
+            &app,
+            &format!("/api/v1/images/{}", u.sha),
+            u.png.clone(),
+            None,
+        )
+        .await;
         assert_eq!(r.status, StatusCode::CREATED, "{}", r.text);
     }
     let v = compared(&app, "/api/v1/scenes/2/images").await;
@@ -479,15 +520,6 @@ async fn pages_show_the_frames(db: Store) {
     let app = router(&db);
     let a = upload_of(&picture(0, false));
     let shifted = upload_of(&picture(3, false));
-    for u in [&a, &shifted] {
-        put(
-            &app,
-            &format!("/api/v1/images/{}", u.sha),
-            u.png.clone(),
-            None,
-        )
-        .await;
-    }
     let run = run_drawing(LLVMPIPE, &a.sha);
     for r in [
         &run,
@@ -495,6 +527,16 @@ async fn pages_show_the_frames(db: Store) {
         &run_drawing(LLVMPIPE, &shifted.sha),
     ] {
         assert_eq!(post_run(&app, r).await.status, StatusCode::CREATED);
+    }
+    for u in [&a, &shifted] {
+        let r = put(
+            &app,
+            &format!("/api/v1/images/{}", u.sha),
+            u.png.clone(),
+            None,
+        )
+        .await;
+        assert_eq!(r.status, StatusCode::CREATED, "{}", r.text);
     }
 
     compared(&app, "/api/v1/scenes/2/images").await;

@@ -3,10 +3,14 @@
 //!
 //! Frames never decide a run's fate. They are spooled beside the run (`images/<sha256>.png` in
 //! the spool) before anything is sent, uploaded after the server took the run, and whatever
-//! cannot be sent now waits for `glperf-agent upload`. A frame the server refuses (4xx: too
-//! large for it, or a server without the images endpoint) is dropped with a warning: retrying
-//! cannot help, and the run itself is already stored.
+//! cannot be sent now waits for `glperf-agent upload`. The server takes a frame only once a
+//! stored run names it, so a frame that a run still waiting in the spool names is not sent at
+//! all: it stays until that run is stored, and goes with the next pass after it. A frame the
+//! server refuses (4xx: too large for it, a server without the images endpoint, or a frame no
+//! stored run and no spooled run names: its run was refused or deleted) is dropped with a
+//! warning: retrying cannot help.
 
+use std::collections::HashSet;
 use std::io;
 use std::path::{Path, PathBuf};
 
@@ -30,6 +34,9 @@ pub struct ImageSummary {
     pub refused: usize,
     /// Still spooled: the server could not be reached.
     pub kept: usize,
+    /// Still spooled, not sent: a run still waiting in the spool names them, and the server
+    /// takes a frame only after its run.
+    pub waiting: usize,
     pub problems: Vec<String>,
 }
 
@@ -89,6 +96,26 @@ impl Spool {
     }
 }
 
+/// The frames (`scenes[].image.sha256`) the runs waiting in the spool name; a run file that
+/// cannot be read or parsed names none (`upload` reports it).
+fn named_by_spooled_runs(spool: &Spool) -> HashSet<String> {
+    let mut named = HashSet::new();
+    for path in spool.list().unwrap_or_default() {
+        let Ok(body) = std::fs::read(&path) else {
+            continue;
+        };
+        let Ok(run) = serde_json::from_slice::<serde_json::Value>(&body) else {
+            continue;
+        };
+        for scene in run["scenes"].as_array().into_iter().flatten() {
+            if let Some(sha) = scene["image"]["sha256"].as_str() {
+                named.insert(sha.to_owned());
+            }
+        }
+    }
+    named
+}
+
 /// The sha256 a spooled frame is named by.
 fn sha_of(path: &Path) -> Option<&str> {
     let name = path.file_name()?.to_str()?.strip_suffix(".png")?;
@@ -100,7 +127,12 @@ enum Sent {
     Uploaded,
     AlreadyStored,
     Refused(String),
+    /// No run stored on the server names it (and none in the spool does either).
+    Unnamed(String),
 }
+
+/// The error code of a server that takes a frame only after a stored run names it.
+const FRAME_NOT_NAMED: &str = "frame_not_named";
 
 /// Why a frame could not be sent now (network, 5xx, 429): keep it for later.
 struct Unreachable(String);
@@ -138,6 +170,9 @@ impl Submitter {
         }
         let (code, message, _) = parse_error_body(&resp.text().unwrap_or_default());
         let why = format!("HTTP {status}, {code}: {message}");
+        if code == FRAME_NOT_NAMED {
+            return Ok(Sent::Unnamed(why));
+        }
         if status.is_server_error() || status == StatusCode::TOO_MANY_REQUESTS {
             Err(Unreachable(why))
         } else {
@@ -146,11 +181,13 @@ impl Submitter {
     }
 }
 
-/// Sends every spooled frame; a frame is deleted from the spool once the server has it (or
-/// refused it). Stops at the first unreachable-server error and counts the rest as kept.
-/// Never fails: problems are counted and described in the summary.
+/// Sends every spooled frame that no spooled run names (those wait for their run); a frame is
+/// deleted from the spool once the server has it (or refused it). Stops at the first
+/// unreachable-server error and counts the rest as kept. Never fails: problems are counted and
+/// described in the summary.
 pub fn send_spooled_images(submitter: &Submitter, spool: &Spool) -> ImageSummary {
     let mut summary = ImageSummary::default();
+    let waiting_for_run = named_by_spooled_runs(spool);
     let pending = match spool.images() {
         Ok(p) => p,
         Err(e) => {
@@ -160,6 +197,14 @@ pub fn send_spooled_images(submitter: &Submitter, spool: &Spool) -> ImageSummary
             return summary;
         }
     };
+    let pending: Vec<&PathBuf> = pending
+        .iter()
+        .filter(|p| {
+            let waits = sha_of(p).is_some_and(|sha| waiting_for_run.contains(sha));
+            summary.waiting += usize::from(waits);
+            !waits
+        })
+        .collect();
     for (i, path) in pending.iter().enumerate() {
         let Some(sha) = sha_of(path) else { continue };
         let png = match std::fs::read(path) {
@@ -179,6 +224,13 @@ pub fn send_spooled_images(submitter: &Submitter, spool: &Spool) -> ImageSummary
                         summary
                             .problems
                             .push(format!("frame {sha} refused ({why}); dropped"));
+                    }
+                    Sent::Unnamed(why) => {
+                        summary.refused += 1;
+                        summary.problems.push(format!(
+                            "frame {sha} dropped: neither a run on the server nor one in the \
+                             spool names it ({why})"
+                        ));
                     }
                 }
                 if let Err(e) = spool.remove(path) {
