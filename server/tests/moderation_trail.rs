@@ -48,13 +48,18 @@ fn picture(seed: u8) -> RgbaImage {
     })
 }
 
-/// A run at SIZE×SIZE whose scene 1 names `sha` (the others no frame).
+/// A run at SIZE×SIZE whose scene 1 names `sha` (the others frames never uploaded).
 fn run_naming(renderer: &str, sha: &str) -> Run {
     let mut run = run_fps(renderer, SUITE_A, [25.0, 2800.0, 1900.0, 1800.0, 280.0]);
     (run.settings.width, run.settings.height) = (SIZE, SIZE);
     for s in &mut run.scenes {
-        s.image = (s.scene == 1).then(|| ImageInfo {
-            sha256: sha.to_owned(),
+        let sha = if s.scene == 1 {
+            sha.to_owned()
+        } else {
+            pixels_sha256(format!("scene {}", s.scene).as_bytes())
+        };
+        s.image = Some(ImageInfo {
+            sha256: sha,
             nonfinite_pixels: 0,
         });
     }
