@@ -86,7 +86,7 @@ fn path_parameter(doc: &Value, method: &str, path: &str, name: &str) -> Value {
 #[test]
 fn path_parameters_state_what_the_server_accepts() {
     let doc = document();
-    for method in ["get", "head", "put"] {
+    for method in ["get", "head", "put", "delete"] {
         let p = path_parameter(&doc, method, "/api/v1/images/{sha256}", "sha256");
         assert_eq!(p["schema"]["pattern"], "^[0-9a-f]{64}$", "{method}: {p}");
     }
@@ -101,6 +101,9 @@ fn path_parameters_state_what_the_server_accepts() {
             "{path}: {p}"
         );
     }
+    let p = path_parameter(&doc, "post", "/api/v1/moderation/{id}/restore", "id");
+    assert_eq!(p["schema"]["type"], "integer", "{p}");
+    assert_eq!(p["schema"]["minimum"], 1, "{p}");
     // The stated pattern is the server's own check.
     assert!(glperf_shared::image::is_sha256_hex(&"0a".repeat(32)));
     assert!(!glperf_shared::image::is_sha256_hex(&"0A".repeat(32)));
