@@ -277,7 +277,9 @@ fn frames_wait_in_the_spool_for_their_run() {
 
     let mut run = sample_run();
     let (w, h) = (run.settings.width, run.settings.height);
-    let pixels: Vec<u8> = (0..w * h).flat_map(|i| [(i % 251) as u8, 9, 99, 255]).collect();
+    let pixels: Vec<u8> = (0..w * h)
+        .flat_map(|i| [(i % 251) as u8, 9, 99, 255])
+        .collect();
     let frame = Frame::new(1, w, h, pixels);
     run.scenes[0].image = Some(glperf_shared::ImageInfo {
         sha256: frame.sha256.clone(),
@@ -290,15 +292,28 @@ fn frames_wait_in_the_spool_for_their_run() {
     // The run is still in the spool: its frame waits; the stray one is refused by the server
     // (no stored run names it) and dropped.
     let s = send_spooled_images(&up, &spool);
-    assert_eq!((s.sent, s.waiting, s.refused, s.kept), (0, 1, 1, 0), "{s:?}");
+    assert_eq!(
+        (s.sent, s.waiting, s.refused, s.kept),
+        (0, 1, 1, 0),
+        "{s:?}"
+    );
     assert!(
-        s.problems.iter().any(|p| p.contains(&stray.sha256) && p.contains("names it")),
+        s.problems
+            .iter()
+            .any(|p| p.contains(&stray.sha256) && p.contains("names it")),
         "{:?}",
         s.problems
     );
-    assert_eq!(spool.images().expect("list").len(), 1, "the run's frame stays");
+    assert_eq!(
+        spool.images().expect("list").len(),
+        1,
+        "the run's frame stays"
+    );
     let image_url = format!("{}/api/v1/images/{}", server.url(), frame.sha256);
-    assert_eq!(reqwest::blocking::get(&image_url).expect("get").status(), 404);
+    assert_eq!(
+        reqwest::blocking::get(&image_url).expect("get").status(),
+        404
+    );
 
     // Once the run is stored, its frame goes.
     let runs = upload_spool(&up, &spool).expect("upload");
@@ -306,5 +321,8 @@ fn frames_wait_in_the_spool_for_their_run() {
     let s = send_spooled_images(&up, &spool);
     assert_eq!((s.sent, s.waiting, s.refused), (1, 0, 0), "{s:?}");
     assert!(spool.images().expect("list").is_empty());
-    assert_eq!(reqwest::blocking::get(&image_url).expect("get").status(), 200);
+    assert_eq!(
+        reqwest::blocking::get(&image_url).expect("get").status(),
+        200
+    );
 }

@@ -139,7 +139,10 @@ pub fn read_tokens_file(path: &std::path::Path) -> anyhow::Result<Vec<Secret>> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| anyhow::anyhow!("cannot read the tokens file {}: {e}", path.display()))?;
     parse_tokens(&text).map_err(|(line, why)| {
-        anyhow::anyhow!("{}, line {line}: {why} (the line is not shown)", path.display())
+        anyhow::anyhow!(
+            "{}, line {line}: {why} (the line is not shown)",
+            path.display()
+        )
     })
 }
 
@@ -392,8 +395,15 @@ mod tests {
         );
         // Not a label (a space, too long): the whole text is the token, and must be one.
         let not_label = format!("{}:submit-token-aaaaaaaa", "l".repeat(MAX_LABEL_CHARS + 1));
-        assert!(not_label.parse::<Secret>().expect("a long token").label().starts_with("token-"));
-        assert!("lab:short".parse::<Secret>().is_err(), "the token after a label is checked");
+        assert!(not_label
+            .parse::<Secret>()
+            .expect("a long token")
+            .label()
+            .starts_with("token-"));
+        assert!(
+            "lab:short".parse::<Secret>().is_err(),
+            "the token after a label is checked"
+        );
     }
 
     #[test]
@@ -403,15 +413,18 @@ mod tests {
         assert_eq!(tokens.len(), 2);
         assert_eq!(tokens[0].label(), "lab-one");
         assert!(tokens[1].label().starts_with("token-"));
-        let (line, why) = parse_tokens("# ok\nsubmit-token-aaaaaaaa\na-short-secret\n")
-            .expect_err("short token");
+        let (line, why) =
+            parse_tokens("# ok\nsubmit-token-aaaaaaaa\na-short-secret\n").expect_err("short token");
         assert_eq!(line, 3);
         assert!(!why.contains("a-short-secret"), "{why}");
         let dir = tempfile::tempdir().expect("tempdir");
         let path = dir.path().join("tokens");
         std::fs::write(&path, "oops-a-secret\n").expect("write");
         let err = read_tokens_file(&path).expect_err("bad line").to_string();
-        assert!(err.contains("line 1") && !err.contains("oops-a-secret"), "{err}");
+        assert!(
+            err.contains("line 1") && !err.contains("oops-a-secret"),
+            "{err}"
+        );
         assert!(read_tokens_file(&dir.path().join("missing")).is_err());
     }
 

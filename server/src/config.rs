@@ -2,8 +2,8 @@
 //! `GLPERF_LISTEN`, `DATABASE_URL`).
 
 use crate::auth::{Secret, SecretParser};
-use crate::db::postgres::SessionTimeouts;
 use crate::db::postgres::redact;
+use crate::db::postgres::SessionTimeouts;
 use crate::limits::Limits;
 use clap::{Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
@@ -80,7 +80,11 @@ pub struct Config {
 
     /// PostgreSQL: seconds a session may sit idle inside an open transaction before the
     /// database ends it, releasing its locks.
-    #[arg(long, env = "GLPERF_PG_IDLE_IN_TRANSACTION_TIMEOUT", default_value_t = 30.0)]
+    #[arg(
+        long,
+        env = "GLPERF_PG_IDLE_IN_TRANSACTION_TIMEOUT",
+        default_value_t = 30.0
+    )]
     pub pg_idle_in_transaction_timeout: f64,
 
     /// Seconds a request may take, body upload included, before it is answered 503.
@@ -277,7 +281,9 @@ mod tests {
             ["glperf-server", "--admin-token", "short-secret-x"],
             ["glperf-server", "--submit-token", "lab:short-secret-x"],
         ] {
-            let err = Config::try_parse_from(args).expect_err("too short").to_string();
+            let err = Config::try_parse_from(args)
+                .expect_err("too short")
+                .to_string();
             assert!(err.contains("at least 16 characters"), "{err}");
             assert!(!err.contains("short-secret"), "{err}");
         }
@@ -315,9 +321,12 @@ mod tests {
     #[test]
     fn postgres_session_timeouts_have_defaults_and_refuse_nonsense() {
         let c = Config::try_parse_from(["glperf-server"]).expect("parses");
-        assert_eq!(c.pg_timeouts().expect("defaults"), SessionTimeouts::default());
-        let c = Config::try_parse_from(["glperf-server", "--pg-lock-timeout", "0.25"])
-            .expect("parses");
+        assert_eq!(
+            c.pg_timeouts().expect("defaults"),
+            SessionTimeouts::default()
+        );
+        let c =
+            Config::try_parse_from(["glperf-server", "--pg-lock-timeout", "0.25"]).expect("parses");
         assert_eq!(
             c.pg_timeouts().expect("timeouts").lock,
             Duration::from_millis(250)

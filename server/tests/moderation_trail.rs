@@ -130,7 +130,12 @@ impl Client {
 
     async fn trail(&self) -> Vec<Value> {
         let (status, v) = self
-            .json(reqwest::Method::GET, "/api/v1/moderation", Some(ADMIN), None)
+            .json(
+                reqwest::Method::GET,
+                "/api/v1/moderation",
+                Some(ADMIN),
+                None,
+            )
             .await;
         assert_eq!(status, StatusCode::OK, "{v}");
         v.as_array().expect("entries").clone()
@@ -208,7 +213,10 @@ async fn runs_record_their_submitter_and_a_delete_can_be_undone(db: Store) {
         Some("lab-one")
     );
     let bare_label = Secret::new(SUBMIT_BARE).label().to_owned();
-    assert!(bare_label.starts_with("token-") && bare_label.len() == 14, "{bare_label}");
+    assert!(
+        bare_label.starts_with("token-") && bare_label.len() == 14,
+        "{bare_label}"
+    );
     assert_eq!(
         submitted_by(&db, &b.id.to_string()).await,
         Some(bare_label.clone())
@@ -241,9 +249,18 @@ async fn runs_record_their_submitter_and_a_delete_can_be_undone(db: Store) {
         .await;
     assert_eq!(status, StatusCode::OK, "{deleted}");
     let entry = deleted["moderation_entry"].as_i64().expect("entry id");
-    assert_eq!(counts(&db).await[0], counts_before[0] - 1, "the run left runs");
+    assert_eq!(
+        counts(&db).await[0],
+        counts_before[0] - 1,
+        "the run left runs"
+    );
     let (status, _) = c
-        .json(reqwest::Method::GET, &format!("/api/v1/runs/{}", b.id), None, None)
+        .json(
+            reqwest::Method::GET,
+            &format!("/api/v1/runs/{}", b.id),
+            None,
+            None,
+        )
         .await;
     assert_eq!(status, StatusCode::NOT_FOUND);
     let (_, without) = c.json(reqwest::Method::GET, &scenes_path, None, None).await;
@@ -258,7 +275,9 @@ async fn runs_record_their_submitter_and_a_delete_can_be_undone(db: Store) {
     assert_eq!(e["token_label"], "ops");
     assert_eq!(e["submitted_by"], bare_label.as_str());
     assert!(
-        e["peer"].as_str().is_some_and(|p| p.starts_with("127.0.0.1:")),
+        e["peer"]
+            .as_str()
+            .is_some_and(|p| p.starts_with("127.0.0.1:")),
         "{e}"
     );
     assert!(e["at"].as_str().is_some_and(|t| t.contains('T')), "{e}");
@@ -277,13 +296,13 @@ async fn runs_record_their_submitter_and_a_delete_can_be_undone(db: Store) {
     assert_eq!(status, StatusCode::OK, "{restored}");
     assert_eq!(restored["run"], b.id.to_string());
     assert_eq!(counts(&db).await, counts_before);
-    assert_eq!(
-        submitted_by(&db, &b.id.to_string()).await,
-        Some(bare_label)
-    );
+    assert_eq!(submitted_by(&db, &b.id.to_string()).await, Some(bare_label));
     db.refresh_derived().await.expect("refresh");
     let (_, after) = c.json(reqwest::Method::GET, &scenes_path, None, None).await;
-    assert_eq!(after, before, "the aggregates are what they were before the delete");
+    assert_eq!(
+        after, before,
+        "the aggregates are what they were before the delete"
+    );
 
     // Once only; the restore is in the trail and marks the delete.
     let (status, again) = c
@@ -303,7 +322,11 @@ async fn runs_record_their_submitter_and_a_delete_can_be_undone(db: Store) {
             None,
         )
         .await;
-    assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY, "a restore is not a delete");
+    assert_eq!(
+        status,
+        StatusCode::UNPROCESSABLE_ENTITY,
+        "a restore is not a delete"
+    );
     let (status, _) = c
         .json(
             reqwest::Method::POST,
@@ -344,7 +367,10 @@ async fn stored_frames_are_canonical_and_leave_with_their_last_run(db: Store) {
     let (status, v) = c.put_png(&sha(&text), png_with_text(&text)).await;
     assert_eq!(status, StatusCode::CREATED, "{v}");
     let moving = apng(&animated, &picture(9));
-    assert!(chunks(&moving).contains(&"acTL".to_owned()), "the upload is animated");
+    assert!(
+        chunks(&moving).contains(&"acTL".to_owned()),
+        "the upload is animated"
+    );
     let (status, v) = c.put_png(&sha(&animated), moving).await;
     assert_eq!(status, StatusCode::CREATED, "{v}");
     for img in [&text, &animated] {
@@ -363,17 +389,26 @@ async fn stored_frames_are_canonical_and_leave_with_their_last_run(db: Store) {
     }
 
     // The same pixel bytes in another shape hash the same: refused, as no run drew that size.
-    let reshaped = RgbaImage::from_raw(SIZE / 2, SIZE * 2, shared.as_raw().clone()).expect("same bytes");
-    let (status, v) = c.put_png(&sha(&shared), encode(&reshaped).expect("png")).await;
+    let reshaped =
+        RgbaImage::from_raw(SIZE / 2, SIZE * 2, shared.as_raw().clone()).expect("same bytes");
+    let (status, v) = c
+        .put_png(&sha(&shared), encode(&reshaped).expect("png"))
+        .await;
     assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY, "{v}");
-    let (status, v) = c.put_png(&sha(&shared), encode(&shared).expect("png")).await;
+    let (status, v) = c
+        .put_png(&sha(&shared), encode(&shared).expect("png"))
+        .await;
     assert_eq!(status, StatusCode::CREATED, "{v}");
 
     // The admin removes a frame: gone, not uploadable again, until restored.
     let text_url = format!("/api/v1/images/{}", sha(&text));
-    let (status, _) = c.json(reqwest::Method::DELETE, &text_url, Some(SUBMIT_BARE), None).await;
+    let (status, _) = c
+        .json(reqwest::Method::DELETE, &text_url, Some(SUBMIT_BARE), None)
+        .await;
     assert_eq!(status, StatusCode::FORBIDDEN);
-    let (status, removed) = c.json(reqwest::Method::DELETE, &text_url, Some(ADMIN), None).await;
+    let (status, removed) = c
+        .json(reqwest::Method::DELETE, &text_url, Some(ADMIN), None)
+        .await;
     assert_eq!(status, StatusCode::OK, "{removed}");
     let (status, _) = c.send(reqwest::Method::GET, &text_url, None, None).await;
     assert_eq!(status, StatusCode::NOT_FOUND);
@@ -388,29 +423,56 @@ async fn stored_frames_are_canonical_and_leave_with_their_last_run(db: Store) {
             None,
         )
         .await;
-    assert_eq!((status, v["frames"].clone()), (StatusCode::OK, 1.into()), "{v}");
+    assert_eq!(
+        (status, v["frames"].clone()),
+        (StatusCode::OK, 1.into()),
+        "{v}"
+    );
     let (status, _) = c.send(reqwest::Method::GET, &text_url, None, None).await;
     assert_eq!(status, StatusCode::OK);
 
     // A frame leaves the store with its last run, and only then; a restore brings it back.
-    let stored = || async { glperf_server::images::store::size(&db).await.expect("size").images };
+    let stored = || async {
+        glperf_server::images::store::size(&db)
+            .await
+            .expect("size")
+            .images
+    };
     assert_eq!(stored().await, 3);
     let delete = |id: uuid::Uuid| {
         let c = &c;
         async move {
             let (status, v) = c
-                .json(reqwest::Method::DELETE, &format!("/api/v1/runs/{id}"), Some(ADMIN), None)
+                .json(
+                    reqwest::Method::DELETE,
+                    &format!("/api/v1/runs/{id}"),
+                    Some(ADMIN),
+                    None,
+                )
                 .await;
             assert_eq!(status, StatusCode::OK, "{v}");
             v["moderation_entry"].as_i64().expect("entry")
         }
     };
     delete(runs[0].id).await;
-    assert_eq!(stored().await, 3, "another run still names the shared frame");
+    assert_eq!(
+        stored().await,
+        3,
+        "another run still names the shared frame"
+    );
     let last = delete(runs[1].id).await;
-    assert_eq!(stored().await, 2, "its last run is gone, and so is the shared frame");
+    assert_eq!(
+        stored().await,
+        2,
+        "its last run is gone, and so is the shared frame"
+    );
     let shared_url = format!("/api/v1/images/{}", sha(&shared));
-    assert_eq!(c.send(reqwest::Method::GET, &shared_url, None, None).await.0, StatusCode::NOT_FOUND);
+    assert_eq!(
+        c.send(reqwest::Method::GET, &shared_url, None, None)
+            .await
+            .0,
+        StatusCode::NOT_FOUND
+    );
     let (status, v) = c
         .json(
             reqwest::Method::POST,
@@ -419,7 +481,16 @@ async fn stored_frames_are_canonical_and_leave_with_their_last_run(db: Store) {
             None,
         )
         .await;
-    assert_eq!((status, v["frames"].clone()), (StatusCode::OK, 1.into()), "{v}");
-    assert_eq!(c.send(reqwest::Method::GET, &shared_url, None, None).await.0, StatusCode::OK);
+    assert_eq!(
+        (status, v["frames"].clone()),
+        (StatusCode::OK, 1.into()),
+        "{v}"
+    );
+    assert_eq!(
+        c.send(reqwest::Method::GET, &shared_url, None, None)
+            .await
+            .0,
+        StatusCode::OK
+    );
     server.stop().await;
 }

@@ -48,7 +48,11 @@ async fn a_lock_held_elsewhere_is_answered_503_within_the_lock_timeout() {
     .fetch_all(pool)
     .await
     .expect("settings");
-    assert_eq!(shown, ["3s", "400ms", "5s"], "every session has the timeouts");
+    assert_eq!(
+        shown,
+        ["3s", "400ms", "5s"],
+        "every session has the timeouts"
+    );
 
     let app = router(&db);
     let stored = sample_run();
@@ -57,22 +61,39 @@ async fn a_lock_held_elsewhere_is_answered_503_within_the_lock_timeout() {
     // Another session (a migration, a VACUUM FULL, an operator's open transaction) holds the
     // runs table.
     let mut holder = admin.begin().await.expect("begin");
-    sqlx::query(&format!("LOCK TABLE \"{schema}\".runs IN ACCESS EXCLUSIVE MODE"))
-        .execute(&mut *holder)
-        .await
-        .expect("lock");
-    for path in ["/api/v1/runs".to_owned(), format!("/api/v1/runs/{}", stored.id)] {
+    sqlx::query(&format!(
+        "LOCK TABLE \"{schema}\".runs IN ACCESS EXCLUSIVE MODE"
+    ))
+    .execute(&mut *holder)
+    .await
+    .expect("lock");
+    for path in [
+        "/api/v1/runs".to_owned(),
+        format!("/api/v1/runs/{}", stored.id),
+    ] {
         let start = Instant::now();
         let r = get(&app, &path).await;
         let took = start.elapsed();
-        assert_eq!(r.status, StatusCode::SERVICE_UNAVAILABLE, "{path}: {}", r.text);
+        assert_eq!(
+            r.status,
+            StatusCode::SERVICE_UNAVAILABLE,
+            "{path}: {}",
+            r.text
+        );
         assert_eq!(r.json["error"]["code"], "unavailable", "{path}");
-        assert!(took < Duration::from_secs(2), "{path} answered after {took:?}");
+        assert!(
+            took < Duration::from_secs(2),
+            "{path} answered after {took:?}"
+        );
     }
     let start = Instant::now();
     let r = post_run(&app, &sample_run()).await;
     assert_eq!(r.status, StatusCode::SERVICE_UNAVAILABLE, "{}", r.text);
-    assert!(start.elapsed() < Duration::from_secs(3), "{:?}", start.elapsed());
+    assert!(
+        start.elapsed() < Duration::from_secs(3),
+        "{:?}",
+        start.elapsed()
+    );
     holder.rollback().await.expect("release");
 
     // Released: answered again.

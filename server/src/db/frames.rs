@@ -158,8 +158,8 @@ pub async fn thumbnail(db: &Store, sha: &str, side: u32) -> Result<Option<Vec<u8
     let Some(full) = png(db, sha).await? else {
         return Ok(None);
     };
-    let thumb = crate::images::work::blocking(move || crate::images::thumb::make(&full, side))
-        .await??;
+    let thumb =
+        crate::images::work::blocking(move || crate::images::thumb::make(&full, side)).await??;
     cache_in_background(db, "thumbnail", {
         let (sha, thumb) = (sha.to_owned(), thumb.clone());
         move |db| async move {

@@ -369,7 +369,10 @@ pub async fn restore(db: &Store, id: i64, actor: &Actor) -> Result<Restored, Err
         _ => {
             return Err(Error::invalid(
                 "id",
-                format!("entry {id} is a {:?}, not a delete: nothing to restore", e.action),
+                format!(
+                    "entry {id} is a {:?}, not a delete: nothing to restore",
+                    e.action
+                ),
             ))
         }
     };

@@ -75,7 +75,10 @@ impl SessionTimeouts {
         [
             ("statement_timeout", ms(self.statement)),
             ("lock_timeout", ms(self.lock)),
-            ("idle_in_transaction_session_timeout", ms(self.idle_in_transaction)),
+            (
+                "idle_in_transaction_session_timeout",
+                ms(self.idle_in_transaction),
+            ),
         ]
     }
 }

@@ -68,12 +68,11 @@ async fn diff(
                 .ok_or_else(|| no_image(s))?,
         );
     }
-    let made = work::blocking(move || {
-        difference_image(&frames[0], &frames[1]).map(|d| png::encode(&d))
-    })
-    .await
-    .ok()
-    .flatten();
+    let made =
+        work::blocking(move || difference_image(&frames[0], &frames[1]).map(|d| png::encode(&d)))
+            .await
+            .ok()
+            .flatten();
     match made {
         Some(Ok(bytes)) => {
             diff_cache::put(&sha, &reference, std::sync::Arc::new(bytes.clone()));
