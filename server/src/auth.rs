@@ -118,7 +118,9 @@ impl clap::builder::TypedValueParser for SecretParser {
         arg: Option<&clap::Arg>,
         value: &std::ffi::OsStr,
     ) -> Result<Secret, clap::Error> {
-        let flag = arg.map_or_else(|| "a token".to_owned(), |a| format!("--{}", a.get_id()));
+        let flag = arg
+            .and_then(clap::Arg::get_long)
+            .map_or_else(|| "a token".to_owned(), |long| format!("--{long}"));
         let refuse = |why: String| {
             clap::Error::raw(
                 clap::error::ErrorKind::ValueValidation,
