@@ -285,7 +285,10 @@ mod tests {
                 .expect_err("too short")
                 .to_string();
             assert!(err.contains("at least 16 characters"), "{err}");
-            assert!(err.contains(&format!("invalid value for {}", args[1])), "{err}");
+            assert!(
+                err.contains(&format!("invalid value for {}", args[1])),
+                "{err}"
+            );
             assert!(!err.contains("short-secret"), "{err}");
         }
         let c = Config::try_parse_from([
