@@ -3,8 +3,10 @@
 
 use crate::auth::Secret;
 use crate::db::postgres::redact;
-use crate::limits::Limits;
+use crate::limits::{Limits, ProxyHeader, TrustedProxies};
 use clap::{Parser, Subcommand, ValueEnum};
+use ipnet::IpNet;
+use std::net::IpAddr;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -60,17 +62,70 @@ pub struct Config {
     #[arg(long, env = "GLPERF_HEADER_TIMEOUT", default_value_t = 10.0)]
     pub header_timeout: f64,
 
-    /// Requests handled at once; more are answered 503 at once.
+    /// Seconds a request body may send nothing before it is answered 408.
+    #[arg(long, env = "GLPERF_BODY_TIMEOUT", default_value_t = 5.0)]
+    pub body_timeout: f64,
+
+    /// Seconds a client may take no byte of an answer before its connection is closed.
+    #[arg(long, env = "GLPERF_WRITE_TIMEOUT", default_value_t = 10.0)]
+    pub write_timeout: f64,
+
+    /// Reads (GET, HEAD) handled at once; more are answered 503 at once.
     #[arg(long, env = "GLPERF_MAX_IN_FLIGHT", default_value_t = 512)]
     pub max_in_flight: usize,
 
-    /// Sustained POSTs per second per client address (0: no limit); beyond it 429.
+    /// Writes (POST, PUT, DELETE) handled at once, a budget apart from the reads'; more are
+    /// answered 503 at once.
+    #[arg(long, env = "GLPERF_MAX_UPLOADS_IN_FLIGHT", default_value_t = 128)]
+    pub max_uploads_in_flight: usize,
+
+    /// Requests of one client address (an IPv6 /64) handled at once; more are answered 429.
+    #[arg(long, env = "GLPERF_MAX_IN_FLIGHT_PER_CLIENT", default_value_t = 32)]
+    pub max_in_flight_per_client: usize,
+
+    /// Connections open at once; no more are accepted until one closes.
+    #[arg(long, env = "GLPERF_MAX_CONNECTIONS", default_value_t = 1024)]
+    pub max_connections: usize,
+
+    /// Connections open at once from one peer address (an IPv6 /64; trusted proxies
+    /// excepted); more are closed as soon as they are accepted.
+    #[arg(long, env = "GLPERF_MAX_CONNECTIONS_PER_ADDRESS", default_value_t = 64)]
+    pub max_connections_per_address: usize,
+
+    /// Sustained writes (POST, PUT, DELETE) per second per submit token, or per client
+    /// address without a valid token (0: no limit); beyond it 429.
     #[arg(long, env = "GLPERF_POST_RATE", default_value_t = 50.0)]
     pub post_rate: f64,
 
-    /// POSTs a client may send in a burst before `--post-rate` applies.
+    /// Writes a token or client may send in a burst before `--post-rate` applies.
     #[arg(long, env = "GLPERF_POST_BURST", default_value_t = 500.0)]
     pub post_burst: f64,
+
+    /// Sustained failed authentications (401, 403) per second per client address (0: no
+    /// limit); beyond it such requests are answered 429 unchecked.
+    #[arg(long, env = "GLPERF_AUTH_FAILURE_RATE", default_value_t = 1.0)]
+    pub auth_failure_rate: f64,
+
+    /// Failed authentications a client address may have in a burst before
+    /// `--auth-failure-rate` applies.
+    #[arg(long, env = "GLPERF_AUTH_FAILURE_BURST", default_value_t = 20.0)]
+    pub auth_failure_burst: f64,
+
+    /// A reverse proxy (CIDR network or address) whose `--proxy-header` names the client;
+    /// repeat the flag, or separate networks by commas in the variable. From anyone else the
+    /// header is ignored.
+    #[arg(
+        long = "trusted-proxy",
+        env = "GLPERF_TRUSTED_PROXIES",
+        value_name = "CIDR",
+        value_delimiter = ',',
+        value_parser = parse_network
+    )]
+    pub trusted_proxies: Vec<IpNet>,
+
+    /// The header the trusted proxies write the client's address to.
+    #[arg(long, env = "GLPERF_PROXY_HEADER", value_enum, default_value_t = ProxyHeader::XForwardedFor)]
+    pub proxy_header: ProxyHeader,
 
     /// Log format: `text` for people, `json` (one object per line) for log collectors. The
     /// level comes from `RUST_LOG` (default `info`).
@@ -111,15 +166,58 @@ impl Config {
             self.post_burst.is_finite() && self.post_burst >= 1.0,
             "--post-burst must be 1 or more"
         );
-        anyhow::ensure!(self.max_in_flight >= 1, "--max-in-flight must be 1 or more");
+        anyhow::ensure!(
+            self.auth_failure_rate.is_finite()
+                && (self.auth_failure_rate == 0.0 || self.auth_failure_rate >= MIN_POST_RATE),
+            "--auth-failure-rate must be 0 (no limit) or at least {MIN_POST_RATE} per second"
+        );
+        anyhow::ensure!(
+            self.auth_failure_burst.is_finite() && self.auth_failure_burst >= 1.0,
+            "--auth-failure-burst must be 1 or more"
+        );
+        for (value, flag) in [
+            (self.max_in_flight, "--max-in-flight"),
+            (self.max_uploads_in_flight, "--max-uploads-in-flight"),
+            (self.max_in_flight_per_client, "--max-in-flight-per-client"),
+            (self.max_connections, "--max-connections"),
+            (
+                self.max_connections_per_address,
+                "--max-connections-per-address",
+            ),
+        ] {
+            anyhow::ensure!(value >= 1, "{flag} must be 1 or more");
+        }
         Ok(Limits {
             request_timeout: seconds(self.request_timeout, "--request-timeout")?,
             header_read_timeout: seconds(self.header_timeout, "--header-timeout")?,
+            body_chunk_timeout: seconds(self.body_timeout, "--body-timeout")?,
+            write_timeout: seconds(self.write_timeout, "--write-timeout")?,
             max_in_flight: self.max_in_flight,
+            max_uploads_in_flight: self.max_uploads_in_flight,
+            max_in_flight_per_client: self.max_in_flight_per_client,
+            max_connections: self.max_connections,
+            max_connections_per_address: self.max_connections_per_address,
             post_rate: self.post_rate,
             post_burst: self.post_burst,
+            auth_failure_rate: self.auth_failure_rate,
+            auth_failure_burst: self.auth_failure_burst,
+            proxies: TrustedProxies {
+                nets: self.trusted_proxies.clone(),
+                header: self.proxy_header,
+            },
         })
     }
+}
+
+/// A `--trusted-proxy` value: a CIDR network (`10.0.0.0/8`, `2001:db8::/32`) or a single
+/// address.
+fn parse_network(value: &str) -> Result<IpNet, String> {
+    let value = value.trim();
+    value
+        .parse::<IpNet>()
+        .or_else(|_| value.parse::<IpAddr>().map(IpNet::from))
+        .map(|net| net.trunc())
+        .map_err(|_| format!("{value:?} is not a CIDR network (10.0.0.0/8) or an address"))
 }
 
 /// The smallest `--post-rate` above 0 (one POST per 1000 s per client): smaller rates are
@@ -146,9 +244,21 @@ pub enum LogFormat {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use clap::CommandFactory;
+    use std::sync::{Mutex, MutexGuard};
+
+    /// Parsing reads the process environment: every test that parses holds this, so the
+    /// variables one test sets are never seen by another.
+    static ENV: Mutex<()> = Mutex::new(());
+
+    fn env_lock() -> MutexGuard<'static, ()> {
+        ENV.lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
 
     #[test]
     fn flags_override_defaults() {
+        let _env = env_lock();
         let c = Config::try_parse_from([
             "glperf-server",
             "--listen",
@@ -167,6 +277,7 @@ mod tests {
 
     #[test]
     fn tokens_limits_and_backup_parse() {
+        let _env = env_lock();
         let c = Config::try_parse_from([
             "glperf-server",
             "--submit-token",
@@ -208,6 +319,125 @@ mod tests {
             matches!(b.command, Some(Command::Backup { ref file }) if file.ends_with("copy.db"))
         );
         assert_eq!(b.database, "sqlite://x.db");
+    }
+
+    #[test]
+    fn the_flags_defaults_are_the_limits_defaults() {
+        let _env = env_lock();
+        let c = Config::try_parse_from(["glperf-server"]).expect("parses");
+        let limits = c.limits().expect("limits");
+        assert_eq!(format!("{limits:?}"), format!("{:?}", Limits::default()));
+    }
+
+    #[test]
+    fn limit_flags_parse_and_bad_values_are_refused() {
+        let _env = env_lock();
+        let c = Config::try_parse_from([
+            "glperf-server",
+            "--trusted-proxy",
+            "10.0.0.0/8",
+            "--trusted-proxy=192.0.2.1,2001:db8::7/48",
+            "--proxy-header",
+            "forwarded",
+            "--max-connections",
+            "10",
+            "--max-connections-per-address",
+            "2",
+            "--max-in-flight-per-client",
+            "3",
+            "--max-uploads-in-flight",
+            "4",
+            "--body-timeout",
+            "0.5",
+            "--write-timeout",
+            "1.5",
+            "--auth-failure-rate",
+            "0",
+        ])
+        .expect("parses");
+        let l = c.limits().expect("limits");
+        let nets: Vec<String> = l.proxies.nets.iter().map(ToString::to_string).collect();
+        // Host bits are dropped: the network is what is trusted.
+        assert_eq!(nets, ["10.0.0.0/8", "192.0.2.1/32", "2001:db8::/48"]);
+        assert_eq!(l.proxies.header, ProxyHeader::Forwarded);
+        assert_eq!(
+            (
+                l.max_connections,
+                l.max_connections_per_address,
+                l.max_in_flight_per_client,
+                l.max_uploads_in_flight
+            ),
+            (10, 2, 3, 4)
+        );
+        assert_eq!(l.body_chunk_timeout, Duration::from_millis(500));
+        assert_eq!(l.write_timeout, Duration::from_millis(1500));
+        assert_eq!(l.auth_failure_rate, 0.0);
+        let err = Config::try_parse_from(["glperf-server", "--trusted-proxy", "10.0.0.0/33"])
+            .expect_err("bad prefix")
+            .to_string();
+        assert!(err.contains("not a CIDR network"), "{err}");
+        assert!(Config::try_parse_from(["glperf-server", "--proxy-header", "x-real-ip"]).is_err());
+        for bad in [
+            ["--max-connections", "0"],
+            ["--max-connections-per-address", "0"],
+            ["--max-in-flight-per-client", "0"],
+            ["--max-uploads-in-flight", "0"],
+            ["--body-timeout", "0"],
+            ["--write-timeout", "-1"],
+            ["--auth-failure-rate", "1e-9"],
+            ["--auth-failure-burst", "0.5"],
+        ] {
+            let c = Config::try_parse_from(["glperf-server", bad[0], bad[1]]).expect("parses");
+            let err = c.limits().expect_err(bad[0]).to_string();
+            assert!(err.contains(bad[0]), "{err}");
+        }
+    }
+
+    #[test]
+    fn every_limit_variable_parses_and_is_shown_in_help() {
+        let _env = env_lock();
+        let vars = [
+            ("GLPERF_BODY_TIMEOUT", "2.5"),
+            ("GLPERF_WRITE_TIMEOUT", "3"),
+            ("GLPERF_MAX_UPLOADS_IN_FLIGHT", "7"),
+            ("GLPERF_MAX_IN_FLIGHT_PER_CLIENT", "6"),
+            ("GLPERF_MAX_CONNECTIONS", "99"),
+            ("GLPERF_MAX_CONNECTIONS_PER_ADDRESS", "5"),
+            ("GLPERF_AUTH_FAILURE_RATE", "0.5"),
+            ("GLPERF_AUTH_FAILURE_BURST", "4"),
+            ("GLPERF_TRUSTED_PROXIES", "10.0.0.0/8,2001:db8::1"),
+            ("GLPERF_PROXY_HEADER", "forwarded"),
+        ];
+        for (name, value) in vars {
+            std::env::set_var(name, value);
+        }
+        let parsed = Config::try_parse_from(["glperf-server"]);
+        for (name, _) in vars {
+            std::env::remove_var(name);
+        }
+        let l = parsed.expect("parses").limits().expect("limits");
+        assert_eq!(l.body_chunk_timeout, Duration::from_millis(2500));
+        assert_eq!(l.write_timeout, Duration::from_secs(3));
+        assert_eq!(
+            (
+                l.max_uploads_in_flight,
+                l.max_in_flight_per_client,
+                l.max_connections,
+                l.max_connections_per_address
+            ),
+            (7, 6, 99, 5)
+        );
+        assert_eq!((l.auth_failure_rate, l.auth_failure_burst), (0.5, 4.0));
+        let nets: Vec<String> = l.proxies.nets.iter().map(ToString::to_string).collect();
+        assert_eq!(nets, ["10.0.0.0/8", "2001:db8::1/128"]);
+        assert_eq!(l.proxies.header, ProxyHeader::Forwarded);
+        let help = Config::command().render_long_help().to_string();
+        for (name, _) in vars {
+            assert!(
+                help.contains(&format!("env: {name}")),
+                "{name} not in --help"
+            );
+        }
     }
 
     #[test]

@@ -64,6 +64,8 @@ pub fn app(state: AppState) -> Router {
 /// an agent built for another version can say so instead of failing to parse a body.
 pub fn app_with(state: AppState, options: &Options) -> Router {
     let limits = &options.limits;
+    // Outermost first: who the client is, its write and failure rates (before it takes an
+    // in-flight slot), the in-flight budgets, the time limit, the body's per-chunk timeout.
     Router::new()
         .merge(api::router())
         .merge(web::router())
@@ -71,16 +73,33 @@ pub fn app_with(state: AppState, options: &Options) -> Router {
         .fallback(web::not_found)
         .with_state(state)
         .layer(from_fn_with_state(
-            limits::PostRate::new(limits.post_rate, limits.post_burst),
-            limits::limit_post_rate,
+            limits.body_chunk_timeout,
+            limits::body::limit_body_stalls,
         ))
         .layer(from_fn_with_state(
             limits.request_timeout,
-            limits::limit_time,
+            limits::in_flight::limit_time,
         ))
         .layer(from_fn_with_state(
-            limits::InFlight::new(limits.max_in_flight),
-            limits::limit_in_flight,
+            limits::in_flight::Budgets::new(
+                limits.max_in_flight,
+                limits.max_uploads_in_flight,
+                limits.max_in_flight_per_client,
+            ),
+            limits::in_flight::limit_in_flight,
+        ))
+        .layer(from_fn_with_state(
+            limits::rate::Rates::new(
+                limits.post_rate,
+                limits.post_burst,
+                limits.auth_failure_rate,
+                limits.auth_failure_burst,
+            ),
+            limits::rate::limit_rates,
+        ))
+        .layer(from_fn_with_state(
+            Arc::new(limits.proxies.clone()),
+            limits::client::resolve_client,
         ))
         .layer(Extension(Arc::new(options.tokens.clone())))
         // A bug in a handler answers a JSON 500 (with the protocol header) instead of
@@ -142,7 +161,10 @@ pub async fn serve(
 ///
 /// HTTP/1.1 with a header-read timeout: a connection that has not sent a whole request head
 /// within [`limits::Limits::header_read_timeout`] (slowloris, or an idle keep-alive) is closed.
-/// Each request carries its peer address (`ConnectInfo<SocketAddr>`) for the rate limit.
+/// The connection caps ([`limits::connections`]) are applied here: the loop accepts only when
+/// a connection slot is free, closes at once a connection beyond its peer's cap, and gives each
+/// connection a write timeout. Each request carries its peer address
+/// (`ConnectInfo<SocketAddr>`) for the per-client limits.
 pub async fn serve_with(
     listener: tokio::net::TcpListener,
     state: AppState,
@@ -150,11 +172,22 @@ pub async fn serve_with(
     shutdown: impl Future<Output = ()> + Send + 'static,
 ) -> std::io::Result<()> {
     let router = app_with(state, &options);
-    let header_timeout = options.limits.header_read_timeout;
+    let limits = &options.limits;
+    let header_timeout = limits.header_read_timeout;
+    let write_timeout = limits.write_timeout;
+    let connections = limits::connections::Connections::new(
+        limits.max_connections,
+        limits.max_connections_per_address,
+        Arc::new(limits.proxies.clone()),
+    );
     // Connections hold a receiver each: `closed()` on the sender resolves when all are gone.
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(());
     let mut shutdown = std::pin::pin!(shutdown);
     loop {
+        let slot = tokio::select! {
+            slot = connections.slot() => slot,
+            () = &mut shutdown => break,
+        };
         let (stream, peer) = tokio::select! {
             accepted = listener.accept() => match accepted {
                 Ok(accepted) => accepted,
@@ -166,6 +199,11 @@ pub async fn serve_with(
                 }
             },
             () = &mut shutdown => break,
+        };
+        let Some(admitted) = connections.admit(slot, peer.ip()) else {
+            // Dropped unread: one line per refused connection would let a flood fill the log.
+            tracing::debug!(peer = %peer, "too many connections from this address: closed");
+            continue;
         };
         let _ = stream.set_nodelay(true);
         let service =
@@ -179,19 +217,25 @@ pub async fn serve_with(
                 });
         let service = hyper_util::service::TowerToHyperService::new(service);
         let mut stop = stop_rx.clone();
+        let stream = limits::connections::WriteTimeout::new(stream, write_timeout);
         tokio::spawn(async move {
+            // The connection's slots are given back when it ends.
+            let _admitted = admitted;
             let connection = hyper::server::conn::http1::Builder::new()
                 .timer(TokioTimer::new())
                 .header_read_timeout(header_timeout)
                 .serve_connection(TokioIo::new(stream), service)
                 .with_upgrades();
             let mut connection = std::pin::pin!(connection);
-            tokio::select! {
-                _ = connection.as_mut() => {}
+            let ended = tokio::select! {
+                ended = connection.as_mut() => ended,
                 _ = stop.changed() => {
                     connection.as_mut().graceful_shutdown();
-                    let _ = connection.await;
+                    connection.await
                 }
+            };
+            if let Err(e) = ended {
+                tracing::debug!(peer = %peer, error = %e, "connection ended");
             }
         });
     }
