@@ -387,7 +387,8 @@ mod tests {
             ["--auth-failure-rate", "1e-9"],
             ["--auth-failure-burst", "0.5"],
         ] {
-            let c = Config::try_parse_from(["glperf-server", bad[0], bad[1]]).expect("parses");
+            let flag = format!("{}={}", bad[0], bad[1]);
+            let c = Config::try_parse_from(["glperf-server", flag.as_str()]).expect("parses");
             let err = c.limits().expect_err(bad[0]).to_string();
             assert!(err.contains(bad[0]), "{err}");
         }

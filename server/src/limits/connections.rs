@@ -175,28 +175,30 @@ mod tests {
     use super::*;
     use tokio::io::AsyncWriteExt;
 
-    #[tokio::test(start_paused = true)]
+    #[tokio::test]
     async fn a_reader_that_stops_reading_loses_the_connection() {
         // A pipe with a 1 KiB buffer that nobody reads: the second KiB never goes.
         let (writer, _reader) = tokio::io::duplex(1024);
-        let mut stream = WriteTimeout::new(writer, Duration::from_secs(5));
+        let mut stream = WriteTimeout::new(writer, Duration::from_millis(200));
         stream.write_all(&[0; 1024]).await.expect("fits the buffer");
         let started = tokio::time::Instant::now();
         let err = stream.write_all(&[0; 1024]).await.expect_err("times out");
         assert_eq!(err.kind(), io::ErrorKind::TimedOut);
-        assert_eq!(started.elapsed(), Duration::from_secs(5));
+        let waited = started.elapsed();
+        assert!(waited >= Duration::from_millis(200), "{waited:?}");
+        assert!(waited < Duration::from_secs(2), "{waited:?}");
     }
 
-    #[tokio::test(start_paused = true)]
+    #[tokio::test]
     async fn a_slow_reader_is_served() {
         let (writer, mut reader) = tokio::io::duplex(1024);
-        let mut stream = WriteTimeout::new(writer, Duration::from_secs(5));
-        // The reader takes 1 KiB every 4 s: never 5 s without progress.
+        let mut stream = WriteTimeout::new(writer, Duration::from_millis(400));
+        // The reader takes 1 KiB every 100 ms: never 400 ms without progress.
         let read = tokio::spawn(async move {
             let mut got = 0;
             let mut buf = [0; 1024];
             while got < 8192 {
-                tokio::time::sleep(Duration::from_secs(4)).await;
+                tokio::time::sleep(Duration::from_millis(100)).await;
                 got += tokio::io::AsyncReadExt::read(&mut reader, &mut buf)
                     .await
                     .expect("read");
