@@ -134,13 +134,6 @@ async fn six_hundred_trickling_uploads_from_one_address_take_nothing_from_anothe
     // Let the server read every head it accepted.
     tokio::time::sleep(Duration::from_millis(500)).await;
     let held = open.load(Ordering::SeqCst);
-    let limits = Limits::default();
-    assert!(held >= 1, "the attack holds some uploads");
-    assert!(
-        held <= limits.max_connections_per_address,
-        "{held} uploads still open from one address"
-    );
-
     let http = client();
     let started = Instant::now();
     let health = http
@@ -153,13 +146,18 @@ async fn six_hundred_trickling_uploads_from_one_address_take_nothing_from_anothe
     let started = Instant::now();
     let posted = server.post_run(&http, &sample_run()).await;
     let post_s = started.elapsed();
-    assert_eq!(posted.status(), StatusCode::CREATED);
+    assert_eq!(posted.status(), StatusCode::CREATED, "{held} uploads held");
     eprintln!("600 trickling uploads from 127.0.0.2 ({held} held open): /healthz {health_s:?}, POST {post_s:?}");
     assert!(
         health_s < Duration::from_secs(2),
         "/healthz took {health_s:?}"
     );
     assert!(post_s < Duration::from_secs(2), "POST took {post_s:?}");
+    assert!(held >= 1, "the attack holds some uploads");
+    assert!(
+        held <= Limits::default().max_connections_per_address,
+        "{held} uploads still open from one address"
+    );
     // The uploads the server took are still being read: the attack was under way throughout.
     assert!(open.load(Ordering::SeqCst) >= 1);
     for t in &tasks {
