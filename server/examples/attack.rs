@@ -8,8 +8,9 @@
 //!   second; meanwhile `/healthz` and a POST of a valid run from 127.0.0.1, timed.
 //! - `flood`: N idle connections spread over K attacker addresses; how many the server keeps,
 //!   and `/healthz` from 127.0.0.1, timed.
-//! - `unread`: pipelined GETs of the OpenAPI document from 127.0.0.2, never read; whether the
-//!   server drops the connection, and after how long.
+//! - `unread`: pipelined GETs of the OpenAPI document (`--frame`: of a stored frame of about
+//!   7.8 MB) from 127.0.0.2, never read for `--wait` seconds; whether the server dropped the
+//!   connection by then.
 //! - `token`: writes with the first `--token` from two addresses and with the second, and
 //!   anonymous 401s first (start the server with two `--submit-token` and a small
 //!   `--post-burst`).
@@ -39,6 +40,13 @@ struct Args {
     /// Seconds `unread` leaves its answers unread (past the server's write timeout).
     #[arg(long, default_value_t = 15)]
     wait: u64,
+    /// `unread` asks for a stored frame of about 7.8 MB (stored first) instead of the OpenAPI
+    /// document.
+    #[arg(long)]
+    frame: bool,
+    /// The server's process id: `unread` reports its resident memory (Linux).
+    #[arg(long)]
+    pid: Option<u32>,
     /// Submit tokens for `token` (two).
     #[arg(long)]
     token: Vec<String>,
@@ -177,6 +185,7 @@ async fn trickle(server: SocketAddr, count: usize) {
 async fn flood(server: SocketAddr, count: usize, addresses: u8) {
     let mut held = Vec::new();
     let mut refused = 0;
+    let started = Instant::now();
     for i in 0..count {
         let from = attacker(2 + (i % usize::from(addresses.max(1))) as u8);
         match tokio::time::timeout(Duration::from_secs(1), connect_from(from, server)).await {
@@ -184,8 +193,10 @@ async fn flood(server: SocketAddr, count: usize, addresses: u8) {
             _ => refused += 1,
         }
     }
+    let took = started.elapsed().as_secs_f64();
     tokio::time::sleep(Duration::from_secs(1)).await;
-    // A connection the server closed reads end-of-file at once.
+    // A connection the server closed reads end-of-file at once; one it has not accepted yet
+    // (the kernel's queue) reads nothing, as one it keeps.
     let mut kept = 0;
     for s in &mut held {
         let mut b = [0u8; 1];
@@ -194,22 +205,82 @@ async fn flood(server: SocketAddr, count: usize, addresses: u8) {
         }
     }
     println!(
-        "{count} idle connections from {addresses} address(es): {} connected, {refused} failed \
-         to connect, {kept} kept open by the server after 1 s",
+        "{count} idle connections from {addresses} address(es) in {took:.1} s: {} connected, \
+         {refused} did not connect within 1 s, {kept} not closed by the server 1 s later",
         held.len()
     );
     victim(server).await;
 }
 
-async fn unread(server: SocketAddr, wait_s: u64) {
+/// Stores a run whose scene 1 names a 1400×1400 noise frame, and the frame (a PNG of about
+/// 7.8 MB, near the 8 MiB limit); answers the frame's path.
+async fn store_big_frame(server: SocketAddr) -> String {
+    let mut state = 0x2545_f491_4f6c_dd1d_u64;
+    let pixels: Vec<u8> = (0..1400 * 1400 * 4)
+        .map(|i| {
+            if i % 4 == 3 {
+                return 255;
+            }
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 24) as u8
+        })
+        .collect();
+    let sha = glperf_shared::image::pixels_sha256(&pixels);
+    let img = image::RgbaImage::from_raw(1400, 1400, pixels).expect("pixels");
+    let png = glperf_server::images::png::encode(&img).expect("encode");
+    let mut run = glperf_shared::fixture::realistic_runs(1, 11).remove(0);
+    run.id = uuid::Uuid::new_v4();
+    if let Some(scene) = run.scenes.iter_mut().find(|s| s.image.is_some()) {
+        scene.image = Some(glperf_shared::ImageInfo {
+            sha256: sha.clone(),
+            nonfinite_pixels: 0,
+        });
+    }
+    let body = serde_json::to_string(&run).expect("run");
+    let posted = exchange(attacker(1), server, &write_request("/api/v1/runs", None, None, &body)).await;
+    let mut s = connect_from(attacker(1), server).await.expect("connect");
+    let head = format!(
+        "PUT /api/v1/images/{sha} HTTP/1.1\r\nHost: glperf\r\nConnection: close\r\n\
+         Content-Type: image/png\r\nContent-Length: {}\r\n\r\n",
+        png.len()
+    );
+    s.write_all(head.as_bytes()).await.expect("write");
+    s.write_all(&png).await.expect("write");
+    let mut got = Vec::new();
+    let _ = tokio::time::timeout(Duration::from_secs(30), s.read_to_end(&mut got)).await;
+    let put = String::from_utf8_lossy(&got).lines().next().unwrap_or("").to_owned();
+    println!(
+        "stored a run ({}) and a {} byte frame ({put})",
+        posted.split_whitespace().take(3).collect::<Vec<_>>().join(" "),
+        png.len()
+    );
+    format!("/api/v1/images/{sha}")
+}
+
+async fn unread(server: SocketAddr, wait_s: u64, frame: bool, pid: Option<u32>) {
+    let path = if frame {
+        store_big_frame(server).await
+    } else {
+        "/api/openapi.json".to_owned()
+    };
+    let size = answer_len(server, &path).await;
+    rss(pid, "before");
     let mut s = connect_from(attacker(2), server).await.expect("connect");
-    let one = "GET /api/openapi.json HTTP/1.1\r\nHost: glperf\r\n\r\n";
-    let requests = 500;
+    let one = format!("GET {path} HTTP/1.1\r\nHost: glperf\r\n\r\n");
+    let requests = (32 << 20) / size.max(1) + 1;
     s.write_all(one.repeat(requests).as_bytes())
         .await
         .expect("write");
-    println!("{requests} pipelined GET /api/openapi.json from 127.0.0.2, nothing read for {wait_s} s");
-    tokio::time::sleep(Duration::from_secs(wait_s)).await;
+    println!(
+        "{requests} pipelined GET {} ({size} bytes each) from 127.0.0.2, nothing read for {wait_s} s",
+        if frame { "of the frame" } else { "/api/openapi.json" }
+    );
+    tokio::time::sleep(Duration::from_secs(1)).await;
+    rss(pid, "1 s into the unread answers");
+    tokio::time::sleep(Duration::from_secs(wait_s.saturating_sub(1))).await;
+    rss(pid, &format!("{wait_s} s into the unread answers"));
     let mut got = 0usize;
     let mut buf = vec![0u8; 1 << 16];
     let closed = loop {
@@ -220,23 +291,30 @@ async fn unread(server: SocketAddr, wait_s: u64) {
         }
     };
     println!(
-        "then reading: {got} bytes of {requests} answers arrived, connection {}; \
-         the document is {} bytes",
+        "then reading: {got} bytes of {} arrived, connection {}",
+        requests * size,
         if closed { "closed by the server" } else { "still open" },
-        doc_len(server).await
     );
 }
 
-/// The size of the OpenAPI document's answer body.
-async fn doc_len(server: SocketAddr) -> usize {
+/// Prints the server's resident memory, when its pid is known.
+fn rss(pid: Option<u32>, when: &str) {
+    let Some(pid) = pid else { return };
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
+    if let Some(line) = status.lines().find(|l| l.starts_with("VmRSS:")) {
+        println!("server {}, {when}", line.split_whitespace().collect::<Vec<_>>().join(" "));
+    }
+}
+
+/// The size of the body of `GET path`.
+async fn answer_len(server: SocketAddr, path: &str) -> usize {
     let Ok(mut s) = connect_from(attacker(1), server).await else {
         return 0;
     };
-    let _ = s
-        .write_all(b"GET /api/openapi.json HTTP/1.1\r\nHost: glperf\r\nConnection: close\r\n\r\n")
-        .await;
+    let request = format!("GET {path} HTTP/1.1\r\nHost: glperf\r\nConnection: close\r\n\r\n");
+    let _ = s.write_all(request.as_bytes()).await;
     let mut got = Vec::new();
-    let _ = tokio::time::timeout(Duration::from_secs(5), s.read_to_end(&mut got)).await;
+    let _ = tokio::time::timeout(Duration::from_secs(10), s.read_to_end(&mut got)).await;
     got.windows(4)
         .position(|w| w == b"\r\n\r\n")
         .map_or(0, |head| got.len() - head - 4)
@@ -291,7 +369,7 @@ async fn main() {
     match args.attack {
         Attack::Trickle => trickle(args.server, args.count).await,
         Attack::Flood => flood(args.server, args.count, args.addresses).await,
-        Attack::Unread => unread(args.server, args.wait).await,
+        Attack::Unread => unread(args.server, args.wait, args.frame, args.pid).await,
         Attack::Token => token(args.server, args.count, &args.token).await,
         Attack::Spoof => spoof(args.server, args.count).await,
     }
