@@ -112,7 +112,10 @@ async fn victim(server: SocketAddr) {
         "GET /healthz HTTP/1.1\r\nHost: glperf\r\nConnection: close\r\n\r\n",
     )
     .await;
-    println!("victim 127.0.0.1 GET /healthz: {health} in {:.1} ms", ms(started));
+    println!(
+        "victim 127.0.0.1 GET /healthz: {health} in {:.1} ms",
+        ms(started)
+    );
     let mut run = glperf_shared::fixture::realistic_runs(1, 7).remove(0);
     run.id = uuid::Uuid::new_v4();
     let body = serde_json::to_string(&run).expect("run");
@@ -123,7 +126,10 @@ async fn victim(server: SocketAddr) {
         &write_request("/api/v1/runs", None, None, &body),
     )
     .await;
-    println!("victim 127.0.0.1 POST /api/v1/runs: {posted} in {:.1} ms", ms(started));
+    println!(
+        "victim 127.0.0.1 POST /api/v1/runs: {posted} in {:.1} ms",
+        ms(started)
+    );
 }
 
 fn ms(since: Instant) -> f64 {
@@ -173,10 +179,7 @@ async fn trickle(server: SocketAddr, count: usize) {
     );
     victim(server).await;
     tokio::time::sleep(Duration::from_secs(2)).await;
-    println!(
-        "after 4 s: {} still sending",
-        open.load(Ordering::SeqCst)
-    );
+    println!("after 4 s: {} still sending", open.load(Ordering::SeqCst));
     for t in tasks {
         t.abort();
     }
@@ -200,7 +203,10 @@ async fn flood(server: SocketAddr, count: usize, addresses: u8) {
     let mut kept = 0;
     for s in &mut held {
         let mut b = [0u8; 1];
-        if tokio::time::timeout(Duration::from_millis(2), s.read(&mut b)).await.is_err() {
+        if tokio::time::timeout(Duration::from_millis(2), s.read(&mut b))
+            .await
+            .is_err()
+        {
             kept += 1;
         }
     }
@@ -239,7 +245,12 @@ async fn store_big_frame(server: SocketAddr) -> String {
         });
     }
     let body = serde_json::to_string(&run).expect("run");
-    let posted = exchange(attacker(1), server, &write_request("/api/v1/runs", None, None, &body)).await;
+    let posted = exchange(
+        attacker(1),
+        server,
+        &write_request("/api/v1/runs", None, None, &body),
+    )
+    .await;
     let mut s = connect_from(attacker(1), server).await.expect("connect");
     let head = format!(
         "PUT /api/v1/images/{sha} HTTP/1.1\r\nHost: glperf\r\nConnection: close\r\n\
@@ -250,10 +261,18 @@ async fn store_big_frame(server: SocketAddr) -> String {
     s.write_all(&png).await.expect("write");
     let mut got = Vec::new();
     let _ = tokio::time::timeout(Duration::from_secs(30), s.read_to_end(&mut got)).await;
-    let put = String::from_utf8_lossy(&got).lines().next().unwrap_or("").to_owned();
+    let put = String::from_utf8_lossy(&got)
+        .lines()
+        .next()
+        .unwrap_or("")
+        .to_owned();
     println!(
         "stored a run ({}) and a {} byte frame ({put})",
-        posted.split_whitespace().take(3).collect::<Vec<_>>().join(" "),
+        posted
+            .split_whitespace()
+            .take(3)
+            .collect::<Vec<_>>()
+            .join(" "),
         png.len()
     );
     format!("/api/v1/images/{sha}")
@@ -293,7 +312,11 @@ async fn unread(server: SocketAddr, wait_s: u64, frame: bool, pid: Option<u32>) 
     println!(
         "then reading: {got} bytes of {} arrived, connection {}",
         requests * size,
-        if closed { "closed by the server" } else { "still open" },
+        if closed {
+            "closed by the server"
+        } else {
+            "still open"
+        },
     );
 }
 
@@ -302,7 +325,10 @@ fn rss(pid: Option<u32>, when: &str) {
     let Some(pid) = pid else { return };
     let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
     if let Some(line) = status.lines().find(|l| l.starts_with("VmRSS:")) {
-        println!("server {}, {when}", line.split_whitespace().collect::<Vec<_>>().join(" "));
+        println!(
+            "server {}, {when}",
+            line.split_whitespace().collect::<Vec<_>>().join(" ")
+        );
     }
 }
 
@@ -330,21 +356,30 @@ async fn token(server: SocketAddr, count: usize, tokens: &[String]) {
     ] {
         let mut last = String::new();
         for _ in 0..count {
-            last = exchange(attacker(from), server, &write_request("/api/v1/runs", tok, None, "{}")).await;
+            last = exchange(
+                attacker(from),
+                server,
+                &write_request("/api/v1/runs", tok, None, "{}"),
+            )
+            .await;
         }
         println!("{count} writes, {label}, from 127.0.0.{from}: last answer {last}");
     }
-    for (label, from, tok) in [
-        ("token A", 3, a),
-        ("token A", 4, a),
-        ("token B", 3, b),
-    ] {
+    for (label, from, tok) in [("token A", 3, a), ("token A", 4, a), ("token B", 3, b)] {
         let mut statuses = Vec::new();
         for _ in 0..count {
-            let answer = exchange(attacker(from), server, &write_request("/api/v1/runs", Some(tok), None, "{}")).await;
+            let answer = exchange(
+                attacker(from),
+                server,
+                &write_request("/api/v1/runs", Some(tok), None, "{}"),
+            )
+            .await;
             statuses.push(answer.split_whitespace().nth(1).unwrap_or("-").to_owned());
         }
-        println!("{count} writes, {label}, from 127.0.0.{from}: {}", statuses.join(" "));
+        println!(
+            "{count} writes, {label}, from 127.0.0.{from}: {}",
+            statuses.join(" ")
+        );
     }
 }
 
@@ -353,7 +388,12 @@ async fn spoof(server: SocketAddr, count: usize) {
         let mut statuses = Vec::new();
         for i in 0..count {
             let xff = format!("198.51.100.{}", 1 + i % 250);
-            let answer = exchange(attacker(from), server, &write_request("/api/v1/runs", None, Some(&xff), "{}")).await;
+            let answer = exchange(
+                attacker(from),
+                server,
+                &write_request("/api/v1/runs", None, Some(&xff), "{}"),
+            )
+            .await;
             statuses.push(answer.split_whitespace().nth(1).unwrap_or("-").to_owned());
         }
         println!(
