@@ -117,14 +117,15 @@ mod tests {
 
     #[test]
     fn refilled_buckets_are_forgotten_past_the_bound() {
-        let rate = Buckets::new(1.0, 2.0);
+        let rate = Buckets::new(2.0, 2.0);
         let t0 = Instant::now();
         for k in 0..MAX_TRACKED {
             assert!(rate.take(&k, t0).is_ok());
         }
         assert_eq!(rate.tracked(), MAX_TRACKED);
-        // A second later every bucket is full again: the next new key sweeps them out.
-        let t1 = t0 + Duration::from_secs(1);
+        // Half a second later (at 2/s) every bucket is full again: the next new key sweeps
+        // them out.
+        let t1 = t0 + Duration::from_millis(500);
         assert!(rate.take(&usize::MAX, t1).is_ok());
         assert_eq!(rate.tracked(), 1);
         // Buckets still below their burst are kept.
