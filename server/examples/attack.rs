@@ -62,7 +62,8 @@ enum Attack {
     Spoof,
 }
 
-fn attacker(n: u8) -> IpAddr {
+/// 127.0.0.N: the victim is 1, attackers 2 and up, the trusted proxy of `spoof` 5.
+fn loopback(n: u8) -> IpAddr {
     IpAddr::V4(Ipv4Addr::new(127, 0, 0, n))
 }
 
@@ -107,7 +108,7 @@ fn write_request(path: &str, token: Option<&str>, forwarded: Option<&str>, body:
 async fn victim(server: SocketAddr) {
     let started = Instant::now();
     let health = exchange(
-        attacker(1),
+        loopback(1),
         server,
         "GET /healthz HTTP/1.1\r\nHost: glperf\r\nConnection: close\r\n\r\n",
     )
@@ -121,7 +122,7 @@ async fn victim(server: SocketAddr) {
     let body = serde_json::to_string(&run).expect("run");
     let started = Instant::now();
     let posted = exchange(
-        attacker(1),
+        loopback(1),
         server,
         &write_request("/api/v1/runs", None, None, &body),
     )
@@ -143,7 +144,7 @@ async fn trickle(server: SocketAddr, count: usize) {
         .map(|_| {
             let (open, answered) = (open.clone(), answered.clone());
             tokio::spawn(async move {
-                let Ok(mut s) = connect_from(attacker(2), server).await else {
+                let Ok(mut s) = connect_from(loopback(2), server).await else {
                     return;
                 };
                 let head = "POST /api/v1/runs HTTP/1.1\r\nHost: glperf\r\n\
@@ -190,7 +191,7 @@ async fn flood(server: SocketAddr, count: usize, addresses: u8) {
     let mut refused = 0;
     let started = Instant::now();
     for i in 0..count {
-        let from = attacker(2 + (i % usize::from(addresses.max(1))) as u8);
+        let from = loopback(2 + (i % usize::from(addresses.max(1))) as u8);
         match tokio::time::timeout(Duration::from_secs(1), connect_from(from, server)).await {
             Ok(Ok(s)) => held.push(s),
             _ => refused += 1,
@@ -246,12 +247,12 @@ async fn store_big_frame(server: SocketAddr) -> String {
     }
     let body = serde_json::to_string(&run).expect("run");
     let posted = exchange(
-        attacker(1),
+        loopback(1),
         server,
         &write_request("/api/v1/runs", None, None, &body),
     )
     .await;
-    let mut s = connect_from(attacker(1), server).await.expect("connect");
+    let mut s = connect_from(loopback(1), server).await.expect("connect");
     let head = format!(
         "PUT /api/v1/images/{sha} HTTP/1.1\r\nHost: glperf\r\nConnection: close\r\n\
          Content-Type: image/png\r\nContent-Length: {}\r\n\r\n",
@@ -286,7 +287,7 @@ async fn unread(server: SocketAddr, wait_s: u64, frame: bool, pid: Option<u32>) 
     };
     let size = answer_len(server, &path).await;
     rss(pid, "before");
-    let mut s = connect_from(attacker(2), server).await.expect("connect");
+    let mut s = connect_from(loopback(2), server).await.expect("connect");
     let one = format!("GET {path} HTTP/1.1\r\nHost: glperf\r\n\r\n");
     let requests = (32 << 20) / size.max(1) + 1;
     s.write_all(one.repeat(requests).as_bytes())
@@ -334,7 +335,7 @@ fn rss(pid: Option<u32>, when: &str) {
 
 /// The size of the body of `GET path`.
 async fn answer_len(server: SocketAddr, path: &str) -> usize {
-    let Ok(mut s) = connect_from(attacker(1), server).await else {
+    let Ok(mut s) = connect_from(loopback(1), server).await else {
         return 0;
     };
     let request = format!("GET {path} HTTP/1.1\r\nHost: glperf\r\nConnection: close\r\n\r\n");
@@ -357,7 +358,7 @@ async fn token(server: SocketAddr, count: usize, tokens: &[String]) {
         let mut last = String::new();
         for _ in 0..count {
             last = exchange(
-                attacker(from),
+                loopback(from),
                 server,
                 &write_request("/api/v1/runs", tok, None, "{}"),
             )
@@ -369,7 +370,7 @@ async fn token(server: SocketAddr, count: usize, tokens: &[String]) {
         let mut statuses = Vec::new();
         for _ in 0..count {
             let answer = exchange(
-                attacker(from),
+                loopback(from),
                 server,
                 &write_request("/api/v1/runs", Some(tok), None, "{}"),
             )
@@ -389,7 +390,7 @@ async fn spoof(server: SocketAddr, count: usize) {
         for i in 0..count {
             let xff = format!("198.51.100.{}", 1 + i % 250);
             let answer = exchange(
-                attacker(from),
+                loopback(from),
                 server,
                 &write_request("/api/v1/runs", None, Some(&xff), "{}"),
             )

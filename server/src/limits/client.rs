@@ -277,6 +277,55 @@ mod tests {
         assert_eq!(p.client(ip("10.0.0.1"), &h), ip("198.51.100.7"));
     }
 
+    /// What [`resolve_client`] records for a request from `peer` (none: in-process) that
+    /// claims to come from 2001:db8::1, behind a proxy trusted on 10.0.0.0/8.
+    async fn recorded(peer: Option<&str>) -> String {
+        use tower::ServiceExt;
+        let trusted = Arc::new(proxies(&["10.0.0.0/8"], ProxyHeader::XForwardedFor));
+        let app = axum::Router::new()
+            .route(
+                "/",
+                axum::routing::get(|request: Request| async move {
+                    request.extensions().get::<Client>().map_or_else(
+                        || "none".to_owned(),
+                        |c| format!("{} {} {}", c.peer, c.addr, c.net),
+                    )
+                }),
+            )
+            .layer(axum::middleware::from_fn_with_state(trusted, resolve_client));
+        let mut request = Request::builder()
+            .uri("/")
+            .header("x-forwarded-for", "2001:db8::1")
+            .body(axum::body::Body::empty())
+            .expect("request");
+        if let Some(peer) = peer {
+            let peer = SocketAddr::new(ip(peer), 40_000);
+            request.extensions_mut().insert(ConnectInfo(peer));
+        }
+        let response = app.oneshot(request).await.expect("infallible");
+        let body = axum::body::to_bytes(response.into_body(), 1024)
+            .await
+            .expect("body");
+        String::from_utf8_lossy(&body).into_owned()
+    }
+
+    #[tokio::test]
+    async fn every_request_over_a_connection_carries_its_client() {
+        assert_eq!(
+            recorded(Some("10.0.0.1")).await,
+            "10.0.0.1 2001:db8::1 2001:db8::/64"
+        );
+        assert_eq!(
+            recorded(Some("192.0.2.1")).await,
+            "192.0.2.1 192.0.2.1 192.0.2.1"
+        );
+        assert_eq!(
+            recorded(Some("::ffff:192.0.2.1")).await,
+            "192.0.2.1 192.0.2.1 192.0.2.1"
+        );
+        assert_eq!(recorded(None).await, "none");
+    }
+
     #[test]
     fn ipv6_counts_by_64_and_mapped_ipv4_as_ipv4() {
         let a = Network::of(ip("2001:db8:1:2:aaaa::1"));
