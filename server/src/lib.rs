@@ -64,8 +64,9 @@ pub fn app(state: AppState) -> Router {
 /// an agent built for another version can say so instead of failing to parse a body.
 pub fn app_with(state: AppState, options: &Options) -> Router {
     let limits = &options.limits;
-    // Outermost first: who the client is, its write and failure rates (before it takes an
-    // in-flight slot), the in-flight budgets, the time limit, the body's per-chunk timeout.
+    // Each `.layer` wraps those above it, so a request meets the limits bottom-up: who the
+    // client is, its write and failure rates (before it takes an in-flight slot), the
+    // in-flight budgets, the time limit, the body's per-chunk timeout.
     Router::new()
         .merge(api::router())
         .merge(web::router())
