@@ -292,7 +292,10 @@ mod tests {
                     )
                 }),
             )
-            .layer(axum::middleware::from_fn_with_state(trusted, resolve_client));
+            .layer(axum::middleware::from_fn_with_state(
+                trusted,
+                resolve_client,
+            ));
         let mut request = Request::builder()
             .uri("/")
             .header("x-forwarded-for", "2001:db8::1")
