@@ -355,39 +355,101 @@ fn mean_vs_wall(t: &SceneTiming) -> f64 {
     mean / (t.wall_s * 1e3 / t.frames as f64)
 }
 
-#[test]
-fn a_sound_gpu_timer_is_the_headline_and_agrees_with_the_wall_clock() {
-    let gpu = SimGpu::new();
-    let mut s = vec![SimScene::constant(&gpu, 0.05, 2.0)];
-    let mut timers = vec![Some(gpu.timer(1.0))];
-    let t = interleaved(&gpu, &mut s, &mut timers, &opts());
-    assert_eq!(t[0].verdict.timing_source, TimingSource::GpuTimer);
-    assert_eq!(t[0].verdict.bound, Some(Bound::Gpu));
-    assert!((mean_vs_wall(&t[0]) - 1.0).abs() < 0.05);
+/// One scene of `base` ms on the GPU with AR(1) noise and `cpu` ms to submit.
+fn noisy(gpu: &SimGpu, cpu: f64, base: f64, seed: u64) -> SimScene {
+    SimScene::new(
+        gpu,
+        Box::new(move |_, _| cpu),
+        gpu_cost(base, Drift::None, seed),
+    )
 }
 
 #[test]
-fn a_timer_reporting_60_percent_is_dropped_mid_run_and_says_why() {
+fn a_sound_gpu_timer_labels_the_result_and_the_frames_stay_pipelined() {
     let gpu = SimGpu::new();
-    let mut s = vec![SimScene::constant(&gpu, 0.05, 2.0)];
-    // Right for the first second, then 60% of the true time.
-    let mut timers = vec![Some(gpu.timer_with(|t| if t < 1.0 { 1.0 } else { 0.6 }))];
-    let full = MeasureOptions {
-        min_time_s: MAX_TIME_S,
-        ..opts()
-    };
-    let t = interleaved(&gpu, &mut s, &mut timers, &full);
+    // GPU-bound and overlapped: 1 ms to submit, 2 ms on the GPU. Finished one by one, a frame
+    // would take 3 ms.
+    let mut s = vec![noisy(&gpu, 1.0, 2.0, 3)];
+    let mut timers = vec![Some(gpu.timer(1.0))];
+    let t = interleaved(&gpu, &mut s, &mut timers, &opts());
+    let e = t[0].estimate.expect("estimate");
+    assert_eq!(t[0].verdict.timing_source, TimingSource::GpuTimer);
+    assert_eq!(t[0].verdict.bound, Some(Bound::Gpu));
+    // Pipelined: one finish per stretch, not per frame, and the frame time is the GPU's.
+    assert_eq!(s[0].finishes as usize, t[0].rounds.len());
+    assert!((e.mean - 2.0).abs() < 0.05, "{}", e.mean);
+    // fps, the mean and the interval describe the same wall-clock frames.
+    assert!((mean_vs_wall(&t[0]) - 1.0).abs() < 1e-9);
+    assert!((e.mean - t[0].wall_s * 1e3 / t[0].frames as f64).abs() < 1e-9);
+}
+
+#[test]
+fn a_timer_off_by_more_than_the_runs_interval_does_not_label_the_result() {
+    // 3 % low: inside a fixed 5 % allowance, outside this run's interval.
+    let gpu = SimGpu::new();
+    let mut s = vec![noisy(&gpu, 0.05, 2.0, 4)];
+    let mut timers = vec![Some(gpu.timer(0.97))];
+    let t = interleaved(&gpu, &mut s, &mut timers, &opts());
+    let e = t[0].estimate.expect("estimate");
+    assert!(
+        e.rel < 0.03,
+        "the interval must be narrower than the bias: {e:?}"
+    );
     assert_eq!(t[0].verdict.timing_source, TimingSource::CpuFinish);
     let note = t[0].verdict.note.clone().expect("a reason");
-    assert!(note.contains("GPU timer dropped"), "{note}");
-    assert!((mean_vs_wall(&t[0]) - 1.0).abs() < 0.05);
-    // From the start a 60% timer never becomes the headline either.
+    assert!(note.contains("more than the run's interval"), "{note}");
+    // Not dropped: still pipelined, the result is the wall clock's.
+    assert_eq!(s[0].finishes as usize, t[0].rounds.len());
+    assert!(t[0].gpu_s.is_some());
+    assert!((mean_vs_wall(&t[0]) - 1.0).abs() < 1e-9);
+}
+
+#[test]
+fn a_dropped_timer_restarts_the_scene_on_one_clock() {
     let gpu = SimGpu::new();
-    let mut s = vec![SimScene::constant(&gpu, 0.05, 2.0)];
+    // 1 ms to submit, 2 ms on the GPU: 2 ms a frame pipelined, 3 ms finished one by one.
+    let mut s = vec![SimScene::constant(&gpu, 1.0, 2.0)];
+    // Right for the first second, then 30 % of the true time: no longer a timer of this GPU.
+    let mut timers = vec![Some(gpu.timer_with(|t| if t < 1.0 { 1.0 } else { 0.3 }))];
+    let t = interleaved(&gpu, &mut s, &mut timers, &opts());
+    let st = &t[0];
+    assert_eq!(st.verdict.timing_source, TimingSource::CpuFinish);
+    let note = st.verdict.note.clone().expect("a reason");
+    assert!(note.contains("GPU timer dropped"), "{note}");
+    assert!(st.discarded_s >= 1.0, "{}", st.discarded_s);
+    assert_eq!(st.gpu_s, None);
+    // Every round of the result was timed the same way: finished frames of 3 ms.
+    for r in &st.rounds {
+        let m = r.total_ms / r.frames as f64;
+        assert!((m - 3.0).abs() < 0.01, "round mean {m}: {:?}", st.rounds);
+        assert!(r.t_mid_s > 1.0, "a round from before the drop: {r:?}");
+    }
+    let e = st.estimate.expect("estimate");
+    assert!((e.mean - 3.0).abs() < 0.01, "{}", e.mean);
+    assert!((mean_vs_wall(st) - 1.0).abs() < 1e-9);
+    // The restarted scene met the stopping rule on its own rounds (constant frames reach the
+    // target after `min_rounds`).
+    assert!(st.rounds.len() >= opts().min_rounds, "{}", st.rounds.len());
+    // After the restart every frame was finished on its own.
+    assert!(
+        s[0].finishes >= st.frames,
+        "{} of {}",
+        s[0].finishes,
+        st.frames
+    );
+}
+
+#[test]
+fn a_plausible_but_wrong_timer_is_kept_but_never_labels_the_result() {
+    // From the start a 60 % timer: within what the warm-up accepts, so not dropped, but far
+    // outside the interval.
+    let gpu = SimGpu::new();
+    let mut s = vec![noisy(&gpu, 0.05, 2.0, 5)];
     let mut timers = vec![Some(gpu.timer(0.6))];
     let t = interleaved(&gpu, &mut s, &mut timers, &opts());
     assert_eq!(t[0].verdict.timing_source, TimingSource::CpuFinish);
-    assert!((mean_vs_wall(&t[0]) - 1.0).abs() < 0.05);
+    assert_eq!(t[0].verdict.bound, Some(Bound::Gpu));
+    assert!((mean_vs_wall(&t[0]) - 1.0).abs() < 1e-9);
 }
 
 #[test]
@@ -399,10 +461,88 @@ fn a_cpu_bound_scene_says_cpu_and_reports_wall_clock_frames() {
     let t = interleaved(&gpu, &mut s, &mut timers, &opts());
     assert_eq!(t[0].verdict.bound, Some(Bound::Cpu));
     assert_eq!(t[0].verdict.timing_source, TimingSource::CpuFinish);
-    assert!((mean_vs_wall(&t[0]) - 1.0).abs() < 0.05);
+    assert!((mean_vs_wall(&t[0]) - 1.0).abs() < 1e-9);
     // Without a timer the submission share tells the same.
     let gpu = SimGpu::new();
     let mut s = vec![SimScene::constant(&gpu, 1.0, 0.3)];
     let t = interleaved(&gpu, &mut s, &mut [None], &opts());
     assert_eq!(t[0].verdict.bound, Some(Bound::Cpu));
+}
+
+#[test]
+fn a_cpu_bound_scene_whose_timer_spans_the_gpus_idle_waits_still_says_cpu() {
+    // 2 ms to submit in 16 flushes, 0.5 ms of GPU work: the GPU is busy a quarter of the time,
+    // but its timer spans from the first flush to the last and reads close to the wall clock.
+    let gpu = SimGpu::new();
+    let mut s = vec![SimScene::constant(&gpu, 2.0, 0.5).with_flushes(16)];
+    let mut timers = vec![Some(gpu.timer(1.0))];
+    let t = interleaved(&gpu, &mut s, &mut timers, &opts());
+    let timer_share = t[0].gpu_s.expect("timer kept") / t[0].wall_s;
+    let busy_share = gpu.busy_s() / gpu.now_s();
+    assert!(
+        timer_share > 0.9,
+        "the simulated timer spans the idle waits: {timer_share}"
+    );
+    assert!(busy_share < 0.35, "{busy_share}");
+    assert_eq!(t[0].verdict.bound, Some(Bound::Cpu));
+    assert_eq!(t[0].verdict.timing_source, TimingSource::CpuFinish);
+}
+
+#[test]
+fn the_bound_is_judged_per_stretch() {
+    // CPU-bound for the first 60 % of the scene's time (1 ms to submit, 0.3 ms on the GPU),
+    // GPU-bound after it (0.02 ms, 2 ms). Over the whole scene submission takes 60 % and the
+    // timer about as much: totals cannot say; most stretches were CPU-bound.
+    let gpu = SimGpu::new();
+    let switch = 0.6 * MAX_TIME_S;
+    let mut s = vec![SimScene::new(
+        &gpu,
+        Box::new(move |t, _| if t < switch { 1.0 } else { 0.02 }),
+        Box::new(move |t, _| if t < switch { 0.3 } else { 2.0 }),
+    )];
+    let mut timers = vec![Some(gpu.timer(1.0))];
+    let t = interleaved(&gpu, &mut s, &mut timers, &opts());
+    assert_eq!(t[0].verdict.bound, Some(Bound::Cpu), "{:?}", t[0].verdict);
+    let note = t[0].verdict.note.clone().expect("a note");
+    assert!(note.contains("bound judged per stretch"), "{note}");
+}
+
+#[test]
+fn early_stopping_with_a_reachable_target_keeps_its_coverage() {
+    // A target a few seconds of frames reach: every scene stops early, and its interval must
+    // still hold the true mean (stopping when a lucky interval is narrow biases coverage).
+    let o = MeasureOptions {
+        target_rel_error: 0.02,
+        min_time_s: 0.5,
+        max_time_s: 10.0,
+        min_rounds: 8,
+        planned_rounds: 50,
+        ..MeasureOptions::default()
+    };
+    let (mut hits, mut n, mut stopped) = (0u32, 0u32, 0u32);
+    let mut times = Vec::new();
+    for seed in 0..300 {
+        let gpu = SimGpu::new();
+        let mut s = scenes(&gpu, Drift::None, seed);
+        let mut timers: Vec<Option<SimTimer>> = vec![None, None, None];
+        let t = interleaved(&gpu, &mut s, &mut timers, &o);
+        for (k, st) in t.iter().enumerate() {
+            let want = BASE_MS[k] + 0.02;
+            let e = st.estimate.expect("estimate");
+            n += 1;
+            stopped += u32::from(st.reached_target);
+            hits += u32::from((e.mean - want).abs() <= e.half_width);
+            times.push(st.wall_s);
+        }
+    }
+    times.sort_by(f64::total_cmp);
+    let cover = f64::from(hits) / f64::from(n);
+    let median_s = times[times.len() / 2];
+    eprintln!(
+        "early stopping: {stopped} of {n} stopped at the target, median {median_s:.2} s, coverage {:.1}%",
+        cover * 100.0
+    );
+    assert!(stopped as f64 >= 0.95 * f64::from(n), "{stopped} of {n}");
+    assert!(median_s < 0.5 * o.max_time_s, "{median_s}");
+    assert!(cover >= 0.9, "coverage {:.1}%", cover * 100.0);
 }

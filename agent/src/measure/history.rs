@@ -9,8 +9,9 @@
 //! their own intervals — the between-run variance τ² of a random-effects model — to every
 //! interval it reports:
 //!
-//! - τ² is estimated by DerSimonian–Laird on the log means of the previous runs and this one,
-//!   each weighted by its own interval;
+//! - τ² is estimated by DerSimonian–Laird on the log means of the **previous runs only**, each
+//!   weighted by its own interval: a run that counted itself would widen its own bar by its own
+//!   distance from the others, so an outlying run would look consistent with them;
 //! - with few reruns that estimate is itself uncertain, so it is pooled with a prior of
 //!   [`PRIOR_BETWEEN_REL`] worth [`PRIOR_RUNS`] runs (what reruns on real machines typically
 //!   show); the history replaces the prior as it grows;
@@ -74,25 +75,25 @@ pub struct BetweenRuns {
 impl BetweenRuns {
     /// The prior alone (no rerun known).
     pub fn prior() -> Self {
-        Self::from_previous(&[], 1.0, 0.01)
+        Self::from_previous(&[])
     }
 
-    /// From previous runs' (mean ms, own relative half-width) and this run's.
-    pub fn from_previous(previous: &[(f64, f64)], mean_ms: f64, rel: f64) -> Self {
-        let mut points: Vec<(f64, f64)> = previous
+    /// From previous runs' (mean ms, own relative half-width); the current run is never among
+    /// them (see the module documentation). Points that are not a positive mean with a finite
+    /// non-negative half-width are left out.
+    pub fn from_previous(previous: &[(f64, f64)]) -> Self {
+        let points: Vec<(f64, f64)> = previous
             .iter()
             .copied()
             .filter(|&(m, r)| m > 0.0 && m.is_finite() && r.is_finite() && r >= 0.0)
             .collect();
         let used = points.len();
-        points.push((mean_ms, rel));
-        let k = points.len();
-        let tau2 = if k >= 2 {
+        let tau2 = if used >= 2 {
             dersimonian_laird(&points)
         } else {
             0.0
         };
-        let data_dof = (k - 1) as f64;
+        let data_dof = used.saturating_sub(1) as f64;
         let pooled =
             (PRIOR_RUNS * PRIOR_BETWEEN_REL.powi(2) + data_dof * tau2) / (PRIOR_RUNS + data_dof);
         BetweenRuns {
@@ -130,7 +131,7 @@ pub fn apply(
             continue;
         }
         let key = key_of(r.scene);
-        let b = BetweenRuns::from_previous(&history.previous(&key), mean, own);
+        let b = BetweenRuns::from_previous(&history.previous(&key));
         r.rel_ci95 = b.widen(own);
         r.ci95_ms = r.rel_ci95 * mean;
         for p in &mut r.error_vs_time {
@@ -292,7 +293,7 @@ mod tests {
 
     #[test]
     fn without_reruns_the_prior_is_used() {
-        let b = BetweenRuns::from_previous(&[], 10.0, 0.01);
+        let b = BetweenRuns::from_previous(&[]);
         assert_eq!(b.previous, 0);
         assert!((b.sd_rel - PRIOR_BETWEEN_REL).abs() < 1e-12);
         // t(4) · 2 % combined with the run's own 1 %.
@@ -305,8 +306,9 @@ mod tests {
         let prev: Vec<(f64, f64)> = (0..19)
             .map(|i| (10.0 * (1.0 + 0.001 * ((i % 3) as f64 - 1.0)), 0.01))
             .collect();
-        let b = BetweenRuns::from_previous(&prev, 10.0, 0.01);
+        let b = BetweenRuns::from_previous(&prev);
         assert_eq!(b.previous, 19);
+        assert!((b.dof - (PRIOR_RUNS + 18.0)).abs() < 1e-12, "{}", b.dof);
         assert!(b.sd_rel < 0.01, "agreeing reruns: {}", b.sd_rel);
         assert!(b.widen(0.01) < 0.03);
     }
@@ -318,7 +320,7 @@ mod tests {
             .iter()
             .map(|&m| (m, 0.01))
             .collect();
-        let b = BetweenRuns::from_previous(&prev, 10.0, 0.01);
+        let b = BetweenRuns::from_previous(&prev);
         assert!(b.sd_rel > 0.08 && b.sd_rel < 0.15, "sd {}", b.sd_rel);
         assert!(b.widen(0.01) > 0.15);
     }
@@ -392,15 +394,62 @@ mod tests {
             assert!(p.rel_ci95 > q.rel_ci95);
         }
         // A scene with no reruns gets the prior.
-        if let Some(b) = ms
+        assert!(
+            ok >= 3,
+            "the fixture run needs a second ok scene besides the busy one"
+        );
+        let b = ms
             .iter()
             .skip(1)
             .find(|m| m.result.diagnostics.reruns.is_some())
-        {
-            let r = b.result.diagnostics.reruns.as_ref().expect("recorded");
-            assert_eq!(r.previous_runs, 0);
-            assert!((r.between_sd_rel - PRIOR_BETWEEN_REL).abs() < 1e-12);
-        }
+            .expect("a second ok scene");
+        let r = b.result.diagnostics.reruns.as_ref().expect("recorded");
+        assert_eq!(r.previous_runs, 0);
+        assert!((r.between_sd_rel - PRIOR_BETWEEN_REL).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_current_run_does_not_widen_its_own_bar() {
+        // Five agreeing previous runs; the current run 30 % off them gets the same between-run
+        // part as one right at their median (counting itself, it would widen its own bar).
+        let run = glperf_shared::fixture::RunBuilder::new().build();
+        let first = run
+            .scenes
+            .iter()
+            .find(|s| s.status == glperf_shared::SceneStatus::Ok)
+            .expect("an ok scene")
+            .clone();
+        let mean = first.frame_ms.as_ref().expect("stats").mean;
+        let key_of = |scene: u8| key("r", "v", 64, 64, "s", scene);
+        let at = chrono::Utc::now();
+        let mut h = History::in_memory();
+        let agreeing: Vec<Entry> = [0.99, 1.0, 1.01, 1.0, 0.995]
+            .iter()
+            .map(|f| Entry {
+                key: key_of(first.scene),
+                mean_ms: mean * f,
+                rel: 0.01,
+                at,
+            })
+            .collect();
+        h.append(agreeing).expect("memory");
+        let sd_of = |factor: f64| {
+            let mut r = first.clone();
+            let mut fm = r.frame_ms.expect("stats");
+            fm.mean = mean * factor;
+            r.frame_ms = Some(fm);
+            r.rel_ci95 = 0.01;
+            let mut ms = vec![measurement(r)];
+            apply(&mut ms, &h, key_of, at);
+            let spread = ms[0].result.diagnostics.reruns.clone().expect("recorded");
+            assert_eq!(spread.previous_runs, 5);
+            (spread.between_sd_rel, ms[0].result.rel_ci95)
+        };
+        let (central, central_rel) = sd_of(1.0);
+        let (outlier, outlier_rel) = sd_of(1.3);
+        assert_eq!(central, outlier);
+        assert_eq!(central_rel, outlier_rel);
+        assert!(outlier_rel < 0.1, "{outlier_rel}");
     }
 
     #[test]

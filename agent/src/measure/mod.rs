@@ -9,10 +9,13 @@
 //! stops once that interval is within `target_rel_error`, after `min_rounds` rounds and
 //! `min_time_s` seconds, or when it has been measured for `max_time_s`.
 //!
-//! The clock is checked all run long ([`verdict`]): with GPU timer queries the loop also keeps
-//! the wall time and the CPU time spent submitting; a timer whose total disagrees with the wall
-//! clock is dropped for that scene, and a scene whose submission takes the frame time is
-//! CPU-bound and reports wall-clock frame times.
+//! Every result is the wall clock's (`fps` = frames / wall time, and the mean and interval of
+//! the same frames). The GPU timer is checked all run long ([`verdict`]): with timer queries
+//! the frames are pipelined and the loop also keeps the timer's total and the CPU time spent
+//! submitting; `bound` is judged per stretch; the result is labelled `gpu_timer` only where the
+//! timer agrees with the wall clock within the run's own interval; a timer that cannot be right
+//! is dropped, and the scene restarts its samples finished frame by frame (one method per
+//! result).
 //!
 //! Inside a stretch nothing is allocated and nothing is read from disk: the sample buffers are
 //! reserved before it for several times the frames it should draw, and it ends early rather
@@ -198,7 +201,8 @@ pub struct WarmUp {
 /// A warm-up GPU timer total below this fraction of the CPU clock's is not tried in the timed
 /// part (llvmpipe reports about 2% of the real frame time at 700×700). The warm-up finishes
 /// every frame, so CPU submission and GPU work add up there and a sound timer can read well
-/// below 1; the timed part then checks the timer against the wall clock to within 5%.
+/// below 1; the timed part drops a timer that leaves this range unexplained and labels a result
+/// `gpu_timer` only where the timer agrees with the wall clock within the run's interval.
 pub const MIN_TRUSTED_RATIO: f64 = 0.5;
 /// ... nor above this: the GPU cannot take longer than the CPU waited for it.
 pub const MAX_TRUSTED_RATIO: f64 = 1.1;

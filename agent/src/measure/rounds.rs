@@ -11,11 +11,10 @@ use glperf_shared::{ErrorPoint, LoadInfo};
 
 use super::estimate::{estimate, Estimate, RoundTotal};
 use super::load::{LoadProbe, LoadTotals};
-use super::verdict::{decide, ClockSums, Verdict};
+use super::verdict::{decide, timer_fails, StretchClocks, Verdict};
 use super::{
     Clock, FrameSource, FrameTimer, Normalized, ProgressSink, RunProgress, SceneProgressLine,
 };
-use glperf_shared::TimingSource;
 
 /// Most `error_vs_time` points per scene (the validator's limit).
 pub const MAX_ERROR_POINTS: usize = glperf_shared::validate::MAX_ERROR_POINTS;
@@ -39,16 +38,18 @@ pub struct Slot<'s> {
 #[derive(Debug, Clone)]
 pub struct SceneTiming {
     pub scene: u8,
-    /// Headline frame times in frame order, ms (GPU timer or wall clock, see `verdict`).
+    /// Wall-clock frame times in frame order, ms: one method for the whole result (pipelined
+    /// with the timer, or finished one by one; see [`super::verdict`]).
     pub samples_ms: Vec<f64>,
-    /// Per round: frames, Σ headline ms, time.
+    /// Per round: frames, Σ wall-clock ms, time.
     pub rounds: Vec<RoundTotal>,
     pub estimate: Option<Estimate>,
     pub verdict: Verdict,
     pub frames: u64,
-    /// Σ wall time of the scene's stretches.
+    /// Σ wall time of the scene's stretches (after a restart, of the stretches since).
     pub wall_s: f64,
-    /// Σ GPU timer results of the stretches timed with it; `None` when it was never tried.
+    /// Σ GPU timer results of the stretches; `None` when the timer was never tried or was
+    /// dropped (the stretches it timed were thrown away).
     pub gpu_s: Option<f64>,
     /// Σ CPU time inside the draw calls.
     pub submit_s: f64,
@@ -58,28 +59,39 @@ pub struct SceneTiming {
     pub reached_target: bool,
     pub last_frame: u64,
     pub load: Option<LoadInfo>,
+    /// Measured seconds thrown away when the timer was dropped (0 when it was not).
+    pub discarded_s: f64,
 }
 
 #[derive(Debug, Clone, Copy)]
 struct Stretch {
     wall_at: usize,
     wall_len: usize,
-    gpu_at: usize,
-    gpu_len: usize,
-    wall_s: f64,
-    gpu_s: f64,
+    clocks: StretchClocks,
     t_mid_s: f64,
+}
+
+/// What one stretch's frame loop measured.
+struct Loop {
+    frames: u64,
+    /// Σ timer results and how many there were (0 without a timer).
+    gpu_s: f64,
+    gpu_results: u64,
+    submit_s: f64,
+    /// The first frame's submission (pipelined frames only).
+    fill_s: f64,
+    inside_s: f64,
+    t_start: f64,
+    t_end: f64,
 }
 
 struct Track {
     wall_ms: Vec<f64>,
-    gpu_ms: Vec<f64>,
     stretches: Vec<Stretch>,
     timer_on: bool,
     timer_tried: bool,
     dropped: Option<String>,
-    timed: ClockSums,
-    all: ClockSums,
+    discarded_s: f64,
     inside_s: f64,
     next_frame: u64,
     fps_est: f64,
@@ -98,13 +110,11 @@ impl Track {
         };
         Self {
             wall_ms: Vec::new(),
-            gpu_ms: Vec::new(),
             stretches: Vec::new(),
             timer_on: slot.timer.is_some(),
             timer_tried: slot.timer.is_some(),
             dropped: None,
-            timed: ClockSums::default(),
-            all: ClockSums::default(),
+            discarded_s: 0.0,
             inside_s: 0.0,
             next_frame: slot.first_frame,
             fps_est: fps,
@@ -116,49 +126,54 @@ impl Track {
     }
 
     fn measured_s(&self) -> f64 {
-        self.all.wall_s
+        self.stretches.iter().map(|s| s.clocks.wall_s).sum()
     }
 
     fn frames(&self) -> u64 {
         self.wall_ms.len() as u64
     }
 
-    fn verdict(&self) -> Verdict {
+    fn clocks(&self) -> Vec<StretchClocks> {
+        self.stretches.iter().map(|s| s.clocks).collect()
+    }
+
+    fn verdict(&self, rel: f64) -> Verdict {
         decide(
-            &self.timed,
-            &self.all,
+            &self.clocks(),
             self.timer_tried,
             self.dropped.as_deref(),
+            rel,
         )
     }
 
-    /// Round totals and samples of the headline clock of `v`.
-    fn headline(&self, v: &Verdict) -> (Vec<RoundTotal>, &[f64]) {
-        let gpu = v.timing_source == TimingSource::GpuTimer;
-        let samples: &[f64] = if gpu { &self.gpu_ms } else { &self.wall_ms };
-        let rounds = self
-            .stretches
+    /// Wall-clock totals of each round.
+    fn rounds(&self) -> Vec<RoundTotal> {
+        self.stretches
             .iter()
-            .map(|s| {
-                let (at, len) = if gpu {
-                    (s.gpu_at, s.gpu_len)
-                } else {
-                    (s.wall_at, s.wall_len)
-                };
-                RoundTotal {
-                    frames: len as u64,
-                    total_ms: samples[at..at + len].iter().sum(),
-                    t_mid_s: s.t_mid_s,
-                }
+            .map(|s| RoundTotal {
+                frames: s.wall_len as u64,
+                total_ms: self.wall_ms[s.wall_at..s.wall_at + s.wall_len].iter().sum(),
+                t_mid_s: s.t_mid_s,
             })
-            .collect();
-        (rounds, samples)
+            .collect()
     }
 
     fn estimate(&self) -> Option<Estimate> {
-        let v = self.verdict();
-        let (rounds, samples) = self.headline(&v);
-        estimate(&rounds, samples)
+        estimate(&self.rounds(), &self.wall_ms)
+    }
+
+    /// Gives up the timer: everything measured so far was pipelined and is thrown away, and
+    /// the scene starts again, finished frame by frame, with its full time budget (a drop
+    /// comes after [`super::verdict::MIN_CHECK_S`] in most cases, so this costs little).
+    fn drop_timer(&mut self, why: String) {
+        self.timer_on = false;
+        self.dropped = Some(why);
+        self.discarded_s += self.measured_s();
+        self.wall_ms.clear();
+        self.stretches.clear();
+        self.inside_s = 0.0;
+        self.load = LoadTotals::default();
+        self.rel = f64::INFINITY;
     }
 }
 
@@ -174,9 +189,7 @@ fn run_stretch(
 ) {
     let cap = ((stretch_s * track.fps_est * 4.0).ceil() as usize + 16).min(MAX_STRETCH_FRAMES);
     track.wall_ms.reserve(cap + 1);
-    track.gpu_ms.reserve(cap + 16);
     let wall_at = track.wall_ms.len();
-    let gpu_at = track.gpu_ms.len();
     let cpu_before = load.cpu_times();
 
     slot.source.bind();
@@ -185,48 +198,43 @@ fn run_stretch(
     } else {
         None
     };
-    let (frames, submit_s, inside_s, t_start, t_end) = match timer {
+    let pipelined = timer.is_some();
+    let l = match timer {
         Some(t) => frames_with_timer(slot.source, t, track, clock, stretch_s, cap),
         None => frames_with_finish(slot.source, track, clock, stretch_s, cap),
     };
     let cpu_after = load.cpu_times();
     track.load.add_stretch(cpu_before, cpu_after);
 
-    let wall_s = t_end - t_start;
-    let gpu_len = track.gpu_ms.len() - gpu_at;
-    let gpu_s = track.gpu_ms[gpu_at..].iter().sum::<f64>() / 1e3;
-    let timed = gpu_len > 0 || track.timer_on;
+    let wall_s = l.t_end - l.t_start;
     track.stretches.push(Stretch {
         wall_at,
         wall_len: track.wall_ms.len() - wall_at,
-        gpu_at,
-        gpu_len,
-        wall_s,
-        gpu_s,
-        t_mid_s: 0.5 * (t_start + t_end) - run_start_s,
+        clocks: StretchClocks {
+            wall_s,
+            // A timer that loses results cannot be checked frame by frame.
+            gpu_s: (pipelined && l.gpu_results == l.frames).then_some(l.gpu_s),
+            submit_s: l.submit_s,
+            fill_s: l.fill_s,
+            pipelined,
+        },
+        t_mid_s: 0.5 * (l.t_start + l.t_end) - run_start_s,
     });
-    track.all.add(wall_s, 0.0, submit_s);
-    track.inside_s += inside_s;
-    if timed {
-        if gpu_len != frames as usize {
-            // A timer that loses results cannot be checked frame by frame: count it as failed.
-            track.timed.add(wall_s, 0.0, submit_s);
-        } else {
-            track.timed.add(wall_s, gpu_s, submit_s);
-        }
-        if track.timed.timer_fails() {
-            track.timer_on = false;
-            track.dropped = Some(track.timed.disagreement());
-        }
-    }
-    track.next_frame += frames;
+    track.inside_s += l.inside_s;
+    track.next_frame += l.frames;
     if wall_s > 0.0 {
-        track.fps_est = (frames as f64 / wall_s).max(0.1);
+        track.fps_est = (l.frames as f64 / wall_s).max(0.1);
+    }
+    if pipelined {
+        if let Some(why) = timer_fails(&track.clocks()) {
+            track.drop_timer(why);
+        }
     }
 }
 
 /// Frames with the GPU timer: not finished one by one, so CPU and GPU overlap as in an
-/// application. The wall-clock frame time is the interval between frame starts.
+/// application. The wall-clock frame time is the interval between frame starts; the last one
+/// ends when the stretch's closing finish returns, so the samples add up to the wall time.
 fn frames_with_timer(
     source: &mut dyn FrameSource,
     timer: &mut dyn FrameTimer,
@@ -234,10 +242,11 @@ fn frames_with_timer(
     clock: &dyn Clock,
     stretch_s: f64,
     cap: usize,
-) -> (u64, f64, f64, f64, f64) {
+) -> Loop {
     let t_start = clock.now_s();
     let mut t_prev = t_start;
-    let (mut frames, mut submit, mut inside) = (0u64, 0.0, 0.0);
+    let (mut frames, mut submit_s, mut inside_s) = (0u64, 0.0, 0.0);
+    let (mut gpu_ms, mut gpu_results, mut fill_s) = (0.0, 0u64, 0.0);
     let mut frame = track.next_frame;
     loop {
         let t0 = clock.now_s();
@@ -246,28 +255,44 @@ fn frames_with_timer(
         }
         t_prev = t0;
         if let Some(ms) = timer.begin() {
-            track.gpu_ms.push(ms);
+            gpu_ms += ms;
+            gpu_results += 1;
         }
         let a = clock.now_s();
         source.draw(frame);
         let b = clock.now_s();
         timer.end();
-        submit += b - a;
+        if frames == 0 {
+            fill_s = b - a;
+        }
+        submit_s += b - a;
         frame += 1;
         frames += 1;
         let now = clock.now_s();
-        inside += now - t0;
+        inside_s += now - t0;
         if now - t_start >= stretch_s || frames as usize >= cap {
             break;
         }
     }
     let t0 = clock.now_s();
     source.finish();
-    timer.drain(&mut |ms| track.gpu_ms.push(ms));
+    timer.drain(&mut |ms| {
+        gpu_ms += ms;
+        gpu_results += 1;
+    });
     let t_end = clock.now_s();
-    inside += t_end - t0;
+    inside_s += t_end - t0;
     track.wall_ms.push((t_end - t_prev) * 1e3);
-    (frames, submit, inside, t_start, t_end)
+    Loop {
+        frames,
+        gpu_s: gpu_ms / 1e3,
+        gpu_results,
+        submit_s,
+        fill_s,
+        inside_s,
+        t_start,
+        t_end,
+    }
 }
 
 /// Frames timed by the CPU clock around draw + `glFinish`.
@@ -277,10 +302,10 @@ fn frames_with_finish(
     clock: &dyn Clock,
     stretch_s: f64,
     cap: usize,
-) -> (u64, f64, f64, f64, f64) {
+) -> Loop {
     let t_start = clock.now_s();
     let mut t_prev = t_start;
-    let (mut frames, mut submit, mut inside) = (0u64, 0.0, 0.0);
+    let (mut frames, mut submit_s, mut inside_s) = (0u64, 0.0, 0.0);
     let mut frame = track.next_frame;
     let t_end = loop {
         let t0 = clock.now_s();
@@ -291,17 +316,26 @@ fn frames_with_finish(
         source.draw(frame);
         let a = clock.now_s();
         source.finish();
-        submit += a - t0;
+        submit_s += a - t0;
         frame += 1;
         frames += 1;
         let now = clock.now_s();
-        inside += now - t0;
+        inside_s += now - t0;
         if now - t_start >= stretch_s || frames as usize >= cap {
             break now;
         }
     };
     track.wall_ms.push((t_end - t_prev) * 1e3);
-    (frames, submit, inside, t_start, t_end)
+    Loop {
+        frames,
+        gpu_s: 0.0,
+        gpu_results: 0,
+        submit_s,
+        fill_s: 0.0,
+        inside_s,
+        t_start,
+        t_end,
+    }
 }
 
 /// The order of round `round`: a fixed shuffle per round (deterministic, so two runs of the
@@ -345,40 +379,9 @@ pub fn measure_rounds(
         for &i in &active {
             let t = &mut tracks[i];
             t.load.add_round(loadavg, mhz);
-            t.rel = t.estimate().map_or(f64::INFINITY, |e| e.rel);
-            let enough = t.stretches.len() >= opts.min_rounds && t.measured_s() >= opts.min_time_s;
-            if enough && t.rel <= opts.target_rel_error {
-                t.done = true;
-                t.reached = true;
-            } else if t.measured_s() >= opts.max_time_s * (1.0 - 1e-9) {
-                t.done = true;
-            }
+            check_stop(t, opts);
         }
-        progress.update(&RunProgress {
-            round,
-            measured_s: tracks.iter().map(Track::measured_s).sum(),
-            budget_s: tracks
-                .iter()
-                .map(|t| {
-                    if t.done {
-                        t.measured_s()
-                    } else {
-                        opts.max_time_s
-                    }
-                })
-                .sum(),
-            scenes: slots
-                .iter()
-                .zip(&tracks)
-                .map(|(s, t)| SceneProgressLine {
-                    scene: s.scene,
-                    measured_s: t.measured_s(),
-                    frames: t.frames(),
-                    rel_ci95: t.rel,
-                    done: t.done,
-                })
-                .collect(),
-        });
+        progress.update(&run_progress(round, slots, &tracks, opts));
     }
     slots
         .iter()
@@ -387,27 +390,74 @@ pub fn measure_rounds(
         .collect()
 }
 
+/// The stopping rule after a round: the target once `min_rounds` and `min_time_s` are met, or
+/// the time cap.
+fn check_stop(t: &mut Track, opts: &Normalized) {
+    t.rel = t.estimate().map_or(f64::INFINITY, |e| e.rel);
+    let enough = t.stretches.len() >= opts.min_rounds && t.measured_s() >= opts.min_time_s;
+    if enough && t.rel <= opts.target_rel_error {
+        t.done = true;
+        t.reached = true;
+    } else if t.measured_s() >= opts.max_time_s * (1.0 - 1e-9) {
+        t.done = true;
+    }
+}
+
+fn run_progress(
+    round: usize,
+    slots: &[Slot<'_>],
+    tracks: &[Track],
+    opts: &Normalized,
+) -> RunProgress {
+    RunProgress {
+        round,
+        measured_s: tracks.iter().map(Track::measured_s).sum(),
+        budget_s: tracks
+            .iter()
+            .map(|t| {
+                if t.done {
+                    t.measured_s()
+                } else {
+                    opts.max_time_s
+                }
+            })
+            .sum(),
+        scenes: slots
+            .iter()
+            .zip(tracks)
+            .map(|(s, t)| SceneProgressLine {
+                scene: s.scene,
+                measured_s: t.measured_s(),
+                frames: t.frames(),
+                rel_ci95: t.rel,
+                done: t.done,
+            })
+            .collect(),
+    }
+}
+
 fn finish_track(slot: &Slot<'_>, t: &Track) -> SceneTiming {
-    let verdict = t.verdict();
-    let (rounds, samples) = t.headline(&verdict);
-    let est = estimate(&rounds, samples);
-    let error_vs_time = error_curve(&rounds, samples, &t.stretches);
+    let rounds = t.rounds();
+    let est = estimate(&rounds, &t.wall_ms);
+    let verdict = t.verdict(est.map_or(f64::INFINITY, |e| e.rel));
+    let error_vs_time = error_curve(&rounds, &t.wall_ms, &t.stretches);
+    let clocks = t.clocks();
     SceneTiming {
         scene: slot.scene,
-        samples_ms: samples.to_vec(),
+        samples_ms: t.wall_ms.clone(),
         estimate: est,
         verdict,
         frames: t.frames(),
-        wall_s: t.all.wall_s,
-        gpu_s: t
-            .timer_tried
-            .then(|| t.stretches.iter().map(|s| s.gpu_s).sum()),
-        submit_s: t.all.submit_s,
+        wall_s: t.measured_s(),
+        gpu_s: (t.timer_tried && t.dropped.is_none())
+            .then(|| clocks.iter().filter_map(|c| c.gpu_s).sum()),
+        submit_s: clocks.iter().map(|c| c.submit_s).sum(),
         inside_gl_s: t.inside_s,
         error_vs_time,
         reached_target: t.reached,
         last_frame: t.next_frame.saturating_sub(1),
         load: t.load.info(),
+        discarded_s: t.discarded_s,
         rounds,
     }
 }
@@ -433,7 +483,7 @@ fn error_curve(rounds: &[RoundTotal], samples: &[f64], stretches: &[Stretch]) ->
     let (mut t_s, mut frames, mut upto) = (0.0, 0u64, 0usize);
     let mut next = 0usize;
     for (k, (round, s)) in rounds.iter().zip(stretches).enumerate() {
-        t_s += s.wall_s;
+        t_s += s.clocks.wall_s;
         frames += round.frames;
         upto += round.frames as usize;
         if keep.get(next) != Some(&(k + 1)) {

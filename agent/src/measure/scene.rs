@@ -161,61 +161,11 @@ pub fn measure_scenes(
     progress: &dyn ProgressSink,
 ) -> Vec<SceneMeasurement> {
     let clock = WallClock::new();
-    let mut out: Vec<Option<SceneMeasurement>> = Vec::with_capacity(jobs.len());
-    // Built scenes: (index into jobs, renderer, timer ring, warm-up).
-    let mut built = Vec::with_capacity(jobs.len());
-    for (k, job) in jobs.iter().enumerate() {
-        let id = job.desc.id;
-        match SceneRenderer::new(
-            ctx,
-            job.desc,
-            width,
-            height,
-            TargetFormat::Rgba8,
-            &job.overrides,
-        ) {
-            Ok(r) => {
-                out.push(None);
-                built.push((k, r));
-            }
-            Err(e) => {
-                let (status, error) = classify(&e);
-                tracing::warn!(scene = id, "scene not built: {error}");
-                out.push(Some(SceneMeasurement::without_frames(
-                    id, status, error, 0.0,
-                )));
-            }
-        }
-    }
-
+    let (mut out, mut built) = build_renderers(ctx, jobs, width, height);
     let mut rings: Vec<Option<TimerRing<'_>>> = Vec::with_capacity(built.len());
     let mut warms = Vec::with_capacity(built.len());
     for (k, renderer) in &mut built {
-        let id = jobs[*k].desc.id;
-        let mut ring = match TimerRing::new(ctx.gl(), DEFAULT_RING) {
-            Ok(r) => Some(r),
-            Err(e) => {
-                tracing::info!(
-                    scene = id,
-                    "no GPU timer queries ({e}); timing with glFinish"
-                );
-                None
-            }
-        };
-        let warm = warm_up(
-            renderer,
-            ring.as_mut().map(|r| r as &mut dyn FrameTimer),
-            &clock,
-            opts,
-        );
-        tracing::debug!(
-            scene = id,
-            frames = warm.frames,
-            seconds = warm.wall_s,
-            gpu_cpu_ratio = warm.gpu_cpu_ratio,
-            "warm-up done, trying {}",
-            warm.timing_source.as_str()
-        );
+        let (ring, warm) = warm_up_scene(ctx, jobs[*k].desc.id, renderer, &clock, opts);
         rings.push(ring);
         warms.push(warm);
     }
@@ -247,34 +197,97 @@ pub fn measure_scenes(
     drop(rings);
 
     for (((k, mut renderer), warm), timing) in built.into_iter().zip(warms).zip(timings) {
-        let job = &jobs[k];
-        let compile_ms = renderer.compile_ms();
+        let size = (width, height);
         out[k] = Some(finish_scene(
             ctx,
-            job,
+            &jobs[k],
             &mut renderer,
-            width,
-            height,
+            size,
             &warm,
             timing,
-            compile_ms,
         ));
     }
     out.into_iter().flatten().collect()
 }
 
+/// A renderer per job; a job that cannot be built gets its failed result in its place of the
+/// first list, the built ones (with their job index) are the second.
+#[allow(clippy::type_complexity)]
+fn build_renderers<'c>(
+    ctx: &'c GlContext,
+    jobs: &[SceneJob],
+    width: u32,
+    height: u32,
+) -> (
+    Vec<Option<SceneMeasurement>>,
+    Vec<(usize, SceneRenderer<'c>)>,
+) {
+    let mut out = Vec::with_capacity(jobs.len());
+    let mut built = Vec::with_capacity(jobs.len());
+    for (k, job) in jobs.iter().enumerate() {
+        let id = job.desc.id;
+        let format = TargetFormat::Rgba8;
+        match SceneRenderer::new(ctx, job.desc, width, height, format, &job.overrides) {
+            Ok(r) => {
+                out.push(None);
+                built.push((k, r));
+            }
+            Err(e) => {
+                let (status, error) = classify(&e);
+                tracing::warn!(scene = id, "scene not built: {error}");
+                out.push(Some(SceneMeasurement::without_frames(
+                    id, status, error, 0.0,
+                )));
+            }
+        }
+    }
+    (out, built)
+}
+
+/// The scene's timer ring (when the context has timer queries) and its warm-up.
+fn warm_up_scene<'c>(
+    ctx: &'c GlContext,
+    id: u8,
+    renderer: &mut SceneRenderer<'_>,
+    clock: &WallClock,
+    opts: &Normalized,
+) -> (Option<TimerRing<'c>>, WarmUp) {
+    let mut ring = match TimerRing::new(ctx.gl(), DEFAULT_RING) {
+        Ok(r) => Some(r),
+        Err(e) => {
+            tracing::info!(
+                scene = id,
+                "no GPU timer queries ({e}); timing with glFinish"
+            );
+            None
+        }
+    };
+    let warm = warm_up(
+        renderer,
+        ring.as_mut().map(|r| r as &mut dyn FrameTimer),
+        clock,
+        opts,
+    );
+    tracing::debug!(
+        scene = id,
+        frames = warm.frames,
+        seconds = warm.wall_s,
+        gpu_cpu_ratio = warm.gpu_cpu_ratio,
+        "warm-up done, trying {}",
+        warm.timing_source.as_str()
+    );
+    (ring, warm)
+}
+
 /// Turns a scene's timing into its result: statistics, the clocks, the image at
 /// [`IMAGE_FRAME`] and its NaN/Inf count.
-#[allow(clippy::too_many_arguments)]
 fn finish_scene(
     ctx: &GlContext,
     job: &SceneJob,
     renderer: &mut SceneRenderer<'_>,
-    width: u32,
-    height: u32,
+    (width, height): (u32, u32),
     warm: &WarmUp,
     t: SceneTiming,
-    compile_ms: f64,
 ) -> SceneMeasurement {
     let id = job.desc.id;
     let mut m = SceneMeasurement {
@@ -286,7 +299,12 @@ fn finish_scene(
         reached_target: t.reached_target,
         rounds: t.rounds.len(),
         round_totals: t.rounds.clone(),
-        ..SceneMeasurement::without_frames(id, SceneStatus::Ok, String::new(), compile_ms)
+        ..SceneMeasurement::without_frames(
+            id,
+            SceneStatus::Ok,
+            String::new(),
+            renderer.compile_ms(),
+        )
     };
     let summary = stats::summarize(&t.samples_ms);
     let (Some(summary), true) = (summary, t.wall_s > 0.0) else {
@@ -300,26 +318,52 @@ fn finish_scene(
         ));
         return m;
     };
-
     let image = if job.image {
-        renderer.bind_state();
-        renderer.draw(IMAGE_FRAME);
-        renderer.finish();
-        let frame = Frame::new(id, width, height, renderer.read_rgba8());
-        match count_nonfinite(ctx, job.desc, width, height, &job.overrides, IMAGE_FRAME) {
-            Ok(n) => Some((frame, n)),
+        match check_image(ctx, job, renderer, width, height) {
+            Ok(image) => Some(image),
             Err(e) => {
                 m.result.status = SceneStatus::Failed;
-                m.result.error = Some(format!("rendering the float check frame failed: {e}"));
+                m.result.error = Some(e);
                 return m;
             }
         }
     } else {
         None
     };
-    let nonfinite = image.as_ref().map_or(0, |(_, n)| *n);
-    let r = &mut m.result;
+    m.within_rel = t.estimate.map_or(summary.ci.rel, |e| e.within_rel);
+    fill_result(&mut m.result, t, &summary, image.as_ref());
+    m.frame = image.map(|(frame, _)| frame);
+    m
+}
+
+/// The frame at [`IMAGE_FRAME`] and how many of its pixels are NaN or infinite.
+fn check_image(
+    ctx: &GlContext,
+    job: &SceneJob,
+    renderer: &mut SceneRenderer<'_>,
+    width: u32,
+    height: u32,
+) -> Result<(Frame, u64), String> {
+    let id = job.desc.id;
+    renderer.bind_state();
+    renderer.draw(IMAGE_FRAME);
+    renderer.finish();
+    let frame = Frame::new(id, width, height, renderer.read_rgba8());
+    let n = count_nonfinite(ctx, job.desc, width, height, &job.overrides, IMAGE_FRAME)
+        .map_err(|e| format!("rendering the float check frame failed: {e}"))?;
+    Ok((frame, n))
+}
+
+/// The measured part of a result. `fps`, `frame_ms.mean` and `ci95_ms` all come from the
+/// same wall-clock frames: `frame_ms.mean` = Σ samples / frames = wall time / frames.
+fn fill_result(
+    r: &mut SceneResult,
+    t: SceneTiming,
+    summary: &stats::Summary,
+    image: Option<&(Frame, u64)>,
+) {
     r.error = None;
+    let nonfinite = image.map_or(0, |(_, n)| *n);
     if nonfinite > 0 {
         // Measured, but the image is broken: the numbers stay, the scene counts as failed.
         r.status = SceneStatus::Failed;
@@ -336,8 +380,6 @@ fn finish_scene(
             summary.ci.effective_samples,
         ),
     };
-    m.within_rel = t.estimate.map_or(summary.ci.rel, |e| e.within_rel);
-    let r = &mut m.result;
     r.frames = t.frames;
     r.measured_s = t.wall_s;
     r.fps = t.frames as f64 / t.wall_s;
@@ -348,7 +390,7 @@ fn finish_scene(
     r.effective_samples = eff;
     r.fps_1pct_low = summary.fps_1pct_low;
     r.error_vs_time = t.error_vs_time;
-    r.image = image.as_ref().map(|(frame, nonfinite_pixels)| ImageInfo {
+    r.image = image.map(|(frame, nonfinite_pixels)| ImageInfo {
         sha256: frame.sha256.clone(),
         nonfinite_pixels: *nonfinite_pixels,
     });
@@ -367,8 +409,6 @@ fn finish_scene(
         // Added by `history::apply`, which knows the earlier runs.
         reruns: None,
     };
-    m.frame = image.map(|(frame, _)| frame);
-    m
 }
 
 /// Renders frame `frame` into an RGBA32F target and counts pixels with a NaN or infinite

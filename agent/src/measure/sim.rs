@@ -6,6 +6,15 @@
 //! `finish` and a timer read of a frame still in flight wait for the GPU. The GPU cost of a
 //! frame is a function of the simulated time and the frame index, so a test can give it a
 //! drift, a step or correlated noise. Nothing here sleeps or spins.
+//!
+//! CPU and GPU overlap: the GPU starts a frame as soon as its commands arrive and it is free,
+//! while the CPU goes on submitting the next one, and it sits idle when the CPU is the slower
+//! of the two. A driver sends a frame's commands in several flushes while the CPU is still
+//! submitting ([`SimScene::with_flushes`]); a `GL_TIME_ELAPSED` query then spans from the
+//! GPU's start on the first flush to its end on the last, *including* the time it waited for
+//! the later flushes. So a timer on a CPU-bound scene can read close to the wall clock
+//! although the GPU was busy for a fraction of it: agreement between timer and wall clock alone
+//! does not show that the GPU was the limit.
 
 use std::cell::RefCell;
 use std::collections::VecDeque;
@@ -20,8 +29,11 @@ pub type CostFn = Box<dyn FnMut(f64, u64) -> f64>;
 struct State {
     now_s: f64,
     gpu_free_at_s: f64,
-    /// (completion time, GPU ms) of the frames submitted since the timer last looked.
+    /// (completion time, ms the timer spans) of the last frame submitted since the timer
+    /// last looked.
     last_frame: Option<(f64, f64)>,
+    /// GPU seconds spent busy (not idle), for tests that compare a timer with the truth.
+    gpu_busy_s: f64,
 }
 
 /// One simulated GPU and its clock, shared by every [`SimScene`] and [`SimTimer`] made from it.
@@ -73,6 +85,11 @@ impl SimGpu {
     pub fn now_s(&self) -> f64 {
         self.state.borrow().now_s
     }
+
+    /// Seconds the GPU has been busy so far (its idle time excluded).
+    pub fn busy_s(&self) -> f64 {
+        self.state.borrow().gpu_busy_s
+    }
 }
 
 /// Simulated time.
@@ -91,9 +108,14 @@ pub struct SimScene {
     state: Rc<RefCell<State>>,
     cpu_ms: CostFn,
     gpu_ms: CostFn,
+    /// Flushes a frame's commands reach the GPU in, evenly spread over its submission.
+    flushes: u32,
     /// Frames drawn, in order (tests check the frame indices).
     pub drawn: Vec<u64>,
     pub binds: u64,
+    /// Frames finished one by one (`finish` right after a `draw`).
+    pub finishes: u64,
+    finished_since_draw: bool,
 }
 
 impl SimScene {
@@ -102,9 +124,19 @@ impl SimScene {
             state: Rc::clone(&gpu.state),
             cpu_ms,
             gpu_ms,
+            flushes: 1,
             drawn: Vec::new(),
             binds: 0,
+            finishes: 0,
+            finished_since_draw: true,
         }
+    }
+
+    /// The scene with each frame's commands sent in `flushes` (≥ 1) flushes spread over its
+    /// submission, the last at its end (1, the default: the whole frame at the end of `draw`).
+    pub fn with_flushes(mut self, flushes: u32) -> Self {
+        self.flushes = flushes.max(1);
+        self
     }
 
     pub fn constant(gpu: &SimGpu, cpu_ms: f64, gpu_ms: f64) -> Self {
@@ -123,23 +155,37 @@ impl FrameSource for SimScene {
 
     fn draw(&mut self, frame: u64) {
         self.drawn.push(frame);
+        self.finished_since_draw = false;
         let mut st = self.state.borrow_mut();
         let t = st.now_s;
-        st.now_s += (self.cpu_ms)(t, frame).max(0.0) / 1e3;
-        let g = (self.gpu_ms)(t, frame).max(0.0);
-        let start = st.gpu_free_at_s.max(st.now_s);
-        st.gpu_free_at_s = start + g / 1e3;
-        st.last_frame = Some((st.gpu_free_at_s, g));
+        let cpu_s = (self.cpu_ms)(t, frame).max(0.0) / 1e3;
+        let g_s = (self.gpu_ms)(t, frame).max(0.0) / 1e3;
+        let k = f64::from(self.flushes);
+        let mut first_start = None;
+        for i in 1..=self.flushes {
+            let arrives = t + cpu_s * f64::from(i) / k;
+            let start = st.gpu_free_at_s.max(arrives);
+            first_start.get_or_insert(start);
+            st.gpu_free_at_s = start + g_s / k;
+        }
+        st.now_s = t + cpu_s;
+        st.gpu_busy_s += g_s;
+        let first = first_start.unwrap_or(st.gpu_free_at_s);
+        st.last_frame = Some((st.gpu_free_at_s, (st.gpu_free_at_s - first) * 1e3));
     }
 
     fn finish(&mut self) {
+        if !std::mem::replace(&mut self.finished_since_draw, true) {
+            self.finishes += 1;
+        }
         let mut st = self.state.borrow_mut();
         st.now_s = st.now_s.max(st.gpu_free_at_s);
     }
 }
 
 /// `GL_TIME_ELAPSED` queries on the simulated GPU: a ring read `ring` frames late, a read of a
-/// frame not yet done waits for it.
+/// frame not yet done waits for it. Each result is the time the query spans on the GPU (idle
+/// waits for later flushes included, see the module documentation) times the timer's scale.
 pub struct SimTimer {
     state: Rc<RefCell<State>>,
     scale: Box<dyn Fn(f64) -> f64>,
