@@ -1,16 +1,23 @@
-//! Do the error bars hold when the run is repeated? K runs back to back on this machine; per
-//! scene the K means, their spread, the median reported ±, the **coverage** (fraction of runs
-//! whose 95% interval contains the median of the other runs) and the **calibration ratio**
-//! (median reported half-width ÷ 1.96 × the between-run SD: 1 is exact, below 1 the bars are
-//! too narrow, far above 1 they are honest only by being wide). For comparison the same
-//! figures for the run's own interval (rounds, before the spread between reruns is added) and
-//! for the within-run batch means alone (the estimator before rounds).
+//! Do the error bars hold when the run is repeated? Runs back to back on this machine, in two
+//! parts:
 //!
-//! The runs learn the spread between reruns from each other as the agent does from its history:
-//! the bench starts from an empty history (in memory) unless `--history FILE` names one, so its
-//! first runs rest on the agent's prior.
+//! - the first `--learn` runs are the agent's **history**: each is widened by the spread
+//!   between the runs before it, as the agent does, and added to the history;
+//! - every later run is **held out**: widened by the history of the learning runs only (held-out
+//!   runs never enter it), and scored against the median of the *other held-out runs* — runs
+//!   it learned nothing from. A run that scored against runs its own between-run part was
+//!   fitted to would be judged by the data that set its width.
 //!
-//! `cargo run --release -p glperf-agent --bin glperf-repro-bench -- --runs 8 --size 256x256 --scenes 2,3,4`
+//! Per scene, over the held-out runs: their means, spread, the median reported ±, the
+//! **coverage** (runs whose 95 % interval holds the others' median) with its Clopper–Pearson
+//! 95 % interval, and the **calibration ratio** (median reported half-width ÷ 1.96 × the
+//! between-run SD: 1 is exact, below 1 the bars are too narrow, far above 1 they are honest only
+//! by being wide). For comparison the same figures for the run's own interval (rounds, before
+//! the spread between reruns is added) and for the within-run batch means alone. Runs measured
+//! while other processes used the machine stay in the table and are counted in its `busy`
+//! column; a second table shows the quiet runs alone.
+//!
+//! `cargo run --release -p glperf-agent --bin glperf-repro-bench -- --runs 25 --learn 5 --size 320x240 --scenes 2,4 --max-time 4`
 
 use std::io::Write;
 use std::time::Instant;
@@ -18,6 +25,7 @@ use std::time::Instant;
 use anyhow::Context as _;
 use clap::Parser;
 use glperf_agent::gl::context::GlContext;
+use glperf_agent::measure::binomial::clopper_pearson;
 use glperf_agent::measure::history::{self, History};
 use glperf_agent::measure::stats::quantile_sorted;
 use glperf_agent::measure::{
@@ -28,9 +36,12 @@ use glperf_agent::scene;
 #[derive(Debug, Parser)]
 #[command(name = "glperf-repro-bench")]
 struct Args {
-    /// Runs back to back.
-    #[arg(long, default_value_t = 8)]
+    /// Runs back to back, the learning runs included.
+    #[arg(long, default_value_t = 25)]
     runs: usize,
+    /// Runs at the start that form the history (not scored); the rest are held out.
+    #[arg(long, default_value_t = 5)]
+    learn: usize,
     /// Render size, WxH.
     #[arg(long, default_value = "256x256")]
     size: String,
@@ -47,7 +58,8 @@ struct Args {
     /// mean_ms), to study how the spread between rounds compares with the spread between runs.
     #[arg(long)]
     rounds_csv: Option<std::path::PathBuf>,
-    /// History of results to read and extend (default: a fresh one in memory).
+    /// History of results to read and extend with the learning runs (default: a fresh one in
+    /// memory).
     #[arg(long)]
     history: Option<std::path::PathBuf>,
 }
@@ -76,8 +88,9 @@ fn sd(xs: &[f64]) -> f64 {
     (xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (xs.len() - 1).max(1) as f64).sqrt()
 }
 
-/// Fraction of runs whose interval (`half` of each) holds the median of the other runs.
-fn coverage(obs: &[Obs], half: impl Fn(&Obs) -> f64) -> f64 {
+/// Runs whose interval (`half` of each) holds the median of the other runs, and how many
+/// runs were scored.
+fn coverage(obs: &[Obs], half: impl Fn(&Obs) -> f64) -> (u64, u64) {
     let hits = (0..obs.len())
         .filter(|&i| {
             let others: Vec<f64> = obs
@@ -89,12 +102,28 @@ fn coverage(obs: &[Obs], half: impl Fn(&Obs) -> f64) -> f64 {
             (obs[i].mean - median(&others)).abs() <= half(&obs[i])
         })
         .count();
-    hits as f64 / obs.len() as f64
+    (hits as u64, obs.len() as u64)
+}
+
+/// `85% [62-97]`: the coverage and its Clopper–Pearson 95 % interval.
+fn coverage_cell((hits, n): (u64, u64)) -> String {
+    match clopper_pearson(hits, n) {
+        Some((lo, hi)) => format!(
+            "{:.0}% [{:.0}-{:.0}]",
+            hits as f64 / n as f64 * 100.0,
+            lo * 100.0,
+            hi * 100.0
+        ),
+        None => "-".to_owned(),
+    }
 }
 
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
-    anyhow::ensure!(args.runs >= 3, "--runs must be at least 3");
+    anyhow::ensure!(
+        args.runs >= args.learn + 3,
+        "--runs must exceed --learn by at least 3 (held-out runs are scored against each other)"
+    );
     let (w, h) = args
         .size
         .split_once('x')
@@ -115,8 +144,11 @@ fn main() -> anyhow::Result<()> {
     let info = ctx.info();
     println!("renderer: {} | {}", info.renderer, info.version);
     println!(
-        "{} runs back to back, {w}x{h}, scenes {:?}, target ±{}%, {}–{} s per scene",
+        "{} runs back to back ({} learning, {} held out), {w}x{h}, scenes {:?}, target ±{}%, \
+         {}–{} s per scene",
         args.runs,
+        args.learn,
+        args.runs - args.learn,
         args.scenes,
         opts.target_rel_error * 100.0,
         opts.min_time_s,
@@ -139,12 +171,22 @@ fn main() -> anyhow::Result<()> {
             |scene| history::key(&info.renderer, &info.version, w, h, &suite, scene),
             chrono::Utc::now(),
         );
-        history.append(new).context("cannot write the history")?;
-        let mut line = format!("run {:>2}: {:>5.1} s", run + 1, t.elapsed().as_secs_f64());
+        let held_out = run >= args.learn;
+        if !held_out {
+            history.append(new).context("cannot write the history")?;
+        }
+        let mut line = format!(
+            "run {:>2} {}: {:>5.1} s",
+            run + 1,
+            if held_out { "held-out" } else { "learning" },
+            t.elapsed().as_secs_f64()
+        );
         for (k, m) in ms.iter().enumerate() {
             let o = observe(m);
             line.push_str(&scene_summary(m, &o));
-            obs[k].push(o);
+            if held_out {
+                obs[k].push(o);
+            }
             if let Some(f) = csv.as_mut() {
                 write_rounds(f, run, m)?;
             }
@@ -234,16 +276,17 @@ fn write_rounds(f: &mut impl Write, run: usize, m: &SceneMeasurement) -> std::io
     Ok(())
 }
 
-/// The table of every run, then (when some runs were busy) of the quiet runs alone, then the
-/// goal.
+/// The table of every held-out run (busy ones counted, not dropped), then of the quiet ones
+/// alone when some were busy, then the goal.
 fn print_summary(args: &Args, obs: &[Vec<Obs>]) {
+    println!("held-out runs, busy ones included:");
     print_table(&args.scenes, obs);
     let quiet: Vec<Vec<Obs>> = obs
         .iter()
         .map(|o| o.iter().copied().filter(|x| !x.busy).collect())
         .collect();
-    if quiet.iter().any(|q| q.len() < args.runs) {
-        println!("\nthe same without the runs flagged busy (other processes used the machine):");
+    if quiet.iter().zip(obs).any(|(q, o)| q.len() < o.len()) {
+        println!("\nthe quiet held-out runs alone (for comparison only):");
         if quiet.iter().all(|q| q.len() >= 3) {
             print_table(&args.scenes, &quiet);
         } else {
@@ -251,7 +294,8 @@ fn print_summary(args: &Args, obs: &[Vec<Obs>]) {
         }
     }
     println!(
-        "\ngoal: coverage >= 85% for every scene, calibration 0.7-2.0; run = the run's own interval \
+        "\ngoal: held-out coverage >= 85% for every scene over >= 20 runs, calibration 0.7-2.0; \
+         [a-b] = Clopper-Pearson 95% interval of the coverage; run = the run's own interval \
          (before the spread between reruns); bm = batch means alone"
     );
 }
@@ -259,8 +303,10 @@ fn print_summary(args: &Args, obs: &[Vec<Obs>]) {
 /// The per-scene table of `obs` (one list of runs per scene).
 fn print_table(scenes: &[u8], obs: &[Vec<Obs>]) {
     println!(
-        "{:>5} {:>9} {:>9} {:>9} {:>7} {:>10} {:>9} {:>8} {:>10} {:>9} {:>10} {:>10} {:>9} {:>11} {:>7}",
+        "{:>5} {:>4} {:>4} {:>9} {:>9} {:>9} {:>6} {:>9} {:>14} {:>6} {:>7} {:>14} {:>6} {:>7} {:>14} {:>6} {:>6}",
         "scene",
+        "runs",
+        "busy",
         "min ms",
         "median",
         "max ms",
@@ -270,10 +316,10 @@ fn print_table(scenes: &[u8], obs: &[Vec<Obs>]) {
         "calib",
         "run ±%",
         "run cover",
-        "run calib",
+        "calib",
         "bm ±%",
         "bm cover",
-        "bm calib",
+        "calib",
         "rounds"
     );
     for (k, o) in obs.iter().enumerate() {
@@ -287,20 +333,22 @@ fn print_table(scenes: &[u8], obs: &[Vec<Obs>]) {
         let min = means.iter().copied().fold(f64::INFINITY, f64::min);
         let max = means.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         println!(
-            "{:>5} {:>9.3} {:>9.3} {:>9.3} {:>7.2} {:>10.2} {:>8.0}% {:>8.2} {:>10.2} {:>9.0}% {:>10.2} {:>10.2} {:>8.0}% {:>11.2} {:>7.0}",
+            "{:>5} {:>4} {:>4} {:>9.3} {:>9.3} {:>9.3} {:>6.2} {:>9.2} {:>14} {:>6.2} {:>7.2} {:>14} {:>6.2} {:>7.2} {:>14} {:>6.2} {:>6.0}",
             scenes[k],
+            o.len(),
+            o.iter().filter(|x| x.busy).count(),
             min,
             med,
             max,
             spread / med * 100.0,
             median(&halves) / med * 100.0,
-            coverage(o, |x| x.half) * 100.0,
+            coverage_cell(coverage(o, |x| x.half)),
             median(&halves) / (1.96 * spread),
             median(&own) / med * 100.0,
-            coverage(o, |x| x.run_half) * 100.0,
+            coverage_cell(coverage(o, |x| x.run_half)),
             median(&own) / (1.96 * spread),
             median(&within) / med * 100.0,
-            coverage(o, |x| x.within_half) * 100.0,
+            coverage_cell(coverage(o, |x| x.within_half)),
             median(&within) / (1.96 * spread),
             median(&rounds)
         );

@@ -22,6 +22,7 @@
 //! than grow them. The estimate, the progress display and the `/proc` reads of the machine's
 //! load run between stretches.
 
+pub mod binomial;
 pub mod clock;
 pub mod estimate;
 pub mod history;
