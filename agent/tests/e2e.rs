@@ -19,19 +19,20 @@ fn agent() -> Command {
     c
 }
 
-/// Whatever clock was chosen, the headline mean frame time is the wall clock's within 5%, and
-/// the run records both clocks, the rounds and the bound.
-fn clock_agrees_with_fps(s: &glperf_shared::SceneResult) {
+/// `fps`, `frame_ms.mean` and `ci95_ms` describe one wall-clock estimate: the mean is exactly
+/// 1000 / fps (a mean taken from another clock, e.g. the GPU timer's, would be off by the
+/// clocks' difference), and the run records the clocks, the rounds and the bound.
+fn one_estimate(s: &glperf_shared::SceneResult) {
     let f = s.frame_ms.expect("frame stats");
-    let wall_ms = 1000.0 / s.fps;
     assert!(
-        (f.mean / wall_ms - 1.0).abs() <= 0.05,
+        (f.mean * s.fps / 1000.0 - 1.0).abs() < 1e-9,
         "scene {}: mean {} ms against 1000/fps {} ms ({})",
         s.scene,
         f.mean,
-        wall_ms,
+        1000.0 / s.fps,
         s.timing_source.as_str()
     );
+    assert!((s.ci95_ms - s.rel_ci95 * f.mean).abs() <= 1e-9 * f.mean);
     let d = &s.diagnostics;
     assert!(d.rounds.is_some_and(|r| r >= 2), "scene {}: {d:?}", s.scene);
     let clocks = d.clocks.as_ref().expect("clock totals");
@@ -40,10 +41,33 @@ fn clock_agrees_with_fps(s: &glperf_shared::SceneResult) {
     assert!(d.stationary.is_some() && d.drift_rel.is_some());
 }
 
+/// `effective_samples` recomputed from what the run reports: frames × naive variance of the
+/// mean ÷ the variance the run's own interval implies (before the between-run part), clamped
+/// to [1, N].
+fn effective_samples_match(s: &glperf_shared::SceneResult) {
+    let f = s.frame_ms.expect("frame stats");
+    let n = s.frames as f64;
+    let own = s
+        .diagnostics
+        .reruns
+        .as_ref()
+        .map_or(s.rel_ci95, |r| r.within_rel_ci95);
+    let rounds = u64::from(s.diagnostics.rounds.expect("rounds"));
+    let t = glperf_agent::measure::stats::t_975(rounds - 1);
+    let reported_var = (own * f.mean / t).powi(2);
+    let want = (f.stddev.powi(2) / reported_var).clamp(1.0, n);
+    assert!(
+        (s.effective_samples / want - 1.0).abs() < 1e-6,
+        "scene {}: {} against {want}",
+        s.scene,
+        s.effective_samples
+    );
+}
+
 #[test]
 fn at_128_pixels_the_headline_clock_matches_the_wall_clock_and_max_time_lowers_min_time() {
     // llvmpipe's timer looks right in the warm-up at this size and is wrong by 20-40% in the
-    // timed part: the loop must notice and fall back to the wall clock.
+    // timed part: it must never label a result there.
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("run.json");
     let status = agent()
@@ -58,6 +82,7 @@ fn at_128_pixels_the_headline_clock_matches_the_wall_clock_and_max_time_lowers_m
         serde_json::from_str(&std::fs::read_to_string(&out).expect("output")).expect("a run");
     // --max-time 1 below the default --min-time 2: the minimum was lowered, not refused.
     assert_eq!(run.settings.min_time_s, 1.0);
+    let llvmpipe = run.machine.gl_renderer.contains("llvmpipe");
     for s in &run.scenes {
         assert_eq!(
             s.status,
@@ -66,7 +91,16 @@ fn at_128_pixels_the_headline_clock_matches_the_wall_clock_and_max_time_lowers_m
             s.scene,
             s.error
         );
-        clock_agrees_with_fps(s);
+        one_estimate(s);
+        if llvmpipe {
+            assert_eq!(
+                s.timing_source,
+                glperf_shared::TimingSource::CpuFinish,
+                "scene {}: {:?}",
+                s.scene,
+                s.diagnostics.clocks
+            );
+        }
     }
 }
 
@@ -118,13 +152,13 @@ fn every_scene_measures_at_a_small_size_and_the_json_validates() {
         let f = s.frame_ms.expect("frame stats");
         assert!(f.min <= f.p1 && f.p1 <= f.median && f.median <= f.p99 && f.p99 <= f.max);
         assert!(s.rel_ci95 > 0.0 && s.rel_ci95.is_finite());
-        assert!(s.effective_samples >= 1.0 && s.effective_samples <= s.frames as f64);
+        effective_samples_match(s);
         let last = s.error_vs_time.last().expect("error against time");
         assert!((last.t_s - s.measured_s).abs() < 1e-9);
         let image = s.image.as_ref().expect("image");
         assert_eq!(image.sha256.len(), 64);
         assert_eq!(image.nonfinite_pixels, 0, "scene {}", s.scene);
-        clock_agrees_with_fps(s);
+        one_estimate(s);
     }
     // The quick stability check is part of a default run.
     let check = run.check.as_ref().expect("the run carries the quick check");

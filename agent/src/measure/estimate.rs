@@ -67,6 +67,16 @@ pub struct Estimate {
 /// [`MIN_BLOCKS`] blocks each.
 pub const MIN_ROUNDS_FOR_MEMORY: usize = 8;
 
+/// Fewest rounds for the step test (three rounds in each half).
+pub const MIN_ROUNDS_FOR_STEP: usize = 6;
+
+/// Fewest rounds with which every drift test (trend, step, long memory) can fire.
+pub const MIN_ROUNDS_FOR_DRIFT: usize = if MIN_ROUNDS_FOR_MEMORY > MIN_ROUNDS_FOR_STEP {
+    MIN_ROUNDS_FOR_MEMORY
+} else {
+    MIN_ROUNDS_FOR_STEP
+};
+
 /// Fewest blocks a block length needs to enter the variance–time fit (3 degrees of freedom).
 const MIN_BLOCKS: usize = 4;
 
@@ -258,7 +268,7 @@ fn step(rounds: &[RoundTotal]) -> bool {
         .filter(|x| x.frames > 0)
         .map(|x| x.total_ms / x.frames as f64)
         .collect();
-    if means.len() < 6 {
+    if means.len() < MIN_ROUNDS_FOR_STEP {
         return false;
     }
     let (a, b) = means.split_at(means.len() / 2);
@@ -344,7 +354,12 @@ mod tests {
         let e = estimate(&rounds, &samples).expect("rounds");
         assert!(!e.stationary);
         assert!((e.drift_rel - 0.09 / 1.045).abs() < 1e-3, "{}", e.drift_rel);
-        assert!(e.rel >= 0.5 * e.drift_rel.abs() - 1e-12, "{e:?}");
+        // What the interval is for: a rerun meets the machine somewhere along the trend, so
+        // the interval holds the mean of either half of the run.
+        for half in [&means[..5], &means[5..]] {
+            let m = half.iter().sum::<f64>() / half.len() as f64;
+            assert!((m - e.mean).abs() <= e.half_width, "{m} outside {e:?}");
+        }
     }
 
     #[test]
@@ -364,6 +379,7 @@ mod tests {
         ];
         let (rounds, samples) = rounds_of(&means, 50);
         let e = estimate(&rounds, &samples).expect("rounds");
+        assert!(e.stationary, "{e:?}");
         assert!(e.drift_rel.abs() < 0.005, "{e:?}");
         assert!(e.rel < 0.01, "{e:?}");
     }

@@ -249,7 +249,9 @@ fn frames_with_timer(
     let (mut gpu_ms, mut gpu_results, mut fill_s) = (0.0, 0u64, 0.0);
     let mut frame = track.next_frame;
     loop {
-        let t0 = clock.now_s();
+        // The first frame starts at the stretch's start, so that the samples add up to its
+        // wall time exactly.
+        let t0 = if frames == 0 { t_start } else { clock.now_s() };
         if frames > 0 {
             track.wall_ms.push((t0 - t_prev) * 1e3);
         }
@@ -308,7 +310,9 @@ fn frames_with_finish(
     let (mut frames, mut submit_s, mut inside_s) = (0u64, 0.0, 0.0);
     let mut frame = track.next_frame;
     let t_end = loop {
-        let t0 = clock.now_s();
+        // The first frame starts at the stretch's start, so that the samples add up to its
+        // wall time exactly.
+        let t0 = if frames == 0 { t_start } else { clock.now_s() };
         if frames > 0 {
             track.wall_ms.push((t0 - t_prev) * 1e3);
         }

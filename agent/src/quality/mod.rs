@@ -27,8 +27,15 @@
 //!   favouring whichever ran while it was quiet), with the clock verified against the wall
 //!   clock and a 95% interval that covers drift. [`QualityOptions::time_budget_s`] is split
 //!   evenly between the points.
-//! - The Pareto front is computed on those intervals ([`glperf_shared::quality`]): a point
-//!   leaves it only when another is better in image error and faster beyond both intervals.
+//!   Each point gets at least [`estimate::MIN_ROUNDS_FOR_DRIFT`] rounds, what the drift tests
+//!   of its interval (trend, step, long memory) need to be able to fire.
+//! - The Pareto front is computed **per scene** on those intervals ([`front_per_scene`],
+//!   [`glperf_shared::quality`]), as the pages draw it: a point leaves it only when another
+//!   point of its own scene has a lower image error and is faster beyond both intervals (the
+//!   upper end of its 95 % cost interval below the lower end of the other's). Points of
+//!   different scenes are errors against different references and costs of different rooms;
+//!   one front over all of them let scene 4's cheap POM points push scene 1's shadow points
+//!   and scene 5's only point off it.
 
 pub mod metrics;
 
@@ -41,7 +48,9 @@ use anyhow::Context as _;
 use glperf_shared::{QualityPoint, QualityReport};
 
 use crate::gl::context::GlContext;
-use crate::measure::{self, MeasureOptions, NoProgress, ProgressSink, SceneJob};
+use crate::measure::{
+    self, estimate, MeasureOptions, NoProgress, Normalized, ProgressSink, SceneJob,
+};
 use crate::scene::{self, Overrides, Parallax, SceneRenderer, Shadow, TargetFormat};
 use metrics::Rgb;
 
@@ -121,19 +130,7 @@ fn measure_costs(
     if jobs.is_empty() || opts.time_budget_s <= 0.0 {
         return Ok(vec![(0.0, 0.0); jobs.len()]);
     }
-    let per_point = opts.time_budget_s / jobs.len() as f64;
-    let m = MeasureOptions {
-        // Every point runs to its share of the budget: equal time, comparable intervals.
-        target_rel_error: 1e-9,
-        min_time_s: per_point,
-        max_time_s: per_point,
-        min_rounds: 5,
-        planned_rounds: 10,
-        warmup_min_s: 0.1,
-        warmup_min_frames: 3,
-        warmup_max_s: 0.3,
-    }
-    .normalized();
+    let m = cost_options(opts.time_budget_s / jobs.len() as f64);
     let results = measure::measure_scenes(ctx, jobs, opts.width, opts.height, &m, progress);
     results
         .iter()
@@ -156,6 +153,45 @@ fn measure_costs(
             }
         })
         .collect()
+}
+
+/// How one point's cost is measured with `per_point` seconds: every point runs to its share
+/// of the budget (equal time, comparable intervals) in at least
+/// [`estimate::MIN_ROUNDS_FOR_DRIFT`] rounds.
+pub fn cost_options(per_point: f64) -> Normalized {
+    MeasureOptions {
+        target_rel_error: 1e-9,
+        min_time_s: per_point,
+        max_time_s: per_point,
+        min_rounds: estimate::MIN_ROUNDS_FOR_DRIFT,
+        planned_rounds: estimate::MIN_ROUNDS_FOR_DRIFT,
+        warmup_min_s: 0.1,
+        warmup_min_frames: 3,
+        warmup_max_s: 0.3,
+    }
+    .normalized()
+}
+
+/// For each point, whether it is on the interval front of its own scene (see the module
+/// documentation); the order of `points` is kept.
+pub fn front_per_scene(points: &[QualityPoint]) -> Vec<bool> {
+    let mut on = vec![false; points.len()];
+    let mut scenes: Vec<u8> = points.iter().map(|p| p.scene).collect();
+    scenes.sort_unstable();
+    scenes.dedup();
+    for scene in scenes {
+        let idx: Vec<usize> = (0..points.len())
+            .filter(|&i| points[i].scene == scene)
+            .collect();
+        let group: Vec<QualityPoint> = idx.iter().map(|&i| points[i].clone()).collect();
+        for (i, f) in idx
+            .into_iter()
+            .zip(glperf_shared::quality::interval_front(&group))
+        {
+            on[i] = f;
+        }
+    }
+    on
 }
 
 /// RMSE, PSNR and SSIM of `test` against `reference`, averaged over the frames (PSNR from the
@@ -262,7 +298,7 @@ pub fn run_quality_with(
         p.gpu_ms = ms;
         p.gpu_ms_ci95 = (opts.time_budget_s > 0.0).then_some(ci);
     }
-    let front = glperf_shared::quality::interval_front(&points);
+    let front = front_per_scene(&points);
     for (p, on) in points.iter_mut().zip(front) {
         p.on_front = Some(on);
     }
@@ -365,7 +401,10 @@ pub fn table(report: &QualityReport) -> String {
             }
         ));
     }
-    s.push_str("front (*): no other point has a lower RMSE and is faster beyond both intervals\n");
+    s.push_str(
+        "front (*): no other point of the same scene has a lower RMSE and a cost interval \
+         wholly below this one's\n",
+    );
     s.push_str(match thesis_claim(report) {
         Some(true) => "thesis claim (POM@15 better than steep@30): confirmed\n",
         Some(false) => "thesis claim (POM@15 better than steep@30): refuted\n",
@@ -472,6 +511,59 @@ mod tests {
             gpu_ms: 1.0,
             gpu_ms_ci95: None,
             on_front: None,
+        }
+    }
+
+    fn costed(scene: u8, technique: &str, rmse: f64, ms: f64, ci: f64) -> QualityPoint {
+        QualityPoint {
+            scene,
+            gpu_ms: ms,
+            gpu_ms_ci95: Some(ci),
+            ..p(technique, 8, rmse, 0.9)
+        }
+    }
+
+    #[test]
+    fn the_front_is_computed_per_scene() {
+        let points = vec![
+            // Scene 4: a cheap accurate POM point that dominates the shadow points of other
+            // scenes if they are mixed in.
+            costed(4, "pom", 0.001, 1.0, 0.05),
+            costed(4, "steep", 0.01, 2.0, 0.05),
+            // Scene 1: two shadow points, the second worse and slower beyond both intervals.
+            costed(1, "shadow_raymarch", 0.02, 5.0, 0.1),
+            costed(1, "shadow_raymarch", 0.03, 6.0, 0.1),
+            // Scene 5: its only point.
+            costed(5, "shadow_soft", 0.05, 8.0, 0.1),
+        ];
+        assert_eq!(
+            front_per_scene(&points),
+            vec![true, false, true, false, true]
+        );
+        // One front over all of them (the old way) would drop scene 1's best and scene 5's
+        // only point.
+        let mixed = glperf_shared::quality::interval_front(&points);
+        assert_eq!(mixed, vec![true, false, false, false, false]);
+        // Overlapping intervals cannot be told apart: both stay.
+        let close = vec![
+            costed(4, "pom", 0.001, 1.0, 0.3),
+            costed(4, "steep", 0.01, 1.5, 0.3),
+        ];
+        assert_eq!(front_per_scene(&close), vec![true, true]);
+    }
+
+    #[test]
+    fn every_cost_gets_the_rounds_the_drift_tests_need() {
+        for budget in [0.05, 1.0, 25.0 / 24.0, 10.0] {
+            let o = cost_options(budget);
+            assert!(o.min_rounds >= estimate::MIN_ROUNDS_FOR_DRIFT);
+            // The stretch fits the rounds into the point's time: it is not stopped by its cap
+            // before its rounds are done.
+            let rounds = (o.max_time_s / o.stretch_s() + 1e-9).floor() as usize;
+            assert!(
+                rounds >= estimate::MIN_ROUNDS_FOR_DRIFT,
+                "{budget} s: {rounds} rounds"
+            );
         }
     }
 
