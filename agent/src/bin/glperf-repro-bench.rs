@@ -17,7 +17,7 @@
 //! while other processes used the machine stay in the table and are counted in its `busy`
 //! column; a second table shows the quiet runs alone.
 //!
-//! `cargo run --release -p glperf-agent --bin glperf-repro-bench -- --runs 25 --learn 5 --size 320x240 --scenes 2,4 --max-time 4`
+//! `cargo run --release -p glperf-agent --bin glperf-repro-bench -- --runs 25 --learn 5 --size 256x256 --scenes 2,4 --max-time 4`
 
 use std::io::Write;
 use std::time::Instant;
