@@ -95,6 +95,46 @@ fn the_reference_against_itself_is_zero() {
     assert!((p.ssim - 1.0).abs() < 1e-12);
 }
 
+/// With the shadow points (scenes 1 and 5) in the sweep, `on_front` is each scene's own front,
+/// as the pages compute it (`interval_front` over that scene's points): the JSON and the pages
+/// agree, and a scene's best point is on its front whatever the other scenes cost.
+#[test]
+fn the_front_in_the_json_is_each_scenes_own() {
+    let ctx = context();
+    let o = QualityOptions {
+        width: 32,
+        height: 32,
+        layers: vec![4, 30],
+        reference_layers: 256,
+        reference_shadow_steps: 64,
+        time_budget_s: 1.5,
+        shadows: true,
+        ..QualityOptions::default()
+    };
+    let report = quality::run_quality(&ctx, &o).expect("sweep runs");
+    print!("{}", quality::table(&report));
+    let mut scenes: Vec<u8> = report.points.iter().map(|p| p.scene).collect();
+    scenes.sort_unstable();
+    scenes.dedup();
+    assert_eq!(scenes, [1, 4, 5]);
+    for scene in scenes {
+        let group: Vec<QualityPoint> = report
+            .points
+            .iter()
+            .filter(|p| p.scene == scene)
+            .cloned()
+            .collect();
+        let pages = glperf_shared::quality::interval_front(&group);
+        let json: Vec<bool> = group.iter().map(|p| p.on_front == Some(true)).collect();
+        assert_eq!(json, pages, "scene {scene}: {group:?}");
+        let best = group
+            .iter()
+            .min_by(|a, b| a.rmse.total_cmp(&b.rmse))
+            .expect("points");
+        assert_eq!(best.on_front, Some(true), "scene {scene}: {best:?}");
+    }
+}
+
 /// The full sweep as `glperf-agent quality` runs it (128×128, shadows included), with
 /// timings. Run it with
 /// `cargo test --release -p glperf-agent --test quality -- --ignored --nocapture`.
