@@ -507,26 +507,22 @@ fn the_bound_is_judged_per_stretch() {
     assert!(note.contains("bound judged per stretch"), "{note}");
 }
 
-#[test]
-fn early_stopping_with_a_reachable_target_keeps_its_coverage() {
-    // A target a few seconds of frames reach: every scene stops early, and its interval must
-    // still hold the true mean (stopping when a lucky interval is narrow biases coverage).
-    let o = MeasureOptions {
-        target_rel_error: 0.02,
-        min_time_s: 0.5,
-        max_time_s: 10.0,
-        min_rounds: 8,
-        planned_rounds: 50,
-        ..MeasureOptions::default()
-    };
+/// Coverage of the true mean and how the scenes stopped, with `o`, over 300 seeds × 3 scenes:
+/// (coverage, share stopped at the target, median measured seconds).
+fn early_stopping(drift: Drift, o: &MeasureOptions) -> (f64, f64, f64) {
     let (mut hits, mut n, mut stopped) = (0u32, 0u32, 0u32);
     let mut times = Vec::new();
     for seed in 0..300 {
+        let drift = match drift {
+            Drift::Wander(_) => Drift::Wander(seed),
+            d => d,
+        };
         let gpu = SimGpu::new();
-        let mut s = scenes(&gpu, Drift::None, seed);
+        let mut s = scenes(&gpu, drift, seed);
         let mut timers: Vec<Option<SimTimer>> = vec![None, None, None];
-        let t = interleaved(&gpu, &mut s, &mut timers, &o);
+        let t = interleaved(&gpu, &mut s, &mut timers, o);
         for (k, st) in t.iter().enumerate() {
+            // Wander's expected factor is 1 (see `Drift::long_run_factor`).
             let want = BASE_MS[k] + 0.02;
             let e = st.estimate.expect("estimate");
             n += 1;
@@ -537,12 +533,64 @@ fn early_stopping_with_a_reachable_target_keeps_its_coverage() {
     }
     times.sort_by(f64::total_cmp);
     let cover = f64::from(hits) / f64::from(n);
+    let share = f64::from(stopped) / f64::from(n);
     let median_s = times[times.len() / 2];
     eprintln!(
-        "early stopping: {stopped} of {n} stopped at the target, median {median_s:.2} s, coverage {:.1}%",
+        "early stopping, {drift:?}: {:.1}% stopped at the target, median {median_s:.2} s, coverage {:.1}%",
+        share * 100.0,
         cover * 100.0
     );
-    assert!(stopped as f64 >= 0.95 * f64::from(n), "{stopped} of {n}");
+    (cover, share, median_s)
+}
+
+#[test]
+fn early_stopping_with_a_reachable_target_keeps_its_coverage() {
+    // A target a few seconds of frames reach: scenes stop early, and their intervals must
+    // still hold the true mean (stopping when a lucky interval is narrow biases coverage).
+    let o = MeasureOptions {
+        target_rel_error: 0.02,
+        min_time_s: 0.5,
+        max_time_s: 10.0,
+        min_rounds: 8,
+        planned_rounds: 50,
+        ..MeasureOptions::default()
+    };
+    let (cover, share, median_s) = early_stopping(Drift::None, &o);
+    assert!(share >= 0.95, "{:.1}% stopped", share * 100.0);
     assert!(median_s < 0.5 * o.max_time_s, "{median_s}");
     assert!(cover >= 0.9, "coverage {:.1}%", cover * 100.0);
+}
+
+/// Open defect, run with `--ignored`: on a machine whose speed wanders on every time scale, a
+/// shorter run sees less of the slow wander, so coverage falls with run length whatever the
+/// rule; what the stopping rule must not add is a bias of its own — stopped runs should cover
+/// as well as runs of the same (median) length that never look at their interval. Measured:
+/// they do not (74 % against 85 %): the rule stops where the interval happens to be narrow
+/// before the wander shows in the rounds. Requiring the target to hold for 1.5× longer did not
+/// remove the gap (82 % against 97 % at the cap).
+#[test]
+#[ignore]
+fn early_stopping_adds_no_bias_on_a_wandering_machine() {
+    let o = MeasureOptions {
+        target_rel_error: 0.02,
+        min_time_s: 0.5,
+        max_time_s: 10.0,
+        min_rounds: 8,
+        planned_rounds: 50,
+        ..MeasureOptions::default()
+    };
+    let (cover, _, median_s) = early_stopping(Drift::Wander(0), &o);
+    let fixed = MeasureOptions {
+        target_rel_error: 1e-9,
+        min_time_s: median_s,
+        max_time_s: median_s,
+        ..o.clone()
+    };
+    let (fixed_cover, _, _) = early_stopping(Drift::Wander(0), &fixed);
+    assert!(
+        cover >= fixed_cover - 0.03,
+        "stopped runs covered {:.1}%, runs of the same length {:.1}%",
+        cover * 100.0,
+        fixed_cover * 100.0
+    );
 }
