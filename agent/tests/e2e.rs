@@ -66,8 +66,8 @@ fn effective_samples_match(s: &glperf_shared::SceneResult) {
 
 #[test]
 fn at_128_pixels_the_headline_clock_matches_the_wall_clock_and_max_time_lowers_min_time() {
-    // llvmpipe's timer looks right in the warm-up at this size and is wrong by 20-40% in the
-    // timed part: it must never label a result there.
+    // llvmpipe's timer looks right in the warm-up at this size and is off by 15-30% in the
+    // timed part for some scenes (dropped there) and right for others.
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("run.json");
     let status = agent()
@@ -82,7 +82,6 @@ fn at_128_pixels_the_headline_clock_matches_the_wall_clock_and_max_time_lowers_m
         serde_json::from_str(&std::fs::read_to_string(&out).expect("output")).expect("a run");
     // --max-time 1 below the default --min-time 2: the minimum was lowered, not refused.
     assert_eq!(run.settings.min_time_s, 1.0);
-    let llvmpipe = run.machine.gl_renderer.contains("llvmpipe");
     for s in &run.scenes {
         assert_eq!(
             s.status,
@@ -92,15 +91,36 @@ fn at_128_pixels_the_headline_clock_matches_the_wall_clock_and_max_time_lowers_m
             s.error
         );
         one_estimate(s);
-        if llvmpipe {
-            assert_eq!(
-                s.timing_source,
-                glperf_shared::TimingSource::CpuFinish,
-                "scene {}: {:?}",
-                s.scene,
-                s.diagnostics.clocks
-            );
-        }
+        timer_label_is_earned(s);
+    }
+}
+
+/// A result labelled `gpu_timer` has a timer total within the run's own interval of the wall
+/// time (allowing each stretch's first submission, which no timer can see, at most all of
+/// `submit_s`); a dropped timer never labels a result and leaves no total behind.
+fn timer_label_is_earned(s: &glperf_shared::SceneResult) {
+    let clocks = s.diagnostics.clocks.as_ref().expect("clocks");
+    let own = s
+        .diagnostics
+        .reruns
+        .as_ref()
+        .map_or(s.rel_ci95, |r| r.within_rel_ci95);
+    if s.timing_source == glperf_shared::TimingSource::GpuTimer {
+        let gpu = clocks.gpu_s.expect("a labelled result has its timer total");
+        assert!(
+            (gpu - clocks.wall_s).abs() <= own * clocks.wall_s + clocks.submit_s,
+            "scene {}: timer {gpu} s against wall {} s, interval ±{own}",
+            s.scene,
+            clocks.wall_s
+        );
+    }
+    if clocks
+        .note
+        .as_deref()
+        .is_some_and(|n| n.contains("dropped"))
+    {
+        assert_eq!(s.timing_source, glperf_shared::TimingSource::CpuFinish);
+        assert_eq!(clocks.gpu_s, None, "scene {}", s.scene);
     }
 }
 
@@ -153,6 +173,7 @@ fn every_scene_measures_at_a_small_size_and_the_json_validates() {
         assert!(f.min <= f.p1 && f.p1 <= f.median && f.median <= f.p99 && f.p99 <= f.max);
         assert!(s.rel_ci95 > 0.0 && s.rel_ci95.is_finite());
         effective_samples_match(s);
+        timer_label_is_earned(s);
         let last = s.error_vs_time.last().expect("error against time");
         assert!((last.t_s - s.measured_s).abs() < 1e-9);
         let image = s.image.as_ref().expect("image");
