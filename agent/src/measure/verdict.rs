@@ -312,6 +312,26 @@ mod tests {
     }
 
     #[test]
+    fn a_pipelined_stretch_is_cpu_bound_only_when_both_rules_say_so() {
+        // Submission longer than the timer, and most of the wall time.
+        assert_eq!(stretch_bound(&piped(1.0, 0.5, 0.9)), Bound::Cpu);
+        // Longer than the timer but half the wall time: the wall time is neither's.
+        assert_eq!(stretch_bound(&piped(1.0, 0.3, 0.5)), Bound::Gpu);
+        // Most of the wall time, but the GPU was busy as long: a tie goes to the GPU.
+        assert_eq!(stretch_bound(&piped(1.0, 0.9, 0.9)), Bound::Gpu);
+    }
+
+    #[test]
+    fn a_timer_that_goes_wrong_late_is_caught_by_the_newest_stretches() {
+        // Twenty sound stretches, then one reading 20 %: over the whole scene the timer's
+        // total is still 96 % of the wall time.
+        let mut s = vec![piped(0.4, 0.4, 0.02); 20];
+        s.push(piped(0.4, 0.08, 0.02));
+        let why = timer_fails(&s).expect("dropped");
+        assert!(why.contains("ratio 0.20"), "{why}");
+    }
+
+    #[test]
     fn the_bound_is_the_one_most_stretches_had() {
         // Six CPU-bound stretches and four GPU-bound ones whose totals would say GPU.
         let mut s = vec![piped(0.4, 0.3, 0.39); 6];
