@@ -584,7 +584,7 @@ fn early_stopping_adds_no_bias_on_a_wandering_machine() {
         target_rel_error: 1e-9,
         min_time_s: median_s,
         max_time_s: median_s,
-        ..o.clone()
+        ..o
     };
     let (fixed_cover, _, _) = early_stopping(Drift::Wander(0), &fixed);
     assert!(
