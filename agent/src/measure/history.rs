@@ -27,8 +27,10 @@ use serde::{Deserialize, Serialize};
 
 use super::stats::t_975;
 
-/// Between-run spread (relative SD of a run's mean) assumed before any rerun is known: about
-/// what reruns on this project's machines showed when nothing else ran (1–3 %).
+/// Between-run spread (relative SD of a run's mean) assumed before any rerun is known. A
+/// floor rather than a typical value: back-to-back reruns on the development VM scattered by
+/// 3–18 % (docs/measurement-method.md, "The prior's floor"), and the history supplies the rest
+/// as it grows; the floor only keeps a first run from claiming its own ±1–3 %.
 pub const PRIOR_BETWEEN_REL: f64 = 0.02;
 /// How many runs the prior is worth (a first run reports about ±5.6 %: t(4) · 2 %).
 pub const PRIOR_RUNS: f64 = 4.0;
