@@ -19,19 +19,20 @@ fn agent() -> Command {
     c
 }
 
-/// Whatever clock was chosen, the headline mean frame time is the wall clock's within 5%, and
-/// the run records both clocks, the rounds and the bound.
-fn clock_agrees_with_fps(s: &glperf_shared::SceneResult) {
+/// `fps`, `frame_ms.mean` and `ci95_ms` describe one wall-clock estimate: the mean is exactly
+/// 1000 / fps (a mean taken from another clock, e.g. the GPU timer's, would be off by the
+/// clocks' difference), and the run records the clocks, the rounds and the bound.
+fn one_estimate(s: &glperf_shared::SceneResult) {
     let f = s.frame_ms.expect("frame stats");
-    let wall_ms = 1000.0 / s.fps;
     assert!(
-        (f.mean / wall_ms - 1.0).abs() <= 0.05,
+        (f.mean * s.fps / 1000.0 - 1.0).abs() < 1e-9,
         "scene {}: mean {} ms against 1000/fps {} ms ({})",
         s.scene,
         f.mean,
-        wall_ms,
+        1000.0 / s.fps,
         s.timing_source.as_str()
     );
+    assert!((s.ci95_ms - s.rel_ci95 * f.mean).abs() <= 1e-9 * f.mean);
     let d = &s.diagnostics;
     assert!(d.rounds.is_some_and(|r| r >= 2), "scene {}: {d:?}", s.scene);
     let clocks = d.clocks.as_ref().expect("clock totals");
@@ -40,10 +41,33 @@ fn clock_agrees_with_fps(s: &glperf_shared::SceneResult) {
     assert!(d.stationary.is_some() && d.drift_rel.is_some());
 }
 
+/// `effective_samples` recomputed from what the run reports: frames × naive variance of the
+/// mean ÷ the variance the run's own interval implies (before the between-run part), clamped
+/// to [1, N].
+fn effective_samples_match(s: &glperf_shared::SceneResult) {
+    let f = s.frame_ms.expect("frame stats");
+    let n = s.frames as f64;
+    let own = s
+        .diagnostics
+        .reruns
+        .as_ref()
+        .map_or(s.rel_ci95, |r| r.within_rel_ci95);
+    let rounds = u64::from(s.diagnostics.rounds.expect("rounds"));
+    let t = glperf_agent::measure::stats::t_975(rounds - 1);
+    let reported_var = (own * f.mean / t).powi(2);
+    let want = (f.stddev.powi(2) / reported_var).clamp(1.0, n);
+    assert!(
+        (s.effective_samples / want - 1.0).abs() < 1e-6,
+        "scene {}: {} against {want}",
+        s.scene,
+        s.effective_samples
+    );
+}
+
 #[test]
 fn at_128_pixels_the_headline_clock_matches_the_wall_clock_and_max_time_lowers_min_time() {
-    // llvmpipe's timer looks right in the warm-up at this size and is wrong by 20-40% in the
-    // timed part: the loop must notice and fall back to the wall clock.
+    // llvmpipe's timer looks right in the warm-up at this size and is off by 15-30% in the
+    // timed part for some scenes (dropped there) and right for others.
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("run.json");
     let status = agent()
@@ -66,7 +90,37 @@ fn at_128_pixels_the_headline_clock_matches_the_wall_clock_and_max_time_lowers_m
             s.scene,
             s.error
         );
-        clock_agrees_with_fps(s);
+        one_estimate(s);
+        timer_label_is_earned(s);
+    }
+}
+
+/// A result labelled `gpu_timer` has a timer total within the run's own interval of the wall
+/// time (allowing each stretch's first submission, which no timer can see, at most all of
+/// `submit_s`); a dropped timer never labels a result and leaves no total behind.
+fn timer_label_is_earned(s: &glperf_shared::SceneResult) {
+    let clocks = s.diagnostics.clocks.as_ref().expect("clocks");
+    let own = s
+        .diagnostics
+        .reruns
+        .as_ref()
+        .map_or(s.rel_ci95, |r| r.within_rel_ci95);
+    if s.timing_source == glperf_shared::TimingSource::GpuTimer {
+        let gpu = clocks.gpu_s.expect("a labelled result has its timer total");
+        assert!(
+            (gpu - clocks.wall_s).abs() <= own * clocks.wall_s + clocks.submit_s,
+            "scene {}: timer {gpu} s against wall {} s, interval ±{own}",
+            s.scene,
+            clocks.wall_s
+        );
+    }
+    if clocks
+        .note
+        .as_deref()
+        .is_some_and(|n| n.contains("dropped"))
+    {
+        assert_eq!(s.timing_source, glperf_shared::TimingSource::CpuFinish);
+        assert_eq!(clocks.gpu_s, None, "scene {}", s.scene);
     }
 }
 
@@ -118,13 +172,14 @@ fn every_scene_measures_at_a_small_size_and_the_json_validates() {
         let f = s.frame_ms.expect("frame stats");
         assert!(f.min <= f.p1 && f.p1 <= f.median && f.median <= f.p99 && f.p99 <= f.max);
         assert!(s.rel_ci95 > 0.0 && s.rel_ci95.is_finite());
-        assert!(s.effective_samples >= 1.0 && s.effective_samples <= s.frames as f64);
+        effective_samples_match(s);
+        timer_label_is_earned(s);
         let last = s.error_vs_time.last().expect("error against time");
         assert!((last.t_s - s.measured_s).abs() < 1e-9);
         let image = s.image.as_ref().expect("image");
         assert_eq!(image.sha256.len(), 64);
         assert_eq!(image.nonfinite_pixels, 0, "scene {}", s.scene);
-        clock_agrees_with_fps(s);
+        one_estimate(s);
     }
     // The quick stability check is part of a default run.
     let check = run.check.as_ref().expect("the run carries the quick check");
