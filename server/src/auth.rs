@@ -276,8 +276,10 @@ impl<S: Send + Sync> FromRequestParts<S> for MaySubmit {
 pub struct Admin {
     /// The admin token's label.
     pub label: String,
-    /// The client's address, when the request came through [`crate::serve_with`].
-    pub peer: Option<std::net::SocketAddr>,
+    /// Where the request came from, when it came through [`crate::serve_with`]: the
+    /// connection's peer (`IP:PORT`), or `CLIENT via IP:PORT` when a trusted proxy
+    /// (`--trusted-proxy`) forwarded it for another client.
+    pub peer: Option<String>,
 }
 
 impl<S: Send + Sync> FromRequestParts<S> for Admin {
@@ -289,7 +291,20 @@ impl<S: Send + Sync> FromRequestParts<S> for Admin {
             .extensions
             .get::<axum::extract::ConnectInfo<std::net::SocketAddr>>()
             .map(|c| c.0);
-        Ok(Admin { label, peer })
+        let client = parts.extensions.get::<crate::limits::client::Client>();
+        Ok(Admin {
+            label,
+            peer: peer.map(|p| origin(p, client.map(|c| c.addr))),
+        })
+    }
+}
+
+/// The trail's "from where": the peer, and the client a trusted proxy named when it is
+/// another address.
+fn origin(peer: std::net::SocketAddr, client: Option<std::net::IpAddr>) -> String {
+    match client {
+        Some(c) if c != peer.ip().to_canonical() => format!("{c} via {peer}"),
+        _ => peer.to_string(),
     }
 }
 
@@ -306,6 +321,18 @@ pub(crate) fn bearer(headers: &HeaderMap) -> Option<&str> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The trail names the forwarded client only when a trusted proxy named another address.
+    #[test]
+    fn the_trail_names_the_forwarded_client_and_its_proxy() {
+        let peer: std::net::SocketAddr = "10.0.0.5:4431".parse().expect("addr");
+        assert_eq!(origin(peer, None), "10.0.0.5:4431");
+        assert_eq!(origin(peer, Some(peer.ip())), "10.0.0.5:4431");
+        let client = "203.0.113.7".parse().expect("ip");
+        assert_eq!(origin(peer, Some(client)), "203.0.113.7 via 10.0.0.5:4431");
+        let mapped: std::net::SocketAddr = "[::ffff:10.0.0.5]:4431".parse().expect("addr");
+        assert_eq!(origin(mapped, Some(peer.ip())), "[::ffff:10.0.0.5]:4431");
+    }
     use axum::http::HeaderValue;
 
     fn with(auth: &str) -> HeaderMap {

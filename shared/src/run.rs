@@ -129,9 +129,13 @@ impl SceneStatus {
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum TimingSource {
-    /// `GL_TIME_ELAPSED` queries, read back a few frames after they were issued.
+    /// The wall-clock result of a GPU-bound scene whose `GL_TIME_ELAPSED` queries (read back a
+    /// few frames after they were issued) agreed with the wall clock within the run's own
+    /// interval: the headline is still frames over wall time.
     GpuTimer,
-    /// CPU clock around `glFinish`, used where timer queries are unreliable (e.g. llvmpipe).
+    /// The wall clock alone: frames finished one by one with `glFinish` where the timer was
+    /// dropped or is unreliable (e.g. llvmpipe), or pipelined frames whose timer did not
+    /// confirm them.
     CpuFinish,
 }
 

@@ -229,7 +229,7 @@ pub async fn delete_image(
     if !is_sha256_hex(&sha256) {
         return Err(not_found());
     }
-    let actor = moderation::Actor::admin(&admin.label, admin.peer);
+    let actor = moderation::Actor::admin(&admin.label, admin.peer.clone());
     let entry = moderation::delete_image(&state.db, &sha256, &actor)
         .await?
         .ok_or_else(not_found)?;

@@ -87,7 +87,7 @@ pub async fn restore(
         .ok()
         .filter(|i| *i >= 1)
         .ok_or_else(|| Error::NotFound(format!("no moderation entry {id:?}")))?;
-    let actor = Actor::admin(&admin.label, admin.peer);
+    let actor = Actor::admin(&admin.label, admin.peer.clone());
     let restored = moderation::restore(&state.db, id, &actor).await?;
     tracing::warn!(
         target: "glperf_server::audit",

@@ -148,7 +148,7 @@ pub async fn delete(
 ) -> Result<Json<DeletedRun>> {
     let not_found = || Error::NotFound(format!("no run with id {id:?}"));
     let uuid = Uuid::parse_str(&id).map_err(|_| not_found())?;
-    let actor = Actor::admin(&admin.label, admin.peer);
+    let actor = Actor::admin(&admin.label, admin.peer.clone());
     let deleted = delete_run_by(&state.db, &uuid.to_string(), &actor)
         .await?
         .ok_or_else(not_found)?;

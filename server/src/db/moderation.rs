@@ -55,10 +55,10 @@ pub struct Actor {
 
 impl Actor {
     /// The admin token of a request.
-    pub fn admin(label: &str, peer: Option<std::net::SocketAddr>) -> Actor {
+    pub fn admin(label: &str, peer: Option<String>) -> Actor {
         Actor {
             label: label.to_owned(),
-            peer: peer.map(|p| p.to_string()),
+            peer,
         }
     }
 
