@@ -92,6 +92,13 @@ impl Error {
         }
     }
 
+    /// PostgreSQL refused a text holding a NUL character (SQLSTATE 22021). No stored text holds
+    /// one (run strings are checked for control characters before they are stored), so what
+    /// such a lookup names is not there: 404, as SQLite answers the same request.
+    pub fn is_unstorable_text(&self) -> bool {
+        matches!(self, Error::Sqlx(sqlx::Error::Database(d)) if d.code().as_deref() == Some("22021"))
+    }
+
     /// The error to answer each run of a group commit that could not be committed.
     pub fn batch_failed(e: &sqlx::Error) -> Error {
         if sqlx_is_busy(e) {
@@ -114,6 +121,7 @@ impl Error {
             Error::Forbidden(_) => StatusCode::FORBIDDEN,
             Error::Unavailable(_) => StatusCode::SERVICE_UNAVAILABLE,
             e if e.is_busy() => StatusCode::SERVICE_UNAVAILABLE,
+            e if e.is_unstorable_text() => StatusCode::NOT_FOUND,
             Error::Sqlx(_) | Error::Anyhow(_) => StatusCode::INTERNAL_SERVER_ERROR,
         }
     }
@@ -133,6 +141,7 @@ impl Error {
             Error::Forbidden(_) => "forbidden",
             Error::Unavailable(_) => "unavailable",
             e if e.is_busy() => "unavailable",
+            e if e.is_unstorable_text() => "not_found",
             Error::Sqlx(_) | Error::Anyhow(_) => "internal",
         }
     }
@@ -209,6 +218,9 @@ impl IntoResponse for Error {
             e if e.is_busy() => {
                 tracing::warn!(error = %self, "database busy");
                 "the server is busy, retry later".to_owned()
+            }
+            e if e.is_unstorable_text() => {
+                "nothing stored holds a NUL character, as this request's name does".to_owned()
             }
             Error::Sqlx(_) | Error::Anyhow(_) => {
                 tracing::error!(error = %self, "internal error");

@@ -843,3 +843,22 @@ async fn render_sizes_are_never_mixed(pool: Store) {
     let r = get(&app, &format!("/api/v1/runs/{small_id}")).await;
     assert_eq!(r.json["run"]["suite_version"], SUITE_A);
 }
+
+// A NUL character names nothing the server stores (run strings are checked for control
+// characters; PostgreSQL cannot even compare one): a suite or GPU slug with one is not found on
+// both engines, never a database error (schemathesis found the 500 on PostgreSQL).
+both_engines!(a_nul_character_names_nothing);
+async fn a_nul_character_names_nothing(db: Store) {
+    let app = router(&db);
+    assert_eq!(
+        post_run(&app, &sample_run()).await.status,
+        StatusCode::CREATED
+    );
+    for uri in [
+        "/api/v1/changes?suite=a%00b",
+        "/api/v1/gpus?suite=%00%C3%B5i",
+        "/api/v1/gpus/a%00b/scenes",
+    ] {
+        assert_error(&get(&app, uri).await, StatusCode::NOT_FOUND, "not_found");
+    }
+}
