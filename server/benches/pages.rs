@@ -6,9 +6,11 @@
 //! `GLPERF_BENCH_RUNS_PER_GPU` change the scale (defaults 1000 and 100), `GLPERF_BENCH_REQUESTS`
 //! the requests per endpoint (default 100), `GLPERF_BENCH_DB` keeps the database at that path.
 //!
-//! Every endpoint is timed twice: idle, then while new runs arrive through `insert_run` at a
-//! steady `GLPERF_BENCH_INGEST_RATE` runs per second (default 100; 0 skips it), and the bench
-//! prints both p99 columns and their ratio: reads must not wait for the writer.
+//! Every endpoint is timed idle, then again idle and while new runs arrive through
+//! `POST /api/v1/runs` at a steady `GLPERF_BENCH_INGEST_RATE` runs per second (default 100; 0
+//! skips it), alternating blocks of 10 requests of each so that both meet the same machine, and
+//! the bench prints both p99 columns and their ratio: reads must not wait for the writer, nor
+//! for the cores the writer's work holds.
 //! `GLPERF_BENCH_REUSE=1` with `GLPERF_BENCH_DB` times an already seeded database again (no
 //! seeding or checks: minutes saved while working on one page) and `GLPERF_BENCH_ONLY=TEXT`
 //! times only the endpoints whose label contains TEXT.
@@ -569,8 +571,25 @@ struct Timing {
 async fn time(state: &AppState, label: &str, uri: &str, requests: usize) -> anyhow::Result<Timing> {
     let router = app(state.clone());
     let mut times = Vec::with_capacity(requests);
+    // The first three warm the statement cache and the page cache.
+    request_block(&router, uri, 3, &mut Vec::new()).await?;
+    let bytes = request_block(&router, uri, requests, &mut times).await?;
+    Ok(Timing {
+        bytes,
+        ..timing(label, times)
+    })
+}
+
+/// `n` requests of `uri` one after the other, each one's time pushed onto `times`; the size
+/// of the last answer.
+async fn request_block(
+    router: &axum::Router,
+    uri: &str,
+    n: usize,
+    times: &mut Vec<Duration>,
+) -> anyhow::Result<usize> {
     let mut bytes = 0;
-    for i in 0..requests + 3 {
+    for _ in 0..n {
         let start = Instant::now();
         let res = router
             .clone()
@@ -581,19 +600,59 @@ async fn time(state: &AppState, label: &str, uri: &str, requests: usize) -> anyh
         let elapsed = start.elapsed();
         ensure!(status == StatusCode::OK, "{uri}: {status}");
         bytes = body.len();
-        // The first three warm the statement cache and the page cache.
-        if i >= 3 {
-            times.push(elapsed);
-        }
+        times.push(elapsed);
     }
+    Ok(bytes)
+}
+
+fn timing(label: &str, mut times: Vec<Duration>) -> Timing {
     times.sort_unstable();
     let rank = |p: f64| times[((p * times.len() as f64).ceil() as usize).clamp(1, times.len()) - 1];
-    Ok(Timing {
+    Timing {
         label: label.to_owned(),
         median: rank(0.5),
         p99: rank(0.99),
-        bytes,
-    })
+        bytes: 0,
+    }
+}
+
+/// Requests per block when idle and loaded requests alternate.
+const BLOCK: usize = 10;
+
+/// `requests` idle and `requests` loaded requests of one endpoint, alternating in blocks of
+/// [`BLOCK`] (idle first in even rounds, loaded first in odd ones), so that the two columns
+/// meet the same machine: a shared VM drifts by 10 % in minutes, which a column timed after
+/// the other would take for the load's effect.
+async fn time_alternating(
+    state: &AppState,
+    label: &str,
+    uri: &str,
+    requests: usize,
+    ingest: &SteadyIngest,
+) -> anyhow::Result<(Timing, Timing)> {
+    let router = app(state.clone());
+    request_block(&router, uri, 3, &mut Vec::new()).await?;
+    let (mut idle, mut loaded) = (Vec::new(), Vec::new());
+    let mut bytes = 0;
+    let rounds = requests.div_ceil(BLOCK);
+    for round in 0..rounds {
+        for loaded_now in [round % 2 == 1, round % 2 == 0] {
+            if loaded_now {
+                ingest.resume();
+                // Let the rate and the commits behind it reach their steady state.
+                tokio::time::sleep(SETTLE).await;
+                bytes = request_block(&router, uri, BLOCK, &mut loaded).await?;
+            } else {
+                ingest.pause().await;
+                bytes = request_block(&router, uri, BLOCK, &mut idle).await?;
+            }
+        }
+    }
+    ingest.pause().await;
+    let (mut idle, mut loaded) = (timing(label, idle), timing(label, loaded));
+    idle.bytes = bytes;
+    loaded.bytes = bytes;
+    Ok((idle, loaded))
 }
 
 /// Times every endpoint, printing a line each: the timings, the endpoints that failed and the
@@ -638,13 +697,32 @@ async fn time_all(
     (timings, failures, over)
 }
 
-/// Runs submitted at a steady rate while the pages are timed.
+/// Runs submitted at a steady rate while the pages are timed, through the router's
+/// `POST /api/v1/runs` as a client's would be (decoding and checks included); paused and
+/// resumed around each block of idle requests.
 struct SteadyIngest {
+    on: tokio::sync::watch::Sender<bool>,
+    in_flight: std::sync::Arc<std::sync::atomic::AtomicUsize>,
     stop: tokio::sync::oneshot::Sender<()>,
     task: tokio::task::JoinHandle<(usize, usize)>,
 }
 
 impl SteadyIngest {
+    /// Submissions start (again) at the steady rate.
+    fn resume(&self) {
+        self.on.send_replace(true);
+    }
+
+    /// No new submissions; returns once those under way are answered and the background
+    /// refresh they woke has had time to pass, so that what follows is idle.
+    async fn pause(&self) {
+        self.on.send_replace(false);
+        while self.in_flight.load(std::sync::atomic::Ordering::Acquire) > 0 {
+            tokio::time::sleep(Duration::from_millis(2)).await;
+        }
+        tokio::time::sleep(SETTLE).await;
+    }
+
     /// Stops the ticker and waits for the submissions under way: (stored, failed).
     async fn stop(self) -> (usize, usize) {
         let _ = self.stop.send(());
@@ -652,40 +730,100 @@ impl SteadyIngest {
     }
 }
 
-/// Submits new runs of the seeded GPUs through `insert_run` (the group commit, as the server
-/// would) at `rate` runs per second, each in a task of its own so that a slow commit never
-/// slows the rate.
-fn steady_ingest(store: &Store, gpus: usize, runs_per_gpu: usize, rate: usize) -> SteadyIngest {
+/// After a pause, how long the bench waits before idle requests: the refresh of the derived
+/// figures gathers writes for 200 ms after a commit, then passes.
+const SETTLE: Duration = Duration::from_millis(400);
+
+/// Submits new runs of the seeded GPUs at `rate` runs per second while switched on, each in a
+/// task of its own so that a slow commit never slows the rate. The bench stands in for clients
+/// on other machines: it builds and encodes each run on the server's background lane, so that
+/// its own work is never charged to the readers being timed.
+fn steady_ingest(state: &AppState, gpus: usize, runs_per_gpu: usize, rate: usize) -> SteadyIngest {
+    use std::sync::atomic::Ordering;
+    let (on, mut switched) = tokio::sync::watch::channel(false);
     let (stop, mut stopped) = tokio::sync::oneshot::channel::<()>();
-    let store = store.clone();
+    let in_flight = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
+    let router = app(state.clone());
+    let counter = in_flight.clone();
     let task = tokio::spawn(async move {
-        let mut rng = Rng(0x005E_ED0F_10AD);
+        let rng = std::sync::Arc::new(std::sync::Mutex::new(Rng(0x005E_ED0F_10AD)));
         let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / rate as f64));
+        tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
         let mut pending = tokio::task::JoinSet::new();
         let mut k = 0usize;
+        let (mut ok, mut failed) = (0, 0);
         loop {
+            if !*switched.borrow_and_update() {
+                tokio::select! {
+                    _ = &mut stopped => break,
+                    _ = switched.changed() => continue,
+                }
+            }
             tokio::select! {
                 _ = &mut stopped => break,
                 _ = tick.tick() => {
+                    if !*switched.borrow() {
+                        continue;
+                    }
                     let g = k * 7919 % gpus;
-                    let run = make_run(g, runs_per_gpu - 1, runs_per_gpu, 1.0, &mut rng, Utc::now());
-                    let store = store.clone();
-                    pending.spawn(async move { insert_run(&store, &run).await.is_ok() });
+                    let router = router.clone();
+                    let rng = rng.clone();
+                    counter.fetch_add(1, Ordering::AcqRel);
+                    let counter = counter.clone();
+                    pending.spawn(async move {
+                        let body = glperf_server::lane::compute(move || {
+                            let mut rng = rng.lock().unwrap_or_else(|e| e.into_inner());
+                            let run = make_run(g, runs_per_gpu - 1, runs_per_gpu, 1.0, &mut rng, Utc::now());
+                            serde_json::to_vec(&run)
+                        })
+                        .await;
+                        let stored = match body {
+                            Ok(body) => post_run(router, body).await,
+                            Err(_) => false,
+                        };
+                        counter.fetch_sub(1, Ordering::AcqRel);
+                        stored
+                    });
                     k += 1;
                 }
             }
+            while let Some(r) = pending.try_join_next() {
+                if matches!(r, Ok(true)) {
+                    ok += 1
+                } else {
+                    failed += 1
+                }
+            }
         }
-        let (mut ok, mut failed) = (0, 0);
         while let Some(r) = pending.join_next().await {
             if matches!(r, Ok(true)) {
-                ok += 1;
+                ok += 1
             } else {
-                failed += 1;
+                failed += 1
             }
         }
         (ok, failed)
     });
-    SteadyIngest { stop, task }
+    SteadyIngest {
+        on,
+        in_flight,
+        stop,
+        task,
+    }
+}
+
+/// One `POST /api/v1/runs` through the router: true when it was stored (201).
+async fn post_run(router: axum::Router, body: Vec<u8>) -> bool {
+    let Ok(req) = Request::post("/api/v1/runs")
+        .header("content-type", "application/json")
+        .body(Body::from(body))
+    else {
+        return false;
+    };
+    match router.oneshot(req).await {
+        Ok(res) => res.status() == StatusCode::CREATED,
+        Err(_) => false,
+    }
 }
 
 /// Compares every distinct frame with its scene's reference before the pages are timed, as a
@@ -828,16 +966,36 @@ async fn main() -> anyhow::Result<()> {
     }
     let endpoints = endpoints(&db, runs_per_gpu).await?;
     let state = AppState { db: store.clone() };
+    let under_load = env_usize("GLPERF_BENCH_INGEST_RATE", 100);
     println!();
     println!("idle:");
-    let (idle, failures, over) = time_all(&state, &endpoints, requests).await;
+    let (_, failures, over) = time_all(&state, &endpoints, requests).await;
     ensure!(failures.is_empty(), "endpoints failed: {failures:?}");
-    let under_load = env_usize("GLPERF_BENCH_INGEST_RATE", 100);
     if under_load > 0 {
         println!();
-        println!("while {under_load} runs/s arrive through insert_run:");
-        let ingest = steady_ingest(&store, gpus, runs_per_gpu, under_load);
-        let (loaded, failures, _) = time_all(&state, &endpoints, requests).await;
+        println!(
+            "idle and while {under_load} runs/s arrive through POST /api/v1/runs, alternating \
+             in blocks of {BLOCK} requests:"
+        );
+        println!(
+            "{:<44} {:>9} {:>9} {:>11} {:>11} {:>7}",
+            "endpoint", "idle med", "idle p99", "ingest med", "ingest p99", "ratio"
+        );
+        let ingest = steady_ingest(&state, gpus, runs_per_gpu, under_load);
+        let mut pairs = Vec::new();
+        let mut failures = Vec::new();
+        for (label, uri) in &endpoints {
+            match time_alternating(&state, label, uri, requests, &ingest).await {
+                Ok(pair) => {
+                    print_pair(&pair);
+                    pairs.push(pair);
+                }
+                Err(e) => {
+                    println!("{label:<44} FAILED: {e:#}");
+                    failures.push(label.to_string());
+                }
+            }
+        }
         let (sent, errors) = ingest.stop().await;
         println!("ingest beside the requests: {sent} runs stored, {errors} errors");
         ensure!(
@@ -848,9 +1006,7 @@ async fn main() -> anyhow::Result<()> {
             errors == 0,
             "{errors} submissions failed under the page load"
         );
-        if !loaded.is_empty() {
-            print_loaded(&idle, &loaded);
-        }
+        print_loaded(&pairs);
     }
     let size = glperf_server::images::store::size(&store).await?;
     println!(
@@ -959,30 +1115,40 @@ async fn endpoints(
         .collect())
 }
 
-/// Each endpoint's p99 idle and under ingest, and which got over twice slower.
-fn print_loaded(idle: &[Timing], loaded: &[Timing]) {
-    println!();
+/// One endpoint's line of the alternating table.
+fn print_pair((idle, loaded): &(Timing, Timing)) {
+    let ratio = loaded.p99.as_secs_f64() / idle.p99.as_secs_f64().max(1e-9);
     println!(
-        "{:<44} {:>12} {:>14} {:>8}",
-        "endpoint", "idle p99 ms", "ingest p99 ms", "ratio"
+        "{:<44} {:>9.2} {:>9.2} {:>11.2} {:>11.2} {:>7.2}",
+        idle.label,
+        idle.median.as_secs_f64() * 1e3,
+        idle.p99.as_secs_f64() * 1e3,
+        loaded.median.as_secs_f64() * 1e3,
+        loaded.p99.as_secs_f64() * 1e3,
+        ratio
     );
-    let mut slower = Vec::new();
-    for (i, l) in idle.iter().zip(loaded) {
-        let ratio = l.p99.as_secs_f64() / i.p99.as_secs_f64().max(1e-9);
-        println!(
-            "{:<44} {:>12.2} {:>14.2} {:>8.2}",
-            i.label,
-            i.p99.as_secs_f64() * 1e3,
-            l.p99.as_secs_f64() * 1e3,
-            ratio
-        );
-        if ratio > 2.0 {
-            slower.push(format!("{}: {ratio:.2}x", i.label));
-        }
-    }
+}
+
+/// The alternating table's verdict: which endpoints got over twice slower at p99.
+fn print_loaded(pairs: &[(Timing, Timing)]) {
+    println!("(columns: idle median and p99 ms, under ingest median and p99 ms, p99 ratio)");
+    let slower: Vec<String> = pairs
+        .iter()
+        .filter_map(|(i, l)| {
+            let ratio = l.p99.as_secs_f64() / i.p99.as_secs_f64().max(1e-9);
+            (ratio > 2.0).then(|| format!("{}: {ratio:.2}x", i.label))
+        })
+        .collect();
     if slower.is_empty() {
-        println!("every p99 under ingest is within 2x its idle p99");
+        println!(
+            "every p99 under ingest is within 2x its idle p99 ({} endpoints)",
+            pairs.len()
+        );
     } else {
-        println!("over 2x its idle p99 under ingest: {slower:?}");
+        println!(
+            "{} of {} within 2x; over 2x its idle p99 under ingest: {slower:?}",
+            pairs.len() - slower.len(),
+            pairs.len()
+        );
     }
 }

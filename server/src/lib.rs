@@ -15,6 +15,7 @@ pub mod config;
 pub mod db;
 pub mod error;
 pub mod images;
+pub mod lane;
 pub mod limits;
 pub mod pci_ids;
 pub mod stats;

@@ -29,7 +29,7 @@ fn is_json(headers: &HeaderMap) -> bool {
 impl<S, T> FromRequest<S> for ApiJson<T>
 where
     S: Send + Sync,
-    T: DeserializeOwned,
+    T: DeserializeOwned + Send + 'static,
 {
     type Rejection = Error;
 
@@ -49,7 +49,10 @@ where
                 }
             }
         })?;
-        parse_json(&bytes).map(ApiJson)
+        // Decoding is a submission's work: on the background lane, not a reader's thread.
+        crate::lane::compute(move || parse_json(&bytes))
+            .await
+            .map(ApiJson)
     }
 }
 

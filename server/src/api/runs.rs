@@ -75,7 +75,7 @@ pub async fn create(
     may: MaySubmit,
     ApiJson(run): ApiJson<Run>,
 ) -> Result<(StatusCode, Json<Submitted>)> {
-    validate_run(&run)?;
+    let run = crate::lane::compute(move || validate_run(&run).map(|()| run)).await?;
     let outcome = insert_run_by(&state.db, &run, may.label.as_deref()).await?;
     let (status, gpu) = match outcome {
         Inserted::Created => {

@@ -56,7 +56,7 @@ pub(crate) struct Checkpointer {
 }
 
 impl Checkpointer {
-    /// Starts the background task for `pool` on the current Tokio runtime (nothing for
+    /// Starts the background task for `pool` on the background lane ([`crate::lane`]) (nothing for
     /// [`Checkpoints::Inline`]).
     pub(crate) fn start(pool: sqlx::SqlitePool, checkpoints: Checkpoints) -> Checkpointer {
         if checkpoints == Checkpoints::Inline {
@@ -64,7 +64,7 @@ impl Checkpointer {
         }
         // One slot: pokes while a checkpoint runs fold into one more checkpoint after it.
         let (poke, mut poked) = tokio::sync::mpsc::channel::<()>(1);
-        tokio::spawn(async move {
+        crate::lane::spawn(async move {
             while poked.recv().await.is_some() {
                 // A store being closed pokes once more with its last commit; SQLite
                 // checkpoints by itself when the last connection closes.

@@ -189,7 +189,7 @@ where
     Fut: std::future::Future<Output = sqlx::Result<()>> + Send,
 {
     let db = db.clone();
-    tokio::spawn(async move {
+    crate::lane::spawn(async move {
         let _guard = write_guard(&db).await;
         if let Err(e) = write(db.clone()).await {
             tracing::warn!(error = %e, what, "caching a computed frame result failed");

@@ -117,7 +117,11 @@ impl Store {
     pub async fn close(&self) {
         self.refresher().stop().await;
         with_pool!(self, pool => pool.close().await);
+        if let Store::Postgres(p) = self {
+            p.lane_pool.close().await;
+        }
         if let Store::Sqlite(s) = self {
+            s.lane_readers.close().await;
             s.checkpoints.close().await;
             if let Err(e) = checkpoint::truncate(&s.writer).await {
                 tracing::warn!(error = %e, "final WAL checkpoint failed");

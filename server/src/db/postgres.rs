@@ -21,6 +21,10 @@ pub const ACQUIRE_TIMEOUT: Duration = Duration::from_secs(3);
 #[derive(Clone)]
 pub struct PostgresStore {
     pub pool: sqlx::PgPool,
+    /// Connections opened on the background lane ([`crate::lane`]) for this process's group
+    /// commit and the derived figures' refresh: their socket events are handled on the lane,
+    /// the readers' on the request threads.
+    pub(crate) lane_pool: sqlx::PgPool,
     /// Submitted runs wait here for the next group commit; `None` when each run is stored in
     /// a transaction of its own ([`Ingest::PerRun`]).
     pub(crate) commits: Option<crate::db::ingest::CommitQueue>,
@@ -123,13 +127,16 @@ pub async fn open_configured(
     ingest: Ingest,
     timeouts: SessionTimeouts,
 ) -> anyhow::Result<crate::db::Store> {
-    let connect = |options: PgConnectOptions, connections: u32| async move {
-        PgPoolOptions::new()
-            .max_connections(connections)
-            .acquire_timeout(ACQUIRE_TIMEOUT)
-            .connect_with(options)
-            .await
-            .with_context(|| format!("cannot connect to database {}", redact(what)))
+    let connect = |options: PgConnectOptions, connections: u32| {
+        let what = redact(what);
+        async move {
+            PgPoolOptions::new()
+                .max_connections(connections)
+                .acquire_timeout(ACQUIRE_TIMEOUT)
+                .connect_with(options)
+                .await
+                .with_context(|| format!("cannot connect to database {what}"))
+        }
     };
     let maintenance = connect(options.clone(), 2).await?;
     MIGRATOR
@@ -138,6 +145,7 @@ pub async fn open_configured(
         .with_context(|| format!("cannot migrate database {}", redact(what)))?;
     let migrating = crate::db::Store::Postgres(PostgresStore {
         pool: maintenance.clone(),
+        lane_pool: maintenance.clone(),
         commits: None,
         cache: Arc::new(tokio::sync::Mutex::new(
             crate::db::summary_cache::SummaryCache::new(),
@@ -149,25 +157,35 @@ pub async fn open_configured(
         .with_context(|| format!("cannot finish migrating database {}", redact(what)))?;
     maintenance.close().await;
 
-    let pool = connect(options.options(timeouts.settings()), 16).await?;
+    let options = options.options(timeouts.settings());
+    let pool = connect(options.clone(), 16).await?;
+    // One for the group commit, one for the refresh.
+    let lane_pool = crate::lane::run(connect(options, 2)).await?;
     let refresher = crate::db::refresher::Refresher::default();
     let cache = Arc::new(tokio::sync::Mutex::new(
         crate::db::summary_cache::SummaryCache::new(),
     ));
     let commits = (ingest == Ingest::GroupCommit).then(|| {
         crate::db::ingest::CommitQueue::start_postgres(
-            pool.clone(),
+            lane_pool.clone(),
             cache.clone(),
             refresher.clone(),
         )
     });
-    let store = crate::db::Store::Postgres(PostgresStore {
+    let postgres = PostgresStore {
         pool,
+        lane_pool,
         commits,
         cache,
         refresher,
+    };
+    let store = crate::db::Store::Postgres(postgres.clone());
+    // The refresher reads and writes through the lane's connections.
+    let background = crate::db::Store::Postgres(PostgresStore {
+        pool: postgres.lane_pool.clone(),
+        ..postgres
     });
-    store.refresher().start(store.clone());
+    store.refresher().start(background);
     Ok(store)
 }
 

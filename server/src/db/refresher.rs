@@ -37,11 +37,12 @@ impl Refresher {
         self.wake.notify_one();
     }
 
-    /// Starts the task for `store` (whose refresher this is) on the current Tokio runtime, with
+    /// Starts the task for `store` (whose refresher this is) on the background lane
+    /// ([`crate::lane`]), with
     /// one pass at once for whatever went stale before the server started.
     pub(crate) fn start(&self, store: Store) {
         let this = self.clone();
-        let task = tokio::spawn(async move {
+        let task = crate::lane::spawn(async move {
             loop {
                 if this.closed.load(Ordering::Acquire) {
                     break;

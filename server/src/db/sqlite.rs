@@ -30,6 +30,10 @@ pub struct SqliteStore {
     pub writer: sqlx::SqlitePool,
     /// The background WAL checkpointer's own connection.
     pub(crate) checkpoints: sqlx::SqlitePool,
+    /// The derived figures' refresh reads through this read-only connection of its own, opened
+    /// on the background lane ([`crate::lane`]): its reads run at the lane's priority, and
+    /// never take a connection from the readers.
+    pub(crate) lane_readers: sqlx::SqlitePool,
     /// Keeps the cached per-driver figures fresh after writes.
     pub(crate) refresher: crate::db::refresher::Refresher,
     /// Submitted runs wait here for the next group commit.
@@ -43,7 +47,9 @@ pub struct SqliteStore {
 }
 
 /// Opens (creating if missing) and migrates the SQLite database at `url`, and starts its
-/// group-commit writer on the current Tokio runtime.
+/// group-commit writer, checkpointer and refresher on the background lane ([`crate::lane`]),
+/// where the writer's and checkpointer's connections are opened too (so that their threads
+/// run at the lane's priority).
 ///
 /// WAL lets pages read while runs are written; `synchronous = FULL` makes every commit reach
 /// the disk before it returns, so a 2xx answer to a POST means the run survives a power cut.
@@ -68,23 +74,27 @@ pub async fn open_with(url: &str, checkpoints: Checkpoints) -> anyhow::Result<cr
             "journal_size_limit",
             crate::db::checkpoint::WAL_SIZE_LIMIT.to_string(),
         );
-    let connect = |options: SqliteConnectOptions, connections: u32| async move {
-        SqlitePoolOptions::new()
-            .max_connections(connections)
-            .acquire_timeout(Duration::from_secs(10))
-            .connect_with(options)
-            .await
-            .with_context(|| format!("cannot open database {url}"))
+    let connect = |options: SqliteConnectOptions, connections: u32| {
+        let url = url.to_owned();
+        async move {
+            SqlitePoolOptions::new()
+                .max_connections(connections)
+                .acquire_timeout(Duration::from_secs(10))
+                .connect_with(options)
+                .await
+                .with_context(|| format!("cannot open database {url}"))
+        }
     };
     // The writer first: it creates a missing file and migrates it before anyone reads.
-    let writer = connect(options.clone(), 1).await?;
+    let writer = crate::lane::run(connect(options.clone(), 1)).await?;
     MIGRATOR
         .run(&writer)
         .await
         .with_context(|| format!("cannot migrate database {url}"))?;
     let readers = options.clone().create_if_missing(false).read_only(true);
-    let pool = connect(readers, READERS).await?;
-    let checkpoint_pool = connect(options.create_if_missing(false), 1).await?;
+    let pool = connect(readers.clone(), READERS).await?;
+    let lane_readers = crate::lane::run(connect(readers, 1)).await?;
+    let checkpoint_pool = crate::lane::run(connect(options.create_if_missing(false), 1)).await?;
     let write_lock = Arc::new(tokio::sync::Mutex::new(
         crate::db::summary_cache::SummaryCache::new(),
     ));
@@ -96,17 +106,69 @@ pub async fn open_with(url: &str, checkpoints: Checkpoints) -> anyhow::Result<cr
         checkpointer,
         refresher.clone(),
     );
-    let store = crate::db::Store::Sqlite(SqliteStore {
+    let sqlite = SqliteStore {
         pool,
         writer,
         checkpoints: checkpoint_pool,
+        lane_readers,
         refresher,
         commits,
         write_lock,
-    });
+    };
+    let store = crate::db::Store::Sqlite(sqlite.clone());
     crate::db::regroup::run_pending(&store)
         .await
         .with_context(|| format!("cannot finish migrating database {url}"))?;
-    store.refresher().start(store.clone());
+    // The refresher reads through the lane's own connection.
+    let background = crate::db::Store::Sqlite(SqliteStore {
+        pool: sqlite.lane_readers.clone(),
+        ..sqlite
+    });
+    store.refresher().start(background);
     Ok(store)
+}
+
+#[cfg(all(test, target_os = "linux"))]
+mod tests {
+    /// This process's threads: (name, nice value), from `/proc/self/task`.
+    fn threads() -> Vec<(String, i32)> {
+        let mut out = Vec::new();
+        for task in std::fs::read_dir("/proc/self/task").expect("tasks") {
+            let dir = task.expect("task").path();
+            let (Ok(comm), Ok(stat)) = (
+                std::fs::read_to_string(dir.join("comm")),
+                std::fs::read_to_string(dir.join("stat")),
+            ) else {
+                continue; // the thread ended meanwhile
+            };
+            // Fields after the name in parentheses; nice is the 19th field of the line.
+            let after = &stat[stat.rfind(')').expect("stat") + 1..];
+            let nice = after.split_whitespace().nth(16).expect("nice");
+            out.push((comm.trim().to_owned(), nice.parse().expect("a number")));
+        }
+        out
+    }
+
+    #[tokio::test]
+    async fn the_writers_connections_run_at_the_lanes_priority_and_the_readers_do_not() {
+        if std::env::var_os(crate::lane::NICE_VAR).is_some() {
+            return; // another offset asked for; the lane's own tests cover it
+        }
+        let dir = tempfile::tempdir().expect("tempdir");
+        let url = format!("sqlite://{}", dir.path().join("t.db").display());
+        let store = super::open(&url).await.expect("open");
+        let base = crate::lane::current_nice().expect("nice");
+        let sqlite: Vec<i32> = threads()
+            .into_iter()
+            .filter(|(name, _)| name.starts_with("sqlx-sqlite"))
+            .map(|(_, nice)| nice)
+            .collect();
+        // Writer, checkpointer and the refresher's reader: at least three threads lowered;
+        // the readers' first connection at least one not (other tests' stores add to both).
+        let lowered = sqlite.iter().filter(|&&n| n > base).count();
+        let normal = sqlite.iter().filter(|&&n| n == base).count();
+        assert!(lowered >= 3, "lowered {lowered} of {sqlite:?}, base {base}");
+        assert!(normal >= 1, "readers' threads {normal} of {sqlite:?}, base {base}");
+        store.close().await;
+    }
 }

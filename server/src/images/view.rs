@@ -405,7 +405,9 @@ fn compare_in_background(db: &Store, reference: &str, shas: Vec<String>) {
         shas: queued,
     };
     let db = db.clone();
-    tokio::spawn(async move {
+    // On the lane: nobody waits for these comparisons, and their pixel work (on the lane's
+    // blocking threads) then runs at its priority too.
+    crate::lane::spawn(async move {
         let _one_at_a_time = BACKGROUND.acquire().await;
         let mut pixels = None;
         for sha in &queued.shas {

@@ -329,8 +329,8 @@ pub struct CommitQueue {
 }
 
 impl CommitQueue {
-    /// Starts the writer task on the current Tokio runtime. It ends when every clone of the
-    /// queue is dropped.
+    /// Starts the writer task on the background lane ([`crate::lane`]). It ends when every
+    /// clone of the queue is dropped.
     pub(crate) fn start(
         pool: sqlx::SqlitePool,
         write_lock: Arc<tokio::sync::Mutex<SummaryCache>>,
@@ -340,7 +340,7 @@ impl CommitQueue {
         // Bounded: under overload, submitters wait here (and time out at the request timeout)
         // instead of growing memory without limit.
         let (tx, mut rx) = tokio::sync::mpsc::channel::<Job>(4 * MAX_BATCH);
-        tokio::spawn(async move {
+        crate::lane::spawn(async move {
             let mut batch = Vec::with_capacity(MAX_BATCH);
             while rx.recv_many(&mut batch, MAX_BATCH).await > 0 {
                 let mut cache = write_lock.lock().await;
@@ -354,8 +354,8 @@ impl CommitQueue {
         CommitQueue { tx }
     }
 
-    /// Starts PostgreSQL's writer task for this process ([`postgres_batch`]) on the current
-    /// Tokio runtime: like SQLite's, it commits whatever has queued in one transaction; a batch
+    /// Starts PostgreSQL's writer task for this process ([`postgres_batch`]) on the background
+    /// lane ([`crate::lane`]): like SQLite's, it commits whatever has queued in one transaction; a batch
     /// whose set-based statements fail is stored again run by run, each run in a transaction of
     /// its own ([`insert_postgres`], which retries the races the database resolves by aborting).
     pub(crate) fn start_postgres(
@@ -364,7 +364,7 @@ impl CommitQueue {
         refresher: crate::db::refresher::Refresher,
     ) -> CommitQueue {
         let (tx, mut rx) = tokio::sync::mpsc::channel::<Job>(4 * MAX_BATCH);
-        tokio::spawn(async move {
+        crate::lane::spawn(async move {
             let mut batch = Vec::with_capacity(MAX_BATCH);
             while rx.recv_many(&mut batch, MAX_BATCH).await > 0 {
                 let mut groups = cache.lock().await;
@@ -390,10 +390,13 @@ impl CommitQueue {
     }
 
     /// Queues `run` for the next group commit; what the writer needs of it (canonical body,
-    /// hash, GPU identity) is computed here, in the submitting task.
+    /// hash, GPU identity) is computed first, on the background lane.
     async fn submit(&self, run: Run, submitted_by: Option<String>) -> Result<Inserted, Error> {
-        let mut prep = batch::Prepared::new(run);
-        prep.submitted_by = submitted_by;
+        let prep = crate::lane::compute(move || batch::Prepared {
+            submitted_by,
+            ..batch::Prepared::new(run)
+        })
+        .await;
         let (answer, outcome) = tokio::sync::oneshot::channel();
         self.tx
             .send(Job { prep, answer })

@@ -1,0 +1,167 @@
+//! The background lane: a Tokio runtime of its own whose threads run at a lower CPU priority,
+//! for the work no reader waits on: decoding and checking submitted runs, the group commits of
+//! both engines (and, on SQLite, the writer's own connection thread), WAL checkpoints and the
+//! refresh of the derived figures.
+//!
+//! Why: on a machine with few cores a steady stream of submissions keeps the cores busy in
+//! bursts, and a page or API answer that arrives during one waits for a core — a 1 ms answer
+//! became 3 ms under 100 runs/s on two cores although no read waits on a lock. The operating
+//! system's scheduler resolves that contention if it knows which work may wait: the lane's
+//! threads have nice value [`NICE`], so a reader that wakes up takes a core from them at once,
+//! and they still get every core the readers leave idle (a submission waits microseconds
+//! longer, never fails). A read flood slows submissions down instead of the reverse; the
+//! per-address limits ([`crate::limits`]) bound such a flood.
+//!
+//! Threads inherit their creator's nice value on Linux, so a SQLite connection opened from the
+//! lane (sqlx gives each connection a thread of its own) runs at the lane's priority too:
+//! [`run`] opens the writer's connections there. Elsewhere than Linux the lane is an ordinary
+//! runtime of its own.
+//!
+//! One lane for the process, started on first use and never shut down: stores opened and
+//! closed by tests share it, and no runtime is dropped inside another.
+
+use std::future::Future;
+use std::sync::OnceLock;
+use tokio::runtime::{Handle, Runtime};
+
+/// How much higher the lane's nice value is than the thread that starts it (nice values run
+/// from -20 to 19, the highest the lowest priority; 19 at most). 10 gives a lane thread about
+/// a tenth of a core that a reader also wants (the scheduler weighs nice 10 at 110 against
+/// 1024 for nice 0) and every core no reader wants. Relative, so that a server started under
+/// `nice` keeps its lane below its readers (and an unprivileged one is never refused).
+pub const NICE: i32 = 10;
+
+/// The variable that sets another offset than [`NICE`] (0 to 19) for the process, read when
+/// the lane starts: 0 runs the lane at the readers' priority, which is how the page bench
+/// shows what the lower priority buys.
+pub const NICE_VAR: &str = "GLPERF_LANE_NICE";
+
+fn nice_offset() -> i32 {
+    match std::env::var(NICE_VAR) {
+        Err(_) => NICE,
+        Ok(v) => match v.trim().parse::<i32>() {
+            Ok(n) if (0..=19).contains(&n) => n,
+            _ => {
+                tracing::warn!(
+                    value = v,
+                    "{NICE_VAR} is not a number from 0 to 19; using {NICE}"
+                );
+                NICE
+            }
+        },
+    }
+}
+
+static LANE: OnceLock<Runtime> = OnceLock::new();
+static OFFSET: OnceLock<i32> = OnceLock::new();
+
+fn lane() -> &'static Runtime {
+    LANE.get_or_init(|| {
+        tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(crate::images::work::cores())
+            .thread_name("glperf-lane")
+            .on_thread_start(lower_priority)
+            .enable_all()
+            .build()
+            // Only at start-up, when the process cannot create threads at all.
+            .unwrap_or_else(|e| panic!("cannot start the background runtime: {e}"))
+    })
+}
+
+/// Lowers the calling (new) thread's priority by [`NICE`]. On Linux the nice value belongs to
+/// each thread (setpriority(2) on a thread id), which is what this relies on.
+fn lower_priority() {
+    #[cfg(target_os = "linux")]
+    {
+        let me = rustix::thread::gettid();
+        let offset = *OFFSET.get_or_init(nice_offset);
+        let lowered = current_nice().map(|now| (now + offset).min(19));
+        if let Err(e) = lowered
+            .and_then(|n| rustix::process::setpriority_process(Some(me), n).map_err(Into::into))
+        {
+            tracing::warn!(error = %e, "cannot lower the background lane's priority");
+        }
+    }
+}
+
+/// The lane's runtime, to spawn on.
+pub fn handle() -> &'static Handle {
+    lane().handle()
+}
+
+/// Starts `task` on the lane; it runs whether or not anyone awaits the handle.
+pub fn spawn<F>(task: F) -> tokio::task::JoinHandle<F::Output>
+where
+    F: Future + Send + 'static,
+    F::Output: Send + 'static,
+{
+    handle().spawn(task)
+}
+
+/// Runs `task` on the lane and waits for its output; a panic in it panics here.
+pub async fn run<F>(task: F) -> F::Output
+where
+    F: Future + Send + 'static,
+    F::Output: Send + 'static,
+{
+    match spawn(task).await {
+        Ok(out) => out,
+        Err(e) if e.is_panic() => std::panic::resume_unwind(e.into_panic()),
+        // The lane is never shut down, and nobody aborts this task.
+        Err(e) => panic!("a background task was cancelled: {e}"),
+    }
+}
+
+/// Runs the CPU work `job` on the lane and waits for its result.
+pub async fn compute<T, F>(job: F) -> T
+where
+    T: Send + 'static,
+    F: FnOnce() -> T + Send + 'static,
+{
+    run(async move { job() }).await
+}
+
+/// The calling thread's nice value (Linux), for tests and `/healthz`-style checks.
+#[cfg(target_os = "linux")]
+pub fn current_nice() -> std::io::Result<i32> {
+    let me = rustix::thread::gettid();
+    rustix::process::getpriority_process(Some(me)).map_err(std::io::Error::from)
+}
+
+#[cfg(all(test, target_os = "linux"))]
+mod tests {
+    use super::*;
+
+    #[tokio::test]
+    async fn lane_threads_run_at_the_lower_priority_and_callers_keep_theirs() {
+        let before = current_nice().expect("nice");
+        let on_lane = compute(|| current_nice().expect("nice")).await;
+        let offset = *OFFSET.get().expect("set when the lane started");
+        assert_eq!(on_lane, (before + offset).min(19), "lane thread");
+        if std::env::var_os(NICE_VAR).is_none() {
+            assert_eq!(offset, NICE);
+        }
+        assert_eq!(current_nice().expect("nice"), before, "caller untouched");
+    }
+
+    #[tokio::test]
+    async fn a_thread_the_lane_starts_inherits_its_priority() {
+        // What a SQLite connection opened on the lane relies on: sqlx starts its thread there.
+        let child = compute(|| {
+            std::thread::spawn(|| current_nice().expect("nice"))
+                .join()
+                .expect("joined")
+        })
+        .await;
+        assert_eq!(child, compute(|| current_nice().expect("nice")).await);
+        if std::env::var_os(NICE_VAR).is_none() {
+            assert!(child > current_nice().expect("nice"));
+        }
+    }
+
+    #[tokio::test]
+    async fn a_panic_on_the_lane_reaches_the_caller() {
+        let caught = tokio::spawn(compute(|| panic!("boom"))).await;
+        assert!(caught.expect_err("panicked").is_panic());
+    }
+}
