@@ -639,7 +639,6 @@ async fn time_alternating(
         for loaded_now in [round % 2 == 1, round % 2 == 0] {
             if loaded_now {
                 ingest.resume();
-                // Let the rate and the commits behind it reach their steady state.
                 tokio::time::sleep(SETTLE).await;
                 bytes = request_block(&router, uri, BLOCK, &mut loaded).await?;
             } else {
@@ -713,14 +712,14 @@ impl SteadyIngest {
         self.on.send_replace(true);
     }
 
-    /// No new submissions; returns once those under way are answered and the background
-    /// refresh they woke has had time to pass, so that what follows is idle.
+    /// No new submissions; returns once those under way are answered and the work they left
+    /// behind (the refresh they woke, a checkpoint) is done, so that what follows is idle.
     async fn pause(&self) {
         self.on.send_replace(false);
         while self.in_flight.load(std::sync::atomic::Ordering::Acquire) > 0 {
             tokio::time::sleep(Duration::from_millis(2)).await;
         }
-        tokio::time::sleep(SETTLE).await;
+        wait_until_quiet().await;
     }
 
     /// Stops the ticker and waits for the submissions under way: (stored, failed).
@@ -730,9 +729,35 @@ impl SteadyIngest {
     }
 }
 
-/// After a pause, how long the bench waits before idle requests: the refresh of the derived
-/// figures gathers writes for 200 ms after a commit, then passes.
+/// After a resume, how long the bench waits before loaded requests: the rate and the commits
+/// behind it reach their steady state.
 const SETTLE: Duration = Duration::from_millis(400);
+
+/// CPU time this process has used, all threads (the server's, SQLite's connection threads and
+/// the bench's own).
+fn process_cpu() -> Duration {
+    let t = rustix::time::clock_gettime(rustix::time::ClockId::ProcessCPUTime);
+    Duration::new(t.tv_sec as u64, t.tv_nsec as u32)
+}
+
+/// Waits until the process has used under 2 % of one core over 100 ms (at most 10 s): after a
+/// pause the refresh of the derived figures passes 200 ms after the last commit and may take
+/// a while, and a WAL checkpoint may follow. An idle request timed beside them would not be
+/// idle, and the ratio would flatter the load.
+async fn wait_until_quiet() {
+    const WINDOW: Duration = Duration::from_millis(100);
+    let deadline = Instant::now() + Duration::from_secs(10);
+    // The refresh gathers writes for 200 ms before it starts.
+    tokio::time::sleep(Duration::from_millis(250)).await;
+    loop {
+        let before = process_cpu();
+        tokio::time::sleep(WINDOW).await;
+        let used = process_cpu().saturating_sub(before);
+        if used < WINDOW / 50 || Instant::now() > deadline {
+            return;
+        }
+    }
+}
 
 /// Submits new runs of the seeded GPUs at `rate` runs per second while switched on, each in a
 /// task of its own so that a slow commit never slows the rate. The bench stands in for clients
@@ -743,7 +768,17 @@ fn steady_ingest(state: &AppState, gpus: usize, runs_per_gpu: usize, rate: usize
     let (on, mut switched) = tokio::sync::watch::channel(false);
     let (stop, mut stopped) = tokio::sync::oneshot::channel::<()>();
     let in_flight = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
-    let router = app(state.clone());
+    // The bench stands for clients on many addresses: one client's write rate and in-flight
+    // budget (all its requests come from one, unnamed) would refuse what they would not.
+    let options = glperf_server::Options {
+        limits: glperf_server::limits::Limits {
+            post_rate: 0.0,
+            max_in_flight_per_client: 512,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let router = glperf_server::app_with(state.clone(), &options);
     let counter = in_flight.clone();
     let task = tokio::spawn(async move {
         let rng = std::sync::Arc::new(std::sync::Mutex::new(Rng(0x005E_ED0F_10AD)));
@@ -779,7 +814,10 @@ fn steady_ingest(state: &AppState, gpus: usize, runs_per_gpu: usize, rate: usize
                         .await;
                         let stored = match body {
                             Ok(body) => post_run(router, body).await,
-                            Err(_) => false,
+                            Err(e) => {
+                                eprintln!("encoding a run failed: {e}");
+                                false
+                            }
                         };
                         counter.fetch_sub(1, Ordering::AcqRel);
                         stored
@@ -812,7 +850,8 @@ fn steady_ingest(state: &AppState, gpus: usize, runs_per_gpu: usize, rate: usize
     }
 }
 
-/// One `POST /api/v1/runs` through the router: true when it was stored (201).
+/// One `POST /api/v1/runs` through the router: true when it was stored (201); what else it
+/// got is printed.
 async fn post_run(router: axum::Router, body: Vec<u8>) -> bool {
     let Ok(req) = Request::post("/api/v1/runs")
         .header("content-type", "application/json")
@@ -821,8 +860,21 @@ async fn post_run(router: axum::Router, body: Vec<u8>) -> bool {
         return false;
     };
     match router.oneshot(req).await {
-        Ok(res) => res.status() == StatusCode::CREATED,
-        Err(_) => false,
+        Ok(res) if res.status() == StatusCode::CREATED => true,
+        Ok(res) => {
+            let status = res.status();
+            let body = res.into_body().collect().await.map(|b| b.to_bytes());
+            let text = body
+                .as_deref()
+                .map(String::from_utf8_lossy)
+                .unwrap_or_default();
+            eprintln!("a submission was answered {status}: {text}");
+            false
+        }
+        Err(e) => {
+            eprintln!("a submission failed: {e}");
+            false
+        }
     }
 }
 

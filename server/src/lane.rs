@@ -31,29 +31,50 @@ use tokio::runtime::{Handle, Runtime};
 /// `nice` keeps its lane below its readers (and an unprivileged one is never refused).
 pub const NICE: i32 = 10;
 
-/// The variable that sets another offset than [`NICE`] (0 to 19) for the process, read when
-/// the lane starts: 0 runs the lane at the readers' priority, which is how the page bench
-/// shows what the lower priority buys.
-pub const NICE_VAR: &str = "GLPERF_LANE_NICE";
+/// How the lane's threads are scheduled: their nice value this much above the starting
+/// thread's (0 to 19). (Linux's `SCHED_IDLE` was tried instead and measured worse: no
+/// reader's p99 improved and 37 of 15,519 submissions failed while readers kept the cores
+/// busy; see docs/measurements.md.)
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Priority {
+    Nice(i32),
+}
 
-fn nice_offset() -> i32 {
-    match std::env::var(NICE_VAR) {
-        Err(_) => NICE,
-        Ok(v) => match v.trim().parse::<i32>() {
-            Ok(n) if (0..=19).contains(&n) => n,
-            _ => {
-                tracing::warn!(
-                    value = v,
-                    "{NICE_VAR} is not a number from 0 to 19; using {NICE}"
-                );
-                NICE
-            }
-        },
+/// The default: [`NICE`] above the rest of the process.
+pub const DEFAULT: Priority = Priority::Nice(NICE);
+
+/// The variable that chooses another nice offset for the process (0 to 19), read when the
+/// lane starts: 0 runs the lane at the readers' priority, which is how the page bench shows
+/// what the lower priority buys.
+pub const PRIORITY_VAR: &str = "GLPERF_LANE_PRIORITY";
+
+/// [`PRIORITY_VAR`]'s value read; an error names a bad one.
+pub fn parse_priority(value: &str) -> Result<Priority, String> {
+    match value.trim().parse::<i32>() {
+        Ok(n) if (0..=19).contains(&n) => Ok(Priority::Nice(n)),
+        _ => Err(format!(
+            "{PRIORITY_VAR}={value:?}: expected a nice offset from 0 to 19"
+        )),
+    }
+}
+
+fn chosen_priority() -> Priority {
+    match std::env::var(PRIORITY_VAR) {
+        Err(_) => DEFAULT,
+        Ok(v) => parse_priority(&v).unwrap_or_else(|e| {
+            tracing::warn!("{e}; using the default");
+            DEFAULT
+        }),
     }
 }
 
 static LANE: OnceLock<Runtime> = OnceLock::new();
-static OFFSET: OnceLock<i32> = OnceLock::new();
+static PRIORITY: OnceLock<Priority> = OnceLock::new();
+
+/// The priority the lane's threads run at (chosen when it starts).
+pub fn priority() -> Priority {
+    *PRIORITY.get_or_init(chosen_priority)
+}
 
 fn lane() -> &'static Runtime {
     LANE.get_or_init(|| {
@@ -68,17 +89,19 @@ fn lane() -> &'static Runtime {
     })
 }
 
-/// Lowers the calling (new) thread's priority by [`NICE`]. On Linux the nice value belongs to
-/// each thread (setpriority(2) on a thread id), which is what this relies on.
+/// Lowers the calling (new) thread's priority to [`priority`]. On Linux the nice value belongs
+/// to each thread (setpriority(2) on a thread id), and a thread inherits it from the thread
+/// that creates it, which is what the lane relies on.
 fn lower_priority() {
     #[cfg(target_os = "linux")]
     {
+        let Priority::Nice(offset) = priority();
         let me = rustix::thread::gettid();
-        let offset = *OFFSET.get_or_init(nice_offset);
-        let lowered = current_nice().map(|now| (now + offset).min(19));
-        if let Err(e) = lowered
-            .and_then(|n| rustix::process::setpriority_process(Some(me), n).map_err(Into::into))
-        {
+        let result = current_nice().and_then(|now| {
+            rustix::process::setpriority_process(Some(me), (now + offset).min(19))
+                .map_err(std::io::Error::from)
+        });
+        if let Err(e) = result {
             tracing::warn!(error = %e, "cannot lower the background lane's priority");
         }
     }
@@ -132,14 +155,22 @@ pub fn current_nice() -> std::io::Result<i32> {
 mod tests {
     use super::*;
 
+    /// Whether a thread with this nice value runs at the lane's priority.
+    fn lowered(nice: i32, base: i32) -> bool {
+        let Priority::Nice(offset) = priority();
+        nice == (base + offset).min(19)
+    }
+
     #[tokio::test]
     async fn lane_threads_run_at_the_lower_priority_and_callers_keep_theirs() {
         let before = current_nice().expect("nice");
-        let on_lane = compute(|| current_nice().expect("nice")).await;
-        let offset = *OFFSET.get().expect("set when the lane started");
-        assert_eq!(on_lane, (before + offset).min(19), "lane thread");
-        if std::env::var_os(NICE_VAR).is_none() {
-            assert_eq!(offset, NICE);
+        let nice = compute(|| current_nice().expect("nice")).await;
+        assert!(
+            lowered(nice, before),
+            "lane thread: nice {nice}, base {before}"
+        );
+        if std::env::var_os(PRIORITY_VAR).is_none() {
+            assert_eq!(priority(), DEFAULT);
         }
         assert_eq!(current_nice().expect("nice"), before, "caller untouched");
     }
@@ -147,15 +178,23 @@ mod tests {
     #[tokio::test]
     async fn a_thread_the_lane_starts_inherits_its_priority() {
         // What a SQLite connection opened on the lane relies on: sqlx starts its thread there.
-        let child = compute(|| {
+        let base = current_nice().expect("nice");
+        let nice = compute(|| {
             std::thread::spawn(|| current_nice().expect("nice"))
                 .join()
                 .expect("joined")
         })
         .await;
-        assert_eq!(child, compute(|| current_nice().expect("nice")).await);
-        if std::env::var_os(NICE_VAR).is_none() {
-            assert!(child > current_nice().expect("nice"));
+        assert!(lowered(nice, base), "child: nice {nice}, base {base}");
+    }
+
+    #[test]
+    fn the_priority_variable_is_read_strictly() {
+        assert_eq!(parse_priority("0"), Ok(Priority::Nice(0)));
+        assert_eq!(parse_priority(" 7 "), Ok(Priority::Nice(7)));
+        assert_eq!(parse_priority("19"), Ok(Priority::Nice(19)));
+        for bad in ["20", "-1", "", "idle", "1.5"] {
+            assert!(parse_priority(bad).is_err(), "{bad:?}");
         }
     }
 

@@ -66,21 +66,23 @@ pub enum Store {
     Postgres(postgres::PostgresStore),
 }
 
+/// A borrowed pool of either engine: what [`with_pool!`] and [`with_writer!`] match on. The
+/// pools themselves are private to `db/`; this view is how code written once for both engines
+/// (and the test crates' checks) reaches them.
+pub enum PoolRef<'a> {
+    Sqlite(&'a sqlx::SqlitePool),
+    Postgres(&'a sqlx::PgPool),
+}
+
 /// Runs the same sqlx code on whichever pool `store` holds, binding the pool (a `&Pool<DB>`) to
 /// `$pool`. For reads both engines accept as written; where they differ, match on the store
 /// instead. On SQLite this is the readers' pool, which is opened read-only: a write here fails.
 #[macro_export]
 macro_rules! with_pool {
     ($store:expr, $pool:ident => $body:expr) => {
-        match $store {
-            $crate::db::Store::Sqlite(s) => {
-                let $pool = &s.pool;
-                $body
-            }
-            $crate::db::Store::Postgres(p) => {
-                let $pool = &p.pool;
-                $body
-            }
+        match $crate::db::Store::readers(&$store) {
+            $crate::db::PoolRef::Sqlite($pool) => $body,
+            $crate::db::PoolRef::Postgres($pool) => $body,
         }
     };
 }
@@ -90,20 +92,30 @@ macro_rules! with_pool {
 #[macro_export]
 macro_rules! with_writer {
     ($store:expr, $pool:ident => $body:expr) => {
-        match $store {
-            $crate::db::Store::Sqlite(s) => {
-                let $pool = &s.writer;
-                $body
-            }
-            $crate::db::Store::Postgres(p) => {
-                let $pool = &p.pool;
-                $body
-            }
+        match $crate::db::Store::writers(&$store) {
+            $crate::db::PoolRef::Sqlite($pool) => $body,
+            $crate::db::PoolRef::Postgres($pool) => $body,
         }
     };
 }
 
 impl Store {
+    /// The pool reads go to: SQLite's readers (read-only), PostgreSQL's pool.
+    pub fn readers(&self) -> PoolRef<'_> {
+        match self {
+            Store::Sqlite(s) => PoolRef::Sqlite(&s.pool),
+            Store::Postgres(p) => PoolRef::Postgres(&p.pool),
+        }
+    }
+
+    /// The pool writes go to: SQLite's writer connection, PostgreSQL's pool.
+    pub fn writers(&self) -> PoolRef<'_> {
+        match self {
+            Store::Sqlite(s) => PoolRef::Sqlite(&s.writer),
+            Store::Postgres(p) => PoolRef::Postgres(&p.pool),
+        }
+    }
+
     pub fn engine(&self) -> Engine {
         match self {
             Store::Sqlite(_) => Engine::Sqlite,

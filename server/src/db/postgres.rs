@@ -20,7 +20,7 @@ pub const ACQUIRE_TIMEOUT: Duration = Duration::from_secs(3);
 /// keeps its derived figures fresh.
 #[derive(Clone)]
 pub struct PostgresStore {
-    pub pool: sqlx::PgPool,
+    pub(crate) pool: sqlx::PgPool,
     /// Connections opened on the background lane ([`crate::lane`]) for this process's group
     /// commit and the derived figures' refresh: their socket events are handled on the lane,
     /// the readers' on the request threads.

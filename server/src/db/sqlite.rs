@@ -24,10 +24,10 @@ const READERS: u32 = 8;
 #[derive(Clone)]
 pub struct SqliteStore {
     /// The readers' pool, read-only.
-    pub pool: sqlx::SqlitePool,
+    pub(crate) pool: sqlx::SqlitePool,
     /// The writer's pool of one connection: the group commit, deletes, rebuilds, the derived
     /// figures' refresh and frame uploads, one at a time under [`Self::write_lock`].
-    pub writer: sqlx::SqlitePool,
+    pub(crate) writer: sqlx::SqlitePool,
     /// The background WAL checkpointer's own connection.
     pub(crate) checkpoints: sqlx::SqlitePool,
     /// The derived figures' refresh reads through this read-only connection of its own, opened
@@ -151,8 +151,8 @@ mod tests {
 
     #[tokio::test]
     async fn the_writers_connections_run_at_the_lanes_priority_and_the_readers_do_not() {
-        if std::env::var_os(crate::lane::NICE_VAR).is_some() {
-            return; // another offset asked for; the lane's own tests cover it
+        if crate::lane::priority() == crate::lane::Priority::Nice(0) {
+            return; // the lane asked to run at the readers' priority
         }
         let dir = tempfile::tempdir().expect("tempdir");
         let url = format!("sqlite://{}", dir.path().join("t.db").display());
@@ -168,7 +168,10 @@ mod tests {
         let lowered = sqlite.iter().filter(|&&n| n > base).count();
         let normal = sqlite.iter().filter(|&&n| n == base).count();
         assert!(lowered >= 3, "lowered {lowered} of {sqlite:?}, base {base}");
-        assert!(normal >= 1, "readers' threads {normal} of {sqlite:?}, base {base}");
+        assert!(
+            normal >= 1,
+            "readers' threads {normal} of {sqlite:?}, base {base}"
+        );
         store.close().await;
     }
 }
