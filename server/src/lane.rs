@@ -4,13 +4,15 @@
 //! refresh of the derived figures.
 //!
 //! Why: on a machine with few cores a steady stream of submissions keeps the cores busy in
-//! bursts, and a page or API answer that arrives during one waits for a core — a 1 ms answer
-//! became 3 ms under 100 runs/s on two cores although no read waits on a lock. The operating
-//! system's scheduler resolves that contention if it knows which work may wait: the lane's
-//! threads have nice value [`NICE`], so a reader that wakes up takes a core from them at once,
-//! and they still get every core the readers leave idle (a submission waits microseconds
-//! longer, never fails). A read flood slows submissions down instead of the reverse; the
-//! per-address limits ([`crate::limits`]) bound such a flood.
+//! bursts, and a page or API answer that arrives during one waits for a core although it waits
+//! on no lock. The operating system's scheduler resolves that contention if it knows which
+//! work may wait: the lane's threads have a nice value [`NICE`] higher, so a reader that wakes
+//! up is given a core before them, and they still get every core the readers leave idle (a
+//! submission is answered a little later, never refused). Measured with the page bench on two
+//! cores under 100 runs/s: with the lane at the readers' priority the pages' medians rose
+//! 30–100 %, with it at +10 they stayed within 0–45 % of idle (docs/measurements.md). A read
+//! flood slows submissions down instead of the reverse; the per-address limits
+//! ([`crate::limits`]) bound such a flood.
 //!
 //! Threads inherit their creator's nice value on Linux, so a SQLite connection opened from the
 //! lane (sqlx gives each connection a thread of its own) runs at the lane's priority too:
