@@ -129,11 +129,14 @@ where
     F: Future + Send + 'static,
     F::Output: Send + 'static,
 {
-    match spawn(task).await {
+    match spawn(task)
+        .await
+        .map_err(tokio::task::JoinError::try_into_panic)
+    {
         Ok(out) => out,
-        Err(e) if e.is_panic() => std::panic::resume_unwind(e.into_panic()),
+        Err(Ok(panic)) => std::panic::resume_unwind(panic),
         // The lane is never shut down, and nobody aborts this task.
-        Err(e) => panic!("a background task was cancelled: {e}"),
+        Err(Err(e)) => panic!("a background task was cancelled: {e}"),
     }
 }
 
@@ -203,6 +206,8 @@ mod tests {
     #[tokio::test]
     async fn a_panic_on_the_lane_reaches_the_caller() {
         let caught = tokio::spawn(compute(|| panic!("boom"))).await;
-        assert!(caught.expect_err("panicked").is_panic());
+        let payload = caught.expect_err("panicked").into_panic();
+        // The lane's own panic, not another one made up on the way.
+        assert_eq!(payload.downcast_ref::<&str>(), Some(&"boom"));
     }
 }
