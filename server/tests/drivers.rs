@@ -421,6 +421,10 @@ async fn audits_cached_before_verdicts_are_left_out_until_recomputed(db: Store) 
     seed_verdicts(&db).await;
     let rx = slug(&db, RX6800).await;
     let before = audit_of(&db, &rx, 2, "23.1.9").await;
+    // The background refresher's pass after the seed's last commit (200 ms later) must be over
+    // before the rows are made old, or it recomputes them before this test looks.
+    db.refresh_derived().await.expect("refresh");
+    tokio::time::sleep(std::time::Duration::from_millis(600)).await;
     for sql in [
         "UPDATE driver_summary SET audit_busy = NULL, audit_verdict = NULL",
         "UPDATE derived_state SET generation = NULL",
@@ -921,6 +925,9 @@ async fn an_incremental_refresh_equals_a_fresh_computation(db: Store) {
         "a change is cached: {incremental:?}"
     );
 
+    // The background refresher's pass after the last commit (200 ms later) must be over before
+    // the cache is emptied, or it refills it before the refresh below can.
+    tokio::time::sleep(std::time::Duration::from_millis(600)).await;
     glperf_server::with_writer!(&db, p => {
         for table in ["driver_summary", "driver_changes", "derived_state"] {
             sqlx::query(&format!("DELETE FROM {table}")).execute(p).await.expect(table);
