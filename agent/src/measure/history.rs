@@ -2,23 +2,28 @@
 //!
 //! A run's interval (see [`super::estimate`]) covers the drift *inside* the run. A shared
 //! machine, and a GPU whose clocks depend on its temperature, is also faster or slower minutes
-//! or hours later (measured on a 2-core VM: 10–45 % between runs of the same scene, while each
-//! run's own interval was ±1–3 %). That spread is exactly what a user meets when comparing two
-//! runs, and only reruns show it. So the agent keeps a short local history of its results
-//! (per renderer, driver, size, suite and scene) and adds the spread between reruns beyond
-//! their own intervals — the between-run variance τ² of a random-effects model — to every
-//! interval it reports:
+//! or hours later (measured on a 2-core VM: 3–18 % between back-to-back runs of the same scene,
+//! while each run's own interval was ±1–3 %). That spread is exactly what a user meets when
+//! comparing two runs, and only reruns show it. So the agent keeps a short local history of its
+//! results (per renderer, driver, size, suite and scene) and adds the spread between reruns to
+//! every interval it reports:
 //!
-//! - τ² is estimated by DerSimonian–Laird on the log means of the **previous runs only**, each
-//!   weighted by its own interval: a run that counted itself would widen its own bar by its own
-//!   distance from the others, so an outlying run would look consistent with them;
-//! - with few reruns that estimate is itself uncertain, so it is pooled with a prior of
-//!   [`PRIOR_BETWEEN_REL`] worth [`PRIOR_RUNS`] runs (what reruns on real machines typically
-//!   show); the history replaces the prior as it grows;
-//! - the interval is `√(within² + (t·τ)²)`, t with the pooled degrees of freedom.
+//! - the spread is the **sample SD of the log means of the previous runs only** — a run that
+//!   counted itself would widen its own bar by its own distance from the others, so an outlying
+//!   run would look consistent with them. It is measured directly, not as the excess over each
+//!   run's own interval (DerSimonian–Laird did that: the runs' own intervals are conservative
+//!   and range over ±1–17 %, so the excess fell toward zero while the means scattered by 4 %);
+//! - with few reruns that SD is itself uncertain, so the SD used is its one-sided 75 % upper
+//!   confidence bound (χ² with n − 1 degrees of freedom: 6 reruns that happened to agree are
+//!   not trusted as if they were 60), never below the floor [`PRIOR_BETWEEN_REL`];
+//! - the half-width is that of a prediction for one more run, `1.96 · √(1 + 1/n) · SD`. The
+//!   previous means already scatter by their own within-run error, so the current run's own
+//!   interval adds only what it exceeds their median own interval by (in quadrature);
+//! - before two reruns are known the prior alone is used: `√(own² + (t(4) · 2 %)²)`.
 //!
-//! Measuring longer cannot shrink τ, so the stopping rule looks at the run's own interval only
-//! (a scene that reached the target stops, and reports the larger error it really has).
+//! Measuring longer cannot shrink that spread, so the stopping rule looks at the run's own
+//! interval only (a scene that reached the target stops, and reports the larger error it really
+//! has). The derivation and the figures are in docs/measurement-method.md.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -27,13 +32,17 @@ use serde::{Deserialize, Serialize};
 
 use super::stats::t_975;
 
-/// Between-run spread (relative SD of a run's mean) assumed before any rerun is known. A
-/// floor rather than a typical value: back-to-back reruns on the development VM scattered by
-/// 3–18 % (docs/measurement-method.md, "The prior's floor"), and the history supplies the rest
-/// as it grows; the floor only keeps a first run from claiming its own ±1–3 %.
+/// Between-run spread (relative SD of a run's mean) assumed before any rerun is known, and the
+/// floor of the spread used once reruns are known. A floor rather than a typical value:
+/// back-to-back reruns on the development VM scattered by 3–18 % (docs/measurement-method.md,
+/// "The prior's floor"), and the history supplies the rest; the floor only keeps a run from
+/// claiming its own ±1–3 %.
 pub const PRIOR_BETWEEN_REL: f64 = 0.02;
-/// How many runs the prior is worth (a first run reports about ±5.6 %: t(4) · 2 %).
+/// Degrees of freedom the prior is given while no rerun is known (a first run reports about
+/// ±5.6 %: t(4) · 2 %).
 pub const PRIOR_RUNS: f64 = 4.0;
+/// Fewest previous runs from which the spread is estimated (one run has no spread).
+pub const MIN_PREVIOUS: usize = 2;
 /// Most previous runs of one scene used (the newest): a machine changes over months.
 pub const MAX_PREVIOUS: usize = 20;
 /// The history file is rewritten with its newest lines once it holds more than this.
@@ -68,16 +77,26 @@ pub fn key(
 pub struct BetweenRuns {
     /// Previous runs it rests on.
     pub previous: usize,
-    /// Relative SD between runs' means (pooled with the prior).
+    /// Relative SD between runs' means used: the prior, or the upper confidence bound of the
+    /// previous runs' spread, at least the prior.
     pub sd_rel: f64,
-    /// Degrees of freedom of `sd_rel`.
-    pub dof: f64,
+    /// The half-width's multiple of `sd_rel`: t(4) for the prior, `1.96 · √(1 + 1/n)` with n
+    /// previous runs.
+    pub factor: f64,
+    /// Median own relative half-width of the previous runs: the within-run error their spread
+    /// already holds (0 for the prior).
+    pub typical_within: f64,
 }
 
 impl BetweenRuns {
     /// The prior alone (no rerun known).
     pub fn prior() -> Self {
-        Self::from_previous(&[])
+        BetweenRuns {
+            previous: 0,
+            sd_rel: PRIOR_BETWEEN_REL,
+            factor: t_975(PRIOR_RUNS as u64),
+            typical_within: 0.0,
+        }
     }
 
     /// From previous runs' (mean ms, own relative half-width); the current run is never among
@@ -89,26 +108,65 @@ impl BetweenRuns {
             .copied()
             .filter(|&(m, r)| m > 0.0 && m.is_finite() && r.is_finite() && r >= 0.0)
             .collect();
-        let used = points.len();
-        let tau2 = if used >= 2 {
-            dersimonian_laird(&points)
-        } else {
-            0.0
-        };
-        let data_dof = used.saturating_sub(1) as f64;
-        let pooled =
-            (PRIOR_RUNS * PRIOR_BETWEEN_REL.powi(2) + data_dof * tau2) / (PRIOR_RUNS + data_dof);
+        let n = points.len();
+        if n < MIN_PREVIOUS {
+            return BetweenRuns {
+                previous: n,
+                ..Self::prior()
+            };
+        }
+        let logs: Vec<f64> = points.iter().map(|&(m, _)| m.ln()).collect();
+        let mut own: Vec<f64> = points.iter().map(|&(_, r)| r).collect();
+        own.sort_by(f64::total_cmp);
         BetweenRuns {
-            previous: used,
-            sd_rel: pooled.sqrt(),
-            dof: PRIOR_RUNS + data_dof,
+            previous: n,
+            sd_rel: upper_sd(sample_sd(&logs), n - 1).max(PRIOR_BETWEEN_REL),
+            factor: Z_975 * (1.0 + 1.0 / n as f64).sqrt(),
+            typical_within: super::stats::quantile_sorted(&own, 0.5),
         }
     }
 
     /// A run's own relative half-width widened by the between-run part.
     pub fn widen(&self, rel: f64) -> f64 {
-        let t = t_975(self.dof.floor().max(1.0) as u64);
-        (rel * rel + (t * self.sd_rel).powi(2)).sqrt()
+        let excess = (rel * rel - self.typical_within * self.typical_within).max(0.0);
+        ((self.factor * self.sd_rel).powi(2) + excess).sqrt()
+    }
+}
+
+/// The two-sided 95 % quantile of the normal distribution.
+const Z_975: f64 = 1.959_963_984_540_054;
+
+/// Sample standard deviation (divisor n − 1) of at least two values.
+fn sample_sd(xs: &[f64]) -> f64 {
+    let n = xs.len() as f64;
+    let mean = xs.iter().sum::<f64>() / n;
+    (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+}
+
+/// The one-sided 75 % upper confidence bound of a normal SD whose sample value `s` has `dof`
+/// degrees of freedom: `s · √(dof / χ²(0.25; dof))`.
+fn upper_sd(s: f64, dof: usize) -> f64 {
+    s * (dof as f64 / chi2_25(dof)).sqrt()
+}
+
+/// The 25 % quantile of the χ² distribution with `dof` ≥ 1 degrees of freedom (the lower
+/// quantile behind a 75 % upper bound): exact table values to 30, beyond them Wilson–Hilferty
+/// (relative error below 4e-4 there).
+fn chi2_25(dof: usize) -> f64 {
+    const TABLE: [f64; 30] = [
+        0.1015, 0.5754, 1.2125, 1.9226, 2.6746, 3.4546, 4.2549, 5.0706, 5.8988, 6.7372, 7.5841,
+        8.4384, 9.2991, 10.1653, 11.0365, 11.9122, 12.7919, 13.6753, 14.5620, 15.4518, 16.3444,
+        17.2396, 18.1373, 19.0373, 19.9393, 20.8434, 21.7494, 22.6572, 23.5666, 24.4776,
+    ];
+    const Z_25: f64 = -0.674_489_750_196_081_7;
+    match dof {
+        0 => f64::NAN,
+        1..=30 => TABLE[dof - 1],
+        _ => {
+            let k = dof as f64;
+            let c = 2.0 / (9.0 * k);
+            k * (1.0 - c + Z_25 * c.sqrt()).powi(3)
+        }
     }
 }
 
@@ -160,26 +218,6 @@ pub fn apply(
         }
     }
     new
-}
-
-/// DerSimonian–Laird estimate of the between-run variance of log means, each run's variance
-/// taken from its own 95 % half-width.
-fn dersimonian_laird(points: &[(f64, f64)]) -> f64 {
-    // A run that claims no error at all would take every weight: floor at 0.1 %.
-    let w: Vec<f64> = points
-        .iter()
-        .map(|&(_, r)| 1.0 / (r.max(0.001) / 1.96).powi(2))
-        .collect();
-    let y: Vec<f64> = points.iter().map(|&(m, _)| m.ln()).collect();
-    let sw: f64 = w.iter().sum();
-    let sw2: f64 = w.iter().map(|x| x * x).sum();
-    let ybar = w.iter().zip(&y).map(|(w, y)| w * y).sum::<f64>() / sw;
-    let q: f64 = w.iter().zip(&y).map(|(w, y)| w * (y - ybar).powi(2)).sum();
-    let c = sw - sw2 / sw;
-    if c <= 0.0 {
-        return 0.0;
-    }
-    ((q - (points.len() - 1) as f64) / c).max(0.0)
 }
 
 /// The local history: a JSON-lines file, or memory only.
@@ -304,27 +342,160 @@ mod tests {
     }
 
     #[test]
-    fn reruns_that_agree_shrink_the_between_part_below_the_prior() {
+    fn reruns_that_agree_keep_the_floor() {
         let prev: Vec<(f64, f64)> = (0..19)
             .map(|i| (10.0 * (1.0 + 0.001 * ((i % 3) as f64 - 1.0)), 0.01))
             .collect();
         let b = BetweenRuns::from_previous(&prev);
         assert_eq!(b.previous, 19);
-        assert!((b.dof - (PRIOR_RUNS + 18.0)).abs() < 1e-12, "{}", b.dof);
-        assert!(b.sd_rel < 0.01, "agreeing reruns: {}", b.sd_rel);
-        assert!(b.widen(0.01) < 0.03);
+        assert_eq!(b.sd_rel, PRIOR_BETWEEN_REL, "agreeing reruns: {}", b.sd_rel);
+        assert!((b.factor - 1.959_964 * (1.0f64 + 1.0 / 19.0).sqrt()).abs() < 1e-6);
+        // Own intervals like the previous runs' add nothing: 1.96 · √(20/19) · 2 % ≈ 4.0 %,
+        // less than a first run's t(4) · 2 % ≈ 5.6 %.
+        assert!((b.widen(0.01) - b.factor * 0.02).abs() < 1e-12);
+        assert!(b.widen(0.01) < BetweenRuns::prior().widen(0.0));
+    }
+
+    /// Sample SD of the logs of `means`, computed here without the module's helpers.
+    fn log_sd(means: &[f64]) -> f64 {
+        let y: Vec<f64> = means.iter().map(|m| m.ln()).collect();
+        let n = y.len() as f64;
+        let m = y.iter().sum::<f64>() / n;
+        (y.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / (n - 1.0)).sqrt()
     }
 
     #[test]
     fn reruns_that_disagree_beyond_their_intervals_widen_it() {
-        // Runs that each claim ±1 % but scatter by 10 %.
-        let prev: Vec<(f64, f64)> = [9.0, 11.0, 10.0, 12.0, 8.5, 10.5, 9.5, 11.5]
-            .iter()
-            .map(|&m| (m, 0.01))
+        // Runs that each claim ±1 % but scatter by 10 %: the spread is measured directly, not
+        // as the part beyond their intervals.
+        let means = [9.0, 11.0, 10.0, 12.0, 8.5, 10.5, 9.5, 11.5];
+        let prev: Vec<(f64, f64)> = means.iter().map(|&m| (m, 0.01)).collect();
+        let b = BetweenRuns::from_previous(&prev);
+        // 75 % upper bound with 7 degrees of freedom: χ²(0.25; 7) = 4.2549.
+        let want = log_sd(&means) * (7.0f64 / 4.2549).sqrt();
+        assert!(
+            (b.sd_rel - want).abs() < 1e-9,
+            "sd {} want {want}",
+            b.sd_rel
+        );
+        assert!(b.sd_rel > 0.14, "{}", b.sd_rel);
+        assert!(b.widen(0.01) > 0.28);
+    }
+
+    #[test]
+    fn a_short_history_is_not_over_trusted() {
+        // Six reruns scattering by 5 %: the SD used is 1.37× their sample SD (75 % upper bound,
+        // χ²(0.25; 5) = 2.6746), the half-width 1.96 · √(7/6) times that.
+        let means = [10.0, 10.5, 9.5, 10.2, 9.8, 10.6];
+        let prev: Vec<(f64, f64)> = means.iter().map(|&m| (m, 0.01)).collect();
+        let b = BetweenRuns::from_previous(&prev);
+        let s = log_sd(&means);
+        assert!(s > PRIOR_BETWEEN_REL, "the floor must not decide this test");
+        assert!((b.sd_rel / s - (5.0f64 / 2.6746).sqrt()).abs() < 1e-9);
+        assert!((b.factor - 1.959_964 * (7.0f64 / 6.0).sqrt()).abs() < 1e-6);
+        // Twenty reruns with the same sample SD are trusted more.
+        let twenty: Vec<(f64, f64)> = (0..20).map(|i| (means[i % 6], 0.01)).collect();
+        let c = BetweenRuns::from_previous(&twenty);
+        assert!(c.sd_rel < b.sd_rel && c.factor < b.factor, "{c:?} {b:?}");
+        // One previous run has no spread: the prior.
+        let one = BetweenRuns::from_previous(&prev[..1]);
+        assert_eq!(one.previous, 1);
+        assert_eq!((one.sd_rel, one.factor), (PRIOR_BETWEEN_REL, 2.7764));
+    }
+
+    #[test]
+    fn a_run_noisier_than_its_history_adds_only_its_excess() {
+        // The previous means already scatter by their own within-run error (median ±2 %): a
+        // run whose own interval is ±5 % adds √(5² − 2²) %, one at ±1 % adds nothing.
+        let prev: Vec<(f64, f64)> = [(10.0, 0.01), (10.4, 0.02), (9.7, 0.03), (10.1, 0.02)]
+            .into_iter()
             .collect();
         let b = BetweenRuns::from_previous(&prev);
-        assert!(b.sd_rel > 0.08 && b.sd_rel < 0.15, "sd {}", b.sd_rel);
-        assert!(b.widen(0.01) > 0.15);
+        assert!((b.typical_within - 0.02).abs() < 1e-12);
+        let base = b.factor * b.sd_rel;
+        assert!((b.widen(0.01) - base).abs() < 1e-12);
+        assert!((b.widen(0.02) - base).abs() < 1e-12);
+        let want = (base * base + 0.05f64.powi(2) - 0.02f64.powi(2)).sqrt();
+        assert!(
+            (b.widen(0.05) - want).abs() < 1e-12,
+            "{} {want}",
+            b.widen(0.05)
+        );
+    }
+
+    #[test]
+    fn chi_square_quantiles_match_published_values() {
+        for (dof, want) in [(1, 0.1015), (5, 2.6746), (10, 6.7372), (30, 24.4776)] {
+            assert!((chi2_25(dof) - want).abs() < 1e-9, "dof {dof}");
+        }
+        // Wilson–Hilferty beyond the table: χ²(0.25; 40) = 33.660, χ²(0.25; 100) = 90.133.
+        for (dof, want) in [(31, 25.3904), (40, 33.660), (100, 90.133)] {
+            assert!(
+                (chi2_25(dof) / want - 1.0).abs() < 4e-4,
+                "dof {dof}: {}",
+                chi2_25(dof)
+            );
+        }
+    }
+
+    /// Held-out reruns on a simulated machine whose runs scatter by `tau` beyond their
+    /// within-run error, each run's own interval overstating that error by 1–3× (as the
+    /// agent's "largest of three" interval does) and ranging over ±1–6 %. Per history of `n`
+    /// previous runs: the fraction of 20 later runs whose widened interval holds the true
+    /// mean, and the calibration (typical half-width ÷ 1.96 × the true SD of a run's mean).
+    fn held_out(n: usize, tau: f64, seed: u64) -> Vec<(f64, f64)> {
+        use rand::{Rng, SeedableRng};
+        use rand_distr::{Distribution, Normal};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+        let z = Normal::new(0.0, 1.0).expect("normal");
+        let run = |rng: &mut rand::rngs::StdRng| {
+            let within: f64 = rng.gen_range(0.005..0.015);
+            let y = tau * z.sample(rng) + within * z.sample(rng);
+            (y, 1.96 * within * rng.gen_range(1.0..3.0))
+        };
+        (0..2000)
+            .map(|_| {
+                let prev: Vec<(f64, f64)> = (0..n)
+                    .map(|_| {
+                        let (y, own) = run(&mut rng);
+                        (10.0 * y.exp(), own)
+                    })
+                    .collect();
+                let b = BetweenRuns::from_previous(&prev);
+                let hits = (0..20)
+                    .filter(|_| {
+                        let (y, own) = run(&mut rng);
+                        y.abs() <= b.widen(own)
+                    })
+                    .count();
+                let true_sd = (tau * tau + 0.01f64.powi(2)).sqrt();
+                (
+                    hits as f64 / 20.0,
+                    b.widen(b.typical_within) / (1.96 * true_sd),
+                )
+            })
+            .collect()
+    }
+
+    #[test]
+    fn held_out_reruns_are_covered_where_own_intervals_overstate_the_error() {
+        for (n, tau) in [(6, 0.05), (6, 0.15), (12, 0.05)] {
+            let h = held_out(n, tau, 19 + n as u64);
+            let good = h.iter().filter(|(c, _)| *c >= 0.85).count() as f64 / h.len() as f64;
+            let mean = h.iter().map(|(c, _)| c).sum::<f64>() / h.len() as f64;
+            let mut cal: Vec<f64> = h.iter().map(|(_, k)| *k).collect();
+            cal.sort_by(f64::total_cmp);
+            let median_cal = crate::measure::stats::quantile_sorted(&cal, 0.5);
+            eprintln!(
+                "{n} previous, tau {tau}: {:.1} % of histories cover >= 85 %, mean coverage \
+                 {:.1} %, median calibration {median_cal:.2}",
+                good * 100.0,
+                mean * 100.0
+            );
+            assert!(good >= 0.85, "{n} runs, tau {tau}: {good}");
+            assert!(mean >= 0.93, "{n} runs, tau {tau}: {mean}");
+            assert!((0.9..2.0).contains(&median_cal), "{n}, {tau}: {median_cal}");
+        }
     }
 
     fn measurement(result: glperf_shared::SceneResult) -> crate::measure::SceneMeasurement {
