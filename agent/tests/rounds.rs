@@ -3,6 +3,7 @@
 //! true answer.
 
 use glperf_agent::measure::load::NoLoad;
+use glperf_agent::measure::rounds::CONFIRM_FACTOR;
 use glperf_agent::measure::sim::{SimGpu, SimScene, SimTimer};
 use glperf_agent::measure::stats::batch_means_ci;
 use glperf_agent::measure::{
@@ -333,7 +334,7 @@ fn error_vs_time_uses_the_reported_estimator_and_ends_at_it() {
 }
 
 #[test]
-fn the_target_stops_a_scene_only_after_min_rounds_and_min_time() {
+fn the_target_is_met_only_after_min_rounds_and_min_time_and_then_confirmed() {
     let gpu = SimGpu::new();
     let mut s = vec![SimScene::constant(&gpu, 0.01, 1.0)];
     let o = MeasureOptions {
@@ -342,11 +343,61 @@ fn the_target_stops_a_scene_only_after_min_rounds_and_min_time() {
     };
     let t = interleaved(&gpu, &mut s, &mut [None], &o);
     assert!(t[0].reached_target);
-    assert_eq!(t[0].rounds.len(), o.min_rounds);
+    // Met after min_rounds, then as many rounds again.
+    assert_eq!(t[0].rounds.len(), CONFIRM_FACTOR * o.min_rounds);
     assert!(
-        t[0].wall_s >= o.min_time_s && t[0].wall_s < 1.0,
+        t[0].wall_s >= CONFIRM_FACTOR as f64 * o.min_time_s && t[0].wall_s < 1.5,
         "{}",
         t[0].wall_s
+    );
+}
+
+#[test]
+fn a_scene_that_met_its_target_reports_the_widest_interval_since() {
+    // Stationary AR(1) frames: the interval shrinks during the confirmation, and the scene
+    // still reports the one it had when it met the target (or a wider one).
+    let o = MeasureOptions {
+        target_rel_error: 0.02,
+        min_time_s: 0.5,
+        max_time_s: 10.0,
+        min_rounds: 8,
+        planned_rounds: 50,
+        ..MeasureOptions::default()
+    };
+    let (mut wider, mut met) = (0, 0);
+    for seed in 0..20 {
+        let gpu = SimGpu::new();
+        let mut s = scenes(&gpu, Drift::None, seed);
+        let mut timers: Vec<Option<SimTimer>> = vec![None, None, None];
+        for st in interleaved(&gpu, &mut s, &mut timers, &o) {
+            if !st.reached_target {
+                continue;
+            }
+            met += 1;
+            let e = st.estimate.expect("estimate");
+            let r = st.rounds.len() / CONFIRM_FACTOR;
+            let curve = |k: usize| {
+                let frames: u64 = st.rounds[..k].iter().map(|x| x.frames).sum();
+                glperf_agent::measure::estimate::estimate(
+                    &st.rounds[..k],
+                    &st.samples_ms[..frames as usize],
+                )
+                .expect("estimate")
+            };
+            let own_now = curve(st.rounds.len());
+            let widest = (r..=st.rounds.len())
+                .map(|k| curve(k).rel)
+                .fold(0.0, f64::max);
+            assert!(curve(r).rel <= o.target_rel_error, "met at round {r}");
+            assert!((e.rel - widest).abs() < 1e-12, "{} against {widest}", e.rel);
+            assert_eq!(st.error_vs_time.last().expect("curve").rel_ci95, e.rel);
+            assert!((e.half_width - e.rel * e.mean).abs() < 1e-12);
+            wider += usize::from(e.rel > own_now.rel);
+        }
+    }
+    assert!(
+        wider > 30,
+        "only {wider} of 60 scenes reported wider than their last interval"
     );
 }
 
@@ -561,15 +612,15 @@ fn early_stopping_with_a_reachable_target_keeps_its_coverage() {
     assert!(cover >= 0.9, "coverage {:.1}%", cover * 100.0);
 }
 
-/// Open defect, run with `--ignored`: on a machine whose speed wanders on every time scale, a
-/// shorter run sees less of the slow wander, so coverage falls with run length whatever the
-/// rule; what the stopping rule must not add is a bias of its own — stopped runs should cover
-/// as well as runs of the same (median) length that never look at their interval. Measured:
-/// they do not (74 % against 85 %): the rule stops where the interval happens to be narrow
-/// before the wander shows in the rounds. Requiring the target to hold for 1.5× longer did not
-/// remove the gap (82 % against 97 % at the cap).
+/// On a machine whose speed wanders on every time scale, a shorter run sees less of the slow
+/// wander, so coverage falls with run length whatever the rule; what the stopping rule must not
+/// add is a bias of its own — stopped runs should cover as well as runs of the same (median)
+/// length that never look at their interval. Stopping at the moment the target was met did not
+/// (74 % against 85 %): that moment is chosen where the interval happens to be narrow, where a
+/// slow wave is flat at its crest. Asking the target to hold again for 1.5× as long (a second
+/// look) did not either (82 % against 97 %). Running as many rounds again whatever happens and
+/// reporting the widest interval since the target was met does.
 #[test]
-#[ignore]
 fn early_stopping_adds_no_bias_on_a_wandering_machine() {
     let o = MeasureOptions {
         target_rel_error: 0.02,

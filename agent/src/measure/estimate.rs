@@ -187,19 +187,12 @@ pub fn estimate(rounds: &[RoundTotal], samples_ms: &[f64]) -> Option<Estimate> {
         // not widened on.)
         half = half.max(0.5 * drift_rel.abs() * mean);
     }
-    let naive_var = naive_variance_of_mean(samples_ms);
-    let reported_var = (half / t_975(r as u64 - 1)).powi(2);
-    let effective_samples = if reported_var > 0.0 && naive_var.is_finite() {
-        (n * naive_var / reported_var).clamp(1.0, n)
-    } else {
-        n
-    };
     Some(Estimate {
         mean,
         half_width: half,
         rel: half / mean,
         rounds: r,
-        effective_samples,
+        effective_samples: effective_samples(half, r, samples_ms),
         drift_rel,
         stationary,
         between_rel: half_between / mean,
@@ -207,6 +200,36 @@ pub fn estimate(rounds: &[RoundTotal], samples_ms: &[f64]) -> Option<Estimate> {
         long_memory_rel: half_memory / mean,
         memory_slope: memory.map(|(_, slope)| slope),
     })
+}
+
+impl Estimate {
+    /// The same estimate with its interval widened to at least `rel` (relative half-width),
+    /// `effective_samples` following it. `samples_ms` are the frames it was computed from.
+    pub fn at_least(self, rel: f64, samples_ms: &[f64]) -> Estimate {
+        if !(rel > self.rel) {
+            return self;
+        }
+        let half = rel * self.mean;
+        Estimate {
+            half_width: half,
+            rel,
+            effective_samples: effective_samples(half, self.rounds, samples_ms),
+            ..self
+        }
+    }
+}
+
+/// Frames ÷ (the variance of the mean that half-width `half` over `rounds` rounds implies ÷
+/// the naive variance of the mean), in [1, N].
+fn effective_samples(half: f64, rounds: usize, samples_ms: &[f64]) -> f64 {
+    let n = samples_ms.len() as f64;
+    let naive_var = naive_variance_of_mean(samples_ms);
+    let reported_var = (half / t_975(rounds as u64 - 1)).powi(2);
+    if reported_var > 0.0 && naive_var.is_finite() {
+        (n * naive_var / reported_var).clamp(1.0, n)
+    } else {
+        n
+    }
 }
 
 fn naive_variance_of_mean(samples: &[f64]) -> f64 {

@@ -98,6 +98,10 @@ struct Track {
     done: bool,
     reached: bool,
     rel: f64,
+    /// Rounds at which a scene that met its target stops (see [`check_stop`]).
+    confirm_until: Option<usize>,
+    /// The widest own interval since the target was met (relative).
+    widest_since_target: f64,
     load: LoadTotals,
 }
 
@@ -121,6 +125,8 @@ impl Track {
             done: false,
             reached: false,
             rel: f64::INFINITY,
+            confirm_until: None,
+            widest_since_target: 0.0,
             load: LoadTotals::default(),
         }
     }
@@ -174,6 +180,8 @@ impl Track {
         self.inside_s = 0.0;
         self.load = LoadTotals::default();
         self.rel = f64::INFINITY;
+        self.confirm_until = None;
+        self.widest_since_target = 0.0;
     }
 }
 
@@ -394,15 +402,36 @@ pub fn measure_rounds(
         .collect()
 }
 
-/// The stopping rule after a round: the target once `min_rounds` and `min_time_s` are met, or
-/// the time cap.
+/// A scene that met its target runs this many times the rounds it had then before it stops.
+pub const CONFIRM_FACTOR: usize = 2;
+
+/// The stopping rule after a round. Once the run's own interval is within the target (after
+/// `min_rounds` and `min_time_s`), the scene is not stopped there: the moment was chosen
+/// *because* the interval looked narrow, and on a machine whose speed wanders that is where a
+/// slow wave is flat — at its crest, far from its mean. So it runs [`CONFIRM_FACTOR`] times the
+/// rounds it had then, whatever its interval does, and reports the widest own interval it had
+/// from that moment on (so the lucky moment alone never sets the reported error). Otherwise,
+/// or if the time cap comes first, it stops at the cap.
 fn check_stop(t: &mut Track, opts: &Normalized) {
     t.rel = t.estimate().map_or(f64::INFINITY, |e| e.rel);
-    let enough = t.stretches.len() >= opts.min_rounds && t.measured_s() >= opts.min_time_s;
-    if enough && t.rel <= opts.target_rel_error {
-        t.done = true;
-        t.reached = true;
-    } else if t.measured_s() >= opts.max_time_s * (1.0 - 1e-9) {
+    let rounds = t.stretches.len();
+    match t.confirm_until {
+        Some(until) => {
+            t.widest_since_target = t.widest_since_target.max(t.rel);
+            if rounds >= until {
+                t.done = true;
+                t.reached = true;
+            }
+        }
+        None => {
+            let enough = rounds >= opts.min_rounds && t.measured_s() >= opts.min_time_s;
+            if enough && t.rel <= opts.target_rel_error {
+                t.confirm_until = Some(rounds * CONFIRM_FACTOR);
+                t.widest_since_target = t.rel;
+            }
+        }
+    }
+    if t.measured_s() >= opts.max_time_s * (1.0 - 1e-9) {
         t.done = true;
     }
 }
@@ -442,9 +471,13 @@ fn run_progress(
 
 fn finish_track(slot: &Slot<'_>, t: &Track) -> SceneTiming {
     let rounds = t.rounds();
-    let est = estimate(&rounds, &t.wall_ms);
+    let est = estimate(&rounds, &t.wall_ms).map(|e| e.at_least(t.widest_since_target, &t.wall_ms));
     let verdict = t.verdict(est.map_or(f64::INFINITY, |e| e.rel));
-    let error_vs_time = error_curve(&rounds, &t.wall_ms, &t.stretches);
+    let mut error_vs_time = error_curve(&rounds, &t.wall_ms, &t.stretches);
+    // The curve ends at the reported estimate.
+    if let (Some(last), Some(e)) = (error_vs_time.last_mut(), est) {
+        last.rel_ci95 = e.rel;
+    }
     let clocks = t.clocks();
     SceneTiming {
         scene: slot.scene,
