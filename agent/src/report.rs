@@ -308,10 +308,10 @@ pub fn measurement_notes(run: &Run) -> Vec<String> {
             reruns.iter().map(|r| f(r)).fold(0.0f64, f64::max) * 100.0
         };
         let previous = reruns.iter().map(|r| r.previous_runs).min().unwrap_or(0);
-        let spread = if previous == 0 {
+        let spread = if (previous as usize) < crate::measure::history::MIN_PREVIOUS {
             format!(
-                "an assumed {:.0}% SD between reruns (none of these scenes was run here before; \
-                 later runs measure it)",
+                "an assumed {:.0}% SD between reruns (some of these scenes were not run here \
+                 twice before; later runs measure it)",
                 hi(|r| r.between_sd_rel)
             )
         } else {

@@ -253,14 +253,15 @@ pub struct SceneDiagnostics {
 }
 
 /// The part of a scene's interval that only reruns show: how far the means of earlier runs of
-/// the same scene (same renderer, driver, size and suite) on this machine scattered beyond their
-/// own intervals.
+/// the same scene (same renderer, driver, size and suite) on this machine scattered.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct RerunSpread {
     /// Earlier runs the estimate rests on (0: the agent's prior alone).
     pub previous_runs: u32,
-    /// Relative standard deviation between runs' means.
+    /// Relative standard deviation between runs' means as used: the agent's prior (2 %) with
+    /// fewer than two earlier runs, else the upper confidence bound of their spread, never
+    /// below the prior.
     pub between_sd_rel: f64,
     /// This run's own relative 95 % half-width, before the between-run part was added.
     pub within_rel_ci95: f64,
@@ -378,8 +379,9 @@ pub struct QualityPoint {
     pub rmse: f64,
     pub psnr_db: f64,
     pub ssim: f64,
-    /// GPU time per frame, ms, measured as in the benchmark (interleaved rounds, clock
-    /// verified, drift-aware error).
+    /// Frame time, ms, measured as the benchmark measures a scene: the wall clock's mean frame
+    /// time (interleaved rounds, drift-aware error); the GPU timer is only a cross-check, as in
+    /// [`TimingSource`]. The name is the wire's.
     pub gpu_ms: f64,
     /// Half-width of the 95% interval of `gpu_ms`, ms.
     #[serde(default, skip_serializing_if = "Option::is_none")]
