@@ -81,9 +81,10 @@ pub struct RunArgs {
     /// Render size, width x height in pixels.
     #[arg(long, value_name = "WxH", default_value = "700x700", value_parser = parse_size)]
     pub size: (u32, u32),
-    /// Stop a scene once the 95% CI of its mean frame time (drift within the run included) is
-    /// within this fraction of the mean, after at least 8 interleaved rounds. The spread between
-    /// reruns is then added to the reported ± (measuring longer cannot shrink it).
+    /// Target of the 95% CI of a scene's mean frame time (drift within the run included), as a
+    /// fraction of the mean: a scene that meets it after at least 8 interleaved rounds runs as
+    /// many rounds again and reports the widest interval since. The spread between reruns is
+    /// then added to the reported ± (measuring longer cannot shrink it).
     #[arg(long, value_name = "REL", default_value_t = DEFAULT_TARGET_REL_ERROR,
           value_parser = parse_target, allow_negative_numbers = true)]
     pub target_error: f64,

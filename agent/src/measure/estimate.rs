@@ -406,4 +406,22 @@ mod tests {
         assert!(e.drift_rel.abs() < 0.005, "{e:?}");
         assert!(e.rel < 0.01, "{e:?}");
     }
+
+    #[test]
+    fn widening_an_estimate_moves_its_interval_and_effective_samples_together() {
+        let means = [
+            10.0, 10.01, 9.99, 10.0, 10.02, 9.98, 10.01, 9.99, 10.0, 10.0,
+        ];
+        let (rounds, samples) = rounds_of(&means, 50);
+        let e = estimate(&rounds, &samples).expect("rounds");
+        assert_eq!(e.at_least(e.rel / 2.0, &samples), e, "never narrowed");
+        assert_eq!(e.at_least(f64::NAN, &samples), e);
+        let w = e.at_least(3.0 * e.rel, &samples);
+        assert!((w.rel - 3.0 * e.rel).abs() < 1e-15);
+        assert!((w.half_width - w.rel * e.mean).abs() < 1e-12);
+        assert_eq!((w.mean, w.rounds, w.stationary), (e.mean, e.rounds, e.stationary));
+        // Three times the half-width is a ninth of the effective samples (inside the clamp).
+        assert!(e.effective_samples < samples.len() as f64, "{e:?}");
+        assert!((w.effective_samples * 9.0 / e.effective_samples - 1.0).abs() < 1e-9);
+    }
 }

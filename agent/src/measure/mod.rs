@@ -6,8 +6,9 @@
 //! to round. A shared machine (or a GPU that boosts and throttles) drifts on the time scale of
 //! the whole run, so each scene's frames are spread over all of it, and its confidence
 //! interval rests on the spread between rounds as well as within them ([`estimate`]). A scene
-//! stops once that interval is within `target_rel_error`, after `min_rounds` rounds and
-//! `min_time_s` seconds, or when it has been measured for `max_time_s`.
+//! that has that interval within `target_rel_error`, after `min_rounds` rounds and `min_time_s`
+//! seconds, runs as many rounds again and reports the widest interval since (see
+//! [`rounds::CONFIRM_FACTOR`]); one that never does stops when measured for `max_time_s`.
 //!
 //! Every result is the wall clock's (`fps` = frames / wall time, and the mean and interval of
 //! the same frames). The GPU timer is checked all run long ([`verdict`]): with timer queries
@@ -42,7 +43,8 @@ pub use scene::{measure_scenes, SceneJob, SceneMeasurement, IMAGE_FRAME};
 /// How long and how precisely each scene is measured.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MeasureOptions {
-    /// Stop a scene once its `rel_ci95` is at or below this (after `min_rounds` and `min_time_s`).
+    /// A scene whose own `rel_ci95` is at or below this (after `min_rounds` and `min_time_s`)
+    /// runs as many rounds again, then stops.
     pub target_rel_error: f64,
     /// Measured seconds per scene before the target may stop it.
     pub min_time_s: f64,
