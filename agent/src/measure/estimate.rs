@@ -419,7 +419,10 @@ mod tests {
         let w = e.at_least(3.0 * e.rel, &samples);
         assert!((w.rel - 3.0 * e.rel).abs() < 1e-15);
         assert!((w.half_width - w.rel * e.mean).abs() < 1e-12);
-        assert_eq!((w.mean, w.rounds, w.stationary), (e.mean, e.rounds, e.stationary));
+        assert_eq!(
+            (w.mean, w.rounds, w.stationary),
+            (e.mean, e.rounds, e.stationary)
+        );
         // Three times the half-width is a ninth of the effective samples (inside the clamp).
         assert!(e.effective_samples < samples.len() as f64, "{e:?}");
         assert!((w.effective_samples * 9.0 / e.effective_samples - 1.0).abs() < 1e-9);
