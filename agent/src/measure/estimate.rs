@@ -206,7 +206,7 @@ impl Estimate {
     /// The same estimate with its interval widened to at least `rel` (relative half-width),
     /// `effective_samples` following it. `samples_ms` are the frames it was computed from.
     pub fn at_least(self, rel: f64, samples_ms: &[f64]) -> Estimate {
-        if !(rel > self.rel) {
+        if rel.is_nan() || rel <= self.rel {
             return self;
         }
         let half = rel * self.mean;
