@@ -397,7 +397,8 @@ fn a_scene_that_met_its_target_reports_the_widest_interval_since() {
     }
     assert!(
         wider > 30,
-        "only {wider} of 60 scenes reported wider than their last interval"
+        "only {wider} of the {met} of 60 scenes that met the target reported wider than their \
+         last interval"
     );
 }
 
