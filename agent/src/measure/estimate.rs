@@ -408,6 +408,14 @@ mod tests {
     }
 
     #[test]
+    fn constant_frames_have_a_zero_interval_and_every_frame_counts() {
+        let (rounds, samples) = rounds_of(&[10.0; 10], 1);
+        let e = estimate(&rounds, &samples).expect("rounds");
+        assert_eq!(e.half_width, 0.0);
+        assert_eq!(e.effective_samples, samples.len() as f64);
+    }
+
+    #[test]
     fn widening_an_estimate_moves_its_interval_and_effective_samples_together() {
         let means = [
             10.0, 10.01, 9.99, 10.0, 10.02, 9.98, 10.01, 9.99, 10.0, 10.0,

@@ -397,7 +397,16 @@ mod tests {
         let twenty: Vec<(f64, f64)> = (0..20).map(|i| (means[i % 6], 0.01)).collect();
         let c = BetweenRuns::from_previous(&twenty);
         assert!(c.sd_rel < b.sd_rel && c.factor < b.factor, "{c:?} {b:?}");
-        // One previous run has no spread: the prior.
+        // Two previous runs are enough for an estimate (one degree of freedom, χ²(0.25; 1) =
+        // 0.1015), one has no spread: the prior.
+        let two = BetweenRuns::from_previous(&prev[..2]);
+        assert_eq!(two.previous, 2);
+        let s2 = log_sd(&means[..2]);
+        assert!(
+            (two.sd_rel - s2 * (1.0f64 / 0.1015).sqrt()).abs() < 1e-9,
+            "{two:?}"
+        );
+        assert!((two.factor - 1.959_964 * 1.5f64.sqrt()).abs() < 1e-6);
         let one = BetweenRuns::from_previous(&prev[..1]);
         assert_eq!(one.previous, 1);
         assert_eq!((one.sd_rel, one.factor), (PRIOR_BETWEEN_REL, 2.7764));
