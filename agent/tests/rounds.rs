@@ -352,18 +352,23 @@ fn the_target_is_met_only_after_min_rounds_and_min_time_and_then_confirmed() {
     );
 }
 
-#[test]
-fn a_scene_that_met_its_target_reports_the_widest_interval_since() {
-    // Stationary AR(1) frames: the interval shrinks during the confirmation, and the scene
-    // still reports the one it had when it met the target (or a wider one).
-    let o = MeasureOptions {
+/// A ±2 % target that a few seconds of simulated frames reach, with room to stop early.
+fn reachable_target() -> MeasureOptions {
+    MeasureOptions {
         target_rel_error: 0.02,
         min_time_s: 0.5,
         max_time_s: 10.0,
         min_rounds: 8,
         planned_rounds: 50,
         ..MeasureOptions::default()
-    };
+    }
+}
+
+#[test]
+fn a_scene_that_met_its_target_reports_the_widest_interval_since() {
+    // Stationary AR(1) frames: the interval shrinks during the confirmation, and the scene
+    // still reports the one it had when it met the target (or a wider one).
+    let o = reachable_target();
     let (mut wider, mut met) = (0, 0);
     for seed in 0..20 {
         let gpu = SimGpu::new();
@@ -599,14 +604,7 @@ fn early_stopping(drift: Drift, o: &MeasureOptions) -> (f64, f64, f64) {
 fn early_stopping_with_a_reachable_target_keeps_its_coverage() {
     // A target a few seconds of frames reach: scenes stop early, and their intervals must
     // still hold the true mean (stopping when a lucky interval is narrow biases coverage).
-    let o = MeasureOptions {
-        target_rel_error: 0.02,
-        min_time_s: 0.5,
-        max_time_s: 10.0,
-        min_rounds: 8,
-        planned_rounds: 50,
-        ..MeasureOptions::default()
-    };
+    let o = reachable_target();
     let (cover, share, median_s) = early_stopping(Drift::None, &o);
     assert!(share >= 0.95, "{:.1}% stopped", share * 100.0);
     assert!(median_s < 0.5 * o.max_time_s, "{median_s}");
@@ -623,14 +621,7 @@ fn early_stopping_with_a_reachable_target_keeps_its_coverage() {
 /// reporting the widest interval since the target was met does.
 #[test]
 fn early_stopping_adds_no_bias_on_a_wandering_machine() {
-    let o = MeasureOptions {
-        target_rel_error: 0.02,
-        min_time_s: 0.5,
-        max_time_s: 10.0,
-        min_rounds: 8,
-        planned_rounds: 50,
-        ..MeasureOptions::default()
-    };
+    let o = reachable_target();
     let (cover, _, median_s) = early_stopping(Drift::Wander(0), &o);
     let fixed = MeasureOptions {
         target_rel_error: 1e-9,
