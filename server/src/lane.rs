@@ -33,17 +33,8 @@ use tokio::runtime::{Handle, Runtime};
 /// `nice` keeps its lane below its readers (and an unprivileged one is never refused).
 pub const NICE: i32 = 10;
 
-/// How the lane's threads are scheduled: their nice value this much above the starting
-/// thread's (0 to 19). (Linux's `SCHED_IDLE` was tried instead and measured worse: no
-/// reader's p99 improved and 37 of 15,519 submissions failed while readers kept the cores
-/// busy; see docs/measurements.md.)
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Priority {
-    Nice(i32),
-}
-
-/// The default: [`NICE`] above the rest of the process.
-pub const DEFAULT: Priority = Priority::Nice(NICE);
+// Linux's `SCHED_IDLE` was tried instead of a nice value: no reader's p99 was better than at
+// nice +10, so the simpler nice value stays (docs/measurements.md).
 
 /// The variable that chooses another nice offset for the process (0 to 19), read when the
 /// lane starts: 0 runs the lane at the readers' priority, which is how the page bench shows
@@ -51,30 +42,31 @@ pub const DEFAULT: Priority = Priority::Nice(NICE);
 pub const PRIORITY_VAR: &str = "GLPERF_LANE_PRIORITY";
 
 /// [`PRIORITY_VAR`]'s value read; an error names a bad one.
-pub fn parse_priority(value: &str) -> Result<Priority, String> {
+pub fn parse_priority(value: &str) -> Result<i32, String> {
     match value.trim().parse::<i32>() {
-        Ok(n) if (0..=19).contains(&n) => Ok(Priority::Nice(n)),
+        Ok(n) if (0..=19).contains(&n) => Ok(n),
         _ => Err(format!(
             "{PRIORITY_VAR}={value:?}: expected a nice offset from 0 to 19"
         )),
     }
 }
 
-fn chosen_priority() -> Priority {
+fn chosen_priority() -> i32 {
     match std::env::var(PRIORITY_VAR) {
-        Err(_) => DEFAULT,
+        Err(_) => NICE,
         Ok(v) => parse_priority(&v).unwrap_or_else(|e| {
             tracing::warn!("{e}; using the default");
-            DEFAULT
+            NICE
         }),
     }
 }
 
 static LANE: OnceLock<Runtime> = OnceLock::new();
-static PRIORITY: OnceLock<Priority> = OnceLock::new();
+static PRIORITY: OnceLock<i32> = OnceLock::new();
 
-/// The priority the lane's threads run at (chosen when it starts).
-pub fn priority() -> Priority {
+/// How much higher the lane's nice value is than the rest of the process (chosen when it
+/// starts: [`NICE`] unless [`PRIORITY_VAR`] says otherwise).
+pub fn priority() -> i32 {
     *PRIORITY.get_or_init(chosen_priority)
 }
 
@@ -97,7 +89,7 @@ fn lane() -> &'static Runtime {
 fn lower_priority() {
     #[cfg(target_os = "linux")]
     {
-        let Priority::Nice(offset) = priority();
+        let offset = priority();
         let me = rustix::thread::gettid();
         let result = current_nice().and_then(|now| {
             rustix::process::setpriority_process(Some(me), (now + offset).min(19))
@@ -149,7 +141,7 @@ where
     run(async move { job() }).await
 }
 
-/// The calling thread's nice value (Linux), for tests and `/healthz`-style checks.
+/// The calling thread's nice value (Linux).
 #[cfg(target_os = "linux")]
 pub fn current_nice() -> std::io::Result<i32> {
     let me = rustix::thread::gettid();
@@ -162,8 +154,7 @@ mod tests {
 
     /// Whether a thread with this nice value runs at the lane's priority.
     fn lowered(nice: i32, base: i32) -> bool {
-        let Priority::Nice(offset) = priority();
-        nice == (base + offset).min(19)
+        nice == (base + priority()).min(19)
     }
 
     #[tokio::test]
@@ -175,7 +166,7 @@ mod tests {
             "lane thread: nice {nice}, base {before}"
         );
         if std::env::var_os(PRIORITY_VAR).is_none() {
-            assert_eq!(priority(), DEFAULT);
+            assert_eq!(priority(), NICE);
         }
         assert_eq!(current_nice().expect("nice"), before, "caller untouched");
     }
@@ -195,9 +186,9 @@ mod tests {
 
     #[test]
     fn the_priority_variable_is_read_strictly() {
-        assert_eq!(parse_priority("0"), Ok(Priority::Nice(0)));
-        assert_eq!(parse_priority(" 7 "), Ok(Priority::Nice(7)));
-        assert_eq!(parse_priority("19"), Ok(Priority::Nice(19)));
+        assert_eq!(parse_priority("0"), Ok(0));
+        assert_eq!(parse_priority(" 7 "), Ok(7));
+        assert_eq!(parse_priority("19"), Ok(19));
         for bad in ["20", "-1", "", "idle", "1.5"] {
             assert!(parse_priority(bad).is_err(), "{bad:?}");
         }

@@ -151,7 +151,7 @@ mod tests {
 
     #[tokio::test]
     async fn the_writers_connections_run_at_the_lanes_priority_and_the_readers_do_not() {
-        if crate::lane::priority() == crate::lane::Priority::Nice(0) {
+        if crate::lane::priority() == 0 {
             return; // the lane asked to run at the readers' priority
         }
         let dir = tempfile::tempdir().expect("tempdir");
