@@ -183,6 +183,7 @@ fn apply_history(
     let new = history::apply(
         measured,
         &history,
+        history::Prior::for_renderer(&gl.renderer),
         |scene| {
             history::key(
                 &gl.renderer,

@@ -545,6 +545,50 @@ fn a_cpu_bound_scene_whose_timer_spans_the_gpus_idle_waits_still_says_cpu() {
     assert_eq!(t[0].verdict.timing_source, TimingSource::CpuFinish);
 }
 
+/// Median and mean of `xs`.
+fn median_and_mean(xs: &[f64]) -> (f64, f64) {
+    let mut v = xs.to_vec();
+    v.sort_by(f64::total_cmp);
+    (v[v.len() / 2], xs.iter().sum::<f64>() / xs.len() as f64)
+}
+
+#[test]
+fn a_steady_gpu_bound_scene_has_its_median_at_its_mean() {
+    // 0.05 ms to submit, a steady 2 ms on the GPU, and a driver whose timer read waits for all
+    // the work queued: the gaps between frame starts come as one wait of six frames and five
+    // bare submissions. The frames themselves all take 2 ms.
+    let gpu = SimGpu::new();
+    let mut s = vec![SimScene::constant(&gpu, 0.05, 2.0)];
+    let mut timers = vec![Some(gpu.timer(1.0).waiting_for_all())];
+    let t = interleaved(&gpu, &mut s, &mut timers, &opts());
+    assert_eq!(t[0].verdict.timing_source, TimingSource::GpuTimer);
+    assert_eq!(t[0].verdict.bound, Some(Bound::Gpu));
+    // The wall-clock gaps (what the percentiles came from before): median a submission.
+    let (gap_median, gap_mean) = median_and_mean(&t[0].samples_ms);
+    assert!(gap_median < 0.2 * gap_mean, "{gap_median} {gap_mean}");
+    // The frames' own times: median = mean = 2 ms, same count and sum as the wall clock's.
+    let (median, mean) = median_and_mean(&t[0].frame_times_ms);
+    assert_eq!(t[0].frame_times_ms.len(), t[0].samples_ms.len());
+    assert!((mean / gap_mean - 1.0).abs() < 1e-9, "{mean} {gap_mean}");
+    assert!(
+        (median / mean - 1.0).abs() < 0.02,
+        "median {median} mean {mean}"
+    );
+    assert!((median - 2.0).abs() < 0.05, "{median}");
+    // Where frames are finished one by one, or the CPU is the limit, the percentiles come from
+    // the wall clock's samples unchanged.
+    let gpu = SimGpu::new();
+    let mut s = vec![SimScene::constant(&gpu, 1.0, 0.3)];
+    let mut timers = vec![Some(gpu.timer(1.0).waiting_for_all())];
+    let t = interleaved(&gpu, &mut s, &mut timers, &opts());
+    assert_eq!(t[0].verdict.bound, Some(Bound::Cpu));
+    assert_eq!(t[0].frame_times_ms, t[0].samples_ms);
+    let gpu = SimGpu::new();
+    let mut s = vec![SimScene::constant(&gpu, 0.05, 2.0)];
+    let t = interleaved(&gpu, &mut s, &mut [None], &opts());
+    assert_eq!(t[0].frame_times_ms, t[0].samples_ms);
+}
+
 #[test]
 fn the_bound_is_judged_per_stretch() {
     // CPU-bound for the first 60 % of the scene's time (1 ms to submit, 0.3 ms on the GPU),

@@ -161,6 +161,17 @@ fn main() -> anyhow::Result<()> {
         .as_deref()
         .map_or_else(History::in_memory, History::open);
     let suite = scene::suite_version();
+    let prior = history::Prior::for_renderer(&info.renderer);
+    println!(
+        "between-run prior: SD {:.1}% worth {} runs ({})",
+        prior.sd_rel * 100.0,
+        prior.dof,
+        if history::is_software_renderer(&info.renderer) {
+            "software rasterizer"
+        } else {
+            "hardware GPU"
+        }
+    );
     let mut obs: Vec<Vec<Obs>> = vec![Vec::new(); jobs.len()];
     for run in 0..args.runs {
         let t = Instant::now();
@@ -168,6 +179,7 @@ fn main() -> anyhow::Result<()> {
         let new = history::apply(
             &mut ms,
             &history,
+            prior,
             |scene| history::key(&info.renderer, &info.version, w, h, &suite, scene),
             chrono::Utc::now(),
         );

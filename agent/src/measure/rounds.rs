@@ -7,11 +7,11 @@
 //! [`super::estimate`]); varying the order keeps any scene from always following the same one
 //! (caches, clocks ramping after a light scene).
 
-use glperf_shared::{ErrorPoint, LoadInfo};
+use glperf_shared::{Bound, ErrorPoint, LoadInfo};
 
 use super::estimate::{estimate, Estimate, RoundTotal};
 use super::load::{LoadProbe, LoadTotals};
-use super::verdict::{decide, timer_fails, StretchClocks, Verdict};
+use super::verdict::{decide, stretch_bound, timer_fails, StretchClocks, Verdict};
 use super::{
     Clock, FrameSource, FrameTimer, Normalized, ProgressSink, RunProgress, SceneProgressLine,
 };
@@ -39,8 +39,14 @@ pub struct Slot<'s> {
 pub struct SceneTiming {
     pub scene: u8,
     /// Wall-clock frame times in frame order, ms: one method for the whole result (pipelined
-    /// with the timer, or finished one by one; see [`super::verdict`]).
+    /// with the timer, or finished one by one; see [`super::verdict`]). Their sum is the wall
+    /// time: the mean and the interval come from them.
     pub samples_ms: Vec<f64>,
+    /// The frames' own times in frame order, ms, for the percentiles (median, p99, 1 % low):
+    /// the same as `samples_ms` where frames were finished one by one or the CPU was the
+    /// limit; on a GPU-bound pipelined stretch the timer's per-frame results scaled to the
+    /// stretch's wall time (see [`frame_times`]). Same count and sum as `samples_ms`.
+    pub frame_times_ms: Vec<f64>,
     /// Per round: frames, Σ wall-clock ms, time.
     pub rounds: Vec<RoundTotal>,
     pub estimate: Option<Estimate>,
@@ -67,6 +73,9 @@ pub struct SceneTiming {
 struct Stretch {
     wall_at: usize,
     wall_len: usize,
+    /// The stretch's per-frame timer results in `Track::timer_ms` (none for a finished one).
+    timer_at: usize,
+    timer_len: usize,
     clocks: StretchClocks,
     t_mid_s: f64,
 }
@@ -87,6 +96,8 @@ struct Loop {
 
 struct Track {
     wall_ms: Vec<f64>,
+    /// Per-frame timer results of the pipelined stretches, ms, in frame order.
+    timer_ms: Vec<f64>,
     stretches: Vec<Stretch>,
     timer_on: bool,
     timer_tried: bool,
@@ -114,6 +125,7 @@ impl Track {
         };
         Self {
             wall_ms: Vec::new(),
+            timer_ms: Vec::new(),
             stretches: Vec::new(),
             timer_on: slot.timer.is_some(),
             timer_tried: slot.timer.is_some(),
@@ -176,6 +188,7 @@ impl Track {
         self.dropped = Some(why);
         self.discarded_s += self.measured_s();
         self.wall_ms.clear();
+        self.timer_ms.clear();
         self.stretches.clear();
         self.inside_s = 0.0;
         self.load = LoadTotals::default();
@@ -198,6 +211,7 @@ fn run_stretch(
     let cap = ((stretch_s * track.fps_est * 4.0).ceil() as usize + 16).min(MAX_STRETCH_FRAMES);
     track.wall_ms.reserve(cap + 1);
     let wall_at = track.wall_ms.len();
+    let timer_at = track.timer_ms.len();
     let cpu_before = load.cpu_times();
 
     slot.source.bind();
@@ -218,6 +232,8 @@ fn run_stretch(
     track.stretches.push(Stretch {
         wall_at,
         wall_len: track.wall_ms.len() - wall_at,
+        timer_at,
+        timer_len: track.timer_ms.len() - timer_at,
         clocks: StretchClocks {
             wall_s,
             // A timer that loses results cannot be checked frame by frame.
@@ -267,6 +283,7 @@ fn frames_with_timer(
         if let Some(ms) = timer.begin() {
             gpu_ms += ms;
             gpu_results += 1;
+            track.timer_ms.push(ms);
         }
         let a = clock.now_s();
         source.draw(frame);
@@ -286,9 +303,11 @@ fn frames_with_timer(
     }
     let t0 = clock.now_s();
     source.finish();
+    let timer_ms = &mut track.timer_ms;
     timer.drain(&mut |ms| {
         gpu_ms += ms;
         gpu_results += 1;
+        timer_ms.push(ms);
     });
     let t_end = clock.now_s();
     inside_s += t_end - t0;
@@ -482,6 +501,7 @@ fn finish_track(slot: &Slot<'_>, t: &Track) -> SceneTiming {
     SceneTiming {
         scene: slot.scene,
         samples_ms: t.wall_ms.clone(),
+        frame_times_ms: frame_times(&t.wall_ms, &t.timer_ms, &t.stretches),
         estimate: est,
         verdict,
         frames: t.frames(),
@@ -497,6 +517,36 @@ fn finish_track(slot: &Slot<'_>, t: &Track) -> SceneTiming {
         discarded_s: t.discarded_s,
         rounds,
     }
+}
+
+/// The frames' own times, for the percentiles. A pipelined frame's wall-clock sample is the gap
+/// between two frame starts, and on a GPU-bound stretch that gap is how long the CPU waited,
+/// not how long the frame took: a driver whose timer read waits for all the work queued (one
+/// fence per batch) gives one long gap and several gaps of a bare submission, so the median
+/// of the gaps is a submission time (seen: median 0.008 ms at 2,355 FPS). There the timer's
+/// per-frame results are the frame times; they are scaled so that they add up to the
+/// stretch's wall time, as the gaps do, which keeps the mean the wall clock's. Elsewhere — frames
+/// finished one by one, CPU-bound stretches (the gaps are the CPU's frame times), a stretch
+/// without a result for every frame — the wall-clock samples are the frame times.
+fn frame_times(wall_ms: &[f64], timer_ms: &[f64], stretches: &[Stretch]) -> Vec<f64> {
+    let mut out = Vec::with_capacity(wall_ms.len());
+    for s in stretches {
+        let wall = &wall_ms[s.wall_at..s.wall_at + s.wall_len];
+        let timer = &timer_ms[s.timer_at..s.timer_at + s.timer_len];
+        let wall_total: f64 = wall.iter().sum();
+        let timer_total: f64 = timer.iter().sum();
+        let from_timer = s.clocks.pipelined
+            && timer.len() == wall.len()
+            && timer_total > 0.0
+            && stretch_bound(&s.clocks) == Bound::Gpu;
+        if from_timer {
+            let k = wall_total / timer_total;
+            out.extend(timer.iter().map(|ms| ms * k));
+        } else {
+            out.extend_from_slice(wall);
+        }
+    }
+    out
 }
 
 /// The error a user would have got by stopping after each round: the same estimator on the

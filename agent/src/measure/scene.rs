@@ -331,7 +331,8 @@ fn finish_scene(
         None
     };
     m.within_rel = t.estimate.map_or(summary.ci.rel, |e| e.within_rel);
-    fill_result(&mut m.result, t, &summary, image.as_ref());
+    let shape = stats::summarize(&t.frame_times_ms).unwrap_or(summary);
+    fill_result(&mut m.result, t, &summary, &shape, image.as_ref());
     m.frame = image.map(|(frame, _)| frame);
     m
 }
@@ -355,11 +356,15 @@ fn check_image(
 }
 
 /// The measured part of a result. `fps`, `frame_ms.mean` and `ci95_ms` all come from the
-/// same wall-clock frames: `frame_ms.mean` = Σ samples / frames = wall time / frames.
+/// same wall-clock frames: `frame_ms.mean` = Σ samples / frames = wall time / frames. The
+/// percentiles (`frame_ms` but its mean, `fps_1pct_low`) come from `shape`, the summary of the
+/// frames' own times ([`SceneTiming::frame_times_ms`]: on GPU-bound pipelined frames the
+/// wall-clock samples are the CPU's waits, not the frames).
 fn fill_result(
     r: &mut SceneResult,
     t: SceneTiming,
     summary: &stats::Summary,
+    shape: &stats::Summary,
     image: Option<&(Frame, u64)>,
 ) {
     r.error = None;
@@ -384,11 +389,14 @@ fn fill_result(
     r.measured_s = t.wall_s;
     r.fps = t.frames as f64 / t.wall_s;
     r.timing_source = t.verdict.timing_source;
-    r.frame_ms = Some(summary.frame_ms);
+    r.frame_ms = Some(glperf_shared::FrameStats {
+        mean: summary.frame_ms.mean,
+        ..shape.frame_ms
+    });
     r.ci95_ms = half;
     r.rel_ci95 = rel;
     r.effective_samples = eff;
-    r.fps_1pct_low = summary.fps_1pct_low;
+    r.fps_1pct_low = shape.fps_1pct_low;
     r.error_vs_time = t.error_vs_time;
     r.image = image.map(|(frame, nonfinite_pixels)| ImageInfo {
         sha256: frame.sha256.clone(),

@@ -62,6 +62,7 @@ impl SimGpu {
             in_flight: VecDeque::new(),
             ring: 6,
             active: false,
+            waits_for_all: false,
         }
     }
 
@@ -73,6 +74,7 @@ impl SimGpu {
             in_flight: VecDeque::new(),
             ring: 6,
             active: false,
+            waits_for_all: false,
         }
     }
 
@@ -192,12 +194,26 @@ pub struct SimTimer {
     in_flight: VecDeque<(f64, f64)>,
     ring: usize,
     active: bool,
+    waits_for_all: bool,
 }
 
 impl SimTimer {
+    /// The timer of a driver whose read of a result not yet available waits for *all* the work
+    /// submitted so far (it flushes and waits on one fence for the whole batch, as llvmpipe
+    /// does), not only for the frame read. The next reads then find their frames done and
+    /// return at once, so the gaps between frame starts come as one long wait and several
+    /// submissions, however steady the GPU is.
+    pub fn waiting_for_all(mut self) -> Self {
+        self.waits_for_all = true;
+        self
+    }
+
     fn read_oldest(&mut self) -> Option<f64> {
         let (done_at, ms) = self.in_flight.pop_front()?;
         let mut st = self.state.borrow_mut();
+        if self.waits_for_all && done_at > st.now_s {
+            st.now_s = st.now_s.max(st.gpu_free_at_s);
+        }
         st.now_s = st.now_s.max(done_at);
         Some(ms * (self.scale)(done_at))
     }
