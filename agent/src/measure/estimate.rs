@@ -217,6 +217,16 @@ impl Estimate {
             ..self
         }
     }
+
+    /// The same estimate with `effective_samples` computed from `frame_ms`, the frames' own
+    /// times that the reported percentiles and SD describe (on pipelined GPU-bound frames they
+    /// differ from the wall-clock gaps the interval came from; same count and sum).
+    pub fn for_frames(self, frame_ms: &[f64]) -> Estimate {
+        Estimate {
+            effective_samples: effective_samples(self.half_width, self.rounds, frame_ms),
+            ..self
+        }
+    }
 }
 
 /// Frames ÷ (the variance of the mean that half-width `half` over `rounds` rounds implies ÷

@@ -18,11 +18,13 @@
 //!   hard floor. Its `s₀` depends on what the agent sees (GL_RENDERER): a software rasterizer
 //!   shares the CPUs with everything else on the machine (6 %, the median spread measured
 //!   here), a hardware GPU is steadier (2 %; see [`Prior`]);
-//! - the half-width is that of a prediction for one more run,
-//!   `t(ν₀ + n − 1) · √(1 + 1/n) · s` (Student t with the estimate's degrees of freedom). The
-//!   previous means already scatter by their own within-run error, so the current run's own
-//!   interval adds only what it exceeds their median own interval by (in quadrature);
-//! - before two reruns are known the prior alone is used: `√(own² + (t(ν₀) · s₀)²)`.
+//! - the half-width is that of a prediction for one more run, `1.96 · √(1 + 1/n)` times the
+//!   posterior's 75 % quantile of the SD, `s · √(ν / χ²(0.25; ν))` with ν = ν₀ + n − 1 (the
+//!   estimate's own uncertainty as a margin; see [`margin`]). The previous means already
+//!   scatter by their own within-run error, so the current run's own interval adds only what it
+//!   exceeds their median own interval by (in quadrature);
+//! - before two reruns are known the prior alone is used: `√(own² + (m(ν₀) · s₀)²)`,
+//!   `m(ν) = 1.96 · √(ν / χ²(0.25; ν))`.
 //!
 //! Measuring longer cannot shrink that spread, so the stopping rule looks at the run's own
 //! interval only. The derivation and the figures are in docs/measurement-method.md.
@@ -47,7 +49,7 @@ pub struct Prior {
 /// spreads between back-to-back held-out runs measured on the development VM (2026-12-18,
 /// llvmpipe, 22 runs each, 2.8–18.3 %) have a median of 6.3 %; a scaled-inverse-χ² fitted to
 /// them by maximum likelihood has ν₀ ≈ 2.2 (s₀ = 5.2 % at ν₀ = 3). ν₀ = 3: the prior's
-/// 5–95 % range of the SD is then 3.7–17.5 %, the range of the twelve.
+/// 5–95 % range of the SD is then 3.7–17.5 %, where nine of the twelve lie.
 pub const SOFTWARE_PRIOR: Prior = Prior {
     sd_rel: 0.06,
     dof: 3,

@@ -490,7 +490,11 @@ fn run_progress(
 
 fn finish_track(slot: &Slot<'_>, t: &Track) -> SceneTiming {
     let rounds = t.rounds();
-    let est = estimate(&rounds, &t.wall_ms).map(|e| e.at_least(t.widest_since_target, &t.wall_ms));
+    let frame_times = frame_times(&t.wall_ms, &t.timer_ms, &t.stretches);
+    let est = estimate(&rounds, &t.wall_ms).map(|e| {
+        e.at_least(t.widest_since_target, &t.wall_ms)
+            .for_frames(&frame_times)
+    });
     let verdict = t.verdict(est.map_or(f64::INFINITY, |e| e.rel));
     let mut error_vs_time = error_curve(&rounds, &t.wall_ms, &t.stretches);
     // The curve ends at the reported estimate.
@@ -501,7 +505,7 @@ fn finish_track(slot: &Slot<'_>, t: &Track) -> SceneTiming {
     SceneTiming {
         scene: slot.scene,
         samples_ms: t.wall_ms.clone(),
-        frame_times_ms: frame_times(&t.wall_ms, &t.timer_ms, &t.stretches),
+        frame_times_ms: frame_times,
         estimate: est,
         verdict,
         frames: t.frames(),
