@@ -432,6 +432,15 @@ mod tests {
         ];
         let (rounds, samples) = rounds_of(&means, 50);
         let e = estimate(&rounds, &samples).expect("rounds");
+        // The frames' own times change only effective_samples, and it follows their spread.
+        let steady = vec![e.mean; samples.len()];
+        let f = e.for_frames(&steady);
+        assert_eq!((f.half_width, f.rel, f.mean), (e.half_width, e.rel, e.mean));
+        assert_eq!(
+            f.effective_samples, 1.0,
+            "constant frames: no spread to count"
+        );
+        assert_eq!(e.for_frames(&samples), e);
         assert_eq!(e.at_least(e.rel / 2.0, &samples), e, "never narrowed");
         assert_eq!(e.at_least(f64::NAN, &samples), e);
         let w = e.at_least(3.0 * e.rel, &samples);

@@ -592,3 +592,77 @@ fn error_curve(rounds: &[RoundTotal], samples: &[f64], stretches: &[Stretch]) ->
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn stretch(
+        wall_at: usize,
+        len: usize,
+        timer_at: usize,
+        timer_len: usize,
+        c: StretchClocks,
+    ) -> Stretch {
+        Stretch {
+            wall_at,
+            wall_len: len,
+            timer_at,
+            timer_len,
+            clocks: c,
+            t_mid_s: 0.0,
+        }
+    }
+
+    fn piped(wall_s: f64, gpu_s: f64, submit_s: f64) -> StretchClocks {
+        StretchClocks {
+            wall_s,
+            gpu_s: Some(gpu_s),
+            submit_s,
+            fill_s: 0.0,
+            pipelined: true,
+        }
+    }
+
+    #[test]
+    fn frame_times_come_from_the_timer_only_on_gpu_bound_pipelined_stretches() {
+        // Stretch 1: GPU-bound, pipelined, gaps of one wait and two submissions; the timer says
+        // 2, 2, 2 ms and the wall time is 6.6 ms, so each frame is 2.2 ms.
+        // Stretch 2: CPU-bound pipelined (submission 1 ms of 1.1 ms per frame): the gaps.
+        // Stretch 3: finished frames: the gaps.
+        // Stretch 4: GPU-bound but a result missing: the gaps.
+        let wall = [
+            6.0, 0.3, 0.3, //
+            1.1, 1.2, 1.0, //
+            3.0, 4.0, //
+            5.0, 1.0,
+        ];
+        let timer = [2.0, 2.0, 2.0, 0.5, 0.5, 0.5, 3.0];
+        let finished = StretchClocks {
+            wall_s: 0.007,
+            gpu_s: None,
+            submit_s: 0.001,
+            fill_s: 0.0,
+            pipelined: false,
+        };
+        let stretches = [
+            stretch(0, 3, 0, 3, piped(0.0066, 0.006, 0.0003)),
+            stretch(3, 3, 3, 3, piped(0.0033, 0.0015, 0.003)),
+            stretch(6, 2, 6, 0, finished),
+            stretch(8, 2, 6, 1, piped(0.006, 0.003, 0.0002)),
+        ];
+        let f = frame_times(&wall, &timer, &stretches);
+        assert_eq!(f.len(), wall.len());
+        for (got, want) in f[..3].iter().zip([2.2, 2.2, 2.2]) {
+            assert!((got - want).abs() < 1e-12, "{f:?}");
+        }
+        assert_eq!(&f[3..], &wall[3..]);
+        assert!((f.iter().sum::<f64>() - wall.iter().sum::<f64>()).abs() < 1e-9);
+        // A timer that read zero leaves the gaps.
+        let zero = [0.0, 0.0, 0.0];
+        assert_eq!(
+            frame_times(&wall[..3], &zero, &stretches[..1]),
+            wall[..3].to_vec()
+        );
+    }
+}

@@ -249,3 +249,56 @@ impl FrameTimer for SimTimer {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Gaps between frame starts of `frames` frames (0.1 ms to submit, 2 ms on the GPU) with
+    /// the timer read of the frame loop.
+    fn gaps(waiting_for_all: bool, frames: usize) -> Vec<f64> {
+        let gpu = SimGpu::new();
+        let mut scene = SimScene::constant(&gpu, 0.1, 2.0);
+        let mut timer = gpu.timer(1.0);
+        if waiting_for_all {
+            timer = timer.waiting_for_all();
+        }
+        let clock = gpu.clock();
+        let mut starts = Vec::new();
+        let mut results = 0;
+        for f in 0..frames {
+            starts.push(clock.now_s());
+            results += usize::from(timer.begin().is_some());
+            scene.draw(f as u64);
+            timer.end();
+        }
+        timer.drain(&mut |_| results += 1);
+        assert_eq!(results, frames);
+        starts.windows(2).map(|w| (w[1] - w[0]) * 1e3).collect()
+    }
+
+    #[test]
+    fn a_timer_read_that_waits_for_all_queued_work_makes_the_gaps_bursty() {
+        // Steady state of the plain ring: every gap is a GPU frame.
+        let plain = gaps(false, 60);
+        assert!(
+            plain[20..].iter().all(|g| (g - 2.0).abs() < 1e-9),
+            "{plain:?}"
+        );
+        // Waiting for everything queued: one long gap per six frames (11.6 ms: six GPU frames,
+        // less the five submissions that follow, plus the 0.1 ms the GPU idles while the first
+        // of them is submitted), then five bare submissions (0.1 ms); about the same total.
+        let bursty = gaps(true, 60);
+        let long = bursty[20..]
+            .iter()
+            .filter(|g| (*g - 11.6).abs() < 0.2)
+            .count();
+        let short = bursty[20..]
+            .iter()
+            .filter(|g| (*g - 0.1).abs() < 1e-9)
+            .count();
+        assert!(long >= 5 && short >= 25, "{long} {short} {bursty:?}");
+        let total = |v: &[f64]| v.iter().sum::<f64>();
+        assert!((total(&bursty) / total(&plain) - 1.0).abs() < 0.1);
+    }
+}
