@@ -453,7 +453,7 @@ mod tests {
         ] {
             assert_eq!(Prior::for_renderer(r), HW, "{r}");
         }
-        assert!(SW.sd_rel > HW.sd_rel);
+        const { assert!(SW.sd_rel > HW.sd_rel) };
     }
 
     #[test]
