@@ -66,8 +66,9 @@ fn effective_samples_match(s: &glperf_shared::SceneResult) {
 
 #[test]
 fn at_128_pixels_the_headline_clock_matches_the_wall_clock_and_max_time_lowers_min_time() {
-    // llvmpipe's timer looks right in the warm-up at this size and is off by 15-30% in the
-    // timed part for some scenes (dropped there) and right for others.
+    // llvmpipe's timer looked right in the warm-up at this size in some runs and not in
+    // others (timer / wall 0.43-0.54 around the 0.5 the warm-up asks for): a software
+    // rasterizer is now never timed by it, so every scene is finished frame by frame.
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("run.json");
     let status = agent()
@@ -92,6 +93,11 @@ fn at_128_pixels_the_headline_clock_matches_the_wall_clock_and_max_time_lowers_m
         );
         one_estimate(s);
         timer_label_is_earned(s);
+        if glperf_agent::measure::history::is_software_renderer(&run.machine.gl_renderer) {
+            let clocks = s.diagnostics.clocks.as_ref().expect("clocks");
+            assert_eq!(s.timing_source, glperf_shared::TimingSource::CpuFinish);
+            assert_eq!(clocks.gpu_s, None, "scene {}: a timer total", s.scene);
+        }
     }
 }
 

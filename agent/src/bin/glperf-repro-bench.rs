@@ -261,13 +261,25 @@ fn observe(m: &SceneMeasurement) -> Obs {
 /// A scene's part of a run's line: `  s2 1.234 ms ±0.80%`, with ` drift` and ` busy` flags.
 fn scene_summary(m: &SceneMeasurement, o: &Obs) -> String {
     let r = &m.result;
+    // Which clock the run's result came from: the warm-up's timer / CPU ratio decides whether
+    // the timed part tries the GPU timer (pipelined frames), and a run whose result still holds
+    // the timer's total says so; reruns of one scene that used different methods are not alike.
+    let timer = if r.diagnostics.clocks.as_ref().is_some_and(|c| c.gpu_s.is_some()) {
+        " timer"
+    } else if (measure::MIN_TRUSTED_RATIO..=measure::MAX_TRUSTED_RATIO).contains(&m.gpu_cpu_ratio) {
+        " timer-dropped"
+    } else {
+        ""
+    };
     format!(
-        "  s{} {:.3} ms ±{:.2}%{}{}",
+        "  s{} {:.3} ms ±{:.2}%{}{}{} (warm-up ratio {:.2})",
         r.scene,
         o.mean,
         r.rel_ci95 * 100.0,
         if o.stationary { "" } else { " drift" },
-        if o.busy { " busy" } else { "" }
+        if o.busy { " busy" } else { "" },
+        timer,
+        m.gpu_cpu_ratio
     )
 }
 

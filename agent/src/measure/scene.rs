@@ -162,10 +162,11 @@ pub fn measure_scenes(
 ) -> Vec<SceneMeasurement> {
     let clock = WallClock::new();
     let (mut out, mut built) = build_renderers(ctx, jobs, width, height);
+    let timer = tries_gpu_timer(&ctx.info().renderer);
     let mut rings: Vec<Option<TimerRing<'_>>> = Vec::with_capacity(built.len());
     let mut warms = Vec::with_capacity(built.len());
     for (k, renderer) in &mut built {
-        let (ring, warm) = warm_up_scene(ctx, jobs[*k].desc.id, renderer, &clock, opts);
+        let (ring, warm) = warm_up_scene(ctx, jobs[*k].desc.id, renderer, &clock, opts, timer);
         rings.push(ring);
         warms.push(warm);
     }
@@ -245,14 +246,32 @@ fn build_renderers<'c>(
 }
 
 /// The scene's timer ring (when the context has timer queries) and its warm-up.
+/// Whether the GPU timer is worth trying on the renderer named `renderer` (GL_RENDERER): not on
+/// a software rasterizer. It has no GPU clock of its own: its `GL_TIME_ELAPSED` covers part of
+/// the tile work (llvmpipe's reads 2–50× below the wall time, depending on the target size),
+/// and where the warm-up's timer / wall ratio happens to land near [`super::MIN_TRUSTED_RATIO`]
+/// (0.43–0.54 at 128×128 on llvmpipe) the choice flipped from rerun to rerun between finished
+/// frames, pipelined ones and a dropped timer's restart, so the reruns of one scene were
+/// measured by different methods (docs/measurements.md). There every frame is finished and
+/// timed by the CPU clock, in every run.
+pub fn tries_gpu_timer(renderer: &str) -> bool {
+    !super::history::is_software_renderer(renderer)
+}
+
 fn warm_up_scene<'c>(
     ctx: &'c GlContext,
     id: u8,
     renderer: &mut SceneRenderer<'_>,
     clock: &WallClock,
     opts: &Normalized,
+    try_timer: bool,
 ) -> (Option<TimerRing<'c>>, WarmUp) {
-    let mut ring = match TimerRing::new(ctx.gl(), DEFAULT_RING) {
+    let ring = if try_timer {
+        TimerRing::new(ctx.gl(), DEFAULT_RING)
+    } else {
+        Err("a software rasterizer has no GPU clock".into())
+    };
+    let mut ring = match ring {
         Ok(r) => Some(r),
         Err(e) => {
             tracing::info!(
@@ -449,5 +468,13 @@ mod tests {
         assert!(cut.len() <= glperf_shared::validate::MAX_ERROR_LOG_BYTES);
         assert!(cut.ends_with("[log truncated]"));
         assert_eq!(truncate_log("short".into()), "short");
+    }
+
+    #[test]
+    fn only_a_hardware_renderer_tries_the_gpu_timer() {
+        assert!(!tries_gpu_timer("llvmpipe (LLVM 15.0.6, 256 bits)"));
+        assert!(!tries_gpu_timer("softpipe"));
+        assert!(tries_gpu_timer("NVIDIA H100 80GB HBM3/PCIe/SSE2"));
+        assert!(tries_gpu_timer("AMD Radeon RX 7900 XTX (radeonsi, navi31, LLVM 15.0.7)"));
     }
 }
