@@ -264,7 +264,12 @@ fn scene_summary(m: &SceneMeasurement, o: &Obs) -> String {
     // Which clock the run's result came from: the warm-up's timer / CPU ratio decides whether
     // the timed part tries the GPU timer (pipelined frames), and a run whose result still holds
     // the timer's total says so; reruns of one scene that used different methods are not alike.
-    let timer = if r.diagnostics.clocks.as_ref().is_some_and(|c| c.gpu_s.is_some()) {
+    let timer = if r
+        .diagnostics
+        .clocks
+        .as_ref()
+        .is_some_and(|c| c.gpu_s.is_some())
+    {
         " timer"
     } else if (measure::MIN_TRUSTED_RATIO..=measure::MAX_TRUSTED_RATIO).contains(&m.gpu_cpu_ratio) {
         " timer-dropped"

@@ -475,6 +475,8 @@ mod tests {
         assert!(!tries_gpu_timer("llvmpipe (LLVM 15.0.6, 256 bits)"));
         assert!(!tries_gpu_timer("softpipe"));
         assert!(tries_gpu_timer("NVIDIA H100 80GB HBM3/PCIe/SSE2"));
-        assert!(tries_gpu_timer("AMD Radeon RX 7900 XTX (radeonsi, navi31, LLVM 15.0.7)"));
+        assert!(tries_gpu_timer(
+            "AMD Radeon RX 7900 XTX (radeonsi, navi31, LLVM 15.0.7)"
+        ));
     }
 }
