@@ -261,17 +261,16 @@ fn observe(m: &SceneMeasurement) -> Obs {
 /// A scene's part of a run's line: `  s2 1.234 ms ±0.80%`, with ` drift` and ` busy` flags.
 fn scene_summary(m: &SceneMeasurement, o: &Obs) -> String {
     let r = &m.result;
-    // Which clock the run's result came from: the warm-up's timer / CPU ratio decides whether
-    // the timed part tries the GPU timer (pipelined frames), and a run whose result still holds
-    // the timer's total says so; reruns of one scene that used different methods are not alike.
-    let timer = if r
-        .diagnostics
-        .clocks
-        .as_ref()
-        .is_some_and(|c| c.gpu_s.is_some())
-    {
+    // Which clock the run's result came from, as the result's clocks say: the timer's total
+    // where it timed the frames (pipelined), the note where it was dropped and the scene
+    // restarted finished; reruns of one scene that used different methods are not alike.
+    let clocks = r.diagnostics.clocks.as_ref();
+    let timer = if clocks.is_some_and(|c| c.gpu_s.is_some()) {
         " timer"
-    } else if (measure::MIN_TRUSTED_RATIO..=measure::MAX_TRUSTED_RATIO).contains(&m.gpu_cpu_ratio) {
+    } else if clocks
+        .and_then(|c| c.note.as_deref())
+        .is_some_and(|n| n.contains("dropped"))
+    {
         " timer-dropped"
     } else {
         ""

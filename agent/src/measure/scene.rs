@@ -245,7 +245,6 @@ fn build_renderers<'c>(
     (out, built)
 }
 
-/// The scene's timer ring (when the context has timer queries) and its warm-up.
 /// Whether the GPU timer is worth trying on the renderer named `renderer` (GL_RENDERER): not on
 /// a software rasterizer. It has no GPU clock of its own: its `GL_TIME_ELAPSED` covers part of
 /// the tile work (llvmpipe's reads 2–50× below the wall time, depending on the target size),
@@ -258,6 +257,7 @@ pub fn tries_gpu_timer(renderer: &str) -> bool {
     !super::history::is_software_renderer(renderer)
 }
 
+/// The scene's timer ring (when `try_timer` and the context has timer queries) and its warm-up.
 fn warm_up_scene<'c>(
     ctx: &'c GlContext,
     id: u8,
@@ -266,14 +266,14 @@ fn warm_up_scene<'c>(
     opts: &Normalized,
     try_timer: bool,
 ) -> (Option<TimerRing<'c>>, WarmUp) {
-    let ring = if try_timer {
-        TimerRing::new(ctx.gl(), DEFAULT_RING)
-    } else {
-        Err("a software rasterizer has no GPU clock".into())
-    };
+    let ring = try_timer.then(|| TimerRing::new(ctx.gl(), DEFAULT_RING));
     let mut ring = match ring {
-        Ok(r) => Some(r),
-        Err(e) => {
+        None => {
+            tracing::info!(scene = id, "software rasterizer: timing with glFinish");
+            None
+        }
+        Some(Ok(r)) => Some(r),
+        Some(Err(e)) => {
             tracing::info!(
                 scene = id,
                 "no GPU timer queries ({e}); timing with glFinish"
