@@ -8,9 +8,12 @@
 //!
 //! Every endpoint is timed idle, then again idle and while new runs arrive through
 //! `POST /api/v1/runs` at a steady `GLPERF_BENCH_INGEST_RATE` runs per second (default 100; 0
-//! skips it), alternating blocks of 10 requests of each so that both meet the same machine, and
-//! the bench prints both p99 columns and their ratio: reads must not wait for the writer, nor
-//! for the cores the writer's work holds.
+//! skips it), alternating blocks of each (at least 20 rounds; a block is 10 requests or 100 ms,
+//! whichever is longer, each request after a random pause of mean 2 ms, so that requests arrive
+//! at random moments and a fast answer's p99 rests on hundreds of them) so that both meet the
+//! same machine, and the bench prints both p99 columns, their ratio and the requests under each:
+//! reads must not wait for the writer, nor for the cores the writer's work holds.
+//! `GLPERF_BENCH_GAP_US` sets that mean pause (0: back to back).
 //! `GLPERF_BENCH_REUSE=1` with `GLPERF_BENCH_DB` times an already seeded database again (no
 //! seeding or checks: minutes saved while working on one page) and `GLPERF_BENCH_ONLY=TEXT`
 //! times only the endpoints whose label contains TEXT.
@@ -566,6 +569,8 @@ struct Timing {
     median: Duration,
     p99: Duration,
     bytes: usize,
+    /// Requests timed.
+    requests: usize,
 }
 
 async fn time(state: &AppState, label: &str, uri: &str, requests: usize) -> anyhow::Result<Timing> {
@@ -605,6 +610,30 @@ async fn request_block(
     Ok(bytes)
 }
 
+/// One block of the alternating table: requests until there are at least [`BLOCK`] and
+/// [`BLOCK_TIME`] has passed, each after a random pause of mean [`MEAN_GAP`].
+async fn timed_block(
+    router: &axum::Router,
+    uri: &str,
+    rng: &mut Rng,
+    times: &mut Vec<Duration>,
+) -> anyhow::Result<usize> {
+    let start = Instant::now();
+    let mean = mean_gap();
+    let mut bytes = 0;
+    for n in 0.. {
+        if n >= BLOCK && start.elapsed() >= BLOCK_TIME {
+            break;
+        }
+        if !mean.is_zero() {
+            let gap = -mean.as_secs_f64() * (1.0 - rng.next()).ln();
+            tokio::time::sleep(Duration::from_secs_f64(gap)).await;
+        }
+        bytes = request_block(router, uri, 1, times).await?;
+    }
+    Ok(bytes)
+}
+
 fn timing(label: &str, mut times: Vec<Duration>) -> Timing {
     times.sort_unstable();
     let rank = |p: f64| times[((p * times.len() as f64).ceil() as usize).clamp(1, times.len()) - 1];
@@ -613,16 +642,48 @@ fn timing(label: &str, mut times: Vec<Duration>) -> Timing {
         median: rank(0.5),
         p99: rank(0.99),
         bytes: 0,
+        requests: times.len(),
     }
 }
 
-/// Requests per block when idle and loaded requests alternate.
+/// Fewest requests in a block when idle and loaded requests alternate.
 const BLOCK: usize = 10;
 
-/// `requests` idle and `requests` loaded requests of one endpoint, alternating in blocks of
-/// [`BLOCK`] (idle first in even rounds, loaded first in odd ones), so that the two columns
-/// meet the same machine: a shared VM drifts by 10 % in minutes, which a column timed after
-/// the other would take for the load's effect.
+/// Shortest block: a block goes on past [`BLOCK`] requests until this much time has passed.
+/// A p99 is only as good as the requests under it: of 100, it is the second slowest, and for a
+/// sub-millisecond answer one scheduling hiccup decides it (measured: `/healthz` 2.08× with 100
+/// idle and 100 loaded requests, 1.21× with 1,000 each, minutes apart). A block of 100 ms
+/// gives such an answer dozens of requests for the time the switch between modes costs anyway,
+/// and leaves a 30 ms answer at [`BLOCK`].
+const BLOCK_TIME: Duration = Duration::from_millis(100);
+
+/// Mean pause before each request of a block (exponentially distributed: requests arrive at
+/// random moments, as users' do). Back to back, a fast answer's requests find the caches and
+/// cores warm from the one before, which no user's request does on an idle server, and they
+/// meet the load only where it lets them run: measured on `/api/v1/runs/{id}`, back-to-back
+/// blocks of 100 ms gave an idle p99 of 0.25–0.31 ms, blocks of 10 (mostly the first requests
+/// after a switch) 0.62 ms, against a loaded p99 of about 0.6 ms in both.
+/// `GLPERF_BENCH_GAP_US` sets another mean in microseconds; 0 sends each block's requests back
+/// to back (the stricter view of a warm server).
+const MEAN_GAP: Duration = Duration::from_millis(2);
+
+/// [`MEAN_GAP`], or what `GLPERF_BENCH_GAP_US` says.
+fn mean_gap() -> Duration {
+    std::env::var("GLPERF_BENCH_GAP_US")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .map_or(MEAN_GAP, Duration::from_micros)
+}
+
+/// Fewest rounds of one idle and one loaded block.
+const MIN_ROUNDS: usize = 20;
+
+/// At least `requests` idle and `requests` loaded requests of one endpoint, alternating in at
+/// least [`MIN_ROUNDS`] rounds of a block each (idle first in even rounds, loaded first in odd
+/// ones), so that the two columns meet the same machine: a shared VM drifts by 10 % in
+/// minutes, which a column timed after the other would take for the load's effect. Each block
+/// is [`BLOCK`] requests or [`BLOCK_TIME`], whichever is longer, each request after a random
+/// pause ([`MEAN_GAP`]).
 async fn time_alternating(
     state: &AppState,
     label: &str,
@@ -634,16 +695,17 @@ async fn time_alternating(
     request_block(&router, uri, 3, &mut Vec::new()).await?;
     let (mut idle, mut loaded) = (Vec::new(), Vec::new());
     let mut bytes = 0;
-    let rounds = requests.div_ceil(BLOCK);
+    let rounds = requests.div_ceil(BLOCK).max(MIN_ROUNDS);
+    let mut rng = Rng(0xB10C_0000 ^ uri.len() as u64);
     for round in 0..rounds {
         for loaded_now in [round % 2 == 1, round % 2 == 0] {
             if loaded_now {
                 ingest.resume();
                 tokio::time::sleep(SETTLE).await;
-                bytes = request_block(&router, uri, BLOCK, &mut loaded).await?;
+                bytes = timed_block(&router, uri, &mut rng, &mut loaded).await?;
             } else {
                 ingest.pause().await;
-                bytes = request_block(&router, uri, BLOCK, &mut idle).await?;
+                bytes = timed_block(&router, uri, &mut rng, &mut idle).await?;
             }
         }
     }
@@ -1027,11 +1089,21 @@ async fn main() -> anyhow::Result<()> {
         println!();
         println!(
             "idle and while {under_load} runs/s arrive through POST /api/v1/runs, alternating \
-             in blocks of {BLOCK} requests:"
+             in at least {MIN_ROUNDS} rounds of blocks of {BLOCK} requests or {} ms, whichever \
+             is longer, each request after a random pause of mean {} ms:",
+            BLOCK_TIME.as_millis(),
+            mean_gap().as_secs_f64() * 1e3
         );
         println!(
-            "{:<44} {:>9} {:>9} {:>11} {:>11} {:>7}",
-            "endpoint", "idle med", "idle p99", "ingest med", "ingest p99", "ratio"
+            "{:<44} {:>9} {:>9} {:>11} {:>11} {:>7} {:>7} {:>7}",
+            "endpoint",
+            "idle med",
+            "idle p99",
+            "ingest med",
+            "ingest p99",
+            "ratio",
+            "n idle",
+            "n load"
         );
         let ingest = steady_ingest(&state, gpus, runs_per_gpu, under_load);
         let mut pairs = Vec::new();
@@ -1171,19 +1243,24 @@ async fn endpoints(
 fn print_pair((idle, loaded): &(Timing, Timing)) {
     let ratio = loaded.p99.as_secs_f64() / idle.p99.as_secs_f64().max(1e-9);
     println!(
-        "{:<44} {:>9.2} {:>9.2} {:>11.2} {:>11.2} {:>7.2}",
+        "{:<44} {:>9.2} {:>9.2} {:>11.2} {:>11.2} {:>7.2} {:>7} {:>7}",
         idle.label,
         idle.median.as_secs_f64() * 1e3,
         idle.p99.as_secs_f64() * 1e3,
         loaded.median.as_secs_f64() * 1e3,
         loaded.p99.as_secs_f64() * 1e3,
-        ratio
+        ratio,
+        idle.requests,
+        loaded.requests
     );
 }
 
 /// The alternating table's verdict: which endpoints got over twice slower at p99.
 fn print_loaded(pairs: &[(Timing, Timing)]) {
-    println!("(columns: idle median and p99 ms, under ingest median and p99 ms, p99 ratio)");
+    println!(
+        "(columns: idle median and p99 ms, under ingest median and p99 ms, p99 ratio, requests \
+         timed idle and under ingest)"
+    );
     let slower: Vec<String> = pairs
         .iter()
         .filter_map(|(i, l)| {
