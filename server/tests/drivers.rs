@@ -233,6 +233,17 @@ async fn a_driver_step_is_listed_and_no_step_is_not(db: Store) {
     assert_eq!(changes.len(), 2, "{v}");
     assert_eq!(changes[0]["to_driver"], "25.0.0");
     assert!(changes[0]["ratio"].as_f64().expect("ratio") < 0.95);
+    // A limit keeps the newest (the walk along the newest-first index stops there), with a GPU
+    // filter too.
+    for uri in [
+        "/api/v1/changes?limit=1".to_owned(),
+        format!("/api/v1/changes?limit=1&gpu={rx}"),
+    ] {
+        let v = json(&db, &uri).await;
+        let changes = v["changes"].as_array().expect("changes");
+        assert_eq!(changes.len(), 1, "{uri}: {v}");
+        assert_eq!(changes[0]["to_driver"], "25.0.0", "{uri}");
+    }
 }
 
 /// Ten runs of one driver around 10 ms in scene 1; in two of them the interval is too narrow to

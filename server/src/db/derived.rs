@@ -673,21 +673,39 @@ pub struct ChangeFilter<'a> {
 }
 
 /// Cached changes, newest first (by the arrival of the newer driver's first run).
+///
+/// Without a GPU, the changes are walked newest first along `driver_changes_newest` and the
+/// walk stops once `limit` rows are found: SQLite's planner, which cannot see through the
+/// optional filters, otherwise joins every GPU's changes and sorts them all (at 1,000 GPUs,
+/// 5,454 changes: 6–7 ms for the default 100, against 0.1 ms newest first; the gap widened
+/// under ingest, when every commit sends the readers back to the file for the pages they
+/// read). `CROSS JOIN` is how SQLite is told which table leads; PostgreSQL reads it as the
+/// same inner join and plans it freely. With a GPU, that GPU's changes come by its key.
 pub async fn list_changes(
     db: &Store,
     filter: ChangeFilter<'_>,
     limit: i64,
 ) -> sqlx::Result<Vec<ChangeRow>> {
-    with_pool!(db, pool => sqlx::query_as(
-        "SELECT g.slug, g.name, g.vendor, g.software, c.suite_version, c.scene, c.from_driver,
-                c.to_driver, c.from_runs, c.to_runs, c.ratio, c.ci_low, c.ci_high,
-                c.to_first_seen
-         FROM driver_changes c JOIN gpus g ON g.id = c.gpu_id
-         WHERE ($1 IS NULL OR g.vendor = $1) AND ($2 IS NULL OR c.gpu_id = $2)
-           AND ($3 IS NULL OR c.suite_version = $3)
-         ORDER BY c.to_first_seq DESC, g.slug, c.scene
-         LIMIT $4",
-    )
+    macro_rules! changes_query {
+        ($from:literal) => {
+            concat!(
+                "SELECT g.slug, g.name, g.vendor, g.software, c.suite_version, c.scene,
+                        c.from_driver, c.to_driver, c.from_runs, c.to_runs, c.ratio, c.ci_low,
+                        c.ci_high, c.to_first_seen ",
+                $from,
+                " AND ($1 IS NULL OR g.vendor = $1) AND ($2 IS NULL OR c.gpu_id = $2)
+                   AND ($3 IS NULL OR c.suite_version = $3)
+                 ORDER BY c.to_first_seq DESC, g.slug, c.scene
+                 LIMIT $4"
+            )
+        };
+    }
+    let sql = if filter.gpu_id.is_some() {
+        changes_query!("FROM driver_changes c JOIN gpus g ON g.id = c.gpu_id WHERE TRUE")
+    } else {
+        changes_query!("FROM driver_changes c CROSS JOIN gpus g WHERE g.id = c.gpu_id")
+    };
+    with_pool!(db, pool => sqlx::query_as(sql)
     .bind(filter.vendor)
     .bind(filter.gpu_id)
     .bind(filter.suite)
