@@ -1,6 +1,6 @@
 //! Page and API latency at scale: 100,000 runs across 1,000 GPUs (two suite versions, five
-//! scenes each, some compile failures), then each page and API endpoint requested 50 times
-//! through the real router (`oneshot`), printing median and p99 latency and the response size.
+//! scenes each, some compile failures), then each page and API endpoint requested through the
+//! real router (`oneshot`), printing median and p99 latency and the response size.
 //!
 //! `cargo bench -p glperf-server --bench pages`. `GLPERF_BENCH_GPUS` and
 //! `GLPERF_BENCH_RUNS_PER_GPU` change the scale (defaults 1000 and 100), `GLPERF_BENCH_REQUESTS`
@@ -611,15 +611,15 @@ async fn request_block(
 }
 
 /// One block of the alternating table: requests until there are at least [`BLOCK`] and
-/// [`BLOCK_TIME`] has passed, each after a random pause of mean [`MEAN_GAP`].
+/// [`BLOCK_TIME`] has passed, each after a random pause of mean `mean` (none when it is zero).
 async fn timed_block(
     router: &axum::Router,
     uri: &str,
+    mean: Duration,
     rng: &mut Rng,
     times: &mut Vec<Duration>,
 ) -> anyhow::Result<usize> {
     let start = Instant::now();
-    let mean = mean_gap();
     let mut bytes = 0;
     for n in 0.. {
         if n >= BLOCK && start.elapsed() >= BLOCK_TIME {
@@ -697,15 +697,16 @@ async fn time_alternating(
     let mut bytes = 0;
     let rounds = requests.div_ceil(BLOCK).max(MIN_ROUNDS);
     let mut rng = Rng(0xB10C_0000 ^ uri.len() as u64);
+    let mean = mean_gap();
     for round in 0..rounds {
         for loaded_now in [round % 2 == 1, round % 2 == 0] {
             if loaded_now {
                 ingest.resume();
                 tokio::time::sleep(SETTLE).await;
-                bytes = timed_block(&router, uri, &mut rng, &mut loaded).await?;
+                bytes = timed_block(&router, uri, mean, &mut rng, &mut loaded).await?;
             } else {
                 ingest.pause().await;
-                bytes = timed_block(&router, uri, &mut rng, &mut idle).await?;
+                bytes = timed_block(&router, uri, mean, &mut rng, &mut idle).await?;
             }
         }
     }
