@@ -602,6 +602,67 @@ async fn a_busy_run_is_flagged_on_its_page_and_in_the_api(db: Store) {
     );
 }
 
+both_engines!(a_gpus_results_read_packed_equal_the_plain_rows);
+/// `derived::gpu_results` (the GPU page, the per-driver API, the background refresh) reads a
+/// GPU's rows packed as one JSON value on SQLite: they must equal the rows as sqlx decodes them,
+/// to the last bit of every double, in the same order, busy and failed scenes included.
+async fn a_gpus_results_read_packed_equal_the_plain_rows(db: Store) {
+    use glperf_server::db::derived::{gpu_results, GpuResult};
+    let m = machine(RX6800, "AMD", "23.1.9");
+    let mut busy = run_at(
+        &m,
+        &[
+            1.0 / 3.0,
+            0.070_000_000_000_000_01,
+            123_456.789_012_345,
+            0.1,
+            7.0,
+            8.0,
+            9.0,
+        ],
+        Utc::now(),
+    );
+    busy.scenes[1].diagnostics.load = Some(LoadInfo {
+        steal_frac: None,
+        other_busy_frac: Some(0.5),
+        loadavg_1m: None,
+        cpu_mhz_min: None,
+        cpu_mhz_max: None,
+        busy: true,
+    });
+    insert(&db, &busy).await;
+    for r in &glperf_shared::fixture::realistic_runs(60, 5) {
+        insert(&db, r).await;
+    }
+    let gpus: Vec<i64> = with_pool!(&db, p => sqlx::query_scalar("SELECT id FROM gpus ORDER BY id")
+        .fetch_all(p)
+        .await)
+    .expect("gpus");
+    let (mut busy_rows, mut failed_rows, mut rows) = (0, 0, 0);
+    for id in gpus {
+        let packed = gpu_results(&db, id).await.expect("packed");
+        let plain: Vec<GpuResult> = with_pool!(&db, p => sqlx::query_as(
+            "SELECT r.id AS run_id, r.seq AS run_seq, r.received_at,
+                    COALESCE(r.driver_version, '') AS driver_version, sr.suite_version, sr.scene,
+                    sr.status, sr.fps, sr.mean_ms, sr.median_ms, sr.ci95_ms, sr.busy
+             FROM scene_results sr JOIN runs r ON r.seq = sr.run_seq
+             WHERE sr.gpu_id = $1 ORDER BY sr.run_seq, sr.scene",
+        )
+        .bind(id)
+        .fetch_all(p)
+        .await)
+        .expect("plain");
+        assert_eq!(packed, plain, "GPU {id}");
+        rows += plain.len();
+        busy_rows += plain.iter().filter(|r| r.busy).count();
+        failed_rows += plain.iter().filter(|r| r.mean_ms.is_none()).count();
+    }
+    // What the comparison covered: many rows, a busy one, failed scenes without a mean.
+    assert!(rows > 300, "{rows} rows");
+    assert_eq!(busy_rows, 1);
+    assert!(failed_rows > 0);
+}
+
 both_engines!(the_busy_migration_fills_stored_results_from_their_bodies);
 /// Migration `0011_scene_results_busy` (both engines): results stored before it have no `busy`
 /// column; its UPDATE sets the flag from each run body's scene `load.busy`, scene by scene, and

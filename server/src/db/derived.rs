@@ -15,8 +15,9 @@
 //!   these tables, so its write path and its cost stay as they are.
 
 use super::api::SceneSummary;
+use super::pages::{decode_error, exact_real, exact_value};
 use super::tx::{on_tx, Tx};
-use super::Store;
+use super::{PoolRef, Store};
 use crate::stats::{self, RatioCi};
 use crate::with_pool;
 use glperf_shared::audit::{audit, CiAudit, Verdict};
@@ -59,7 +60,80 @@ const RESULT_SQL: &str = "SELECT r.id AS run_id, r.seq AS run_seq, r.received_at
 
 /// Every scene result of GPU `gpu_id`, oldest run first (index `scene_results_group`).
 pub async fn gpu_results(db: &Store, gpu_id: i64) -> sqlx::Result<Vec<GpuResult>> {
-    with_pool!(db, pool => sqlx::query_as(RESULT_SQL).bind(gpu_id).fetch_all(pool).await)
+    match db.readers() {
+        PoolRef::Sqlite(pool) => {
+            let json: String = sqlx::query_scalar(&packed_results("$1"))
+                .bind(gpu_id)
+                .fetch_one(pool)
+                .await?;
+            unpack_results(&json)
+        }
+        PoolRef::Postgres(pool) => {
+            sqlx::query_as(RESULT_SQL)
+                .bind(gpu_id)
+                .fetch_all(pool)
+                .await
+        }
+    }
+}
+
+/// SQLite: [`RESULT_SQL`]'s rows for GPU `gpu` (an SQL expression) as one JSON array, in the
+/// same order, each REAL column as exact text ([`exact_real`]). A GPU of 100 runs has about 500
+/// rows of 12 columns; sqlx's SQLite driver copies every value on its connection's thread and
+/// frees it on the caller's, under SQLite's allocator mutex. Measured with the page bench
+/// under 100 runs/s (perf, 2-core VM): reading these rows was about half the background
+/// refresh's CPU, and the refresh about half of all the CPU the ingest load used; one value
+/// of about 100 kB instead costs one copy and a JSON parse.
+fn packed_results(gpu: &str) -> String {
+    format!(
+        "SELECT json_group_array(json_array(r.id, r.seq, r.received_at,
+                    COALESCE(r.driver_version, ''), sr.suite_version, sr.scene, sr.status,
+                    {}, {}, {}, {}, sr.busy) ORDER BY sr.run_seq, sr.scene)
+         FROM scene_results sr JOIN runs r ON r.seq = sr.run_seq WHERE sr.gpu_id = {gpu}",
+        exact_real("sr.fps"),
+        exact_real("sr.mean_ms"),
+        exact_real("sr.median_ms"),
+        exact_real("sr.ci95_ms"),
+    )
+}
+
+/// The rows of [`packed_results`]' JSON.
+fn unpack_results(json: &str) -> sqlx::Result<Vec<GpuResult>> {
+    type Packed = (
+        String,
+        i64,
+        String,
+        String,
+        String,
+        i64,
+        String,
+        String,
+        Option<String>,
+        Option<String>,
+        String,
+        i64,
+    );
+    let packed: Vec<Packed> = serde_json::from_str(json).map_err(decode_error)?;
+    let real = |t: String| t.parse::<f64>().map_err(decode_error);
+    packed
+        .into_iter()
+        .map(|p| {
+            Ok(GpuResult {
+                run_id: p.0,
+                run_seq: p.1,
+                received_at: p.2,
+                driver_version: p.3,
+                suite_version: p.4,
+                scene: p.5,
+                status: p.6,
+                fps: real(p.7)?,
+                mean_ms: exact_value(p.8)?,
+                median_ms: exact_value(p.9)?,
+                ci95_ms: real(p.10)?,
+                busy: p.11 != 0,
+            })
+        })
+        .collect()
 }
 
 /// One GPU × suite × scene × driver version.
@@ -277,19 +351,43 @@ struct Computed {
 /// generation first, then the runs, so the runs read are at least those of that generation
 /// (a newer run read as well only makes the rows stale again, never wrong and fresh).
 async fn compute(db: &Store, gpu_id: i64) -> sqlx::Result<Computed> {
-    let (state, rows): (Option<(i64, i64)>, Vec<GpuResult>) = with_pool!(db, pool => {
-        let mut tx = pool.begin().await?;
-        let state = sqlx::query_as("SELECT runs, generation FROM gpus WHERE id = $1")
-            .bind(gpu_id)
-            .fetch_optional(&mut *tx)
-            .await?;
-        let rows = match state {
-            Some(_) => sqlx::query_as(RESULT_SQL).bind(gpu_id).fetch_all(&mut *tx).await?,
-            None => Vec::new(),
-        };
-        tx.commit().await?;
-        (state, rows)
-    });
+    let (state, rows): (Option<(i64, i64)>, Vec<GpuResult>) = match db.readers() {
+        // One statement reads one snapshot: the generation and the rows together.
+        PoolRef::Sqlite(pool) => {
+            let sql = format!(
+                "SELECT g.runs, g.generation, ({}) FROM gpus g WHERE g.id = $1",
+                packed_results("g.id")
+            );
+            let found: Option<(i64, i64, String)> = sqlx::query_as(&sql)
+                .bind(gpu_id)
+                .fetch_optional(pool)
+                .await?;
+            match found {
+                Some((runs, generation, json)) => {
+                    (Some((runs, generation)), unpack_results(&json)?)
+                }
+                None => (None, Vec::new()),
+            }
+        }
+        PoolRef::Postgres(pool) => {
+            let mut tx = pool.begin().await?;
+            let state = sqlx::query_as("SELECT runs, generation FROM gpus WHERE id = $1")
+                .bind(gpu_id)
+                .fetch_optional(&mut *tx)
+                .await?;
+            let rows = match state {
+                Some(_) => {
+                    sqlx::query_as(RESULT_SQL)
+                        .bind(gpu_id)
+                        .fetch_all(&mut *tx)
+                        .await?
+                }
+                None => Vec::new(),
+            };
+            tx.commit().await?;
+            (state, rows)
+        }
+    };
     Ok(Computed {
         gpu_id,
         state,
