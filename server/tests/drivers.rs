@@ -613,7 +613,7 @@ async fn a_gpus_results_read_packed_equal_the_plain_rows(db: Store) {
         &m,
         &[
             1.0 / 3.0,
-            0.070_000_000_000_000_01,
+            f64::from_bits(0.07_f64.to_bits() + 1), // 17 significant digits
             123_456.789_012_345,
             0.1,
             7.0,
