@@ -6,18 +6,22 @@
 //! Why: on a machine with few cores a steady stream of submissions keeps the cores busy in
 //! bursts, and a page or API answer that arrives during one waits for a core although it waits
 //! on no lock. The operating system's scheduler resolves that contention if it knows which
-//! work may wait: the lane's threads have a nice value [`NICE`] higher, so a reader that wakes
-//! up is given a core before them, and they still get every core the readers leave idle (a
-//! submission is answered a little later, never refused). Measured with the page bench on two
-//! cores under 100 runs/s: with the lane at the readers' priority the pages' medians rose
-//! 30–100 %, with it at +10 they stayed within 0–45 % of idle (docs/measurements.md). A read
-//! flood slows submissions down instead of the reverse; the per-address limits
-//! ([`crate::limits`]) bound such a flood.
+//! work may wait. On Linux the lane's threads are in the idle scheduling class (`SCHED_IDLE`):
+//! a reader that wakes up takes the core from a lane thread at once, and the lane still gets
+//! every core the readers leave idle (a submission is answered a little later, never refused).
+//! Their nice value is raised by [`NICE`] as well, which is what remains where the idle class
+//! is refused, and all there is elsewhere. A read flood slows submissions down instead of the
+//! reverse, more so in the idle class (a lane thread then gets well under a hundredth of a core
+//! that readers keep busy, against about a tenth at nice +10); the per-address limits
+//! ([`crate::limits`]) bound such a flood. Measured (docs/measurements.md, "How long a reader
+//! waits for a core"): under 100 runs/s on two cores, the time from a reader thread's wake-up
+//! to its running had a 99.9th percentile of 0.9–1.6 ms with the lane at nice +10 and
+//! 0.16–0.20 ms in the idle class.
 //!
-//! Threads inherit their creator's nice value on Linux, so a SQLite connection opened from the
-//! lane (sqlx gives each connection a thread of its own) runs at the lane's priority too:
-//! [`run`] opens the writer's connections there. Elsewhere than Linux the lane is an ordinary
-//! runtime of its own.
+//! Threads inherit their creator's nice value and scheduling class on Linux, so a SQLite
+//! connection opened from the lane (sqlx gives each connection a thread of its own) runs at the
+//! lane's priority too: [`run`] opens the writer's connections there. Elsewhere than Linux the
+//! lane is an ordinary runtime of its own.
 //!
 //! One lane for the process, started on first use and never shut down: stores opened and
 //! closed by tests share it, and no runtime is dropped inside another.
@@ -33,40 +37,61 @@ use tokio::runtime::{Handle, Runtime};
 /// `nice` keeps its lane below its readers (and an unprivileged one is never refused).
 pub const NICE: i32 = 10;
 
-// Linux's `SCHED_IDLE` was tried instead of a nice value: no reader's p99 was better than at
-// nice +10, so the simpler nice value stays (docs/measurements.md).
+/// The lane's priority: the idle scheduling class (with the nice value [`NICE`] higher), or
+/// the normal class with a nice value this much higher.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Priority {
+    /// Linux's `SCHED_IDLE`, and [`NICE`] (the default).
+    Idle,
+    /// The normal class, the nice value this much higher (0: the readers' priority).
+    Nice(i32),
+}
 
-/// The variable that chooses another nice offset for the process (0 to 19), read when the
-/// lane starts: 0 runs the lane at the readers' priority, which is how the page bench shows
-/// what the lower priority buys.
+impl Priority {
+    /// How much higher the lane's nice value is.
+    pub fn nice_offset(self) -> i32 {
+        match self {
+            Priority::Idle => NICE,
+            Priority::Nice(n) => n,
+        }
+    }
+}
+
+/// The variable that chooses another priority for the process, read when the lane starts:
+/// `idle` (the default) or a nice offset from 0 to 19 in the normal class; 0 runs the lane at
+/// the readers' priority, which is how the page bench shows what the lower priority buys.
 pub const PRIORITY_VAR: &str = "GLPERF_LANE_PRIORITY";
 
 /// [`PRIORITY_VAR`]'s value read; an error names a bad one.
-pub fn parse_priority(value: &str) -> Result<i32, String> {
-    match value.trim().parse::<i32>() {
-        Ok(n) if (0..=19).contains(&n) => Ok(n),
+pub fn parse_priority(value: &str) -> Result<Priority, String> {
+    let value = value.trim();
+    if value == "idle" {
+        return Ok(Priority::Idle);
+    }
+    match value.parse::<i32>() {
+        Ok(n) if (0..=19).contains(&n) => Ok(Priority::Nice(n)),
         _ => Err(format!(
-            "{PRIORITY_VAR}={value:?}: expected a nice offset from 0 to 19"
+            "{PRIORITY_VAR}={value:?}: expected `idle` or a nice offset from 0 to 19"
         )),
     }
 }
 
-fn chosen_priority() -> i32 {
+fn chosen_priority() -> Priority {
     match std::env::var(PRIORITY_VAR) {
-        Err(_) => NICE,
+        Err(_) => Priority::Idle,
         Ok(v) => parse_priority(&v).unwrap_or_else(|e| {
             tracing::warn!("{e}; using the default");
-            NICE
+            Priority::Idle
         }),
     }
 }
 
 static LANE: OnceLock<Runtime> = OnceLock::new();
-static PRIORITY: OnceLock<i32> = OnceLock::new();
+static PRIORITY: OnceLock<Priority> = OnceLock::new();
 
-/// How much higher the lane's nice value is than the rest of the process (chosen when it
-/// starts: [`NICE`] unless [`PRIORITY_VAR`] says otherwise).
-pub fn priority() -> i32 {
+/// The lane's priority (chosen when it starts: [`Priority::Idle`] unless [`PRIORITY_VAR`] says
+/// otherwise).
+pub fn priority() -> Priority {
     *PRIORITY.get_or_init(chosen_priority)
 }
 
@@ -83,22 +108,55 @@ fn lane() -> &'static Runtime {
     })
 }
 
-/// Lowers the calling (new) thread's priority to [`priority`]. On Linux the nice value belongs
-/// to each thread (setpriority(2) on a thread id), and a thread inherits it from the thread
-/// that creates it, which is what the lane relies on.
+/// Lowers the calling (new) thread's priority to [`priority`]. On Linux the nice value and the
+/// scheduling class belong to each thread (setpriority(2) on a thread id, sched_setscheduler(2)
+/// with id 0), and a thread inherits both from the thread that creates it, which is what the
+/// lane relies on.
 fn lower_priority() {
     #[cfg(target_os = "linux")]
     {
-        let offset = priority();
+        let chosen = priority();
         let me = rustix::thread::gettid();
         let result = current_nice().and_then(|now| {
-            rustix::process::setpriority_process(Some(me), (now + offset).min(19))
+            rustix::process::setpriority_process(Some(me), (now + chosen.nice_offset()).min(19))
                 .map_err(std::io::Error::from)
         });
         if let Err(e) = result {
             tracing::warn!(error = %e, "cannot lower the background lane's priority");
         }
+        if chosen == Priority::Idle {
+            if let Err(e) = enter_idle_class() {
+                tracing::warn!(error = %e, "cannot put the background lane in the idle class");
+            }
+        }
     }
+}
+
+/// Moves the calling thread into Linux's idle scheduling class (`SCHED_IDLE`), which any
+/// unprivileged thread may enter.
+#[cfg(target_os = "linux")]
+#[allow(unsafe_code)]
+fn enter_idle_class() -> std::io::Result<()> {
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: `param` is a valid `sched_param` that outlives the call, which only reads it;
+    // id 0 names the calling thread. No memory is shared or handed over.
+    let done = unsafe { libc::sched_setscheduler(0, libc::SCHED_IDLE, &param) };
+    if done == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}
+
+/// Whether the calling thread is in the idle scheduling class (Linux; from `/proc`: the
+/// `policy` field of the thread's `stat`, 5 for `SCHED_IDLE`).
+#[cfg(target_os = "linux")]
+pub fn in_idle_class() -> std::io::Result<bool> {
+    let stat = std::fs::read_to_string("/proc/thread-self/stat")?;
+    // The fields after the name in parentheses; `policy` is the 41st field of the line.
+    let after = &stat[stat.rfind(')').map_or(0, |i| i + 1)..];
+    let policy = after.split_whitespace().nth(38).unwrap_or_default();
+    Ok(policy == "5")
 }
 
 /// The lane's runtime, to spawn on.
@@ -152,46 +210,54 @@ pub fn current_nice() -> std::io::Result<i32> {
 mod tests {
     use super::*;
 
-    /// Whether a thread with this nice value runs at the lane's priority.
-    fn lowered(nice: i32, base: i32) -> bool {
-        nice == (base + priority()).min(19)
+    /// Whether a thread with this nice value and class runs at the lane's priority.
+    fn lowered((nice, idle): (i32, bool), base: i32) -> bool {
+        nice == (base + priority().nice_offset()).min(19) && idle == (priority() == Priority::Idle)
+    }
+
+    fn mine() -> (i32, bool) {
+        (
+            current_nice().expect("nice"),
+            in_idle_class().expect("policy"),
+        )
     }
 
     #[tokio::test]
     async fn lane_threads_run_at_the_lower_priority_and_callers_keep_theirs() {
-        let before = current_nice().expect("nice");
-        let nice = compute(|| current_nice().expect("nice")).await;
+        let before = mine();
+        let lane = compute(mine).await;
         assert!(
-            lowered(nice, before),
-            "lane thread: nice {nice}, base {before}"
+            lowered(lane, before.0),
+            "lane thread: {lane:?}, caller {before:?}"
         );
         if std::env::var_os(PRIORITY_VAR).is_none() {
-            assert_eq!(priority(), NICE);
+            assert_eq!(priority(), Priority::Idle);
+            assert!(lane.1, "the default is the idle class");
         }
-        assert_eq!(current_nice().expect("nice"), before, "caller untouched");
+        assert_eq!(mine(), before, "caller untouched");
+        assert!(!before.1, "the caller is in the normal class");
     }
 
     #[tokio::test]
     async fn a_thread_the_lane_starts_inherits_its_priority() {
         // What a SQLite connection opened on the lane relies on: sqlx starts its thread there.
         let base = current_nice().expect("nice");
-        let nice = compute(|| {
-            std::thread::spawn(|| current_nice().expect("nice"))
-                .join()
-                .expect("joined")
-        })
-        .await;
-        assert!(lowered(nice, base), "child: nice {nice}, base {base}");
+        let child = compute(|| std::thread::spawn(mine).join().expect("joined")).await;
+        assert!(lowered(child, base), "child: {child:?}, base {base}");
     }
 
     #[test]
     fn the_priority_variable_is_read_strictly() {
-        assert_eq!(parse_priority("0"), Ok(0));
-        assert_eq!(parse_priority(" 7 "), Ok(7));
-        assert_eq!(parse_priority("19"), Ok(19));
-        for bad in ["20", "-1", "", "idle", "1.5"] {
+        assert_eq!(parse_priority("0"), Ok(Priority::Nice(0)));
+        assert_eq!(parse_priority(" 7 "), Ok(Priority::Nice(7)));
+        assert_eq!(parse_priority("19"), Ok(Priority::Nice(19)));
+        assert_eq!(parse_priority("idle"), Ok(Priority::Idle));
+        assert_eq!(parse_priority(" idle\n"), Ok(Priority::Idle));
+        for bad in ["20", "-1", "", "IDLE", "1.5", "idle10"] {
             assert!(parse_priority(bad).is_err(), "{bad:?}");
         }
+        assert_eq!(Priority::Idle.nice_offset(), NICE);
+        assert_eq!(Priority::Nice(3).nice_offset(), 3);
     }
 
     #[tokio::test]

@@ -130,8 +130,8 @@ pub async fn open_with(url: &str, checkpoints: Checkpoints) -> anyhow::Result<cr
 
 #[cfg(all(test, target_os = "linux"))]
 mod tests {
-    /// This process's threads: (name, nice value), from `/proc/self/task`.
-    fn threads() -> Vec<(String, i32)> {
+    /// This process's threads: (name, nice value, in the idle class), from `/proc/self/task`.
+    fn threads() -> Vec<(String, i32, bool)> {
         let mut out = Vec::new();
         for task in std::fs::read_dir("/proc/self/task").expect("tasks") {
             let dir = task.expect("task").path();
@@ -143,30 +143,44 @@ mod tests {
             };
             // Fields after the name in parentheses; nice is the 19th field of the line.
             let after = &stat[stat.rfind(')').expect("stat") + 1..];
-            let nice = after.split_whitespace().nth(16).expect("nice");
-            out.push((comm.trim().to_owned(), nice.parse().expect("a number")));
+            let fields: Vec<&str> = after.split_whitespace().collect();
+            // The 41st is the scheduling policy, 5 for `SCHED_IDLE`.
+            let idle = fields.get(38) == Some(&"5");
+            out.push((
+                comm.trim().to_owned(),
+                fields[16].parse().expect("a number"),
+                idle,
+            ));
         }
         out
     }
 
     #[tokio::test]
     async fn the_writers_connections_run_at_the_lanes_priority_and_the_readers_do_not() {
-        if crate::lane::priority() == 0 {
+        if crate::lane::priority() == crate::lane::Priority::Nice(0) {
             return; // the lane asked to run at the readers' priority
         }
         let dir = tempfile::tempdir().expect("tempdir");
         let url = format!("sqlite://{}", dir.path().join("t.db").display());
         let store = super::open(&url).await.expect("open");
         let base = crate::lane::current_nice().expect("nice");
-        let sqlite: Vec<i32> = threads()
+        let idle_class = crate::lane::priority() == crate::lane::Priority::Idle;
+        let sqlite: Vec<(i32, bool)> = threads()
             .into_iter()
-            .filter(|(name, _)| name.starts_with("sqlx-sqlite"))
-            .map(|(_, nice)| nice)
+            .filter(|(name, _, _)| name.starts_with("sqlx-sqlite"))
+            .map(|(_, nice, idle)| (nice, idle))
             .collect();
-        // Writer, checkpointer and the refresher's reader: at least three threads lowered;
-        // the readers' first connection at least one not (other tests' stores add to both).
-        let lowered = sqlite.iter().filter(|&&n| n > base).count();
-        let normal = sqlite.iter().filter(|&&n| n == base).count();
+        // Writer, checkpointer and the refresher's reader: at least three threads lowered (and
+        // in the idle class where the lane is); the readers' first connection at least one not
+        // (other tests' stores add to both).
+        let lowered = sqlite
+            .iter()
+            .filter(|&&(n, idle)| n > base && idle == idle_class)
+            .count();
+        let normal = sqlite
+            .iter()
+            .filter(|&&(n, idle)| n == base && !idle)
+            .count();
         assert!(lowered >= 3, "lowered {lowered} of {sqlite:?}, base {base}");
         assert!(
             normal >= 1,
