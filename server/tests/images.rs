@@ -651,3 +651,40 @@ async fn many_frames_are_listed_one_window_at_a_time(db: Store) {
     assert!(page.text.contains("frames 21–25 of 25"));
     assert_eq!(page.text.matches("data-frame=").count(), 5);
 }
+
+/// SQLite stores `bytes` after the PNG in each row of `images`, behind the PNG's overflow
+/// pages: summing it over the table reads the whole store. The store's size
+/// (`GET /api/v1/images`) must come from the index of migration 0012 instead.
+#[tokio::test]
+async fn the_store_size_is_summed_from_an_index_on_sqlite() {
+    let db = engines::sqlite().await;
+    let app = router(&db.store);
+    let u = upload_of(&picture(0, false));
+    name_frames(&app, &[&u.sha]).await;
+    let uri = format!("/api/v1/images/{}?width={SIZE}&height={SIZE}", u.sha);
+    let stored = put(&app, &uri, u.png.clone(), None).await;
+    assert_eq!(stored.status, StatusCode::CREATED, "{}", stored.text);
+    use sqlx::Row;
+    let glperf_server::db::PoolRef::Sqlite(pool) = db.store.readers() else {
+        panic!("engines::sqlite() opened another engine");
+    };
+    let rows = sqlx::query(
+        "EXPLAIN QUERY PLAN SELECT CAST(COALESCE(SUM(bytes), 0) AS BIGINT) FROM images",
+    )
+    .fetch_all(pool)
+    .await
+    .expect("plan");
+    let plan: Vec<String> = rows
+        .iter()
+        .map(|r| r.try_get::<String, _>("detail").expect("detail"))
+        .collect();
+    assert!(
+        plan.iter()
+            .any(|d| d.contains("COVERING INDEX images_bytes")),
+        "{plan:?}"
+    );
+    let size = get(&app, "/api/v1/images").await;
+    assert_eq!(size.json["images"], 1);
+    assert_eq!(size.json["bytes"], u.png.len());
+    db.finish().await;
+}
