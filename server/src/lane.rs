@@ -13,8 +13,8 @@
 //! is refused, and all there is elsewhere. A read flood slows submissions down instead of the
 //! reverse, more so in the idle class (a lane thread then gets well under a hundredth of a core
 //! that readers keep busy, against about a tenth at nice +10); the per-address limits
-//! ([`crate::limits`]) bound such a flood. Measured (docs/measurements.md, "How long a reader
-//! waits for a core"): under 100 runs/s on two cores, the time from a reader thread's wake-up
+//! ([`crate::limits`]) bound such a flood. Measured (docs/measurements.md, "Where the ingest's
+//! CPU goes"): under 100 runs/s on two cores, the time from a reader thread's wake-up
 //! to its running had a 99.9th percentile of 0.9–1.6 ms with the lane at nice +10 and
 //! 0.16–0.20 ms in the idle class.
 //!

@@ -80,6 +80,10 @@ pub async fn open_with(url: &str, checkpoints: Checkpoints) -> anyhow::Result<cr
             SqlitePoolOptions::new()
                 .max_connections(connections)
                 .acquire_timeout(Duration::from_secs(10))
+                // A connection to a local file cannot go stale the way a socket does; sqlx's
+                // liveness ping before each acquire would cost every read a round trip to the
+                // connection's thread.
+                .test_before_acquire(false)
                 .connect_with(options)
                 .await
                 .with_context(|| format!("cannot open database {url}"))
