@@ -247,6 +247,18 @@ mod tests {
     }
 
     #[test]
+    fn entering_the_idle_class_reports_what_happened() {
+        // On a thread of its own, so that no other test's thread is moved.
+        std::thread::spawn(|| {
+            assert!(!in_idle_class().expect("policy"), "a new thread is normal");
+            enter_idle_class().expect("any thread may enter the idle class");
+            assert!(in_idle_class().expect("policy"));
+        })
+        .join()
+        .expect("joined");
+    }
+
+    #[test]
     fn the_priority_variable_is_read_strictly() {
         assert_eq!(parse_priority("0"), Ok(Priority::Nice(0)));
         assert_eq!(parse_priority(" 7 "), Ok(Priority::Nice(7)));
