@@ -81,9 +81,10 @@ pub async fn gpu_results(db: &Store, gpu_id: i64) -> sqlx::Result<Vec<GpuResult>
 /// same order, each REAL column as exact text ([`exact_real`]). A GPU of 100 runs has about 500
 /// rows of 12 columns; sqlx's SQLite driver copies every value on its connection's thread and
 /// frees it on the caller's, under SQLite's allocator mutex. Measured with the page bench
-/// under 100 runs/s (perf, 2-core VM): reading these rows was about half the background
-/// refresh's CPU, and the refresh about half of all the CPU the ingest load used; one value
-/// of about 100 kB instead costs one copy and a JSON parse.
+/// under 100 runs/s (perf, 2-core VM; docs/measurements.md, "Where the ingest's CPU goes"):
+/// the refresh was two thirds of the background lane's CPU, mostly these copies; one value of
+/// about 100 kB instead costs one copy and a JSON parse, and the CPU per stored run fell by
+/// 30–40 %.
 fn packed_results(gpu: &str) -> String {
     format!(
         "SELECT json_group_array(json_array(r.id, r.seq, r.received_at,
@@ -348,8 +349,9 @@ struct Computed {
 }
 
 /// Reads GPU `gpu_id`'s runs and computes its figures, on the readers' connections: the
-/// generation first, then the runs, so the runs read are at least those of that generation
-/// (a newer run read as well only makes the rows stale again, never wrong and fresh).
+/// generation first, then the runs (on SQLite both in one statement, one snapshot), so the
+/// runs read are at least those of that generation (a newer run read as well only makes the
+/// rows stale again, never wrong and fresh).
 async fn compute(db: &Store, gpu_id: i64) -> sqlx::Result<Computed> {
     let (state, rows): (Option<(i64, i64)>, Vec<GpuResult>) = match db.readers() {
         // One statement reads one snapshot: the generation and the rows together.
