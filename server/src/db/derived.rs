@@ -98,40 +98,44 @@ fn packed_results(gpu: &str) -> String {
     )
 }
 
+/// One row of [`packed_results`]' JSON, its cells in order (serde reads a struct from an
+/// array field by field); the doubles as exact text.
+#[derive(serde::Deserialize)]
+struct PackedResult {
+    run_id: String,
+    run_seq: i64,
+    received_at: String,
+    driver_version: String,
+    suite_version: String,
+    scene: i64,
+    status: String,
+    fps: String,
+    mean_ms: Option<String>,
+    median_ms: Option<String>,
+    ci95_ms: String,
+    busy: i64,
+}
+
 /// The rows of [`packed_results`]' JSON.
 fn unpack_results(json: &str) -> sqlx::Result<Vec<GpuResult>> {
-    type Packed = (
-        String,
-        i64,
-        String,
-        String,
-        String,
-        i64,
-        String,
-        String,
-        Option<String>,
-        Option<String>,
-        String,
-        i64,
-    );
-    let packed: Vec<Packed> = serde_json::from_str(json).map_err(decode_error)?;
+    let packed: Vec<PackedResult> = serde_json::from_str(json).map_err(decode_error)?;
     let real = |t: String| t.parse::<f64>().map_err(decode_error);
     packed
         .into_iter()
         .map(|p| {
             Ok(GpuResult {
-                run_id: p.0,
-                run_seq: p.1,
-                received_at: p.2,
-                driver_version: p.3,
-                suite_version: p.4,
-                scene: p.5,
-                status: p.6,
-                fps: real(p.7)?,
-                mean_ms: exact_value(p.8)?,
-                median_ms: exact_value(p.9)?,
-                ci95_ms: real(p.10)?,
-                busy: p.11 != 0,
+                run_id: p.run_id,
+                run_seq: p.run_seq,
+                received_at: p.received_at,
+                driver_version: p.driver_version,
+                suite_version: p.suite_version,
+                scene: p.scene,
+                status: p.status,
+                fps: real(p.fps)?,
+                mean_ms: exact_value(p.mean_ms)?,
+                median_ms: exact_value(p.median_ms)?,
+                ci95_ms: real(p.ci95_ms)?,
+                busy: p.busy != 0,
             })
         })
         .collect()
