@@ -148,15 +148,24 @@ fn enter_idle_class() -> std::io::Result<()> {
     }
 }
 
-/// Whether the calling thread is in the idle scheduling class (Linux; from `/proc`: the
-/// `policy` field of the thread's `stat`, 5 for `SCHED_IDLE`).
+/// Whether the calling thread is in the idle scheduling class (Linux; from `/proc`).
 #[cfg(target_os = "linux")]
 pub fn in_idle_class() -> std::io::Result<bool> {
     let stat = std::fs::read_to_string("/proc/thread-self/stat")?;
-    // The fields after the name in parentheses; `policy` is the 41st field of the line.
-    let after = &stat[stat.rfind(')').map_or(0, |i| i + 1)..];
-    let policy = after.split_whitespace().nth(38).unwrap_or_default();
-    Ok(policy == "5")
+    parse_thread_stat(&stat)
+        .map(|(_, idle)| idle)
+        .ok_or_else(|| std::io::Error::other(format!("unreadable thread stat: {stat:?}")))
+}
+
+/// A thread's nice value and whether it is in the idle class, from its `/proc/.../stat` line:
+/// the fields after the name in parentheses, nice the 19th field of the line, `policy` the 41st
+/// (5 for `SCHED_IDLE`). `None` when the line has fewer fields.
+#[cfg(target_os = "linux")]
+pub fn parse_thread_stat(stat: &str) -> Option<(i32, bool)> {
+    let after = &stat[stat.rfind(')')? + 1..];
+    let fields: Vec<&str> = after.split_whitespace().collect();
+    let nice = fields.get(16)?.parse().ok()?;
+    Some((nice, *fields.get(38)? == "5"))
 }
 
 /// The lane's runtime, to spawn on.
@@ -256,6 +265,26 @@ mod tests {
         })
         .join()
         .expect("joined");
+    }
+
+    #[test]
+    fn a_thread_stat_line_gives_its_nice_value_and_class() {
+        // 52 fields as Linux writes them; the name may hold spaces and parentheses.
+        let line = |nice: &str, policy: &str| {
+            let mut f: Vec<String> = (3..=52).map(|n| n.to_string()).collect();
+            f[19 - 3] = nice.to_owned();
+            f[41 - 3] = policy.to_owned();
+            format!("4242 (sqlx (x) w) {}", f.join(" "))
+        };
+        assert_eq!(parse_thread_stat(&line("10", "5")), Some((10, true)));
+        assert_eq!(parse_thread_stat(&line("-3", "0")), Some((-3, false)));
+        assert_eq!(parse_thread_stat("4242 (short) S 1 2"), None);
+        assert_eq!(parse_thread_stat("no parenthesis"), None);
+        let own = std::fs::read_to_string("/proc/thread-self/stat").expect("stat");
+        assert_eq!(
+            parse_thread_stat(&own).map(|(n, _)| n),
+            Some(current_nice().expect("nice"))
+        );
     }
 
     #[test]

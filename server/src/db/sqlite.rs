@@ -145,16 +145,8 @@ mod tests {
             ) else {
                 continue; // the thread ended meanwhile
             };
-            // Fields after the name in parentheses; nice is the 19th field of the line.
-            let after = &stat[stat.rfind(')').expect("stat") + 1..];
-            let fields: Vec<&str> = after.split_whitespace().collect();
-            // The 41st is the scheduling policy, 5 for `SCHED_IDLE`.
-            let idle = fields.get(38) == Some(&"5");
-            out.push((
-                comm.trim().to_owned(),
-                fields[16].parse().expect("a number"),
-                idle,
-            ));
+            let (nice, idle) = crate::lane::parse_thread_stat(&stat).expect("stat");
+            out.push((comm.trim().to_owned(), nice, idle));
         }
         out
     }
