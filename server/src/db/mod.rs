@@ -24,6 +24,7 @@ pub mod postgres;
 mod refresher;
 pub mod regroup;
 pub mod sqlite;
+pub mod sqlite_library;
 pub mod summary_cache;
 pub mod summary_row;
 mod tx;

@@ -59,6 +59,7 @@ pub async fn open(url: &str) -> anyhow::Result<crate::db::Store> {
 
 /// [`open`], choosing who checkpoints the WAL (see [`crate::db::checkpoint`]).
 pub async fn open_with(url: &str, checkpoints: Checkpoints) -> anyhow::Result<crate::db::Store> {
+    crate::db::sqlite_library::configure();
     let options = SqliteConnectOptions::from_str(url)
         .with_context(|| format!("bad database URL {url:?}"))?
         .create_if_missing(true)
