@@ -663,6 +663,55 @@ async fn a_gpus_results_read_packed_equal_the_plain_rows(db: Store) {
     assert!(failed_rows > 0);
 }
 
+both_engines!(a_scenes_audits_read_packed_equal_the_plain_rows);
+/// `derived::scene_audits` (`/api/v1/scenes/{n}/results`) reads a scene's cached audits packed
+/// as one JSON value on SQLite: they must equal the rows as sqlx decodes them, in the same
+/// order (GPU slug, then driver version), busy runs and every verdict included.
+async fn a_scenes_audits_read_packed_equal_the_plain_rows(db: Store) {
+    use glperf_server::db::derived::{scene_audits, AuditRow};
+    seed_verdicts(&db).await;
+    for r in &glperf_shared::fixture::realistic_runs(60, 5) {
+        insert(&db, r).await;
+    }
+    let groups: Vec<(String, i64)> = with_pool!(&db, p => sqlx::query_as(
+        "SELECT DISTINCT suite_version, scene FROM driver_summary ORDER BY 1, 2",
+    )
+    .fetch_all(p)
+    .await)
+    .expect("groups");
+    let (mut rows, mut busy, mut slugs, mut verdicts) = (0, 0, Vec::new(), Vec::new());
+    for (suite, scene) in &groups {
+        let packed = scene_audits(&db, suite, *scene).await.expect("packed");
+        let plain: Vec<AuditRow> = with_pool!(&db, p => sqlx::query_as(
+            "SELECT g.slug, d.driver_version, d.audit_runs, d.audit_holding,
+                    COALESCE(d.audit_busy, 0) AS audit_busy, d.audit_verdict
+             FROM driver_summary d JOIN gpus g ON g.id = d.gpu_id
+             WHERE d.suite_version = $1 AND d.scene = $2
+             ORDER BY g.slug, d.driver_version",
+        )
+        .bind(suite)
+        .bind(scene)
+        .fetch_all(p)
+        .await)
+        .expect("plain");
+        assert_eq!(packed, plain, "suite {suite}, scene {scene}");
+        rows += plain.len();
+        busy += plain.iter().filter(|a| a.audit_busy > 0).count();
+        slugs.extend(plain.iter().map(|a| a.slug.clone()));
+        verdicts.extend(plain.iter().map(|a| a.audit_verdict.clone()));
+    }
+    // What the comparison covered: several GPUs, groups with busy runs left out, more than
+    // one verdict.
+    slugs.sort();
+    slugs.dedup();
+    verdicts.sort();
+    verdicts.dedup();
+    assert!(rows > 20, "{rows} rows");
+    assert!(slugs.len() > 2, "{slugs:?}");
+    assert!(busy > 0);
+    assert!(verdicts.len() > 1, "{verdicts:?}");
+}
+
 both_engines!(the_busy_migration_fills_stored_results_from_their_bodies);
 /// Migration `0011_scene_results_busy` (both engines): results stored before it have no `busy`
 /// column; its UPDATE sets the flag from each run body's scene `load.busy`, scene by scene, and

@@ -824,8 +824,8 @@ fn count32(n: i64) -> u32 {
 }
 
 /// One cached audit of a scene: GPU, driver, how many bars hold, the busy runs left out and the
-/// verdict.
-#[derive(Debug, Clone, sqlx::FromRow)]
+/// verdict. Its fields in this order are also a row of [`scene_audits`]' packed JSON.
+#[derive(Debug, Clone, PartialEq, sqlx::FromRow, serde::Deserialize)]
 pub struct AuditRow {
     pub slug: String,
     pub driver_version: String,
@@ -955,22 +955,49 @@ pub async fn scene_audit_totals(
     }
 }
 
+/// [`scene_audits`]' rows, from `$1` the suite and `$2` the scene.
+const SCENE_AUDITS_FROM: &str = "FROM driver_summary d JOIN gpus g ON g.id = d.gpu_id
+    WHERE d.suite_version = $1 AND d.scene = $2
+      AND d.audit_verdict IS NOT NULL AND d.audit_runs IS NOT NULL
+      AND d.audit_holding IS NOT NULL";
+
 /// Every cached group of scene `scene` in suite `suite` with its audit, every GPU, `too_few`
-/// ones included (index `driver_summary_scene`). Rows cached before verdicts are left out.
+/// ones included (index `driver_summary_scene`), ordered by GPU slug and driver version. Rows
+/// cached before verdicts are left out.
+///
+/// A thousand GPUs of ten drivers each are 10,000 rows of 6 columns, so SQLite packs them as
+/// one JSON value (as [`scene_audit_totals`] does): measured with `perf` on the page bench's
+/// `/api/v1/scenes/1/results` (2-core VM, docs/measurements.md, "The scene results' audits
+/// packed"), the allocator took 41 % of that answer's CPU, sqlx copying each value on the
+/// connection's thread and freeing it on the reader's.
 pub async fn scene_audits(db: &Store, suite: &str, scene: i64) -> sqlx::Result<Vec<AuditRow>> {
-    with_pool!(db, pool => sqlx::query_as(
-        "SELECT g.slug, d.driver_version, d.audit_runs, d.audit_holding,
-                COALESCE(d.audit_busy, 0) AS audit_busy, d.audit_verdict
-         FROM driver_summary d JOIN gpus g ON g.id = d.gpu_id
-         WHERE d.suite_version = $1 AND d.scene = $2
-           AND d.audit_verdict IS NOT NULL AND d.audit_runs IS NOT NULL
-           AND d.audit_holding IS NOT NULL
-         ORDER BY g.slug, d.driver_version",
-    )
-    .bind(suite)
-    .bind(scene)
-    .fetch_all(pool)
-    .await)
+    match db.readers() {
+        PoolRef::Sqlite(pool) => {
+            let json: String = sqlx::query_scalar(&format!(
+                "SELECT json_group_array(json_array(g.slug, d.driver_version, d.audit_runs,
+                        d.audit_holding, COALESCE(d.audit_busy, 0), d.audit_verdict)
+                        ORDER BY g.slug, d.driver_version)
+                 {SCENE_AUDITS_FROM}"
+            ))
+            .bind(suite)
+            .bind(scene)
+            .fetch_one(pool)
+            .await?;
+            serde_json::from_str(&json).map_err(decode_error)
+        }
+        PoolRef::Postgres(pool) => {
+            sqlx::query_as(&format!(
+                "SELECT g.slug, d.driver_version, d.audit_runs, d.audit_holding,
+                        COALESCE(d.audit_busy, 0) AS audit_busy, d.audit_verdict
+                 {SCENE_AUDITS_FROM}
+                 ORDER BY g.slug, d.driver_version"
+            ))
+            .bind(suite)
+            .bind(scene)
+            .fetch_all(pool)
+            .await
+        }
+    }
 }
 
 #[cfg(test)]
