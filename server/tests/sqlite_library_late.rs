@@ -2,33 +2,16 @@
 //! opened (a connection of sqlx's own first): the settings are refused, the store says so and
 //! works all the same. One test in its own binary (its own process), so that the order holds.
 
+mod api_support;
+
+use api_support::{capture_logs, logged};
 use glperf_server::db::sqlite;
 use glperf_server::db::sqlite_library::{self, Configured};
 use sqlx::ConnectOptions;
-use std::sync::{Arc, Mutex};
-
-/// What the store logs, kept for the test to read.
-#[derive(Clone, Default)]
-struct Logged(Arc<Mutex<Vec<u8>>>);
-
-impl std::io::Write for Logged {
-    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        self.0.lock().expect("log").extend_from_slice(buf);
-        Ok(buf.len())
-    }
-    fn flush(&mut self) -> std::io::Result<()> {
-        Ok(())
-    }
-}
 
 #[tokio::test]
 async fn a_store_opened_after_sqlite_started_keeps_the_statistics_and_works() {
-    let logged = Logged::default();
-    let writer = logged.clone();
-    tracing_subscriber::fmt()
-        .with_writer(move || writer.clone())
-        .with_ansi(false)
-        .init();
+    let (_guard, logs) = capture_logs();
     let mut early = sqlx::sqlite::SqliteConnectOptions::new()
         .filename(":memory:")
         .connect()
@@ -47,7 +30,7 @@ async fn a_store_opened_after_sqlite_started_keeps_the_statistics_and_works() {
         .await
         .expect("open");
     assert_eq!(sqlite_library::configure(), Configured::TooLate);
-    let log = String::from_utf8(logged.0.lock().expect("log").clone()).expect("UTF-8");
+    let log = logged(&logs);
     assert!(
         log.contains("WARN") && log.contains("memory statistics stay on"),
         "{log}"

@@ -19,6 +19,7 @@ use glperf_shared::scenes::SCENE_COUNT;
 use glperf_shared::{ErrorPoint, Run, SceneResult, SceneStatus};
 use http_body_util::BodyExt;
 use serde_json::Value;
+use std::sync::{Arc, Mutex};
 use tower::ServiceExt;
 
 pub const SUITE_A: &str = "suite-a-0123456789abcdef";
@@ -228,4 +229,35 @@ pub async fn counts(pool: &Store) -> [i64; 5] {
     glperf_server::db::api::row_counts(pool)
         .await
         .expect("counts")
+}
+
+/// A log writer that keeps what it is given, for [`capture_logs`].
+struct Logs(Arc<Mutex<Vec<u8>>>);
+
+impl std::io::Write for Logs {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.lock().expect("log").extend_from_slice(buf);
+        Ok(buf.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+/// Keeps what this thread logs (INFO and above) while the guard lives; read it with
+/// [`logged`].
+pub fn capture_logs() -> (tracing::subscriber::DefaultGuard, Arc<Mutex<Vec<u8>>>) {
+    let buf = Arc::new(Mutex::new(Vec::new()));
+    let writer = buf.clone();
+    let subscriber = tracing_subscriber::fmt()
+        .with_writer(move || Logs(writer.clone()))
+        .with_ansi(false)
+        .with_max_level(tracing::Level::INFO)
+        .finish();
+    (tracing::subscriber::set_default(subscriber), buf)
+}
+
+/// What [`capture_logs`] has kept so far.
+pub fn logged(buf: &Arc<Mutex<Vec<u8>>>) -> String {
+    String::from_utf8_lossy(&buf.lock().expect("log")).into_owned()
 }
