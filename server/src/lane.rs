@@ -86,6 +86,9 @@ fn chosen_priority() -> Priority {
     }
 }
 
+/// The name of the lane's threads.
+pub const THREAD_NAME: &str = "glperf-lane";
+
 static LANE: OnceLock<Runtime> = OnceLock::new();
 static PRIORITY: OnceLock<Priority> = OnceLock::new();
 
@@ -99,7 +102,7 @@ fn lane() -> &'static Runtime {
     LANE.get_or_init(|| {
         tokio::runtime::Builder::new_multi_thread()
             .worker_threads(crate::images::work::cores())
-            .thread_name("glperf-lane")
+            .thread_name(THREAD_NAME)
             .on_thread_start(lower_priority)
             .enable_all()
             .build()

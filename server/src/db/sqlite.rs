@@ -5,6 +5,7 @@ use crate::db::checkpoint::{Checkpointer, Checkpoints};
 use anyhow::Context;
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
 use std::str::FromStr;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -44,6 +45,10 @@ pub struct SqliteStore {
     /// nothing, where contending writers would each sleep in SQLite's busy handler.
     /// `BEGIN IMMEDIATE` and the busy timeout still cover another process on the same file.
     pub(crate) write_lock: Arc<tokio::sync::Mutex<crate::db::summary_cache::SummaryCache>>,
+    /// How many times this store's connections on the lane have offered their core to other
+    /// threads ([`yield_on_the_lane`]); what its test reads.
+    #[cfg_attr(not(test), allow(dead_code))]
+    pub(crate) lane_yields: Arc<AtomicU64>,
 }
 
 /// Opens (creating if missing) and migrates the SQLite database at `url`, and starts its
@@ -75,10 +80,13 @@ pub async fn open_with(url: &str, checkpoints: Checkpoints) -> anyhow::Result<cr
             "journal_size_limit",
             crate::db::checkpoint::WAL_SIZE_LIMIT.to_string(),
         );
+    let lane_yields = Arc::new(AtomicU64::new(0));
     let connect = |options: SqliteConnectOptions, connections: u32| {
         let url = url.to_owned();
+        let yields = lane_yields.clone();
         async move {
             SqlitePoolOptions::new()
+                .after_connect(move |conn, _| Box::pin(yield_on_the_lane(conn, yields.clone())))
                 .max_connections(connections)
                 .acquire_timeout(Duration::from_secs(10))
                 // A connection to a local file cannot go stale the way a socket does; sqlx's
@@ -119,6 +127,7 @@ pub async fn open_with(url: &str, checkpoints: Checkpoints) -> anyhow::Result<cr
         refresher,
         commits,
         write_lock,
+        lane_yields,
     };
     let store = crate::db::Store::Sqlite(sqlite.clone());
     crate::db::regroup::run_pending(&store)
@@ -131,6 +140,43 @@ pub async fn open_with(url: &str, checkpoints: Checkpoints) -> anyhow::Result<cr
     });
     store.refresher().start(background);
     Ok(store)
+}
+
+/// How many SQLite virtual-machine instructions a lane connection runs between two offers of
+/// its core ([`yield_on_the_lane`]): about 30 µs of a scan on this project's development machine
+/// (1,000 instructions took 7 µs), against about 0.5 µs per offer.
+const OPS_BETWEEN_YIELDS: i32 = 4_000;
+
+/// On a connection whose thread runs at the lane's priority (it was opened on the lane), makes
+/// SQLite offer the core to other threads every [`OPS_BETWEEN_YIELDS`] instructions
+/// (`sched_yield(2)`); elsewhere does nothing.
+///
+/// Why: the idle scheduling class decides who runs next, but some kernels only act on a wake-up
+/// when the running thread enters the kernel or at the next timer tick (a lazy preemption
+/// model: 4 ms at 250 Hz). A lane thread inside one long statement enters the kernel rarely,
+/// so a reader woken on its core waited up to a tick behind it (docs/measurements.md, "What a
+/// millisecond of /healthz waits for"). The yield is such an entry; with nothing else to run it
+/// returns at once.
+async fn yield_on_the_lane(
+    conn: &mut sqlx::SqliteConnection,
+    yields: Arc<AtomicU64>,
+) -> Result<(), sqlx::Error> {
+    if !on_the_lane() {
+        return Ok(());
+    }
+    conn.lock_handle()
+        .await?
+        .set_progress_handler(OPS_BETWEEN_YIELDS, move || {
+            yields.fetch_add(1, Ordering::Relaxed);
+            std::thread::yield_now();
+            true
+        });
+    Ok(())
+}
+
+/// Whether the calling thread is one of the lane's (its runtime's threads carry its name).
+fn on_the_lane() -> bool {
+    std::thread::current().name() == Some(crate::lane::THREAD_NAME)
 }
 
 #[cfg(all(test, target_os = "linux"))]
@@ -182,6 +228,50 @@ mod tests {
         assert!(
             normal >= 1,
             "readers' threads {normal} of {sqlite:?}, base {base}"
+        );
+        store.close().await;
+    }
+
+    #[tokio::test]
+    async fn lane_connections_offer_their_core_during_a_long_statement_and_readers_do_not() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let url = format!("sqlite://{}", dir.path().join("t.db").display());
+        let store = super::open(&url).await.expect("open");
+        let crate::db::Store::Sqlite(sqlite) = &store else {
+            panic!("a SQLite store")
+        };
+        // About 100,000 × 10 virtual-machine instructions in one statement.
+        let long =
+            "WITH RECURSIVE c(x) AS (SELECT 1 UNION ALL SELECT x + 1 FROM c WHERE x < 100000) \
+                    SELECT sum(x) FROM c";
+        let yields = || {
+            sqlite
+                .lane_yields
+                .load(std::sync::atomic::Ordering::Relaxed)
+        };
+        let on_readers = |pool: &sqlx::SqlitePool| {
+            let pool = pool.clone();
+            async move {
+                let sum: i64 = sqlx::query_scalar(long)
+                    .fetch_one(&pool)
+                    .await
+                    .expect("query");
+                assert_eq!(sum, 100_000 * 100_001 / 2);
+            }
+        };
+        let before = yields();
+        on_readers(&sqlite.pool).await;
+        assert_eq!(
+            yields(),
+            before,
+            "a reader's connection runs at full priority"
+        );
+        on_readers(&sqlite.lane_readers).await;
+        let offered = yields() - before;
+        // One offer per OPS_BETWEEN_YIELDS instructions: at least 100,000 / 4,000.
+        assert!(
+            offered >= 100_000 / super::OPS_BETWEEN_YIELDS as u64,
+            "the lane's connection offered its core {offered} times"
         );
         store.close().await;
     }
