@@ -87,7 +87,13 @@ fn chosen_priority() -> Priority {
 }
 
 /// The name of the lane's threads.
-pub const THREAD_NAME: &str = "glperf-lane";
+const THREAD_NAME: &str = "glperf-lane";
+
+/// Whether the calling thread is one of the lane's (they carry its name, and the threads they
+/// start do not): where a SQLite connection opened here gets its thread, at the lane's priority.
+pub fn on_a_lane_thread() -> bool {
+    std::thread::current().name() == Some(THREAD_NAME)
+}
 
 static LANE: OnceLock<Runtime> = OnceLock::new();
 static PRIORITY: OnceLock<Priority> = OnceLock::new();

@@ -155,13 +155,13 @@ const OPS_BETWEEN_YIELDS: i32 = 4_000;
 /// when the running thread enters the kernel or at the next timer tick (a lazy preemption
 /// model: 4 ms at 250 Hz). A lane thread inside one long statement enters the kernel rarely,
 /// so a reader woken on its core waited up to a tick behind it (docs/measurements.md, "What a
-/// millisecond of /healthz waits for"). The yield is such an entry; with nothing else to run it
+/// millisecond of /healthz waits for" and "The lane's SQLite threads offer their core"). The yield is such an entry; with nothing else to run it
 /// returns at once.
 async fn yield_on_the_lane(
     conn: &mut sqlx::SqliteConnection,
     yields: Arc<AtomicU64>,
 ) -> Result<(), sqlx::Error> {
-    if !on_the_lane() {
+    if !crate::lane::on_a_lane_thread() {
         return Ok(());
     }
     conn.lock_handle()
@@ -172,11 +172,6 @@ async fn yield_on_the_lane(
             true
         });
     Ok(())
-}
-
-/// Whether the calling thread is one of the lane's (its runtime's threads carry its name).
-fn on_the_lane() -> bool {
-    std::thread::current().name() == Some(crate::lane::THREAD_NAME)
 }
 
 #[cfg(all(test, target_os = "linux"))]
@@ -249,7 +244,7 @@ mod tests {
                 .lane_yields
                 .load(std::sync::atomic::Ordering::Relaxed)
         };
-        let on_readers = |pool: &sqlx::SqlitePool| {
+        let sum_on = |pool: &sqlx::SqlitePool| {
             let pool = pool.clone();
             async move {
                 let sum: i64 = sqlx::query_scalar(long)
@@ -260,13 +255,13 @@ mod tests {
             }
         };
         let before = yields();
-        on_readers(&sqlite.pool).await;
+        sum_on(&sqlite.pool).await;
         assert_eq!(
             yields(),
             before,
             "a reader's connection runs at full priority"
         );
-        on_readers(&sqlite.lane_readers).await;
+        sum_on(&sqlite.lane_readers).await;
         let offered = yields() - before;
         // One offer per OPS_BETWEEN_YIELDS instructions: at least 100,000 / 4,000.
         assert!(
