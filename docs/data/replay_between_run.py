@@ -15,6 +15,10 @@ held-out runs with one half-width computed from the learning runs only:
 - `logn+change`: the same with the measured change of the spread between the learning runs
   and the held-out runs (log-SD 0.43) added to the posterior.
 
+Across rounds it scores every round's held-out runs against the held-out median of another
+round of the same size and scene (the same command hours later): with the half-width each run
+reported, and with bars that would have met the calibration goal within their own round.
+
 It also prints how well the learning runs' spread predicts the held-out runs' spread (the SD
 of log(held-out SD / learning SD)) against what exchangeable runs would give. The reasoning
 and the figures are in docs/measurement-method.md ("Calibration on a quiet hour").
@@ -48,9 +52,12 @@ def parse(path):
             continue
         m = re.match(r"run\s+\d+ (learning|held-out):", line)
         if m and size:
-            for scene, ms in re.findall(r"s(\d) ([\d.]+) ms", line):
+            for scene, ms, half in re.findall(r"s(\d) ([\d.]+) ms ±([\d.]+)%", line):
                 key = (path.split("/")[-1], size, scene)
-                cases.setdefault(key, {"learning": [], "held-out": []})[m.group(1)].append(float(ms))
+                case = cases.setdefault(key, {"learning": [], "held-out": [], "half": []})
+                case[m.group(1)].append(float(ms))
+                if m.group(1) == "held-out":
+                    case["half"].append(float(half) / 100)
     return cases
 
 
@@ -126,6 +133,40 @@ def main(paths):
         sim.append(math.log(st.stdev(b) / st.stdev(a)))
     print(f"log(held-out SD / learning SD): SD {st.stdev(ratios):.2f} over {len(ratios)} cases "
           f"(6 learning, 22 held-out runs), exchangeable runs {st.stdev(sim):.2f}")
+    across_rounds(cases)
+
+
+
+def across_rounds(cases):
+    """Scores every round's held-out runs against the held-out median of *another* round of the
+    same size and scene (the same command hours later), with the half-width each run reported
+    and with bars that would have met the calibration goal within their own round: 1.96 x the
+    round's held-out CV times 1 (exact) and 2 (the goal's upper end)."""
+    by_case = {}
+    for (round_, size, scene), c in cases.items():
+        if (round_, size, scene) not in EXCLUDE:
+            by_case.setdefault((size, scene), {})[round_] = c
+    totals = {"reported": [0, 0], "calibration 1": [0, 0], "calibration 2": [0, 0]}
+    for (size, scene), rounds in sorted(by_case.items()):
+        for a, ca in sorted(rounds.items()):
+            held = ca["held-out"]
+            cv = st.stdev(held) / st.mean(held)
+            for b, cb in sorted(rounds.items()):
+                if a == b:
+                    continue
+                other = st.median(cb["held-out"])
+                cells = []
+                for name, halves in (("reported", ca["half"]),
+                                     ("calibration 1", [1.96 * cv] * len(held)),
+                                     ("calibration 2", [2 * 1.96 * cv] * len(held))):
+                    hits = sum(abs(x - other) <= h * x for x, h in zip(held, halves))
+                    totals[name][0] += hits
+                    totals[name][1] += len(held)
+                    cells.append(f"{name} {hits}/{len(held)}")
+                print(f"{size} scene {scene}: {a} runs against the median of {b} "
+                      f"({(other / st.median(held) - 1) * 100:+.1f}%): " + ", ".join(cells))
+    print("held-out runs holding another round's median:",
+          ", ".join(f"{k} {h}/{n} ({h / n * 100:.0f}%)" for k, (h, n) in totals.items() if n))
 
 
 if __name__ == "__main__":
