@@ -647,12 +647,15 @@ fn early_stopping(drift: Drift, o: &MeasureOptions) -> (f64, f64, f64) {
 #[test]
 fn early_stopping_with_a_reachable_target_keeps_its_coverage() {
     // A target a few seconds of frames reach: scenes stop early, and their intervals must
-    // still hold the true mean (stopping when a lucky interval is narrow biases coverage).
+    // still hold the true mean at least as often as a 95 % interval should (900 scenes: 99.7 %
+    // with the confirmation rounds). On this stationary source even stopping at the moment
+    // the target is met keeps that (96.0 %): the bias that moment adds shows on a wandering
+    // machine, which the next test checks.
     let o = reachable_target();
     let (cover, share, median_s) = early_stopping(Drift::None, &o);
     assert!(share >= 0.95, "{:.1}% stopped", share * 100.0);
     assert!(median_s < 0.5 * o.max_time_s, "{median_s}");
-    assert!(cover >= 0.9, "coverage {:.1}%", cover * 100.0);
+    assert!(cover >= 0.95, "coverage {:.1}%", cover * 100.0);
 }
 
 /// On a machine whose speed wanders on every time scale, a shorter run sees less of the slow

@@ -384,7 +384,11 @@ mod tests {
             let t = least_honest_holding(n) as usize;
             let quantile = (0..=n).find(|&h| below(h + 1) >= 0.05).unwrap_or(n);
             simulated.push((n, quantile));
-            assert!(below(t) <= 0.05 + tol, "n = {n}: P(H < {t}) = {}", below(t));
+            assert!(
+                below(t) <= 0.05 + tol,
+                "n = {n}: P(H < {t}) = {}: more than 5% false alarms",
+                below(t)
+            );
             let narrow = verdicts[1] as f64 / REPS as f64;
             assert!(narrow <= 0.05 + tol, "n = {n}: too_narrow in {narrow}");
             assert!(
@@ -394,9 +398,11 @@ mod tests {
             if n <= TABLE_MAX_RUNS {
                 assert!(
                     below(t + 1) >= 0.05 - tol,
-                    "n = {n}: P(H < {}) = {}: the table is stricter than needed",
+                    "n = {n}: P(H < {}) = {}: the table asks only {t} where {} would still \
+                     keep false alarms at 5%",
                     t + 1,
-                    below(t + 1)
+                    below(t + 1),
+                    t + 1
                 );
             }
         }

@@ -417,6 +417,91 @@ mod tests {
         assert!(e.rel < 0.01, "{e:?}");
     }
 
+    /// Rounds made of the given frames (each round's total is its frames' sum), one second
+    /// apart.
+    fn rounds_from(frames: &[Vec<f64>]) -> (Vec<RoundTotal>, Vec<f64>) {
+        let rounds = frames
+            .iter()
+            .enumerate()
+            .map(|(i, f)| RoundTotal {
+                frames: f.len() as u64,
+                total_ms: f.iter().sum(),
+                t_mid_s: i as f64,
+            })
+            .collect();
+        (rounds, frames.concat())
+    }
+
+    // Each of the three tests below is a departure that only one of the three detectors sees
+    // (the others are asserted quiet), so `stationary` must consult all three.
+
+    #[test]
+    fn a_drift_too_short_for_the_halves_is_found_by_the_trend_alone() {
+        // Five rounds: too few for the step test, enough for the line.
+        let means: Vec<f64> = (0..5).map(|i| 10.0 + 0.1 * f64::from(i)).collect();
+        assert!(means.len() < MIN_ROUNDS_FOR_STEP);
+        let (rounds, samples) = rounds_of(&means, 50);
+        let e = estimate(&rounds, &samples).expect("rounds");
+        assert!(!step(&rounds));
+        assert!(trend(&rounds, e.mean).1);
+        assert!(!e.stationary, "{e:?}");
+    }
+
+    #[test]
+    fn a_step_the_line_misses_is_found_by_the_halves() {
+        // Two falling halves, the second a whole millisecond above the first: the line
+        // through all ten fits badly and its slope is not significant, the halves differ.
+        let means = [10.2, 10.1, 10.0, 9.9, 9.8, 11.2, 11.1, 11.0, 10.9, 10.8];
+        let (rounds, samples) = rounds_of(&means, 50);
+        let e = estimate(&rounds, &samples).expect("rounds");
+        assert!(!trend(&rounds, e.mean).1);
+        assert!(step(&rounds));
+        assert!(!e.stationary, "{e:?}");
+    }
+
+    #[test]
+    fn rounds_that_alternate_beyond_their_frames_noise_are_found_by_the_spread_test() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Normal};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        let noise = Normal::new(0.0, 0.1).expect("normal");
+        // 40 rounds of 10 frames with independent 1 % noise; every other round 2 % slower. A
+        // batch (40 frames) spans four rounds, so the alternation cancels in the batches and
+        // the rounds spread far more than the frames' noise explains; no line, no step.
+        let frames = |alternate: bool, rng: &mut rand::rngs::StdRng| -> Vec<Vec<f64>> {
+            (0..40)
+                .map(|i| {
+                    let m = if alternate && i % 2 == 1 { 10.2 } else { 10.0 };
+                    (0..10).map(|_| m + noise.sample(rng)).collect()
+                })
+                .collect()
+        };
+        let (rounds, samples) = rounds_from(&frames(true, &mut rng));
+        let e = estimate(&rounds, &samples).expect("rounds");
+        assert!(!trend(&rounds, e.mean).1);
+        assert!(!step(&rounds));
+        assert!(!e.stationary, "{e:?}");
+        // The same noise without the alternation is stationary.
+        let (rounds, samples) = rounds_from(&frames(false, &mut rng));
+        let e = estimate(&rounds, &samples).expect("rounds");
+        assert!(e.stationary, "{e:?}");
+    }
+
+    #[test]
+    fn an_interval_twice_the_naive_one_counts_a_quarter_of_the_frames() {
+        // 100 frames of 9 and 11 ms: sample SD √(100/99), naive SD of the mean a tenth of it.
+        // An interval twice as wide as those frames would give if independent (with the
+        // rounds' t) is the interval of a quarter as many independent frames.
+        let samples: Vec<f64> = (0..100)
+            .map(|i| if i % 2 == 0 { 9.0 } else { 11.0 })
+            .collect();
+        let naive_sd_of_mean = (100.0f64 / 99.0).sqrt() / 10.0;
+        let rounds = 10;
+        let half = 2.0 * t_975(rounds as u64 - 1) * naive_sd_of_mean;
+        let n = effective_samples(half, rounds, &samples);
+        assert!((n - 25.0).abs() < 1e-9, "{n}");
+    }
+
     #[test]
     fn constant_frames_have_a_zero_interval_and_every_frame_counts() {
         let (rounds, samples) = rounds_of(&[10.0; 10], 1);
