@@ -488,6 +488,30 @@ mod tests {
     }
 
     #[test]
+    fn the_spread_test_flags_beyond_the_widened_99_percent_point_and_not_below() {
+        // The critical ratio is χ²₀.₉₉(k)/k · (1 + z₀.₉₉ · √(2/d)), d the within estimate's
+        // degrees of freedom. From the exact quantiles: k = 9, d = 100: 21.666/9 · 1.3290 =
+        // 3.199; k = 4, d = 10: 13.277/4 · 2.0404 = 6.772 (the Wilson–Hilferty form the code
+        // uses is within 0.3 % of both). Ratios 2 % either side must fall either side.
+        for (k, d, critical) in [(9, 100, 3.199), (4, 10, 6.772)] {
+            assert!(
+                !excess_spread(0.98 * critical, 1.0, k, d),
+                "k = {k}, d = {d}"
+            );
+            assert!(
+                excess_spread(1.02 * critical, 1.0, k, d),
+                "k = {k}, d = {d}"
+            );
+        }
+        // Nothing to compare with: no between-round freedom, a within estimate of under four
+        // degrees of freedom (four is enough), or no within variance.
+        assert!(!excess_spread(100.0, 1.0, 0, 100));
+        assert!(!excess_spread(100.0, 1.0, 4, 3));
+        assert!(excess_spread(100.0, 1.0, 4, 4));
+        assert!(!excess_spread(100.0, 0.0, 4, 100));
+    }
+
+    #[test]
     fn an_interval_twice_the_naive_one_counts_a_quarter_of_the_frames() {
         // 100 frames of 9 and 11 ms: sample SD √(100/99), naive SD of the mean a tenth of it.
         // An interval twice as wide as those frames would give if independent (with the
