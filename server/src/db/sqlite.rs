@@ -155,8 +155,8 @@ const OPS_BETWEEN_YIELDS: i32 = 4_000;
 /// when the running thread enters the kernel or at the next timer tick (a lazy preemption
 /// model: 4 ms at 250 Hz). A lane thread inside one long statement enters the kernel rarely,
 /// so a reader woken on its core waited up to a tick behind it (docs/measurements.md, "What a
-/// millisecond of /healthz waits for" and "The lane's SQLite threads offer their core"). The yield is such an entry; with nothing else to run it
-/// returns at once.
+/// millisecond of /healthz waits for" and "The lane's SQLite threads offer their core"). The
+/// yield is such an entry; with nothing else to run it returns at once.
 async fn yield_on_the_lane(
     conn: &mut sqlx::SqliteConnection,
     yields: Arc<AtomicU64>,
